@@ -1,0 +1,46 @@
+# tilewire: RDMA transport for parallel image compositing (see README.md).
+cmake_minimum_required(VERSION 3.25)
+project(tilewire VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(TW_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(TW_BUILD_BENCH "Build the benchmarks" ON)
+set(TW_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined or thread (empty: none)")
+option(TW_WERROR "Treat warnings as errors" OFF)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(TilewireDependencies)
+include(TilewireWarnings)
+
+include(GNUInstallDirs)
+
+add_subdirectory(compositor)
+add_subdirectory(verbs)
+# add_subdirectory(barrier)
+# add_subdirectory(pipeline)
+add_subdirectory(tools)
+add_subdirectory(examples)
+if(TW_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(TW_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+# Installation: `find_package(tilewire)` from another CMake project.
+include(CMakePackageConfigHelpers)
+install(EXPORT tilewireTargets NAMESPACE tilewire:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tilewire)
+configure_package_config_file(cmake/tilewireConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/tilewireConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tilewire)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/tilewireConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tilewireConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/tilewireConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tilewire)

@@ -1,0 +1,19 @@
+# bench/: benchmarks. Every program prints what it ran on and, with --json,
+# the same figures with named fields.
+add_library(tw_bench_common STATIC common/report.cpp)
+target_include_directories(tw_bench_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common ${PROJECT_SOURCE_DIR}/tools/common)
+target_link_libraries(tw_bench_common PRIVATE tw_build_flags)
+
+add_executable(tw-pingpong tw_pingpong.cpp)
+target_link_libraries(tw-pingpong PRIVATE tw_bench_common tw_tools_common tilewire::verbs CLI11::CLI11 fmt::fmt tw_build_flags)
+
+add_executable(shm_floor shm_floor.cpp)
+target_link_libraries(shm_floor PRIVATE tw_bench_common tw_tools_common CLI11::CLI11 fmt::fmt tw_build_flags)
+
+if(TW_WITH_MPI)
+  add_executable(mpi_pingpong mpi_pingpong.cpp)
+  # OMPI_SKIP_MPICXX: the C API is all we use; the deprecated C++ bindings need another library.
+  target_compile_definitions(mpi_pingpong PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
+  target_link_libraries(mpi_pingpong PRIVATE tw_bench_common tw_tools_common MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
+endif()
+install(TARGETS tw-pingpong)

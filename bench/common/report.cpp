@@ -1,0 +1,150 @@
+// Statistics and report formatting for the benchmarks.
+#include "report.hpp"
+
+#include <sys/utsname.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <numeric>
+#include <thread>
+
+namespace tw::bench {
+
+Stats summarize(std::vector<double> s, std::size_t drop_first) {
+  Stats st;
+  if (drop_first >= s.size()) return st;
+  s.erase(s.begin(), s.begin() + static_cast<std::ptrdiff_t>(drop_first));
+  std::sort(s.begin(), s.end());
+  st.count = s.size();
+  st.min = s.front();
+  st.max = s.back();
+  const auto at = [&](double q) {
+    const std::size_t i = std::min(
+        s.size() - 1, static_cast<std::size_t>(std::ceil(q * static_cast<double>(s.size()))) - 1);
+    return s[i];
+  };
+  st.median = s.size() % 2 == 1 ? s[s.size() / 2] : 0.5 * (s[s.size() / 2 - 1] + s[s.size() / 2]);
+  st.p99 = at(0.99);
+  st.p999 = at(0.999);
+  st.mean = std::accumulate(s.begin(), s.end(), 0.0) / static_cast<double>(s.size());
+  double var = 0;
+  for (double x : s)
+    var += (x - st.mean) * (x - st.mean);
+  st.stdev = std::sqrt(var / static_cast<double>(s.size()));
+  return st;
+}
+
+std::string host_line() {
+  char host[256] = {};
+  gethostname(host, sizeof(host) - 1);
+  std::string cpu = "unknown CPU";
+  std::ifstream f("/proc/cpuinfo");
+  for (std::string line; std::getline(f, line);) {
+    if (line.rfind("model name", 0) == 0) {
+      cpu = line.substr(line.find(':') + 2);
+      break;
+    }
+  }
+  utsname u{};
+  uname(&u);
+  return std::string(host) + " | " + cpu + " | " +
+         std::to_string(std::thread::hardware_concurrency()) + " CPUs | Linux " + u.release;
+}
+
+namespace {
+constexpr const char* kRule =
+    "----------------------------------------------------------------------------------------------"
+    "-----------------";
+}
+
+void print_header(const RunInfo& info, bool bandwidth) {
+  std::printf("%s\n", kRule);
+  std::printf("                    %s: %s\n", info.program.c_str(), info.test.c_str());
+  std::printf(" Transport    : %s\n", info.transport.c_str());
+  std::printf(" Device       : %s\n", info.device.c_str());
+  std::printf(" Path MTU     : %s\n", info.mtu.c_str());
+  std::printf(" Core binding : %s\n", info.binding.c_str());
+  std::printf(" Host         : %s\n", host_line().c_str());
+  if (!info.extra.empty()) std::printf(" Settings     : %s\n", info.extra.c_str());
+  std::printf("%s\n", kRule);
+  if (bandwidth) {
+    std::printf(
+        " #bytes     #iterations    BW average[MB/sec]   BW average[GB/sec]   MsgRate[Mpps]   "
+        "t_typical[usec]   t_p99[usec]\n");
+  } else {
+    std::printf(
+        " #bytes #iterations    t_min[usec]    t_max[usec]  t_typical[usec]    t_avg[usec]    "
+        "t_stdev[usec]   99%% percentile[usec]   99.9%% percentile[usec]\n");
+  }
+}
+
+void print_latency_row(std::size_t bytes, std::size_t iterations, const Stats& s) {
+  std::printf(" %-7zu %-10zu %-14.2f %-14.2f %-16.2f %-14.2f %-16.2f %-22.2f %-.2f\n", bytes,
+              iterations, s.min, s.max, s.median, s.mean, s.stdev, s.p99, s.p999);
+  std::fflush(stdout);
+}
+
+void print_bandwidth_row(std::size_t bytes, std::size_t iterations, double seconds,
+                         const Stats& s) {
+  const double mb = static_cast<double>(bytes) * static_cast<double>(iterations) / seconds / 1e6;
+  std::printf(" %-10zu %-14zu %-20.2f %-20.3f %-15.4f %-17.3f %.3f\n", bytes, iterations, mb,
+              mb / 1e3, static_cast<double>(iterations) / seconds / 1e6, s.median, s.p99);
+  std::fflush(stdout);
+}
+
+void print_footer() {
+  std::printf("%s\n", kRule);
+}
+
+void json_latency_row(tools::JsonWriter& w, std::size_t bytes, std::size_t iterations,
+                      const Stats& s) {
+  w.begin_object()
+      .field("bytes", bytes)
+      .field("iterations", iterations)
+      .field("t_min_us", s.min)
+      .field("t_max_us", s.max)
+      .field("t_typical_us", s.median)
+      .field("t_avg_us", s.mean)
+      .field("t_stdev_us", s.stdev)
+      .field("t_p99_us", s.p99)
+      .field("t_p999_us", s.p999)
+      .end_object();
+}
+
+void json_bandwidth_row(tools::JsonWriter& w, std::size_t bytes, std::size_t iterations,
+                        double seconds, const Stats& s) {
+  const double bps = static_cast<double>(bytes) * static_cast<double>(iterations) / seconds;
+  w.begin_object()
+      .field("bytes", bytes)
+      .field("iterations", iterations)
+      .field("seconds", seconds)
+      .field("bw_avg_MBps", bps / 1e6)
+      .field("bw_avg_GBps", bps / 1e9)
+      .field("msg_rate_Mpps", static_cast<double>(iterations) / seconds / 1e6)
+      .field("t_msg_typical_us", s.median)
+      .field("t_msg_p99_us", s.p99)
+      .end_object();
+}
+
+void json_run_info(tools::JsonWriter& w, const RunInfo& info) {
+  w.field("program", info.program)
+      .field("test", info.test)
+      .field("transport", info.transport)
+      .field("device", info.device)
+      .field("mtu", info.mtu)
+      .field("binding", info.binding)
+      .field("host", host_line())
+      .field("settings", info.extra);
+}
+
+std::vector<std::size_t> all_sizes() {
+  std::vector<std::size_t> v;
+  for (std::size_t s = 2; s <= (8U << 20); s *= 2)
+    v.push_back(s);
+  return v;
+}
+
+}  // namespace tw::bench

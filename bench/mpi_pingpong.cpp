@@ -1,0 +1,161 @@
+// mpi_pingpong: the MPI peer of tw-pingpong: the same ping-pong latency and
+// unidirectional bandwidth over MPI_Send/MPI_Recv, with the same statistics
+// and report, so one script can run both side by side:
+//   mpirun --allow-run-as-root -np 2 --bind-to core bench/mpi_pingpong -a
+#include <fmt/core.h>
+#include <mpi.h>
+#include <CLI/CLI.hpp>
+
+#include <cstdlib>
+#include <vector>
+
+#include "report.hpp"
+#include "tilewire/verbs/clock.hpp"
+#include "topology.hpp"
+
+int main(int argc, char** argv) {
+  MPI_Init(&argc, &argv);
+  CLI::App app{"mpi_pingpong: MPI latency and bandwidth between two ranks"};
+  std::size_t size = 2, iters = 1000, warmup = 100;
+  int window = 128;
+  bool all = false, bw = false, json = false;
+  app.add_option("-s,--size", size, "message size in bytes");
+  app.add_option("-n,--iters", iters, "measured iterations per size");
+  app.add_option("--warmup", warmup, "iterations run first and dropped");
+  app.add_option("--window", window, "bandwidth: outstanding MPI_Isend");
+  app.add_flag("-a,--all", all, "all sizes 2 B .. 8 MiB");
+  app.add_flag("--bw", bw, "unidirectional bandwidth instead of latency");
+  app.add_flag("--json", json, "print the report as JSON");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    MPI_Finalize();
+    return rc;
+  }
+  int rank = 0, nranks = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &nranks);
+  if (nranks != 2) {
+    if (rank == 0) fmt::print(stderr, "mpi_pingpong: needs exactly 2 ranks\n");
+    MPI_Finalize();
+    return 2;
+  }
+  const std::vector<std::size_t> sizes =
+      all ? tw::bench::all_sizes() : std::vector<std::size_t>{size};
+  std::size_t max_size = 0;
+  for (auto s : sizes)
+    max_size = std::max(max_size, s);
+  std::vector<char> buf(max_size + 64, 1);
+  const int peer = 1 - rank;
+
+  char lib[MPI_MAX_LIBRARY_VERSION_STRING];
+  int len = 0;
+  MPI_Get_library_version(lib, &len);
+  std::string libs(lib, static_cast<std::size_t>(len));
+  libs = libs.substr(0, libs.find(','));
+  const std::string mine = tw::tools::current_binding();
+  std::vector<char> other(256, 0);
+  MPI_Sendrecv(mine.c_str(), static_cast<int>(mine.size() + 1), MPI_CHAR, peer, 7, other.data(),
+               256, MPI_CHAR, peer, 7, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+
+  tw::bench::RunInfo info;
+  info.program = "mpi_pingpong";
+  info.test =
+      bw ? "MPI_Isend bandwidth (unidirectional)" : "MPI_Send/MPI_Recv latency (half round trip)";
+  info.transport = "MPI";
+  info.device = libs;
+  info.mtu = "-";
+  info.binding = "rank 0: " + mine + ", rank 1: " + std::string(other.data());
+  info.extra = fmt::format("iterations {} (+{} warm-up dropped){}", iters, warmup,
+                           bw ? fmt::format(", window {}", window) : std::string());
+  tw::tools::JsonWriter w;
+  if (rank == 0) {
+    if (json) {
+      w.begin_object();
+      tw::bench::json_run_info(w, info);
+      w.begin_array("results");
+    } else {
+      tw::bench::print_header(info, bw);
+    }
+  }
+  std::vector<MPI_Request> reqs(static_cast<std::size_t>(window));
+  for (std::size_t s : sizes) {
+    MPI_Barrier(MPI_COMM_WORLD);
+    std::vector<double> samples;
+    const int n = static_cast<int>(s);
+    if (!bw) {
+      for (std::size_t i = 0; i < iters + warmup; ++i) {
+        if (rank == 0) {
+          const std::int64_t t0 = tw::now_ns();
+          MPI_Send(buf.data(), n, MPI_CHAR, peer, 1, MPI_COMM_WORLD);
+          MPI_Recv(buf.data(), n, MPI_CHAR, peer, 1, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+          samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
+        } else {
+          MPI_Recv(buf.data(), n, MPI_CHAR, peer, 1, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+          MPI_Send(buf.data(), n, MPI_CHAR, peer, 1, MPI_COMM_WORLD);
+        }
+      }
+      if (rank == 0) {
+        const auto st = tw::bench::summarize(samples, warmup);
+        if (json) {
+          tw::bench::json_latency_row(w, s, iters, st);
+        } else {
+          tw::bench::print_latency_row(s, iters, st);
+        }
+      }
+      continue;
+    }
+    double seconds = 0;
+    for (int round = 0; round < 2; ++round) {
+      const std::size_t count = round == 0 ? std::max<std::size_t>(warmup, 1) : iters;
+      samples.clear();
+      const std::int64_t t0 = tw::now_ns();
+      std::int64_t last = t0;
+      for (std::size_t i = 0; i < count;) {
+        const int batch =
+            static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(window), count - i));
+        for (int k = 0; k < batch; ++k) {
+          if (rank == 0) {
+            MPI_Isend(buf.data(), n, MPI_CHAR, peer, 2, MPI_COMM_WORLD,
+                      &reqs[static_cast<std::size_t>(k)]);
+          } else {
+            MPI_Irecv(buf.data(), n, MPI_CHAR, peer, 2, MPI_COMM_WORLD,
+                      &reqs[static_cast<std::size_t>(k)]);
+          }
+        }
+        MPI_Waitall(batch, reqs.data(), MPI_STATUSES_IGNORE);
+        const std::int64_t t = tw::now_ns();
+        for (int k = 0; k < batch; ++k)
+          samples.push_back(static_cast<double>(t - last) / 1000.0 / batch);
+        last = t;
+        i += static_cast<std::size_t>(batch);
+      }
+      char ack = 0;
+      if (rank == 0) {
+        MPI_Recv(&ack, 1, MPI_CHAR, peer, 3, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      } else {
+        MPI_Send(&ack, 1, MPI_CHAR, peer, 3, MPI_COMM_WORLD);
+      }
+      seconds = static_cast<double>(tw::now_ns() - t0) / 1e9;
+    }
+    if (rank == 0) {
+      const auto st = tw::bench::summarize(samples);
+      if (json) {
+        tw::bench::json_bandwidth_row(w, s, iters, seconds, st);
+      } else {
+        tw::bench::print_bandwidth_row(s, iters, seconds, st);
+      }
+    }
+  }
+  if (rank == 0) {
+    if (json) {
+      w.end_array().end_object();
+      fmt::print("{}\n", w.str());
+    } else {
+      tw::bench::print_footer();
+    }
+  }
+  MPI_Finalize();
+  return 0;
+}

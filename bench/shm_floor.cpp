@@ -1,0 +1,143 @@
+// shm_floor: the physical floor of this machine for tw-pingpong's two jobs,
+// with no library in the way. Two processes pinned to two cores share one
+// mapping: latency is a flag ping-pong on one cache line; bandwidth is a
+// memcpy into the shared mapping followed by a flag the peer answers
+// (window 1). Same sizes, statistics and report as tw-pingpong.
+#include <fmt/core.h>
+#include <sys/mman.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <CLI/CLI.hpp>
+
+#include <atomic>
+#include <cstring>
+#include <vector>
+
+#include "report.hpp"
+#include "tilewire/verbs/clock.hpp"
+#include "topology.hpp"
+
+namespace {
+
+struct alignas(64) Line {
+  std::atomic<std::uint64_t> value;
+};
+struct Shared {
+  Line ping;  // written by rank 0
+  Line pong;  // written by rank 1 (its own line, so the ack does not bounce the ping's)
+  Line result_count;
+};
+
+inline void spin_until(const std::atomic<std::uint64_t>& v, std::uint64_t want) {
+  while (v.load(std::memory_order_acquire) != want)
+    __builtin_ia32_pause();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "shm_floor: raw shared-memory latency and copy bandwidth between two pinned processes"};
+  std::size_t size = 8, iters = 1000, warmup = 100;
+  bool all = false, bw = false, json = false;
+  app.add_option("-s,--size", size, "message size in bytes");
+  app.add_option("-n,--iters", iters, "measured iterations per size");
+  app.add_option("--warmup", warmup, "iterations run first and dropped");
+  app.add_flag("-a,--all", all, "all sizes 2 B .. 8 MiB");
+  app.add_flag("--bw", bw, "copy bandwidth instead of latency");
+  app.add_flag("--json", json, "print the report as JSON");
+  CLI11_PARSE(app, argc, argv);
+
+  const std::vector<std::size_t> sizes =
+      all ? tw::bench::all_sizes() : std::vector<std::size_t>{size};
+  std::size_t max_size = 0;
+  for (auto s : sizes)
+    max_size = std::max(max_size, s);
+  const std::size_t bytes = sizeof(Shared) + max_size + 4096;
+  void* mem = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  if (mem == MAP_FAILED) {
+    std::perror("shm_floor: mmap");
+    return 1;
+  }
+  auto* sh = new (mem) Shared{};
+  std::byte* dst = static_cast<std::byte*>(mem) + 4096;
+  std::vector<std::byte> src(max_size, std::byte{0x5a});
+  // Results travel back from the measuring side over a pipe.
+  int pipefd[2];
+  if (pipe(pipefd) != 0) return 1;
+
+  const pid_t child = fork();
+  const int rank = child == 0 ? 1 : 0;
+  std::string binding;
+  try {
+    binding = tw::tools::bind_to_core(rank);
+  } catch (const std::exception& e) {
+    binding = std::string("unbound (") + e.what() + ")";
+  }
+
+  tw::bench::RunInfo info;
+  info.program = "shm_floor";
+  info.test =
+      bw ? "memcpy + flag bandwidth (window 1)" : "cache-line flag ping-pong (half round trip)";
+  info.transport = "raw shared memory (no library)";
+  info.device = "MAP_SHARED anonymous mapping";
+  info.mtu = "-";
+  tw::tools::JsonWriter w;
+
+  std::uint64_t seq = 0;
+  for (std::size_t s : sizes) {
+    std::vector<double> samples;
+    samples.reserve(iters + warmup);
+    std::int64_t t_begin = 0;
+    for (std::size_t i = 0; i < iters + warmup; ++i) {
+      ++seq;
+      if (i == warmup) t_begin = tw::now_ns();
+      if (rank == 0) {
+        const std::int64_t t0 = tw::now_ns();
+        if (bw) std::memcpy(dst, src.data(), s);
+        sh->ping.value.store(seq, std::memory_order_release);
+        spin_until(sh->pong.value, seq);
+        const double us = static_cast<double>(tw::now_ns() - t0) / 1000.0;
+        samples.push_back(bw ? us : us / 2);
+      } else {
+        spin_until(sh->ping.value, seq);
+        sh->pong.value.store(seq, std::memory_order_release);
+      }
+    }
+    if (rank != 0) continue;
+    const double seconds = static_cast<double>(tw::now_ns() - t_begin) / 1e9;
+    const auto st = tw::bench::summarize(samples, warmup);
+    if (s == sizes.front()) {
+      info.binding = "rank 0: " + binding + ", rank 1: core 1";
+      info.extra = fmt::format("iterations {} (+{} warm-up dropped)", iters, warmup);
+      if (json) {
+        w.begin_object();
+        tw::bench::json_run_info(w, info);
+        w.begin_array("results");
+      } else {
+        tw::bench::print_header(info, bw);
+      }
+    }
+    if (json) {
+      if (bw) {
+        tw::bench::json_bandwidth_row(w, s, iters, seconds, st);
+      } else {
+        tw::bench::json_latency_row(w, s, iters, st);
+      }
+    } else if (bw) {
+      tw::bench::print_bandwidth_row(s, iters, seconds, st);
+    } else {
+      tw::bench::print_latency_row(s, iters, st);
+    }
+  }
+  if (rank == 1) _exit(0);
+  int status = 0;
+  waitpid(child, &status, 0);
+  if (json) {
+    w.end_array().end_object();
+    fmt::print("{}\n", w.str());
+  } else {
+    tw::bench::print_footer();
+  }
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? 0 : 1;
+}

@@ -1,0 +1,218 @@
+// tw-pingpong: perftest-style latency and bandwidth between two ranks over the
+// tilewire transport (run under tw-run -n 2). Latency is a write_with_imm
+// ping-pong (half round trip reported, like ib_write_lat); bandwidth streams
+// unsignaled writes and closes with a write_with_imm the peer acknowledges,
+// so the clock stops only once every byte has landed.
+#include <fmt/core.h>
+#include <CLI/CLI.hpp>
+
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "report.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/mesh.hpp"
+#include "topology.hpp"
+
+namespace {
+
+using namespace tw::verbs;
+constexpr std::uint32_t kDoneImm = 0xd0e;
+constexpr std::uint32_t kRecvDepth = 512;
+const auto kTimeout = std::chrono::seconds(30);
+
+// Waits for the next receive completion; reposts it. Send-side completions
+// (only errors: every write here is unsignaled) become errors.
+Completion next_recv(CompletionQueue& cq, Endpoint& ep) {
+  for (;;) {
+    Completion c;
+    if (cq.wait({&c, 1}, tw::Deadline::after(kTimeout)) == 0) {
+      throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(ep.peer()) + " within " +
+                      std::to_string(kTimeout.count()) + " s");
+    }
+    if (!c.ok()) throw tw::Error("tw-pingpong: " + describe(c));
+    if (c.opcode != Opcode::recv_rdma_with_imm) continue;
+    if (ep.post_recv(0, nullptr, 0, 0) != Status::ok)
+      throw tw::Error("tw-pingpong: cannot repost a receive");
+    return c;
+  }
+}
+
+// Posts, draining the completion queue while the send queue is full.
+void post_write(CompletionQueue& cq, Endpoint& ep, const MemoryRegion& mr, std::size_t len,
+                const RemoteBuffer& peer, bool with_imm, std::uint32_t imm) {
+  for (;;) {
+    const Status st = with_imm ? ep.write_with_imm(0, mr, 0, len, peer, 0, imm, false)
+                               : ep.write(0, mr, 0, len, peer, 0, false);
+    if (st == Status::ok) return;
+    if (st != Status::busy)
+      throw tw::Error(fmt::format("tw-pingpong: write of {} bytes to rank {}: {}", len, ep.peer(),
+                                  status_name(st)));
+    Completion batch[16];
+    const int n = cq.poll(batch);
+    for (int i = 0; i < n; ++i) {
+      if (!batch[i].ok()) throw tw::Error("tw-pingpong: " + describe(batch[i]));
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "tw-pingpong: tilewire latency and bandwidth between two ranks (run under tw-run -n 2)"};
+  std::size_t size = 2;
+  std::size_t iters = 1000;
+  std::size_t warmup = 100;
+  std::uint32_t window = 128;
+  bool all = false, bw = false, json = false;
+  std::string uri;
+  double spin_us = -1;
+  app.add_option("-s,--size", size, "message size in bytes (default 2, as ib_write_lat)");
+  app.add_option("-n,--iters", iters, "measured iterations per size");
+  app.add_option("--warmup", warmup, "iterations run first and dropped");
+  app.add_flag("-a,--all", all, "all sizes 2 B .. 8 MiB");
+  app.add_option("-d,--device", uri, "transport URI (default: TW_TRANSPORT, else auto)");
+  app.add_flag("--bw", bw, "unidirectional bandwidth instead of latency");
+  app.add_option("--window", window,
+                 "bandwidth: outstanding writes (send queue depth, as perftest -t)");
+  app.add_option("--spin-us", spin_us,
+                 "busy-poll this long before blocking (default: spin throughout; TW_SPIN_NS)");
+  app.add_flag("--json", json, "print the report as JSON");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const BootstrapConfig cfg = BootstrapConfig::from_environment();
+    if (cfg.size != 2) {
+      fmt::print(stderr,
+                 "tw-pingpong: needs exactly 2 ranks, got {} (run: tw-run -n 2 tw-pingpong ...)\n",
+                 cfg.size);
+      return 2;
+    }
+    Bootstrap boot(cfg);
+    auto dev = Device::open(uri, DeviceOptions{cfg.rank, cfg.job_key});
+    auto cq = dev->create_completion_queue(4096);
+    // Two processes on two cores: spinning is the right wait. Oversubscribed
+    // runs should pass --spin-us to give the core back.
+    if (spin_us >= 0) {
+      cq->set_spin_ns(static_cast<std::int64_t>(spin_us * 1000));
+    } else if (std::getenv("TW_SPIN_NS") == nullptr) {
+      cq->set_spin_ns(INT64_MAX / 4);
+    }
+    Mesh mesh(*dev, *cq, boot, Mesh::all_peers(boot), EndpointOptions{window, kRecvDepth});
+    Endpoint& ep = mesh.to(1 - cfg.rank);
+    const std::vector<std::size_t> sizes =
+        all ? tw::bench::all_sizes() : std::vector<std::size_t>{size};
+    std::size_t max_size = 0;
+    for (auto s : sizes)
+      max_size = std::max(max_size, s);
+    auto mr = dev->allocate(max_size + 64);
+    for (std::uint32_t i = 0; i < kRecvDepth; ++i)
+      ep.post_recv(0, nullptr, 0, 0);
+    const auto rb = mr->remote().to_bytes();
+    const auto blobs = boot.allgather({rb.data(), rb.size()});
+    const RemoteBuffer peer =
+        RemoteBuffer::from_bytes(blobs[static_cast<std::size_t>(1 - cfg.rank)]);
+
+    const char* b = std::getenv("TW_BINDING");
+    const std::string mine = b != nullptr ? b : tw::tools::current_binding();
+    const auto bindings =
+        boot.allgather({reinterpret_cast<const std::byte*>(mine.data()), mine.size()});
+    auto text = [](const Blob& x) {
+      return std::string(reinterpret_cast<const char*>(x.data()), x.size());
+    };
+
+    tw::bench::RunInfo info;
+    info.program = "tw-pingpong";
+    info.test = bw ? "RDMA_Write bandwidth (unidirectional)"
+                   : "RDMA_Write_With_Imm latency (half round trip)";
+    info.transport = std::string(transport_name(dev->transport()));
+    info.device = dev->describe();
+    info.mtu = dev->limits().mtu != 0 ? std::to_string(dev->limits().mtu) : "- (shared memory)";
+    info.binding = "rank 0: " + text(bindings[0]) + ", rank 1: " + text(bindings[1]);
+    info.extra =
+        fmt::format("iterations {} (+{} warm-up dropped), {}, inline up to {} B", iters, warmup,
+                    bw ? fmt::format("window {}", window) : std::string("spin then block"),
+                    dev->limits().max_inline);
+    const bool report = cfg.rank == 0;
+    tw::tools::JsonWriter w;
+    if (report && json) {
+      w.begin_object();
+      tw::bench::json_run_info(w, info);
+      w.begin_array("results");
+    }
+    if (report && !json) tw::bench::print_header(info, bw);
+
+    for (const std::size_t s : sizes) {
+      boot.barrier();
+      std::vector<double> samples;
+      samples.reserve(iters + warmup);
+      if (!bw) {
+        for (std::size_t i = 0; i < iters + warmup; ++i) {
+          if (cfg.rank == 0) {
+            const std::int64_t t0 = tw::now_ns();
+            post_write(*cq, ep, *mr, s, peer, true, static_cast<std::uint32_t>(i));
+            next_recv(*cq, ep);
+            samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
+          } else {
+            next_recv(*cq, ep);
+            post_write(*cq, ep, *mr, s, peer, true, static_cast<std::uint32_t>(i));
+          }
+        }
+        if (report) {
+          const auto st = tw::bench::summarize(samples, warmup);
+          if (json) {
+            tw::bench::json_latency_row(w, s, iters, st);
+          } else {
+            tw::bench::print_latency_row(s, iters, st);
+          }
+        }
+        continue;
+      }
+      // Bandwidth: warm-up rounds first (page faults, caches), then the timed round.
+      double seconds = 0;
+      for (int round = 0; round < 2; ++round) {
+        const std::size_t n = round == 0 ? std::max<std::size_t>(warmup, 1) : iters;
+        samples.clear();
+        if (cfg.rank == 0) {
+          const std::int64_t t0 = tw::now_ns();
+          std::int64_t last = t0;
+          for (std::size_t i = 0; i < n; ++i) {
+            post_write(*cq, ep, *mr, s, peer, false, 0);
+            const std::int64_t t = tw::now_ns();
+            samples.push_back(static_cast<double>(t - last) / 1000.0);
+            last = t;
+          }
+          post_write(*cq, ep, *mr, 0, peer, true, kDoneImm);
+          next_recv(*cq, ep);
+          seconds = static_cast<double>(tw::now_ns() - t0) / 1e9;
+        } else {
+          const Completion c = next_recv(*cq, ep);
+          if (c.imm != kDoneImm)
+            throw tw::Error("tw-pingpong: unexpected immediate in bandwidth test");
+          post_write(*cq, ep, *mr, 0, peer, true, kDoneImm);
+        }
+      }
+      if (report) {
+        const auto st = tw::bench::summarize(samples);
+        if (json) {
+          tw::bench::json_bandwidth_row(w, s, iters, seconds, st);
+        } else {
+          tw::bench::print_bandwidth_row(s, iters, seconds, st);
+        }
+      }
+    }
+    boot.barrier();
+    if (report && json) {
+      w.end_array().end_object();
+      fmt::print("{}\n", w.str());
+    }
+    if (report && !json) tw::bench::print_footer();
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "tw-pingpong: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

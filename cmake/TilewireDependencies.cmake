@@ -1,0 +1,61 @@
+# Finds every dependency from its Debian package; a missing one stops configure
+# with the name of the package that provides it. Nothing is downloaded.
+find_package(PkgConfig)
+if(NOT PkgConfig_FOUND)
+  message(FATAL_ERROR "pkg-config not found: apt-get install pkg-config")
+endif()
+
+# tw_require_pkg(<target-prefix> <pkg-config module> <debian package>)
+function(tw_require_pkg prefix module debpkg)
+  pkg_check_modules(${prefix} QUIET IMPORTED_TARGET GLOBAL ${module})
+  if(NOT ${prefix}_FOUND)
+    message(FATAL_ERROR "tilewire needs ${module} (pkg-config) and it was not found: "
+                        "apt-get install ${debpkg}   (or run tools/setup)")
+  endif()
+endfunction()
+
+tw_require_pkg(IBVERBS libibverbs libibverbs-dev)
+tw_require_pkg(RDMACM librdmacm librdmacm-dev)
+tw_require_pkg(HWLOC hwloc libhwloc-dev)
+tw_require_pkg(PNG libpng libpng-dev)
+
+find_package(fmt QUIET CONFIG)
+if(NOT fmt_FOUND)
+  message(FATAL_ERROR "tilewire needs fmt: apt-get install libfmt-dev   (or run tools/setup)")
+endif()
+find_package(CLI11 QUIET CONFIG)
+if(NOT CLI11_FOUND)
+  message(FATAL_ERROR "tilewire needs CLI11: apt-get install libcli11-dev   (or run tools/setup)")
+endif()
+find_package(hwy QUIET CONFIG)
+if(NOT hwy_FOUND)
+  message(FATAL_ERROR "tilewire needs Highway: apt-get install libhwy-dev   (or run tools/setup)")
+endif()
+find_package(Threads REQUIRED)
+
+if(TW_BUILD_TESTS)
+  find_package(GTest QUIET CONFIG)
+  if(NOT GTest_FOUND)
+    message(FATAL_ERROR "tilewire's tests need GoogleTest: apt-get install libgtest-dev "
+                        "(or configure with -DTW_BUILD_TESTS=OFF)")
+  endif()
+endif()
+if(TW_BUILD_BENCH)
+  find_package(benchmark QUIET CONFIG)
+  if(NOT benchmark_FOUND)
+    message(FATAL_ERROR "tilewire's benchmarks need Google Benchmark: apt-get install libbenchmark-dev "
+                        "(or configure with -DTW_BUILD_BENCH=OFF)")
+  endif()
+  # pixman is only the peer in the compositor benchmark.
+  pkg_check_modules(PIXMAN QUIET IMPORTED_TARGET GLOBAL pixman-1)
+  if(NOT PIXMAN_FOUND)
+    message(STATUS "pixman not found (apt-get install libpixman-1-dev): the compositor benchmark runs without its pixman peer")
+  endif()
+endif()
+
+# Open MPI is only the peer of the side-by-side benchmarks.
+find_package(MPI QUIET COMPONENTS C)
+option(TW_WITH_MPI "Build the MPI side-by-side benchmarks" ${MPI_C_FOUND})
+if(TW_WITH_MPI AND NOT MPI_C_FOUND)
+  message(FATAL_ERROR "TW_WITH_MPI=ON but MPI was not found: apt-get install libopenmpi-dev openmpi-bin")
+endif()

@@ -1,0 +1,28 @@
+# Warning flags and sanitizers shared by every tilewire target.
+add_library(tw_build_flags INTERFACE)
+target_compile_options(tw_build_flags INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
+  -Woverloaded-virtual -Wformat=2 -Wimplicit-fallthrough)
+if(TW_WERROR)
+  target_compile_options(tw_build_flags INTERFACE -Werror)
+endif()
+if(TW_SANITIZE)
+  target_compile_options(tw_build_flags INTERFACE -fsanitize=${TW_SANITIZE} -fno-omit-frame-pointer
+                                                  -fno-sanitize-recover=all)
+  target_link_options(tw_build_flags INTERFACE -fsanitize=${TW_SANITIZE})
+endif()
+install(TARGETS tw_build_flags EXPORT tilewireTargets)
+
+# tw_add_layer(<name> SOURCES ... DEPS ...): one layer library, tilewire::<name>.
+function(tw_add_layer name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(tw_${name} ${ARG_SOURCES})
+  add_library(tilewire::${name} ALIAS tw_${name})
+  set_target_properties(tw_${name} PROPERTIES EXPORT_NAME ${name} OUTPUT_NAME tilewire_${name})
+  target_include_directories(tw_${name} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(tw_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS} tw_build_flags)
+  install(TARGETS tw_${name} EXPORT tilewireTargets)
+  install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endfunction()

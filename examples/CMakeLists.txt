@@ -1,0 +1,1 @@
+# examples/: small programs that link tilewire as a user would.

@@ -1,0 +1,46 @@
+// Multi-rank tests with real processes: run_ranks() forks one child per rank,
+// each with its own bootstrap configuration (the same variables tw-run sets),
+// runs the body there and reports its GoogleTest verdict as the exit status.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "tilewire/verbs/bootstrap.hpp"
+
+namespace tw::testing {
+
+struct RankResult {
+  int rank = 0;
+  bool exited = false;  // exited normally
+  int exit_status = 0;  // when exited
+  int signal = 0;       // when killed
+  bool ok() const { return exited && exit_status == 0; }
+  std::string describe() const;
+};
+
+struct RunOptions {
+  std::chrono::seconds timeout{120};  // the whole job; stragglers are killed and fail
+  std::string job_key;                // empty: a fresh key per job
+};
+
+// Body of one rank: gets its bootstrap configuration (rank, size, root,
+// key). GoogleTest assertions inside it count; an escaping exception fails
+// the rank with its message.
+using RankBody = std::function<void(const verbs::BootstrapConfig&)>;
+
+std::vector<RankResult> run_ranks(int n, const RankBody& body, const RunOptions& options = {});
+
+// Expects every rank to succeed, naming the ones that did not.
+void expect_all_ok(const std::vector<RankResult>& results);
+
+// The transport the multi-rank tests use: TW_TEST_TRANSPORT, else "shm". The
+// soft-RoCE suite sets it to an ibverbs URI; a per-rank list separated by
+// commas gives rank r the r-th URI (one rxe device per rank).
+std::string test_transport(int rank);
+
+}  // namespace tw::testing

@@ -1,0 +1,95 @@
+// Bootstrap: collectives, environment parsing, and refusing strangers.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+
+#include "multiprocess.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/error.hpp"
+
+namespace tw::verbs {
+namespace {
+
+using tw::testing::run_ranks;
+
+TEST(Bootstrap, AllgatherAndAlltoallOfVariableBlobs) {
+  auto body = [](const BootstrapConfig& c) {
+    Bootstrap b(c);
+    Blob mine(static_cast<std::size_t>(c.rank) * 3 + 1, static_cast<std::byte>(c.rank));
+    const auto all = b.allgather(mine);
+    ASSERT_EQ(all.size(), static_cast<std::size_t>(c.size));
+    for (int r = 0; r < c.size; ++r) {
+      ASSERT_EQ(all[static_cast<std::size_t>(r)].size(), static_cast<std::size_t>(r) * 3 + 1);
+      EXPECT_EQ(all[static_cast<std::size_t>(r)][0], static_cast<std::byte>(r));
+    }
+    std::vector<Blob> out(static_cast<std::size_t>(c.size));
+    for (int j = 0; j < c.size; ++j)
+      out[static_cast<std::size_t>(j)] = {static_cast<std::byte>(c.rank),
+                                          static_cast<std::byte>(j)};
+    const auto in = b.alltoall(out);
+    for (int i = 0; i < c.size; ++i) {
+      ASSERT_EQ(in[static_cast<std::size_t>(i)].size(), 2U);
+      EXPECT_EQ(in[static_cast<std::size_t>(i)][0], static_cast<std::byte>(i));
+      EXPECT_EQ(in[static_cast<std::size_t>(i)][1], static_cast<std::byte>(c.rank));
+    }
+    b.barrier();
+  };
+  for (int n : {1, 2, 5})
+    tw::testing::expect_all_ok(run_ranks(n, body));
+}
+
+TEST(Bootstrap, WrongJobKeyIsRefused) {
+  auto body = [](BootstrapConfig c) {
+    c.timeout = std::chrono::seconds(3);
+    if (c.rank == 1) c.job_key = "some-other-job";
+    try {
+      Bootstrap b(c);
+      ADD_FAILURE() << "rank " << c.rank << " joined a job with a mismatched key";
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      if (c.rank == 1) {
+        EXPECT_NE(m.find("wrong job key"), std::string::npos) << m;
+      } else {
+        EXPECT_NE(m.find("missing: 1"), std::string::npos) << m;
+      }
+    }
+  };
+  tw::testing::expect_all_ok(run_ranks(2, body));
+}
+
+TEST(Bootstrap, EnvironmentOfTwRunAndMpirun) {
+  setenv("TW_RANK", "2", 1);
+  setenv("TW_SIZE", "4", 1);
+  setenv("TW_ROOT", "127.0.0.1:4567", 1);
+  setenv("TW_JOB_KEY", "k", 1);
+  BootstrapConfig c = BootstrapConfig::from_environment();
+  EXPECT_EQ(c.rank, 2);
+  EXPECT_EQ(c.size, 4);
+  EXPECT_EQ(c.root_port, 4567);
+  EXPECT_EQ(c.job_key, "k");
+  unsetenv("TW_RANK");
+  unsetenv("TW_SIZE");
+  setenv("OMPI_COMM_WORLD_RANK", "1", 1);
+  setenv("OMPI_COMM_WORLD_SIZE", "3", 1);
+  c = BootstrapConfig::from_environment();
+  EXPECT_EQ(c.rank, 1);
+  EXPECT_EQ(c.size, 3);
+  setenv("OMPI_COMM_WORLD_RANK", "3", 1);
+  EXPECT_THROW(BootstrapConfig::from_environment(), Error);
+  unsetenv("OMPI_COMM_WORLD_RANK");
+  unsetenv("OMPI_COMM_WORLD_SIZE");
+  setenv("TW_ROOT", "nonsense", 1);
+  setenv("TW_RANK", "0", 1);
+  setenv("TW_SIZE", "2", 1);
+  EXPECT_THROW(BootstrapConfig::from_environment(), Error);
+  unsetenv("TW_ROOT");
+  EXPECT_THROW(BootstrapConfig::from_environment(), Error);  // 2 ranks need a rendezvous
+  unsetenv("TW_RANK");
+  unsetenv("TW_SIZE");
+  unsetenv("TW_JOB_KEY");
+  c = BootstrapConfig::from_environment();
+  EXPECT_EQ(c.size, 1);
+}
+
+}  // namespace
+}  // namespace tw::verbs

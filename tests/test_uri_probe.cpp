@@ -1,0 +1,127 @@
+// Transport URIs, the ibverbs probe and the SIMD report: the pieces of tw-info.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <algorithm>
+
+#include "tilewire/compositor/simd.hpp"
+#include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/probe.hpp"
+#include "tilewire/verbs/uri.hpp"
+
+namespace tw::verbs {
+namespace {
+
+bool host_has_uverbs() {
+  struct stat st {};
+  return stat("/sys/class/infiniband_verbs", &st) == 0;
+}
+
+TEST(Uri, ParsesEveryForm) {
+  EXPECT_EQ(Uri::parse("shm").transport, Transport::shm);
+  EXPECT_EQ(Uri::parse("auto").transport, Transport::automatic);
+  const Uri a = Uri::parse("ibverbs:rxe0");
+  EXPECT_EQ(a.transport, Transport::ibverbs);
+  EXPECT_EQ(a.device, "rxe0");
+  EXPECT_EQ(a.port, 1);
+  EXPECT_FALSE(a.gid_index.has_value());
+  const Uri b = Uri::parse("ibverbs:mlx5_0:2:3");
+  EXPECT_EQ(b.device, "mlx5_0");
+  EXPECT_EQ(b.port, 2);
+  ASSERT_TRUE(b.gid_index.has_value());
+  EXPECT_EQ(*b.gid_index, 3);
+  EXPECT_EQ(b.to_string(), "ibverbs:mlx5_0:2:3");
+  EXPECT_EQ(Uri::parse("ibverbs").device, "");
+}
+
+TEST(Uri, RejectsBadInputNamingThePart) {
+  auto msg = [](const char* text) {
+    try {
+      Uri::parse(text);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(msg("tcp://host").find("bad transport URI 'tcp://host'"), std::string::npos);
+  EXPECT_NE(msg("ibverbs:rxe0:x").find("port 'x'"), std::string::npos);
+  EXPECT_NE(msg("ibverbs:rxe0:0").find("port '0'"), std::string::npos);
+  EXPECT_NE(msg("ibverbs:rxe0:1:-2").find("GID index '-2'"), std::string::npos);
+  EXPECT_NE(msg("ibverbs:rxe0:1:1:9").find("unexpected '9'"), std::string::npos);
+  EXPECT_NE(msg("ibverbsx").find("expected 'shm'"), std::string::npos);
+}
+
+TEST(Device, UnknownUriIsAClearError) {
+  EXPECT_THROW(Device::open("infiniband"), Error);
+}
+
+TEST(Probe, TransportListContainsShm) {
+  const auto t = transports_built();
+  EXPECT_NE(std::find(t.begin(), t.end(), "shm"), t.end());
+  EXPECT_NE(std::find(t.begin(), t.end(), "ibverbs"), t.end());
+}
+
+TEST(Probe, SaysWhyThereIsNoDevice) {
+  const IbverbsProbe p = probe_ibverbs();
+  if (host_has_uverbs()) {
+    // In the soft-RoCE guest: devices are there and described.
+    ASSERT_TRUE(p.available) << p.reason;
+    EXPECT_FALSE(p.devices.empty());
+    for (const auto& d : p.devices)
+      EXPECT_FALSE(d.ports.empty()) << d.name;
+  } else {
+    EXPECT_FALSE(p.available);
+    EXPECT_TRUE(p.devices.empty());
+    EXPECT_NE(p.reason.find("no RDMA support"), std::string::npos) << p.reason;
+    EXPECT_NE(p.reason.find("ibv_get_device_list"), std::string::npos) << p.reason;
+  }
+}
+
+TEST(Device, IbverbsWithoutRdmaSaysSo) {
+  if (host_has_uverbs()) {
+    try {
+      Device::open("ibverbs:no_such_device0");
+      FAIL() << "opened a device that does not exist";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("no RDMA device named 'no_such_device0'"),
+                std::string::npos)
+          << e.what();
+    }
+    return;
+  }
+  try {
+    Device::open("ibverbs:rxe0");
+    FAIL() << "ibverbs opened on a host without RDMA";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("ENOSYS"), std::string::npos) << m;
+    EXPECT_NE(m.find("no RDMA support"), std::string::npos) << m;
+  }
+}
+
+TEST(Device, AutoFallsBackToShmWithoutRdma) {
+  auto d = Device::open("auto");
+  if (!host_has_uverbs()) {
+    EXPECT_EQ(d->transport(), Transport::shm);
+  }
+  EXPECT_FALSE(d->describe().empty());
+}
+
+TEST(Simd, ReportMatchesTheCpu) {
+  const std::string level = compositor::simd_level();
+  const std::string cpu = compositor::cpu_simd_level();
+  // Highway's AVX3 target needs AVX-512 F/BW/DQ/VL; AVX2 needs AVX2+BMI2+FMA.
+  if (cpu == "avx512bw") {
+    EXPECT_TRUE(level.rfind("AVX3", 0) == 0) << level;
+  } else if (cpu == "avx2") {
+    EXPECT_EQ(level, "AVX2");
+  } else {
+    EXPECT_TRUE(level == "SSE4" || level == "SSSE3" || level == "EMU128" || level == "SCALAR")
+        << level;
+  }
+  const auto compiled = compositor::simd_targets_compiled();
+  EXPECT_NE(std::find(compiled.begin(), compiled.end(), level), compiled.end());
+}
+
+}  // namespace
+}  // namespace tw::verbs

@@ -1,0 +1,57 @@
+// Bootstrap: rank, size and a TCP rendezvous on the root rank, for exchanging
+// endpoint addresses and memory keys before any RDMA traffic.
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "tilewire/verbs/clock.hpp"
+
+namespace tw::verbs {
+
+struct BootstrapConfig {
+  int rank = 0;
+  int size = 1;
+  std::string root_host = "127.0.0.1";  // rank 0 listens here
+  std::uint16_t root_port = 0;
+  std::string job_key;  // every rank of the job must carry the same
+  // Deadline of each step (connect, each exchange). TW_BOOTSTRAP_TIMEOUT_MS.
+  std::chrono::milliseconds timeout{60'000};
+
+  // From TW_RANK/TW_SIZE/TW_ROOT=host:port/TW_JOB_KEY, or the variables of
+  // Open MPI's mpirun (OMPI_COMM_WORLD_RANK/SIZE), PMI (PMI_RANK/PMI_SIZE) or
+  // Slurm's srun (SLURM_PROCID/SLURM_NTASKS). No variables: one rank alone.
+  static BootstrapConfig from_environment();
+};
+
+using Blob = std::vector<std::byte>;
+
+class Bootstrap {
+ public:
+  explicit Bootstrap(BootstrapConfig config);
+  ~Bootstrap();
+  Bootstrap(const Bootstrap&) = delete;
+  Bootstrap& operator=(const Bootstrap&) = delete;
+
+  int rank() const noexcept { return config_.rank; }
+  int size() const noexcept { return config_.size; }
+  const std::string& job_key() const noexcept { return config_.job_key; }
+
+  // Every rank's blob, in rank order (blobs may differ in length).
+  std::vector<Blob> allgather(std::span<const std::byte> mine);
+  // to_peer[j] goes to rank j; returns from_peer[i] sent by rank i to us.
+  std::vector<Blob> alltoall(const std::vector<Blob>& to_peer);
+  void barrier();
+
+ private:
+  BootstrapConfig config_;
+  std::vector<int> sockets_;  // root: one per rank (index = rank); others: [0] = root
+  void send_frame(int sock, std::span<const std::byte> data, int peer, Deadline d);
+  Blob recv_frame(int sock, int peer, Deadline d);
+};
+
+}  // namespace tw::verbs

@@ -1,0 +1,158 @@
+// Channel: a one-directional stream of fixed-size slots in receiver-owned
+// memory with credit-based flow control (DESIGN.md, verbs/).
+//
+// The sender writes slot seq % slots with write_with_imm (imm = seq); each
+// slot starts with a SlotHeader stamped with the sequence. The receiver
+// consumes in order and returns credits by writing its consumed counter into
+// a word in the sender's memory (write_with_imm with the credit bit, so a
+// sender without credit can sleep on its completion queue), once every
+// `credit_batch` slots. A channel never overwrites an unconsumed slot.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/device.hpp"
+
+namespace tw::verbs {
+
+struct ChannelConfig {
+  // 64 slots of 32 KiB: a 16 KiB-packet pipeline keeps 4 frames' worth of
+  // packets in flight per channel; both must be powers of two.
+  std::uint32_t slots = 64;
+  std::uint32_t slot_bytes = 32768;  // header included
+  std::uint32_t credit_batch = 0;    // 0: slots / 4
+
+  void validate() const;  // throws tw::Error naming the bad field
+  std::uint32_t batch() const noexcept {
+    return credit_batch != 0 ? credit_batch : std::max(1U, slots / 4);
+  }
+};
+
+// Wire format at the start of every slot.
+struct SlotHeader {
+  std::uint64_t seq;     // sequence number of this slot's message
+  std::uint32_t length;  // payload bytes after the header
+  std::uint32_t tag;     // caller's tag (tile id, message type)
+};
+static_assert(sizeof(SlotHeader) == 16);
+
+inline constexpr std::uint32_t kCreditBit = 0x8000'0000U;
+
+class ChannelHub;
+
+class ChannelSender {
+ public:
+  ChannelSender(Device& device, Endpoint& endpoint, const ChannelConfig& config);
+  ChannelSender(const ChannelSender&) = delete;
+  ChannelSender& operator=(const ChannelSender&) = delete;
+
+  // Setup: our credit word for the receiver; then the receiver's slot ring.
+  Blob blob() const;
+  void connect(std::span<const std::byte> receiver_blob);
+
+  std::size_t capacity() const noexcept { return config_.slot_bytes - sizeof(SlotHeader); }
+  int peer() const noexcept { return endpoint_.peer(); }
+  bool has_credit() const noexcept { return sent_ - consumed_ < config_.slots; }
+
+  // Zero-copy: the payload area of the next slot's staging copy (valid while
+  // has_credit()), filled by the caller, then published with commit().
+  std::span<std::byte> staging() noexcept;
+  Status commit(std::uint32_t tag, std::size_t length) noexcept;
+  // Copies `payload` into the next slot. Status::busy without credit,
+  // Status::too_large when it does not fit a slot.
+  Status try_send(std::uint32_t tag, std::span<const std::byte> payload) noexcept;
+
+  std::uint64_t sent() const noexcept { return sent_; }
+
+ private:
+  friend class ChannelHub;
+  void on_credit() noexcept;
+
+  Endpoint& endpoint_;
+  ChannelConfig config_;
+  std::unique_ptr<MemoryRegion> staging_;  // slots * slot_bytes, then the credit word
+  RemoteBuffer ring_{};
+  std::uint64_t sent_ = 0;
+  std::uint64_t consumed_ = 0;  // receiver's counter as last read from the credit word
+};
+
+struct Message {
+  std::uint32_t tag = 0;
+  std::uint64_t seq = 0;
+  std::span<const std::byte> payload;
+};
+
+class ChannelReceiver {
+ public:
+  ChannelReceiver(Device& device, Endpoint& endpoint, const ChannelConfig& config);
+  ChannelReceiver(const ChannelReceiver&) = delete;
+  ChannelReceiver& operator=(const ChannelReceiver&) = delete;
+
+  Blob blob() const;
+  void connect(std::span<const std::byte> sender_blob);
+
+  int peer() const noexcept { return endpoint_.peer(); }
+  // The oldest arrived, unreleased message; it stays valid until release().
+  std::optional<Message> peek() const noexcept;
+  // Frees the oldest slot; returns credit every credit_batch slots.
+  Status release() noexcept;
+  std::uint64_t consumed() const noexcept { return consumed_; }
+  // Set when a slot's header did not carry the expected sequence number.
+  bool corrupt() const noexcept { return corrupt_; }
+
+ private:
+  friend class ChannelHub;
+  void on_data() noexcept { ++arrived_; }
+
+  Endpoint& endpoint_;
+  ChannelConfig config_;
+  std::unique_ptr<MemoryRegion> ring_;  // slots * slot_bytes, then the consumed counter
+  RemoteBuffer credit_word_{};
+  std::uint64_t arrived_ = 0;
+  std::uint64_t consumed_ = 0;
+  std::uint64_t credited_ = 0;
+  mutable bool corrupt_ = false;
+};
+
+// Polls one completion queue for the channels whose endpoints use it and
+// routes each completion: data to the receiver from that peer, credits to the
+// sender to that peer; every consumed receive is re-posted.
+class ChannelHub {
+ public:
+  explicit ChannelHub(CompletionQueue& cq) : cq_(cq) {}
+  void attach(ChannelSender& s);
+  void attach(ChannelReceiver& r);
+
+  // Handles what has completed; Status::ok or the first failure (see error()).
+  Status progress() noexcept;
+  // Blocks until at least one completion was handled or the deadline passed
+  // (Status::timeout).
+  Status wait(Deadline deadline) noexcept;
+  // The completion that failed, for the caller's error message.
+  const Completion& error() const noexcept { return error_; }
+
+  // Blocking helpers for simple users; they throw tw::Error naming the peer.
+  void send(ChannelSender& s, std::uint32_t tag, std::span<const std::byte> payload,
+            Deadline deadline);
+  Message receive(ChannelReceiver& r, Deadline deadline);
+
+ private:
+  Status handle(std::span<const Completion> batch) noexcept;
+  struct Route {
+    ChannelSender* sender = nullptr;
+    ChannelReceiver* receiver = nullptr;
+    Endpoint* endpoint = nullptr;
+  };
+  CompletionQueue& cq_;
+  std::vector<Route> routes_;  // by peer rank
+  Completion error_{};
+};
+
+}  // namespace tw::verbs

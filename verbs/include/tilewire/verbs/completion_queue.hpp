@@ -1,0 +1,44 @@
+// CompletionQueue: where finished work requests of one or more endpoints appear.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <span>
+
+#include "tilewire/verbs/clock.hpp"
+#include "tilewire/verbs/completion.hpp"
+
+namespace tw::verbs {
+
+// How long wait() busy-polls before it blocks. 20 us covers a shm or RDMA
+// round trip on an idle core; past that a waiting rank gives its core back,
+// which matters when ranks outnumber cores (tests run 8 ranks on 2 cores).
+// Override with TW_SPIN_NS.
+inline constexpr std::int64_t kDefaultSpinNs = 20'000;
+std::int64_t spin_ns_from_env() noexcept;
+
+class CompletionQueue {
+ public:
+  virtual ~CompletionQueue() = default;
+  CompletionQueue(const CompletionQueue&) = delete;
+  CompletionQueue& operator=(const CompletionQueue&) = delete;
+
+  // Non-blocking: fills up to out.size() completions, returns how many.
+  virtual int poll(std::span<Completion> out) noexcept = 0;
+
+  // Spins for spin_ns, then blocks (completion channel / eventfd) until at
+  // least one completion arrives or the deadline passes (returns 0). A peer
+  // whose process dies shows up as an error completion naming it.
+  virtual int wait(std::span<Completion> out, Deadline deadline) noexcept = 0;
+
+  void set_spin_ns(std::int64_t ns) noexcept { spin_ns_ = ns; }
+  std::int64_t spin_ns() const noexcept { return spin_ns_; }
+
+ protected:
+  CompletionQueue() noexcept : spin_ns_(spin_ns_from_env()) {}
+
+ private:
+  std::int64_t spin_ns_;
+};
+
+}  // namespace tw::verbs

@@ -1,0 +1,72 @@
+// Endpoint: one reliable connection to one peer rank (an RC queue pair on ibverbs).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "tilewire/verbs/error.hpp"
+#include "tilewire/verbs/memory_region.hpp"
+#include "tilewire/verbs/remote_buffer.hpp"
+
+namespace tw::verbs {
+
+enum class WorkOp : std::uint8_t { write, write_with_imm, send };
+
+// One work request. The source is a range of a local MemoryRegion; the target
+// (writes only) a range of the peer's RemoteBuffer.
+struct WorkRequest {
+  std::uint64_t wr_id = 0;
+  WorkOp op = WorkOp::write;
+  const MemoryRegion* src = nullptr;  // may be null when length == 0
+  std::size_t src_offset = 0;
+  std::size_t length = 0;
+  RemoteBuffer dst{};  // writes: the peer's region
+  std::uint64_t dst_offset = 0;
+  std::uint32_t imm = 0;  // write_with_imm: delivered to the peer's receive completion
+  bool signaled = true;   // false: no completion on our side unless it fails
+};
+
+class Endpoint {
+ public:
+  virtual ~Endpoint() = default;
+  Endpoint(const Endpoint&) = delete;
+  Endpoint& operator=(const Endpoint&) = delete;
+
+  int peer() const noexcept { return peer_; }
+
+  // Setup: our address for the peer (through the bootstrap), then connect to
+  // the peer's. Both throw tw::Error naming the peer on failure.
+  virtual std::vector<std::byte> address() const = 0;
+  virtual void connect(std::span<const std::byte> peer_address) = 0;
+
+  // Data path: checks ranges locally (Status::out_of_range, nothing posted),
+  // posts every request in one call, never allocates or throws.
+  virtual Status post(std::span<const WorkRequest> requests) noexcept = 0;
+  // A receive for the peer's next send or write_with_imm. `buffer` may be
+  // null (length 0) for write_with_imm, which carries no receive payload.
+  virtual Status post_recv(std::uint64_t wr_id, const MemoryRegion* buffer, std::size_t offset,
+                           std::size_t length) noexcept = 0;
+
+  // Convenience forms of post().
+  Status write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
+               std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
+               bool signaled = true) noexcept;
+  Status write_with_imm(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
+                        std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
+                        std::uint32_t imm, bool signaled = true) noexcept;
+  Status send(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
+              std::size_t length, bool signaled = true) noexcept;
+
+ protected:
+  explicit Endpoint(int peer) noexcept : peer_(peer) {}
+
+  // Shared range check of post(): local and remote bounds.
+  static Status check_bounds(const WorkRequest& wr) noexcept;
+
+ private:
+  int peer_;
+};
+
+}  // namespace tw::verbs

@@ -1,0 +1,350 @@
+// The TCP rendezvous: every rank connects to the root, says who it is and
+// which job it belongs to; collectives go through the root as length-prefixed
+// frames. Each step has a deadline, so a rank that never comes or dies is
+// named in the error instead of hanging the job.
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <charconv>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "backends.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/error.hpp"
+
+namespace tw::verbs {
+namespace {
+
+constexpr std::uint32_t kMagic = 0x54574253;  // "TWBS"
+constexpr std::uint32_t kVersion = 1;
+
+struct Hello {
+  std::uint32_t magic;
+  std::uint32_t version;
+  std::int32_t rank;
+  std::int32_t size;
+  std::uint64_t job_hash;
+};
+static_assert(sizeof(Hello) == 24);
+
+const char* env(const char* name) {
+  const char* v = std::getenv(name);
+  return v != nullptr && *v != '\0' ? v : nullptr;
+}
+
+int env_int(const char* name, const char* value) {
+  int v = 0;
+  const char* end = value + std::strlen(value);
+  auto [p, ec] = std::from_chars(value, end, v);
+  if (ec != std::errc{} || p != end || v < 0) {
+    throw Error(std::string(name) + "='" + value + "' is not a non-negative integer");
+  }
+  return v;
+}
+
+std::string peer_name(int rank) {
+  return rank == 0 ? "root (rank 0)" : "rank " + std::to_string(rank);
+}
+
+void set_nodelay(int fd) {
+  const int one = 1;
+  setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof(one));
+}
+
+// Wait for `events` on fd, or throw naming the peer when the deadline passes.
+void wait_fd(int fd, short events, Deadline d, int peer, const char* what) {
+  pollfd p{fd, events, 0};
+  for (;;) {
+    const int r = ::poll(&p, 1, d.poll_timeout_ms());
+    if (r > 0) return;
+    if (r == 0) {
+      throw Error(std::string("bootstrap: timed out ") + what + " " + peer_name(peer) +
+                  " (raise TW_BOOTSTRAP_TIMEOUT_MS, or is that rank alive?)");
+    }
+    if (errno != EINTR) throw_errno("poll", errno, "(bootstrap)");
+  }
+}
+
+void send_all(int fd, const void* data, std::size_t len, Deadline d, int peer) {
+  const auto* p = static_cast<const char*>(data);
+  while (len > 0) {
+    wait_fd(fd, POLLOUT, d, peer, "sending to");
+    const ssize_t n = ::send(fd, p, len, MSG_NOSIGNAL);
+    if (n < 0) {
+      if (errno == EINTR || errno == EAGAIN) continue;
+      throw Error("bootstrap: connection to " + peer_name(peer) +
+                  " broke: " + std::strerror(errno));
+    }
+    p += n;
+    len -= static_cast<std::size_t>(n);
+  }
+}
+
+void recv_all(int fd, void* data, std::size_t len, Deadline d, int peer) {
+  auto* p = static_cast<char*>(data);
+  while (len > 0) {
+    wait_fd(fd, POLLIN, d, peer, "waiting for");
+    const ssize_t n = ::recv(fd, p, len, 0);
+    if (n == 0)
+      throw Error("bootstrap: " + peer_name(peer) + " closed its connection (did it exit or die?)");
+    if (n < 0) {
+      if (errno == EINTR || errno == EAGAIN) continue;
+      throw Error("bootstrap: connection to " + peer_name(peer) +
+                  " broke: " + std::strerror(errno));
+    }
+    p += n;
+    len -= static_cast<std::size_t>(n);
+  }
+}
+
+}  // namespace
+
+BootstrapConfig BootstrapConfig::from_environment() {
+  BootstrapConfig c;
+  struct Pair {
+    const char* rank;
+    const char* size;
+  };
+  for (const Pair& p :
+       {Pair{"TW_RANK", "TW_SIZE"}, Pair{"OMPI_COMM_WORLD_RANK", "OMPI_COMM_WORLD_SIZE"},
+        Pair{"PMI_RANK", "PMI_SIZE"}, Pair{"SLURM_PROCID", "SLURM_NTASKS"}}) {
+    const char* r = env(p.rank);
+    const char* s = env(p.size);
+    if (r == nullptr && s == nullptr) continue;
+    if (r == nullptr || s == nullptr) {
+      throw Error(std::string("bootstrap: ") + (r != nullptr ? p.rank : p.size) + " is set but " +
+                  (r != nullptr ? p.size : p.rank) + " is not");
+    }
+    c.rank = env_int(p.rank, r);
+    c.size = env_int(p.size, s);
+    if (c.size < 1 || c.rank >= c.size) {
+      throw Error(std::string("bootstrap: ") + p.rank + "=" + r + " is not below " + p.size + "=" +
+                  s);
+    }
+    break;
+  }
+  if (const char* root = env("TW_ROOT")) {
+    const std::string_view v(root);
+    const auto colon = v.rfind(':');
+    if (colon == std::string_view::npos || colon == 0) {
+      throw Error(std::string("bootstrap: TW_ROOT='") + root + "' is not host:port");
+    }
+    c.root_host = std::string(v.substr(0, colon));
+    const int port = env_int("TW_ROOT port", std::string(v.substr(colon + 1)).c_str());
+    if (port < 1 || port > 65535)
+      throw Error(std::string("bootstrap: TW_ROOT='") + root + "': bad port");
+    c.root_port = static_cast<std::uint16_t>(port);
+  } else if (c.size > 1) {
+    throw Error("bootstrap: " + std::to_string(c.size) +
+                " ranks but no TW_ROOT=host:port for the rendezvous (tw-run sets it; with mpirun "
+                "pass -x TW_ROOT=<host of rank 0>:<free port>)");
+  }
+  if (const char* key = env("TW_JOB_KEY")) c.job_key = key;
+  if (c.job_key.empty() && c.size > 1) c.job_key = "port-" + std::to_string(c.root_port);
+  if (const char* t = env("TW_BOOTSTRAP_TIMEOUT_MS")) {
+    c.timeout = std::chrono::milliseconds(env_int("TW_BOOTSTRAP_TIMEOUT_MS", t));
+  }
+  return c;
+}
+
+Bootstrap::Bootstrap(BootstrapConfig config) : config_(std::move(config)) {
+  if (config_.size <= 1) return;
+  const Deadline d = Deadline::after(config_.timeout);
+  const Hello mine{kMagic, kVersion, config_.rank, config_.size,
+                   detail::job_key_hash(config_.job_key)};
+  addrinfo hints{};
+  hints.ai_family = AF_INET;
+  hints.ai_socktype = SOCK_STREAM;
+  addrinfo* res = nullptr;
+  const std::string port = std::to_string(config_.root_port);
+  if (const int rc = getaddrinfo(config_.root_host.c_str(), port.c_str(), &hints, &res); rc != 0) {
+    throw Error("bootstrap: cannot resolve TW_ROOT host '" + config_.root_host +
+                "': " + gai_strerror(rc));
+  }
+  sockaddr_storage addr{};
+  std::memcpy(&addr, res->ai_addr, res->ai_addrlen);
+  const socklen_t addr_len = res->ai_addrlen;
+  freeaddrinfo(res);
+
+  if (config_.rank == 0) {
+    const int ls = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (ls < 0) throw_errno("socket", errno, "(bootstrap root)");
+    const int one = 1;
+    setsockopt(ls, SOL_SOCKET, SO_REUSEADDR, &one, sizeof(one));
+    if (bind(ls, reinterpret_cast<sockaddr*>(&addr), addr_len) != 0 || listen(ls, 1024) != 0) {
+      const int err = errno;
+      ::close(ls);
+      throw_errno("bind/listen", err, "(bootstrap root on " + config_.root_host + ":" + port + ")");
+    }
+    sockets_.assign(static_cast<std::size_t>(config_.size), -1);
+    int joined = 1;
+    try {
+      while (joined < config_.size) {
+        wait_fd(ls, POLLIN, d, -1, "waiting for ranks to join; still missing some, e.g.");
+        const int s = accept4(ls, nullptr, nullptr, SOCK_CLOEXEC);
+        if (s < 0) continue;
+        set_nodelay(s);
+        Hello h{};
+        try {
+          recv_all(s, &h, sizeof(h), Deadline::after(std::chrono::seconds(5)), -1);
+        } catch (const Error&) {
+          ::close(s);
+          continue;
+        }
+        std::uint32_t verdict = 0;
+        if (h.magic != kMagic || h.version != kVersion)
+          verdict = 1;
+        else if (h.job_hash != mine.job_hash)
+          verdict = 2;
+        else if (h.size != config_.size || h.rank <= 0 || h.rank >= config_.size)
+          verdict = 3;
+        else if (sockets_[static_cast<std::size_t>(h.rank)] >= 0)
+          verdict = 4;
+        try {
+          send_all(s, &verdict, sizeof(verdict), d, h.rank);
+        } catch (const Error&) {
+          verdict = 5;
+        }
+        if (verdict != 0) {
+          ::close(s);  // a stray or mistaken connection: refuse it and keep waiting
+          continue;
+        }
+        sockets_[static_cast<std::size_t>(h.rank)] = s;
+        ++joined;
+      }
+    } catch (const Error&) {
+      ::close(ls);
+      std::string missing;
+      for (int r = 1; r < config_.size; ++r) {
+        if (sockets_[static_cast<std::size_t>(r)] < 0) missing += " " + std::to_string(r);
+      }
+      for (int s : sockets_) {
+        if (s >= 0) ::close(s);
+      }
+      sockets_.clear();
+      throw Error("bootstrap: timed out waiting for ranks to join; missing:" + missing);
+    }
+    ::close(ls);
+    return;
+  }
+
+  // Non-root: the root may not be listening yet, so retry until the deadline.
+  int s = -1;
+  for (;;) {
+    s = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (s < 0) throw_errno("socket", errno, "(bootstrap)");
+    if (::connect(s, reinterpret_cast<sockaddr*>(&addr), addr_len) == 0) break;
+    const int err = errno;
+    ::close(s);
+    if (d.expired()) {
+      throw Error("bootstrap: rank " + std::to_string(config_.rank) +
+                  " could not reach the root at " + config_.root_host + ":" + port + ": " +
+                  std::strerror(err));
+    }
+    usleep(10'000);
+  }
+  set_nodelay(s);
+  sockets_.push_back(s);
+  send_all(s, &mine, sizeof(mine), d, 0);
+  std::uint32_t verdict = 0;
+  recv_all(s, &verdict, sizeof(verdict), d, 0);
+  static constexpr const char* kWhy[] = {"",
+                                         "protocol version differs",
+                                         "wrong job key (TW_JOB_KEY differs)",
+                                         "rank or size does not match the root's",
+                                         "another process already joined as this rank",
+                                         "refused"};
+  if (verdict != 0) {
+    throw Error(std::string("bootstrap: the root refused rank ") + std::to_string(config_.rank) +
+                ": " + kWhy[verdict < 6 ? verdict : 5]);
+  }
+}
+
+Bootstrap::~Bootstrap() {
+  for (int s : sockets_) {
+    if (s >= 0) ::close(s);
+  }
+}
+
+void Bootstrap::send_frame(int sock, std::span<const std::byte> data, int peer, Deadline d) {
+  const std::uint64_t len = data.size();
+  send_all(sock, &len, sizeof(len), d, peer);
+  if (len > 0) send_all(sock, data.data(), data.size(), d, peer);
+}
+
+Blob Bootstrap::recv_frame(int sock, int peer, Deadline d) {
+  std::uint64_t len = 0;
+  recv_all(sock, &len, sizeof(len), d, peer);
+  if (len > (1ULL << 32)) throw Error("bootstrap: oversized frame from " + peer_name(peer));
+  Blob b(len);
+  if (len > 0) recv_all(sock, b.data(), b.size(), d, peer);
+  return b;
+}
+
+std::vector<Blob> Bootstrap::allgather(std::span<const std::byte> mine) {
+  const auto n = static_cast<std::size_t>(config_.size);
+  std::vector<Blob> all(n);
+  if (n == 1) {
+    all[0].assign(mine.begin(), mine.end());
+    return all;
+  }
+  const Deadline d = Deadline::after(config_.timeout);
+  if (config_.rank == 0) {
+    all[0].assign(mine.begin(), mine.end());
+    for (std::size_t r = 1; r < n; ++r)
+      all[r] = recv_frame(sockets_[r], static_cast<int>(r), d);
+    for (std::size_t r = 1; r < n; ++r) {
+      for (const Blob& b : all)
+        send_frame(sockets_[r], b, static_cast<int>(r), d);
+    }
+    return all;
+  }
+  send_frame(sockets_[0], mine, 0, d);
+  for (std::size_t r = 0; r < n; ++r)
+    all[r] = recv_frame(sockets_[0], 0, d);
+  return all;
+}
+
+std::vector<Blob> Bootstrap::alltoall(const std::vector<Blob>& to_peer) {
+  const auto n = static_cast<std::size_t>(config_.size);
+  if (to_peer.size() != n) throw Error("bootstrap alltoall: need one blob per rank");
+  if (n == 1) return to_peer;
+  const Deadline d = Deadline::after(config_.timeout);
+  if (config_.rank == 0) {
+    // matrix[i][j]: from rank i to rank j
+    std::vector<std::vector<Blob>> matrix(n);
+    matrix[0] = to_peer;
+    for (std::size_t i = 1; i < n; ++i) {
+      matrix[i].resize(n);
+      for (std::size_t j = 0; j < n; ++j)
+        matrix[i][j] = recv_frame(sockets_[i], static_cast<int>(i), d);
+    }
+    for (std::size_t j = 1; j < n; ++j) {
+      for (std::size_t i = 0; i < n; ++i)
+        send_frame(sockets_[j], matrix[i][j], static_cast<int>(j), d);
+    }
+    std::vector<Blob> mine(n);
+    for (std::size_t i = 0; i < n; ++i)
+      mine[i] = std::move(matrix[i][0]);
+    return mine;
+  }
+  for (const Blob& b : to_peer)
+    send_frame(sockets_[0], b, 0, d);
+  std::vector<Blob> mine(n);
+  for (std::size_t i = 0; i < n; ++i)
+    mine[i] = recv_frame(sockets_[0], 0, d);
+  return mine;
+}
+
+void Bootstrap::barrier() {
+  allgather({});
+}
+
+}  // namespace tw::verbs

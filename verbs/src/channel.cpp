@@ -1,0 +1,248 @@
+// Channel: credit-based slot stream over write_with_imm.
+#include "tilewire/verbs/channel.hpp"
+
+#include <atomic>
+#include <bit>
+#include <cstring>
+#include <string>
+
+namespace tw::verbs {
+namespace {
+
+constexpr std::uint64_t kDataRecvId = 1;    // wr_id of receives posted for slot arrivals
+constexpr std::uint64_t kCreditRecvId = 2;  // wr_id of receives posted for credit messages
+
+std::uint32_t credit_receives(const ChannelConfig& c) {
+  return c.slots / c.batch() + 2;
+}
+
+void post_receives(Endpoint& ep, std::uint64_t wr_id, std::uint32_t count) {
+  for (std::uint32_t i = 0; i < count; ++i) {
+    if (const Status st = ep.post_recv(wr_id, nullptr, 0, 0); st != Status::ok) {
+      throw Error("channel with rank " + std::to_string(ep.peer()) +
+                  ": cannot pre-post receives (" + std::string(status_name(st)) +
+                  "; raise EndpointOptions::recv_depth above " + std::to_string(count) + ")");
+    }
+  }
+}
+
+}  // namespace
+
+void ChannelConfig::validate() const {
+  if (!std::has_single_bit(slots))
+    throw Error("ChannelConfig: slots = " + std::to_string(slots) + " is not a power of two");
+  if (!std::has_single_bit(slot_bytes) || slot_bytes < 64) {
+    throw Error("ChannelConfig: slot_bytes = " + std::to_string(slot_bytes) +
+                " is not a power of two >= 64");
+  }
+  if (batch() > slots) {
+    throw Error("ChannelConfig: credit_batch = " + std::to_string(batch()) +
+                " is larger than slots = " + std::to_string(slots));
+  }
+}
+
+// ---- sender ----------------------------------------------------------------
+
+ChannelSender::ChannelSender(Device& device, Endpoint& endpoint, const ChannelConfig& config)
+    : endpoint_(endpoint), config_(config) {
+  config_.validate();
+  staging_ = device.allocate(std::size_t{config_.slots} * config_.slot_bytes + 64);
+  post_receives(endpoint_, kCreditRecvId, credit_receives(config_));
+}
+
+Blob ChannelSender::blob() const {
+  const std::size_t word = std::size_t{config_.slots} * config_.slot_bytes;
+  const auto b = staging_->remote().slice(word, sizeof(std::uint64_t)).to_bytes();
+  return Blob(b.begin(), b.end());
+}
+
+void ChannelSender::connect(std::span<const std::byte> receiver_blob) {
+  ring_ = RemoteBuffer::from_bytes(receiver_blob);
+  const std::uint64_t want = std::uint64_t{config_.slots} * config_.slot_bytes;
+  if (ring_.length != want) {
+    throw Error("channel to rank " + std::to_string(peer()) + ": receiver's ring is " +
+                std::to_string(ring_.length) + " bytes, this sender expects " +
+                std::to_string(want) + " (both sides must use the same ChannelConfig)");
+  }
+}
+
+std::span<std::byte> ChannelSender::staging() noexcept {
+  const std::size_t slot = (sent_ & (config_.slots - 1)) * config_.slot_bytes;
+  return {staging_->data() + slot + sizeof(SlotHeader), capacity()};
+}
+
+Status ChannelSender::commit(std::uint32_t tag, std::size_t length) noexcept {
+  if (length > capacity()) return Status::too_large;
+  if (!has_credit()) return Status::busy;
+  const std::size_t slot = (sent_ & (config_.slots - 1)) * config_.slot_bytes;
+  const SlotHeader h{sent_, static_cast<std::uint32_t>(length), tag};
+  std::memcpy(staging_->data() + slot, &h, sizeof(h));
+  const Status st =
+      endpoint_.write_with_imm(0, *staging_, slot, sizeof(SlotHeader) + length, ring_, slot,
+                               static_cast<std::uint32_t>(sent_ & ~kCreditBit), false);
+  if (st == Status::ok) ++sent_;
+  return st;
+}
+
+Status ChannelSender::try_send(std::uint32_t tag, std::span<const std::byte> payload) noexcept {
+  if (payload.size() > capacity()) return Status::too_large;
+  if (!has_credit()) return Status::busy;
+  if (!payload.empty()) std::memcpy(staging().data(), payload.data(), payload.size());
+  return commit(tag, payload.size());
+}
+
+void ChannelSender::on_credit() noexcept {
+  const std::size_t word = std::size_t{config_.slots} * config_.slot_bytes;
+  // Written by the peer (NIC or shm copy) before the completion we just saw.
+  const std::uint64_t c =
+      std::atomic_ref<std::uint64_t>(*reinterpret_cast<std::uint64_t*>(staging_->data() + word))
+          .load(std::memory_order_acquire);
+  if (c > consumed_) consumed_ = c;
+}
+
+// ---- receiver --------------------------------------------------------------
+
+ChannelReceiver::ChannelReceiver(Device& device, Endpoint& endpoint, const ChannelConfig& config)
+    : endpoint_(endpoint), config_(config) {
+  config_.validate();
+  ring_ = device.allocate(std::size_t{config_.slots} * config_.slot_bytes + 64);
+  post_receives(endpoint_, kDataRecvId, config_.slots);
+}
+
+Blob ChannelReceiver::blob() const {
+  const auto b =
+      ring_->remote().slice(0, std::uint64_t{config_.slots} * config_.slot_bytes).to_bytes();
+  return Blob(b.begin(), b.end());
+}
+
+void ChannelReceiver::connect(std::span<const std::byte> sender_blob) {
+  credit_word_ = RemoteBuffer::from_bytes(sender_blob);
+  if (credit_word_.length != sizeof(std::uint64_t)) {
+    throw Error("channel from rank " + std::to_string(peer()) + ": the sender's credit word is " +
+                std::to_string(credit_word_.length) + " bytes, expected 8");
+  }
+}
+
+std::optional<Message> ChannelReceiver::peek() const noexcept {
+  if (arrived_ == consumed_) return std::nullopt;
+  const std::byte* slot = ring_->data() + (consumed_ & (config_.slots - 1)) * config_.slot_bytes;
+  SlotHeader h{};
+  std::memcpy(&h, slot, sizeof(h));
+  if (h.seq != consumed_ || h.length > config_.slot_bytes - sizeof(SlotHeader)) {
+    corrupt_ = true;
+    return std::nullopt;
+  }
+  return Message{h.tag, h.seq, {slot + sizeof(SlotHeader), h.length}};
+}
+
+Status ChannelReceiver::release() noexcept {
+  if (arrived_ == consumed_) return Status::out_of_range;
+  ++consumed_;
+  if (consumed_ - credited_ < config_.batch()) return Status::ok;
+  // The counter lives after the ring; written inline, so later increments
+  // cannot race the transfer.
+  const std::size_t word = std::size_t{config_.slots} * config_.slot_bytes;
+  std::memcpy(ring_->data() + word, &consumed_, sizeof(consumed_));
+  const Status st = endpoint_.write_with_imm(
+      0, *ring_, word, sizeof(consumed_), credit_word_, 0,
+      kCreditBit | static_cast<std::uint32_t>(consumed_ & ~kCreditBit), false);
+  if (st == Status::ok) credited_ = consumed_;
+  return st;
+}
+
+// ---- hub -------------------------------------------------------------------
+
+void ChannelHub::attach(ChannelSender& s) {
+  const auto p = static_cast<std::size_t>(s.peer());
+  if (routes_.size() <= p) routes_.resize(p + 1);
+  if (routes_[p].sender != nullptr)
+    throw Error("ChannelHub: two senders to rank " + std::to_string(p));
+  routes_[p].sender = &s;
+  routes_[p].endpoint = &s.endpoint_;
+}
+
+void ChannelHub::attach(ChannelReceiver& r) {
+  const auto p = static_cast<std::size_t>(r.peer());
+  if (routes_.size() <= p) routes_.resize(p + 1);
+  if (routes_[p].receiver != nullptr)
+    throw Error("ChannelHub: two receivers from rank " + std::to_string(p));
+  routes_[p].receiver = &r;
+  routes_[p].endpoint = &r.endpoint_;
+}
+
+Status ChannelHub::handle(std::span<const Completion> batch) noexcept {
+  for (const Completion& c : batch) {
+    if (!c.ok()) {
+      error_ = c;
+      return c.status;
+    }
+    if (c.opcode != Opcode::recv_rdma_with_imm) continue;  // our own signaled writes
+    const auto p = static_cast<std::size_t>(c.peer);
+    Route* r = p < routes_.size() ? &routes_[p] : nullptr;
+    if (r == nullptr || r->endpoint == nullptr) continue;
+    if ((c.imm & kCreditBit) != 0) {
+      if (r->sender != nullptr) r->sender->on_credit();
+      r->endpoint->post_recv(kCreditRecvId, nullptr, 0, 0);
+    } else {
+      if (r->receiver != nullptr) r->receiver->on_data();
+      r->endpoint->post_recv(kDataRecvId, nullptr, 0, 0);
+    }
+  }
+  return Status::ok;
+}
+
+Status ChannelHub::progress() noexcept {
+  Completion batch[32];
+  for (;;) {
+    const int n = cq_.poll(batch);
+    if (n <= 0) return Status::ok;
+    if (const Status st = handle({batch, static_cast<std::size_t>(n)}); st != Status::ok) return st;
+  }
+}
+
+Status ChannelHub::wait(Deadline deadline) noexcept {
+  Completion batch[32];
+  const int n = cq_.wait(batch, deadline);
+  if (n == 0) return Status::timeout;
+  return handle({batch, static_cast<std::size_t>(n)});
+}
+
+namespace {
+[[noreturn]] void fail(const ChannelHub& hub, Status st, const char* what, int peer) {
+  if (st == Status::timeout) {
+    throw Error(std::string("channel ") + what + " rank " + std::to_string(peer) +
+                ": deadline passed (is that rank alive and making progress?)");
+  }
+  throw Error(
+      std::string("channel ") + what + " rank " + std::to_string(peer) + ": " +
+      (hub.error().status != Status::ok ? describe(hub.error()) : std::string(status_name(st))));
+}
+}  // namespace
+
+void ChannelHub::send(ChannelSender& s, std::uint32_t tag, std::span<const std::byte> payload,
+                      Deadline deadline) {
+  if (payload.size() > s.capacity()) {
+    throw Error("channel to rank " + std::to_string(s.peer()) + ": message of " +
+                std::to_string(payload.size()) + " bytes is larger than a slot's " +
+                std::to_string(s.capacity()) + " payload bytes");
+  }
+  for (;;) {
+    if (const Status st = progress(); st != Status::ok) fail(*this, st, "to", s.peer());
+    const Status st = s.try_send(tag, payload);
+    if (st == Status::ok) return;
+    if (st != Status::busy) fail(*this, st, "to", s.peer());
+    if (const Status w = wait(deadline); w != Status::ok) fail(*this, w, "to", s.peer());
+  }
+}
+
+Message ChannelHub::receive(ChannelReceiver& r, Deadline deadline) {
+  for (;;) {
+    if (const Status st = progress(); st != Status::ok) fail(*this, st, "from", r.peer());
+    if (auto m = r.peek()) return *m;
+    if (r.corrupt())
+      throw Error("channel from rank " + std::to_string(r.peer()) + ": slot sequence mismatch");
+    if (const Status w = wait(deadline); w != Status::ok) fail(*this, w, "from", r.peer());
+  }
+}
+
+}  // namespace tw::verbs

@@ -1,0 +1,111 @@
+// tw::Error helpers and the names of data-path statuses.
+#include <infiniband/verbs.h>
+
+#include <cstring>
+#include <string>
+
+#include "tilewire/verbs/completion.hpp"
+#include "tilewire/verbs/error.hpp"
+#include "tilewire/verbs/remote_buffer.hpp"
+
+namespace tw {
+
+void throw_errno(std::string_view call, int err, std::string_view context) {
+  std::string msg(call);
+  msg += " failed";
+  if (!context.empty()) {
+    msg += " ";
+    msg += context;
+  }
+  msg += ": ";
+  msg += std::strerror(err);
+  throw Error(msg);
+}
+
+}  // namespace tw
+
+namespace tw::verbs {
+
+std::string_view status_name(Status s) noexcept {
+  switch (s) {
+    case Status::ok:
+      return "ok";
+    case Status::busy:
+      return "queue full";
+    case Status::out_of_range:
+      return "offset or length outside the region";
+    case Status::too_large:
+      return "payload larger than the receive buffer or slot";
+    case Status::no_receive:
+      return "peer has no receive posted";
+    case Status::bad_key:
+      return "remote key not valid at the peer";
+    case Status::peer_lost:
+      return "peer lost";
+    case Status::remote_error:
+      return "remote operation error";
+    case Status::timeout:
+      return "deadline passed";
+    case Status::flushed:
+      return "flushed after an earlier failure";
+    case Status::error:
+      return "error";
+  }
+  return "unknown status";
+}
+
+namespace {
+std::string_view opcode_name(Opcode op) {
+  switch (op) {
+    case Opcode::write:
+      return "write";
+    case Opcode::write_with_imm:
+      return "write_with_imm";
+    case Opcode::send:
+      return "send";
+    case Opcode::recv:
+      return "receive";
+    case Opcode::recv_rdma_with_imm:
+      return "receive (write_with_imm)";
+    case Opcode::error:
+      return "connection";
+  }
+  return "operation";
+}
+}  // namespace
+
+std::string describe(const Completion& c) {
+  std::string s(opcode_name(c.opcode));
+  s += c.opcode == Opcode::recv || c.opcode == Opcode::recv_rdma_with_imm ? " from rank "
+                                                                          : " to rank ";
+  s += std::to_string(c.peer);
+  if (c.ok()) return s + " ok";
+  s += " failed: ";
+  s += status_name(c.status);
+  switch (c.detail_kind) {
+    case DetailKind::none:
+      break;
+    case DetailKind::errno_value:
+      s += std::string(" (") + std::strerror(c.detail) + ")";
+      break;
+    case DetailKind::verbs_wc_status:
+      s += std::string(" (") + ibv_wc_status_str(static_cast<ibv_wc_status>(c.detail)) + ")";
+      break;
+    case DetailKind::verbs_async_event:
+      s += std::string(" (async event ") +
+           ibv_event_type_str(static_cast<ibv_event_type>(c.detail)) + ")";
+      break;
+  }
+  return s;
+}
+
+RemoteBuffer RemoteBuffer::from_bytes(std::span<const std::byte> in) {
+  if (in.size() != sizeof(RemoteBuffer)) {
+    throw Error("RemoteBuffer::from_bytes: expected 24 bytes, got " + std::to_string(in.size()));
+  }
+  RemoteBuffer b;
+  std::memcpy(&b, in.data(), sizeof(b));
+  return b;
+}
+
+}  // namespace tw::verbs

@@ -1,0 +1,85 @@
+// Parsing of transport URIs.
+#include <charconv>
+#include <cstdlib>
+#include <string>
+
+#include "tilewire/verbs/error.hpp"
+#include "tilewire/verbs/uri.hpp"
+
+namespace tw::verbs {
+
+std::string_view transport_name(Transport t) noexcept {
+  switch (t) {
+    case Transport::ibverbs:
+      return "ibverbs";
+    case Transport::shm:
+      return "shm";
+    case Transport::automatic:
+      return "auto";
+  }
+  return "?";
+}
+
+namespace {
+int parse_number(std::string_view uri, std::string_view part, std::string_view what, int lo,
+                 int hi) {
+  int v = 0;
+  const auto* end = part.data() + part.size();
+  auto [p, ec] = std::from_chars(part.data(), end, v);
+  if (part.empty() || ec != std::errc{} || p != end || v < lo || v > hi) {
+    throw Error("bad transport URI '" + std::string(uri) + "': " + std::string(what) + " '" +
+                std::string(part) + "' is not a number in " + std::to_string(lo) + ".." +
+                std::to_string(hi));
+  }
+  return v;
+}
+}  // namespace
+
+Uri Uri::parse(std::string_view text) {
+  Uri u;
+  if (text == "shm") {
+    u.transport = Transport::shm;
+    return u;
+  }
+  if (text == "auto") return u;
+  constexpr std::string_view kPrefix = "ibverbs";
+  if (text.substr(0, kPrefix.size()) != kPrefix ||
+      (text.size() > kPrefix.size() && text[kPrefix.size()] != ':')) {
+    throw Error("bad transport URI '" + std::string(text) +
+                "': expected 'shm', 'auto' or 'ibverbs:<device>[:<port>[:<gid-index>]]'");
+  }
+  u.transport = Transport::ibverbs;
+  std::string_view rest = text.size() > kPrefix.size() ? text.substr(kPrefix.size() + 1) : "";
+  auto next = [&rest]() {
+    const auto colon = rest.find(':');
+    std::string_view part = rest.substr(0, colon);
+    rest = colon == std::string_view::npos ? std::string_view{} : rest.substr(colon + 1);
+    return part;
+  };
+  const bool has_port = rest.find(':') != std::string_view::npos;
+  u.device = std::string(next());
+  if (has_port) {
+    const bool has_gid = rest.find(':') != std::string_view::npos;
+    u.port = static_cast<std::uint8_t>(parse_number(text, next(), "port", 1, 255));
+    if (has_gid) u.gid_index = parse_number(text, next(), "GID index", 0, 65535);
+    if (!rest.empty()) {
+      throw Error("bad transport URI '" + std::string(text) + "': unexpected '" +
+                  std::string(rest) + "' after the GID index");
+    }
+  }
+  return u;
+}
+
+std::string Uri::to_string() const {
+  if (transport != Transport::ibverbs) return std::string(transport_name(transport));
+  std::string s = "ibverbs:" + device + ":" + std::to_string(port);
+  if (gid_index) s += ":" + std::to_string(*gid_index);
+  return s;
+}
+
+std::string default_transport_uri() {
+  const char* env = std::getenv("TW_TRANSPORT");
+  return env != nullptr && *env != '\0' ? std::string(env) : std::string("auto");
+}
+
+}  // namespace tw::verbs
