@@ -74,7 +74,10 @@ int main(int argc, char** argv) {
   app.add_option("-n,--iters", iters, "measured iterations per size");
   app.add_option("--warmup", warmup, "iterations run first and dropped");
   app.add_flag("-a,--all", all, "all sizes 2 B .. 8 MiB");
-  app.add_option("-d,--device", uri, "transport URI (default: TW_TRANSPORT, else auto)");
+  app.add_option("-d,--device", uri,
+                 "transport URI (default: TW_TRANSPORT, else auto); a comma-separated list gives "
+                 "rank r the r-th, "
+                 "e.g. ibverbs:rxe0,ibverbs:rxe1");
   app.add_flag("--bw", bw, "unidirectional bandwidth instead of latency");
   app.add_option("--window", window,
                  "bandwidth: outstanding writes (send queue depth, as perftest -t)");
@@ -92,6 +95,9 @@ int main(int argc, char** argv) {
       return 2;
     }
     Bootstrap boot(cfg);
+    if (const auto comma = uri.find(','); comma != std::string::npos) {
+      uri = cfg.rank == 0 ? uri.substr(0, comma) : uri.substr(comma + 1);
+    }
     auto dev = Device::open(uri, DeviceOptions{cfg.rank, cfg.job_key});
     auto cq = dev->create_completion_queue(4096);
     // Two processes on two cores: spinning is the right wait. Oversubscribed

@@ -8,3 +8,20 @@ target_link_libraries(tw_test_support PUBLIC tilewire::verbs GTest::gtest PRIVAT
 add_executable(tw_tests_verbs test_uri_probe.cpp test_bootstrap.cpp test_transport.cpp test_channel.cpp)
 target_link_libraries(tw_tests_verbs PRIVATE tw_test_support tilewire::verbs tilewire::compositor GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_verbs DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "verbs;host")
+
+# The soft-RoCE suite: the ibverbs backend on rxe devices inside a qemu guest
+# (tools/softroce-vm). A guest that fails to boot fails the test.
+set(TW_SOFTROCE_RUN ${PROJECT_SOURCE_DIR}/tools/softroce-vm/run)
+foreach(mode two-devices loopback)
+  add_test(NAME softroce.${mode}
+           COMMAND ${TW_SOFTROCE_RUN} -s 3 -m 1024 -t 500 -C ${CMAKE_BINARY_DIR}
+                   -- ${CMAKE_CURRENT_SOURCE_DIR}/softroce/suite.sh ${mode} ${CMAKE_BINARY_DIR})
+  set_tests_properties(softroce.${mode} PROPERTIES LABELS "softroce" TIMEOUT 560)
+endforeach()
+# The harness's own failure paths, on the host.
+add_test(NAME softroce.harness.no_kernel
+         COMMAND ${CMAKE_COMMAND} -E env TW_SOFTROCE_KERNEL=/nonexistent/vmlinuz-0.0 ${TW_SOFTROCE_RUN} true)
+set_tests_properties(softroce.harness.no_kernel PROPERTIES LABELS "softroce-harness;host"
+                     PASS_REGULAR_EXPRESSION "no kernel with rdma_rxe found")
+add_test(NAME softroce.harness.timeout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/softroce/expect-timeout.sh ${TW_SOFTROCE_RUN})
+set_tests_properties(softroce.harness.timeout PROPERTIES LABELS "softroce-harness;host" TIMEOUT 120)

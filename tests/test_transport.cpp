@@ -63,7 +63,9 @@ TEST(Transport, WritesOfEverySizeAtUnalignedOffsets) {
         EXPECT_EQ(got.opcode, Opcode::recv_rdma_with_imm);
         ASSERT_TRUE(got.has_imm);
         EXPECT_EQ(got.imm, k);
-        EXPECT_EQ(got.byte_len, n);
+        // A write longer than one message is split; byte_len counts the last piece.
+        const std::size_t max = ctx.device->limits().max_message;
+        EXPECT_EQ(got.byte_len, n <= max ? n : (n - 1) % max + 1);
         EXPECT_EQ(got.peer, 0);
         std::size_t bad = 0;
         for (std::size_t i = 0; i < n; ++i)

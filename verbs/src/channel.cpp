@@ -11,6 +11,7 @@ namespace {
 
 constexpr std::uint64_t kDataRecvId = 1;    // wr_id of receives posted for slot arrivals
 constexpr std::uint64_t kCreditRecvId = 2;  // wr_id of receives posted for credit messages
+constexpr std::uint64_t kProbeWrId = 3;     // wr_id of liveness probes
 
 std::uint32_t credit_receives(const ChannelConfig& c) {
   return c.slots / c.batch() + 2;
@@ -207,7 +208,28 @@ Status ChannelHub::wait(Deadline deadline) noexcept {
   return handle({batch, static_cast<std::size_t>(n)});
 }
 
+Status ChannelHub::probe(ChannelSender& s) noexcept {
+  return s.endpoint_.write(kProbeWrId, *s.staging_, 0, 0, s.ring_, 0, true);
+}
+
+Status ChannelHub::probe(ChannelReceiver& r) noexcept {
+  return r.endpoint_.write(kProbeWrId, *r.ring_, 0, 0, r.credit_word_, 0, true);
+}
+
 namespace {
+// Waits up to the deadline in probe intervals, probing the peer after each
+// interval without a completion.
+template <typename Side>
+Status wait_probing(ChannelHub& hub, Side& side, Deadline deadline) {
+  for (;;) {
+    const Deadline slice = Deadline::after(kProbeInterval);
+    const Status st = hub.wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
+    if (st != Status::timeout || deadline.expired()) return st;
+    const Status p = hub.probe(side);
+    if (p != Status::ok && p != Status::busy) return p;
+  }
+}
+
 [[noreturn]] void fail(const ChannelHub& hub, Status st, const char* what, int peer) {
   if (st == Status::timeout) {
     throw Error(std::string("channel ") + what + " rank " + std::to_string(peer) +
@@ -231,7 +253,8 @@ void ChannelHub::send(ChannelSender& s, std::uint32_t tag, std::span<const std::
     const Status st = s.try_send(tag, payload);
     if (st == Status::ok) return;
     if (st != Status::busy) fail(*this, st, "to", s.peer());
-    if (const Status w = wait(deadline); w != Status::ok) fail(*this, w, "to", s.peer());
+    if (const Status w = wait_probing(*this, s, deadline); w != Status::ok)
+      fail(*this, w, "to", s.peer());
   }
 }
 
@@ -241,7 +264,8 @@ Message ChannelHub::receive(ChannelReceiver& r, Deadline deadline) {
     if (auto m = r.peek()) return *m;
     if (r.corrupt())
       throw Error("channel from rank " + std::to_string(r.peer()) + ": slot sequence mismatch");
-    if (const Status w = wait(deadline); w != Status::ok) fail(*this, w, "from", r.peer());
+    if (const Status w = wait_probing(*this, r, deadline); w != Status::ok)
+      fail(*this, w, "from", r.peer());
   }
 }
 

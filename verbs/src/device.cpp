@@ -30,7 +30,7 @@ std::unique_ptr<Device> Device::open(std::string_view uri_text, const DeviceOpti
   const IbverbsProbe probe = probe_ibverbs();
   for (const RdmaDeviceInfo& d : probe.devices) {
     for (const PortInfo& p : d.ports) {
-      if (p.state != "ACTIVE") continue;
+      if (!p.active) continue;
       Uri chosen;
       chosen.transport = Transport::ibverbs;
       chosen.device = d.name;

@@ -141,6 +141,13 @@ class IbvMemoryRegion final : public MemoryRegion {
 class IbvCompletionQueue final : public CompletionQueue {
  public:
   IbvCompletionQueue(IbvDevice& dev, int depth);
+  // ibv_destroy_cq blocks until every event taken from the channel has been
+  // acknowledged, and acks are batched: flush them first.
+  ~IbvCompletionQueue() override {
+    if (unacked_events_ > 0) ibv_ack_cq_events(cq_.get(), unacked_events_);
+  }
+  IbvCompletionQueue(const IbvCompletionQueue&) = delete;
+  IbvCompletionQueue& operator=(const IbvCompletionQueue&) = delete;
   int poll(std::span<Completion> out) noexcept override;
   int wait(std::span<Completion> out, Deadline deadline) noexcept override;
   ibv_cq* cq() const noexcept { return cq_.get(); }

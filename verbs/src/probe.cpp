@@ -73,6 +73,7 @@ IbverbsProbe probe_ibverbs() {
       PortInfo p;
       p.port = port;
       p.state = port_state(pa.state);
+      p.active = pa.state == IBV_PORT_ACTIVE;
       p.active_mtu = 128U << pa.active_mtu;
       p.link_layer = pa.link_layer == IBV_LINK_LAYER_ETHERNET ? "Ethernet" : "InfiniBand";
       p.lid = pa.lid;

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <algorithm>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -44,6 +45,10 @@ struct SlotHeader {
 static_assert(sizeof(SlotHeader) == 16);
 
 inline constexpr std::uint32_t kCreditBit = 0x8000'0000U;
+// 250 ms: well above a round trip under software emulation (~20 us), short
+// enough that a dead peer (RC retry-exceeded after ~0.5 s) is named in about
+// a second.
+inline constexpr std::chrono::milliseconds kProbeInterval{250};
 
 class ChannelHub;
 
@@ -138,7 +143,14 @@ class ChannelHub {
   // The completion that failed, for the caller's error message.
   const Completion& error() const noexcept { return error_; }
 
+  // Liveness probe: a zero-byte signaled write to the peer. On RC a peer
+  // whose process died fails it with retry-exceeded; a channel that only
+  // waits for credit has nothing else in flight that could fail.
+  Status probe(ChannelSender& s) noexcept;
+  Status probe(ChannelReceiver& r) noexcept;
+
   // Blocking helpers for simple users; they throw tw::Error naming the peer.
+  // They probe the peer every kProbeInterval without progress.
   void send(ChannelSender& s, std::uint32_t tag, std::span<const std::byte> payload,
             Deadline deadline);
   Message receive(ChannelReceiver& r, Deadline deadline);

@@ -21,10 +21,12 @@ enum class Opcode : std::uint8_t {
 enum class DetailKind : std::uint8_t { none, errno_value, verbs_wc_status, verbs_async_event };
 
 struct Completion {
-  std::uint64_t wr_id = 0;     // caller's id of the work request
-  std::uint32_t byte_len = 0;  // bytes received (receive side)
-  std::uint32_t imm = 0;       // immediate data, host order (when has_imm)
-  std::int32_t peer = -1;      // rank at the other end of the endpoint
+  std::uint64_t wr_id = 0;  // caller's id of the work request
+  // Bytes received (receive side). For a write_with_imm longer than the
+  // device's max_message, which is split, it counts only the last piece.
+  std::uint32_t byte_len = 0;
+  std::uint32_t imm = 0;   // immediate data, host order (when has_imm)
+  std::int32_t peer = -1;  // rank at the other end of the endpoint
   Opcode opcode = Opcode::error;
   Status status = Status::ok;
   bool has_imm = false;

@@ -16,7 +16,8 @@ struct GidEntry {
 
 struct PortInfo {
   int port = 1;
-  std::string state;             // "ACTIVE", "DOWN", ...
+  std::string state;             // rdma-core's text: "active", "down", ...
+  bool active = false;           // state is IBV_PORT_ACTIVE
   std::uint32_t active_mtu = 0;  // bytes
   std::string link_layer;        // "Ethernet" or "InfiniBand"
   std::uint16_t lid = 0;

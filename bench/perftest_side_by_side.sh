@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# perftest beside tw-pingpong, in one soft-RoCE guest, on the same two rxe
+# devices (rxe1 -> rxe0 across the veth), same sizes and iteration counts:
+# ib_write_lat vs tw-pingpong latency (2 B), ib_write_bw vs tw-pingpong --bw
+# (64 KiB). Prints both reports one under the other, then the ratios.
+#
+#   bench/perftest_side_by_side.sh [BUILD_DIR] [ROUNDS]     (on the host)
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+build=$(cd "${1:-$here/../build/default}" && pwd)
+rounds=${2:-3}
+if [ -z "${TW_GUEST_DEVS:-}" ]; then
+  exec "$here/../tools/softroce-vm/run" -s 4 -m 1024 -t 900 -C "$build" -- "$here/perftest_side_by_side.sh" "$build" "$rounds"
+fi
+
+lat_size=2 bw_size=65536 iters=1000
+d0=$TW_GUEST_RXE0 d1=$TW_GUEST_RXE1 g0=$TW_GUEST_GID0 g1=$TW_GUEST_GID1 ip0=$TW_GUEST_IP0
+run_pair() {  # server args / client args: perftest over the veth
+  "$@" -d "$d0" -x "$g0" > /tmp/server.out 2>&1 &
+  local spid=$!
+  local n
+  for n in {1..100}; do ss -ltn 2>/dev/null | grep -q ':18515 ' && break; sleep 0.1; done
+  "$@" -d "$d1" -x "$g1" "$ip0" > /tmp/client.out 2>&1
+  wait $spid
+  cat /tmp/client.out
+}
+tw() { "$build/tools/tw-run" -n 2 "$build/bench/tw-pingpong" -d "ibverbs:$d0,ibverbs:$d1" "$@" 2>/dev/null | sed 's/^\[0\] //'; }
+
+declare -a pl tl pb tb
+for r in $(seq 1 "$rounds"); do
+  echo "=== round $r of $rounds: latency, $lat_size B, $iters iterations"
+  out=$(run_pair ib_write_lat -s $lat_size -n $iters -F); echo "$out"
+  pl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
+  out=$(tw -s $lat_size -n $iters); echo "$out"
+  tl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
+  echo "=== round $r of $rounds: bandwidth, $bw_size B, $iters iterations"
+  out=$(run_pair ib_write_bw -s $bw_size -n $iters -F --report_gbits=false); echo "$out"
+  pb+=("$(awk -v s=$bw_size '$1==s && NF>=4 {print $4}' <<<"$out" | tail -1)")
+  out=$(tw --bw -s $bw_size -n $iters); echo "$out"
+  tb+=("$(awk -v s=$bw_size '$1==s && NF>=3 {print $3}' <<<"$out" | tail -1)")
+done
+median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
+mpl=$(median "${pl[@]}") mtl=$(median "${tl[@]}") mpb=$(median "${pb[@]}") mtb=$(median "${tb[@]}")
+echo "=== summary (medians of $rounds interleaved rounds; $d1 -> $d0 across the veth)"
+printf '%-34s %12s %12s %8s\n' "" perftest tw-pingpong ratio
+printf '%-34s %12s %12s %8.3f\n' "write latency $lat_size B t_typical [us]" "$mpl" "$mtl" "$(awk -v a="$mtl" -v b="$mpl" 'BEGIN{print a/b}')"
+printf '%-34s %12s %12s %8.3f\n' "write bandwidth $bw_size B [MB/s]" "$mpb" "$mtb" "$(awk -v a="$mtb" -v b="$mpb" 'BEGIN{print a/b}')"
+echo "per round: perftest lat ${pl[*]} | tw lat ${tl[*]} | perftest bw ${pb[*]} | tw bw ${tb[*]}"

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The soft-RoCE suite, run inside the guest (tools/softroce-vm/run):
+#   suite.sh two-devices BUILD_DIR   # one rank per rxe device, across the veth
+#   suite.sh loopback BUILD_DIR      # every rank on rxe0 (rxe's internal loopback)
+# Runs the transport tests against ibverbs with iteration counts scaled down
+# for software emulation (about 55x slower SIMD, 40 ms per process start).
+set -euo pipefail
+mode=$1
+build=$2
+case "$mode" in
+  two-devices) export TW_TEST_TRANSPORT=ibverbs:${TW_GUEST_RXE0:-rxe0},ibverbs:${TW_GUEST_RXE1:-rxe1} ;;
+  loopback) export TW_TEST_TRANSPORT=ibverbs:${TW_GUEST_RXE0:-rxe0} ;;
+  *) echo "suite.sh: unknown mode $mode" >&2; exit 2 ;;
+esac
+export TW_TEST_SCALE=0.01 GTEST_COLOR=no
+# The device-facing tests: probe, every transport and channel test.
+"$build/tests/tw_tests_verbs" --gtest_filter='Probe.*:Device.*:Transport.*:Channel.*'
+# Device open by name and by auto, with the GID chosen automatically.
+"$build/tools/tw-info" --json > /tmp/tw-info.json
+grep -q '"available":true' /tmp/tw-info.json || { echo "tw-info sees no RDMA device in the guest" >&2; exit 1; }
+grep -q '"auto":"ibverbs:' /tmp/tw-info.json || { echo "auto did not choose ibverbs in the guest:" >&2; cat /tmp/tw-info.json >&2; exit 1; }
+echo "softroce suite ($mode): passed"
