@@ -17,3 +17,13 @@ if(TW_WITH_MPI)
   target_link_libraries(mpi_pingpong PRIVATE tw_bench_common tw_tools_common MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
 endif()
 install(TARGETS tw-pingpong)
+
+# Compositor throughput beside pixman, memcpy, a triad and the compiler's
+# auto-vectorised loop (that one TU is built for this CPU on purpose).
+add_executable(compositor_bench compositor_bench.cpp compositor_baseline.cpp)
+set_source_files_properties(compositor_baseline.cpp PROPERTIES COMPILE_OPTIONS "-O3;-march=native")
+target_link_libraries(compositor_bench PRIVATE tilewire::compositor benchmark::benchmark tw_build_flags)
+if(PIXMAN_FOUND)
+  target_compile_definitions(compositor_bench PRIVATE TW_HAVE_PIXMAN)
+  target_link_libraries(compositor_bench PRIVATE PkgConfig::PIXMAN)
+endif()

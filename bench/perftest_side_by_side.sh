@@ -34,7 +34,7 @@ for r in $(seq 1 "$rounds"); do
   out=$(tw -s $lat_size -n $iters); echo "$out"
   tl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
   echo "=== round $r of $rounds: bandwidth, $bw_size B, $iters iterations"
-  out=$(run_pair ib_write_bw -s $bw_size -n $iters -F --report_gbits=false); echo "$out"
+  out=$(run_pair ib_write_bw -s $bw_size -n $iters -F); echo "$out"
   pb+=("$(awk -v s=$bw_size '$1==s && NF>=4 {print $4}' <<<"$out" | tail -1)")
   out=$(tw --bw -s $bw_size -n $iters); echo "$out"
   tb+=("$(awk -v s=$bw_size '$1==s && NF>=3 {print $3}' <<<"$out" | tail -1)")

@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
   std::size_t iters = 1000;
   std::size_t warmup = 100;
   std::uint32_t window = 128;
-  bool all = false, bw = false, json = false;
+  bool all = false, bw = false, json = false, imm = false;
   std::string uri;
   double spin_us = -1;
   app.add_option("-s,--size", size, "message size in bytes (default 2, as ib_write_lat)");
@@ -79,6 +79,10 @@ int main(int argc, char** argv) {
                  "rank r the r-th, "
                  "e.g. ibverbs:rxe0,ibverbs:rxe1");
   app.add_flag("--bw", bw, "unidirectional bandwidth instead of latency");
+  app.add_flag("--imm", imm,
+               "latency with write_with_imm and a receive completion per message (default: plain "
+               "writes, the "
+               "receiver polls the last byte, as ib_write_lat does)");
   app.add_option("--window", window,
                  "bandwidth: outstanding writes (send queue depth, as perftest -t)");
   app.add_option("--spin-us", spin_us,
@@ -114,7 +118,9 @@ int main(int argc, char** argv) {
     std::size_t max_size = 0;
     for (auto s : sizes)
       max_size = std::max(max_size, s);
-    auto mr = dev->allocate(max_size + 64);
+    // [0, rx): what we send; [rx, 2 rx): where the peer writes.
+    const std::size_t rx = (max_size + 4095) / 4096 * 4096;
+    auto mr = dev->allocate(2 * rx);
     for (std::uint32_t i = 0; i < kRecvDepth; ++i)
       ep.post_recv(0, nullptr, 0, 0);
     const auto rb = mr->remote().to_bytes();
@@ -132,8 +138,9 @@ int main(int argc, char** argv) {
 
     tw::bench::RunInfo info;
     info.program = "tw-pingpong";
-    info.test = bw ? "RDMA_Write bandwidth (unidirectional)"
-                   : "RDMA_Write_With_Imm latency (half round trip)";
+    info.test = bw    ? "RDMA_Write bandwidth (unidirectional)"
+                : imm ? "RDMA_Write_With_Imm latency, receive completions (half round trip)"
+                      : "RDMA_Write latency, polling the last byte (half round trip)";
     info.transport = std::string(transport_name(dev->transport()));
     info.device = dev->describe();
     info.mtu = dev->limits().mtu != 0 ? std::to_string(dev->limits().mtu) : "- (shared memory)";
@@ -155,6 +162,44 @@ int main(int argc, char** argv) {
       boot.barrier();
       std::vector<double> samples;
       samples.reserve(iters + warmup);
+      if (!bw && !imm) {
+        // ib_write_lat's method: the last byte of each message carries a
+        // stamp; the receiver spins on it in its own memory.
+        volatile std::byte* flag = mr->data() + rx + s - 1;
+        std::byte* stamp = mr->data() + s - 1;
+        const std::int64_t give_up = tw::now_ns() + std::chrono::nanoseconds(kTimeout).count();
+        auto await = [&](std::byte want) {
+          for (unsigned n = 1; *flag != want; ++n) {
+            if ((n & 0xffff) == 0 && tw::now_ns() > give_up) {
+              throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(1 - cfg.rank) +
+                              " within " + std::to_string(kTimeout.count()) + " s");
+            }
+          }
+        };
+        for (std::size_t i = 0; i < iters + warmup; ++i) {
+          const auto want = static_cast<std::byte>(i % 255 + 1);
+          if (cfg.rank == 0) {
+            const std::int64_t t0 = tw::now_ns();
+            *stamp = want;
+            post_write(*cq, ep, *mr, s, peer.slice(rx, s), false, 0);
+            await(want);
+            samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
+          } else {
+            await(want);
+            *stamp = want;
+            post_write(*cq, ep, *mr, s, peer.slice(rx, s), false, 0);
+          }
+        }
+        if (report) {
+          const auto st = tw::bench::summarize(samples, warmup);
+          if (json) {
+            tw::bench::json_latency_row(w, s, iters, st);
+          } else {
+            tw::bench::print_latency_row(s, iters, st);
+          }
+        }
+        continue;
+      }
       if (!bw) {
         for (std::size_t i = 0; i < iters + warmup; ++i) {
           if (cfg.rank == 0) {

@@ -1,5 +1,7 @@
-# compositor/: pixel formats, operators, SIMD kernels (tilewire::compositor). Depends on nothing in tilewire.
+# compositor/: pixel formats, operators, SIMD kernels, float64 reference
+# (tilewire::compositor). Depends on nothing in tilewire.
 tw_add_layer(compositor
-  SOURCES src/simd.cpp
-  PUBLIC_DEPS
+  SOURCES src/simd.cpp src/kernels_rgba8.cpp src/kernels_wide.cpp src/reference.cpp src/precision.cpp
   PRIVATE_DEPS hwy::hwy)
+# The kernels are the hot path: build them at -O3 whatever the preset says.
+set_source_files_properties(src/kernels_rgba8.cpp src/kernels_wide.cpp PROPERTIES COMPILE_OPTIONS "-O3")

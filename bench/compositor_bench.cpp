@@ -1,0 +1,212 @@
+// Compositor throughput (Google Benchmark): every kernel and format in cache
+// (one 256x256 tile) and out of cache (1280x1024 and 3840x2160 frames), with
+// pixman's PIXMAN_OP_OVER on a8r8g8b8, memcpy, a STREAM-like triad and the
+// auto-vectorised scalar loop in the same binary and run. Counters: Mpx/s and
+// GB/s of the bytes each kernel must move per pixel.
+#include <benchmark/benchmark.h>
+
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/simd.hpp"
+#ifdef TW_HAVE_PIXMAN
+#include <pixman.h>
+#endif
+
+namespace tw::bench {
+void over_rgba8_autovec(std::uint8_t* d, const std::uint8_t* s, std::size_t n);
+void triad(float* a, const float* b, const float* c, float k, std::size_t n);
+}  // namespace tw::bench
+
+namespace {
+
+using namespace tw::compositor;
+
+template <typename T>
+std::vector<T> premultiplied(std::size_t pixels, unsigned seed, double max) {
+  std::mt19937 rng(seed);
+  std::vector<T> v(4 * pixels);
+  for (std::size_t i = 0; i < pixels; ++i) {
+    const double a = (rng() % 1000) / 999.0;
+    for (int c = 0; c < 3; ++c)
+      v[4 * i + c] = static_cast<T>(a * (rng() % 1000) / 999.0 * max);
+    v[4 * i + 3] = static_cast<T>(a * max);
+  }
+  return v;
+}
+
+void counters(benchmark::State& st, std::size_t pixels, double bytes_per_pixel) {
+  const double px = static_cast<double>(pixels) * static_cast<double>(st.iterations());
+  st.counters["Mpx/s"] = benchmark::Counter(px / 1e6, benchmark::Counter::kIsRate);
+  st.counters["GB/s"] = benchmark::Counter(px * bytes_per_pixel / 1e9, benchmark::Counter::kIsRate);
+}
+
+std::size_t pixels_of(const benchmark::State& st) {
+  return static_cast<std::size_t>(st.range(0) * st.range(1));
+}
+
+using Rgba8Kernel = void (*)(std::uint8_t*, const std::uint8_t*, std::size_t, KernelLevel) noexcept;
+
+void BM_rgba8(benchmark::State& st, Rgba8Kernel kernel, KernelLevel level) {
+  const std::size_t n = pixels_of(st);
+  auto s = premultiplied<std::uint8_t>(n, 1, 255);
+  auto d = premultiplied<std::uint8_t>(n, 2, 255);
+  for (auto _ : st) {
+    kernel(d.data(), s.data(), n, level);
+    benchmark::DoNotOptimize(d.data());
+  }
+  counters(st, n, 12);
+  st.SetLabel(std::string(kernel_level_name(level)));
+}
+
+// Front-to-back under onto an opaque destination: every pixel is skipped
+// (early termination); the rate shows what the skip saves.
+void BM_under_rgba8_opaque_dst(benchmark::State& st) {
+  const std::size_t n = pixels_of(st);
+  auto s = premultiplied<std::uint8_t>(n, 1, 255);
+  std::vector<std::uint8_t> d(4 * n, 255);
+  for (auto _ : st) {
+    under_rgba8(d.data(), s.data(), n);
+    benchmark::DoNotOptimize(d.data());
+  }
+  counters(st, n, 4);  // only dst is read
+}
+
+void BM_over_rgba16(benchmark::State& st) {
+  const std::size_t n = pixels_of(st);
+  auto s = premultiplied<std::uint16_t>(n, 1, 65535);
+  auto d = premultiplied<std::uint16_t>(n, 2, 65535);
+  for (auto _ : st) {
+    over_rgba16(d.data(), s.data(), n);
+    benchmark::DoNotOptimize(d.data());
+  }
+  counters(st, n, 24);
+}
+
+void BM_over_rgba32f(benchmark::State& st, bool denormal) {
+  const std::size_t n = pixels_of(st);
+  auto s = premultiplied<float>(n, 1, 1.0);
+  auto d = premultiplied<float>(n, 2, 1.0);
+  if (denormal) {
+    for (auto& v : s)
+      v *= 1e-39F;  // below FLT_MIN: denormal inputs
+    for (auto& v : d)
+      v *= 1e-39F;
+  }
+  for (auto _ : st) {
+    over_rgba32f(d.data(), s.data(), n);
+    benchmark::DoNotOptimize(d.data());
+  }
+  counters(st, n, 48);
+  st.SetLabel(denormal ? "denormal inputs" : "normal inputs");
+}
+
+void BM_depth_rgba8(benchmark::State& st) {
+  const std::size_t n = pixels_of(st);
+  auto s = premultiplied<std::uint8_t>(n, 1, 255);
+  auto d = premultiplied<std::uint8_t>(n, 2, 255);
+  std::mt19937 rng(5);
+  std::vector<float> sz(n), dz(n);
+  for (auto& z : sz)
+    z = static_cast<float>(rng() % 1000);
+  for (auto& z : dz)
+    z = static_cast<float>(rng() % 1000);
+  for (auto _ : st) {
+    depth_rgba8(d.data(), dz.data(), s.data(), sz.data(), n);
+    benchmark::DoNotOptimize(d.data());
+  }
+  counters(st, n, 20);  // colour 4+4+4, depth 4+4
+}
+
+void BM_autovec_over_rgba8(benchmark::State& st) {
+  const std::size_t n = pixels_of(st);
+  auto s = premultiplied<std::uint8_t>(n, 1, 255);
+  auto d = premultiplied<std::uint8_t>(n, 2, 255);
+  for (auto _ : st) {
+    tw::bench::over_rgba8_autovec(d.data(), s.data(), n);
+    benchmark::DoNotOptimize(d.data());
+  }
+  counters(st, n, 12);
+  st.SetLabel("plain loop, -O3 -march=native");
+}
+
+void BM_memcpy(benchmark::State& st) {
+  const std::size_t n = pixels_of(st);
+  std::vector<std::uint8_t> a(4 * n, 1), b(4 * n, 2);
+  for (auto _ : st) {
+    std::memcpy(a.data(), b.data(), 4 * n);
+    benchmark::DoNotOptimize(a.data());
+  }
+  counters(st, n, 8);
+}
+
+void BM_triad(benchmark::State& st) {
+  const std::size_t n = pixels_of(st);  // one float per RGBA8 pixel: 12 bytes per pixel
+  std::vector<float> a(n), b(n, 1.0F), c(n, 2.0F);
+  for (auto _ : st) {
+    tw::bench::triad(a.data(), b.data(), c.data(), 0.5F, n);
+    benchmark::DoNotOptimize(a.data());
+  }
+  counters(st, n, 12);
+}
+
+#ifdef TW_HAVE_PIXMAN
+void BM_pixman_over(benchmark::State& st) {
+  const int w = static_cast<int>(st.range(0)), h = static_cast<int>(st.range(1));
+  const std::size_t n = pixels_of(st);
+  auto s = premultiplied<std::uint8_t>(n, 1, 255);
+  auto d = premultiplied<std::uint8_t>(n, 2, 255);
+  pixman_image_t* src = pixman_image_create_bits(PIXMAN_a8r8g8b8, w, h,
+                                                 reinterpret_cast<std::uint32_t*>(s.data()), w * 4);
+  pixman_image_t* dst = pixman_image_create_bits(PIXMAN_a8r8g8b8, w, h,
+                                                 reinterpret_cast<std::uint32_t*>(d.data()), w * 4);
+  for (auto _ : st) {
+    pixman_image_composite32(PIXMAN_OP_OVER, src, nullptr, dst, 0, 0, 0, 0, 0, 0, w, h);
+    benchmark::DoNotOptimize(d.data());
+  }
+  pixman_image_unref(src);
+  pixman_image_unref(dst);
+  counters(st, n, 12);
+}
+#endif
+
+void sizes(benchmark::internal::Benchmark* b) {
+  b->Args({256, 256})
+      ->Args({1280, 1024})
+      ->Args({3840, 2160})
+      ->ArgNames({"w", "h"})
+      ->Unit(benchmark::kMicrosecond);
+}
+
+BENCHMARK_CAPTURE(BM_rgba8, over_scalar, over_rgba8, KernelLevel::scalar)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_rgba8, over_avx2, over_rgba8, KernelLevel::avx2)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_rgba8, over_best, over_rgba8, KernelLevel::best)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_rgba8, under_best, under_rgba8, KernelLevel::best)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_rgba8, max_best, max_rgba8, KernelLevel::best)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_rgba8, add_best, add_rgba8, KernelLevel::best)->Apply(sizes);
+BENCHMARK(BM_under_rgba8_opaque_dst)->Apply(sizes);
+BENCHMARK(BM_depth_rgba8)->Apply(sizes);
+BENCHMARK(BM_over_rgba16)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_over_rgba32f, normal, false)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_over_rgba32f, denormal, true)->Apply(sizes);
+BENCHMARK(BM_autovec_over_rgba8)->Apply(sizes);
+BENCHMARK(BM_memcpy)->Apply(sizes);
+BENCHMARK(BM_triad)->Apply(sizes);
+#ifdef TW_HAVE_PIXMAN
+BENCHMARK(BM_pixman_over)->Apply(sizes);
+#endif
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::AddCustomContext("tilewire.kernel_level",
+                              std::string(kernel_level_name(best_kernel_level())));
+  benchmark::AddCustomContext("tilewire.simd_level", simd_level());
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,0 +1,71 @@
+// Compositing kernels: one call composites `n` pixels of `src` into `dst`.
+//
+// Integer formats use exactly rounded products (x * y / max rounded to
+// nearest, as pixman's MUL_UN8), and the SIMD kernels are bit-exact with the
+// scalar reference. Premultiplied pixels with a channel above alpha are not
+// valid input; the kernels still define the result: every channel sum
+// saturates at the format's maximum (so alpha 0 with colour adds the colour,
+// as a "glow" would).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+#include "tilewire/compositor/pixel.hpp"
+
+namespace tw::compositor {
+
+// Which implementation runs: `best` picks by CPU at first use.
+enum class KernelLevel : std::uint8_t { scalar, avx2, avx512bw, best };
+KernelLevel best_kernel_level() noexcept;
+std::string_view kernel_level_name(KernelLevel l) noexcept;
+
+// RGBA8, interleaved R,G,B,A bytes.
+void over_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
+                KernelLevel l = KernelLevel::best) noexcept;
+void under_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
+                 KernelLevel l = KernelLevel::best) noexcept;
+void max_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
+               KernelLevel l = KernelLevel::best) noexcept;
+void add_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
+               KernelLevel l = KernelLevel::best) noexcept;
+
+// RGBA16 and RGBA32F (the compiler vectorises these for the running CPU).
+void over_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
+void under_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
+void over_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
+void under_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
+
+// Depth: colour and depth of the nearer surface win. NaN depth is "no
+// surface" (never wins), +inf is background. On equal depth dst is kept:
+// pipelines run in priority order (height, then rank), so the earlier layer
+// holds the tie, the same on every rank.
+void depth_rgba8(std::uint8_t* dst, float* dst_depth, const std::uint8_t* src,
+                 const float* src_depth, std::size_t n) noexcept;
+void depth_rgba32f(float* dst, float* dst_depth, const float* src, const float* src_depth,
+                   std::size_t n) noexcept;
+
+// Exactly rounded x * y / 255 and x * y / 65535 (the scalar reference).
+constexpr std::uint32_t mul_un8(std::uint32_t x, std::uint32_t y) noexcept {
+  const std::uint32_t t = x * y + 128;
+  return (t + (t >> 8)) >> 8;
+}
+constexpr std::uint32_t mul_un16(std::uint32_t x, std::uint32_t y) noexcept {
+  const std::uint64_t t = std::uint64_t{x} * y + 32768;
+  return static_cast<std::uint32_t>((t + (t >> 16)) >> 16);
+}
+
+// A user-defined operator: a functor `T op(T dst, T src, T dst_alpha,
+// T src_alpha)` per channel, applied by a scalar loop over any format.
+template <typename T, typename Op>
+void composite_custom(T* dst, const T* src, std::size_t n, Op op) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const T da = dst[4 * i + 3];
+    const T sa = src[4 * i + 3];
+    for (int c = 0; c < 4; ++c)
+      dst[4 * i + c] = op(dst[4 * i + c], src[4 * i + c], da, sa);
+  }
+}
+
+}  // namespace tw::compositor

@@ -1,0 +1,103 @@
+// RGBA16, RGBA32F and depth kernels: plain loops the compiler vectorises,
+// cloned per target (AVX-512, AVX2, baseline) and picked at load time.
+// Floating-point contraction is off in ISO C++ mode, so every clone computes
+// the same bits.
+#include <cmath>
+
+#include "tilewire/compositor/kernels.hpp"
+
+namespace tw::compositor {
+
+#define TW_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+
+TW_CLONES void over_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t inv = 65535U - s[4 * i + 3];
+    for (int c = 0; c < 4; ++c) {
+      const std::uint32_t v = s[4 * i + c] + mul_un16(d[4 * i + c], inv);
+      d[4 * i + c] = static_cast<std::uint16_t>(v > 65535U ? 65535U : v);
+    }
+  }
+}
+
+TW_CLONES void under_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t inv = 65535U - d[4 * i + 3];
+    for (int c = 0; c < 4; ++c) {
+      const std::uint32_t v = d[4 * i + c] + mul_un16(s[4 * i + c], inv);
+      d[4 * i + c] = static_cast<std::uint16_t>(v > 65535U ? 65535U : v);
+    }
+  }
+}
+
+TW_CLONES void over_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const float inv = 1.0F - s[4 * i + 3];
+    for (int c = 0; c < 4; ++c)
+      d[4 * i + c] = s[4 * i + c] + d[4 * i + c] * inv;
+  }
+}
+
+TW_CLONES void under_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const float inv = 1.0F - d[4 * i + 3];
+    for (int c = 0; c < 4; ++c)
+      d[4 * i + c] = d[4 * i + c] + s[4 * i + c] * inv;
+  }
+}
+
+// `src < dst` is false for NaN on either side, and NaN dst must lose to any
+// surface: hence the explicit isnan test on dst.
+TW_CLONES void depth_rgba8(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
+                           std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool take = sz[i] < dz[i] || (std::isnan(dz[i]) && !std::isnan(sz[i]));
+    if (take) {
+      dz[i] = sz[i];
+      for (int c = 0; c < 4; ++c)
+        d[4 * i + c] = s[4 * i + c];
+    }
+  }
+}
+
+TW_CLONES void depth_rgba32f(float* d, float* dz, const float* s, const float* sz,
+                             std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool take = sz[i] < dz[i] || (std::isnan(dz[i]) && !std::isnan(sz[i]));
+    if (take) {
+      dz[i] = sz[i];
+      for (int c = 0; c < 4; ++c)
+        d[4 * i + c] = s[4 * i + c];
+    }
+  }
+}
+
+std::string_view format_name(PixelFormat f) noexcept {
+  switch (f) {
+    case PixelFormat::rgba8:
+      return "rgba8";
+    case PixelFormat::rgba16:
+      return "rgba16";
+    case PixelFormat::rgba32f:
+      return "rgba32f";
+  }
+  return "?";
+}
+
+std::string_view operator_name(Operator op) noexcept {
+  switch (op) {
+    case Operator::over:
+      return "over";
+    case Operator::under:
+      return "under";
+    case Operator::depth:
+      return "depth";
+    case Operator::max:
+      return "max";
+    case Operator::add:
+      return "add";
+  }
+  return "?";
+}
+
+}  // namespace tw::compositor

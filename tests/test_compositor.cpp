@@ -1,0 +1,290 @@
+// Compositor arithmetic on hard cases: exhaustive RGBA8 over, SIMD == scalar
+// on every tail, long nearly transparent chains per format against the
+// float64 reference and the derived bounds, invalid premultiplied input,
+// depth ties and NaN/inf, denormals, associativity, format choice.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/precision.hpp"
+#include "tilewire/compositor/reference.hpp"
+
+namespace tw::compositor {
+namespace {
+
+using Rgba8Kernel = void (*)(std::uint8_t*, const std::uint8_t*, std::size_t, KernelLevel) noexcept;
+
+std::vector<KernelLevel> levels_here() {
+  std::vector<KernelLevel> v{KernelLevel::scalar};
+  if (best_kernel_level() == KernelLevel::avx2 || best_kernel_level() == KernelLevel::avx512bw)
+    v.push_back(KernelLevel::avx2);
+  if (best_kernel_level() == KernelLevel::avx512bw) v.push_back(KernelLevel::avx512bw);
+  return v;
+}
+
+// Every (source channel, alpha, destination) triple: the result is the
+// exactly rounded value of s + d (255 - a) / 255, saturated, on every level.
+TEST(CompositorRgba8, OverIsExactlyRoundedForEveryTriple) {
+  std::vector<std::uint8_t> src(4 * 65536), dst(4 * 65536), out(4 * 65536);
+  double max_err = 0;
+  for (int s = 0; s < 256; ++s) {
+    for (int i = 0; i < 65536; ++i) {
+      const int a = i >> 8, d = i & 255;
+      for (int c = 0; c < 3; ++c)
+        src[4 * i + c] = static_cast<std::uint8_t>(s);
+      src[4 * i + 3] = static_cast<std::uint8_t>(a);
+      for (int c = 0; c < 4; ++c)
+        dst[4 * i + c] = static_cast<std::uint8_t>(d);
+    }
+    for (KernelLevel l : levels_here()) {
+      out = dst;
+      over_rgba8(out.data(), src.data(), 65536, l);
+      for (int i = 0; i < 65536; ++i) {
+        const int a = i >> 8, d = i & 255;
+        const double exact = s + d * (255.0 - a) / 255.0;
+        const int want = static_cast<int>(std::min(255.0, std::round(exact)));
+        ASSERT_EQ(out[4 * i], want)
+            << "s=" << s << " a=" << a << " d=" << d << " level " << kernel_level_name(l);
+        if (exact <= 255.0) max_err = std::max(max_err, std::abs(out[4 * i] - exact));
+      }
+    }
+  }
+  EXPECT_LT(max_err, 0.5);
+  RecordProperty("max_error_lsb", std::to_string(max_err));
+}
+
+// SIMD equals scalar for every operator, every tail 0..63, unaligned, and
+// never writes past the end.
+TEST(CompositorRgba8, SimdEqualsScalarOnEveryTailUnaligned) {
+  std::mt19937 rng(7);
+  const Rgba8Kernel kernels[] = {over_rgba8, under_rgba8, max_rgba8, add_rgba8};
+  for (Rgba8Kernel k : kernels) {
+    for (std::size_t n = 0; n < 64; ++n) {
+      for (std::size_t misalign = 0; misalign < 4; ++misalign) {
+        std::vector<std::uint8_t> s(4 * n + 64), d(4 * n + 64);
+        for (auto& b : s)
+          b = static_cast<std::uint8_t>(rng());
+        for (auto& b : d)
+          b = static_cast<std::uint8_t>(rng());
+        // A sprinkling of opaque destination pixels for under's early exit.
+        for (std::size_t i = 0; i < n; i += 3)
+          d[misalign + 4 * i + 3] = 255;
+        std::vector<std::uint8_t> want = d;
+        k(want.data() + misalign, s.data() + misalign, n, KernelLevel::scalar);
+        for (KernelLevel l : levels_here()) {
+          std::vector<std::uint8_t> got = d;
+          k(got.data() + misalign, s.data() + misalign, n, l);
+          ASSERT_EQ(got, want) << "n=" << n << " misalign=" << misalign << " level "
+                               << kernel_level_name(l);
+        }
+      }
+    }
+  }
+}
+
+template <typename T>
+T quantize(double v, PixelFormat f) {
+  if (f == PixelFormat::rgba8) return static_cast<T>(std::lround(v * 255.0));
+  if (f == PixelFormat::rgba16) return static_cast<T>(std::lround(v * 65535.0));
+  return static_cast<T>(v);
+}
+
+// 256 nearly transparent layers (alpha 1..3 of 255, colour <= alpha) blended
+// in order: the error against float64 stays within the derived bound for
+// every format, and RGBA16 stays under 1 LSB at 8-bit output.
+template <typename T>
+ErrorStats chain_error(PixelFormat f, int layers, std::size_t pixels,
+                       double* rgba16_at_8bit = nullptr) {
+  std::mt19937 rng(11);
+  std::vector<T> acc(4 * pixels, T{0});
+  std::vector<double> ref(4 * pixels, 0.0);
+  std::vector<T> layer(4 * pixels);
+  for (int k = 0; k < layers; ++k) {
+    for (std::size_t i = 0; i < pixels; ++i) {
+      const double a = (1 + rng() % 3) / 255.0;
+      for (int c = 0; c < 3; ++c)
+        layer[4 * i + c] = quantize<T>(a * (rng() % 1001) / 1000.0, f);
+      layer[4 * i + 3] = quantize<T>(a, f);
+    }
+    const std::vector<double> ld = to_double(f, layer.data(), pixels);
+    reference_composite(Operator::over, ref.data(), ld.data(), pixels);
+    if constexpr (std::is_same_v<T, std::uint8_t>) over_rgba8(acc.data(), layer.data(), pixels);
+    if constexpr (std::is_same_v<T, std::uint16_t>) over_rgba16(acc.data(), layer.data(), pixels);
+    if constexpr (std::is_same_v<T, float>) over_rgba32f(acc.data(), layer.data(), pixels);
+  }
+  if (rgba16_at_8bit != nullptr) {
+    std::vector<std::uint8_t> out8(4 * pixels);
+    for (std::size_t i = 0; i < 4 * pixels; ++i)
+      out8[i] = static_cast<std::uint8_t>((acc[i] * 255U + 32767U) / 65535U);
+    *rgba16_at_8bit = compare(PixelFormat::rgba8, out8.data(), ref.data(), pixels).max_lsb;
+  }
+  return compare(f, acc.data(), ref.data(), pixels);
+}
+
+TEST(CompositorChain, NearlyTransparent256LayersStayWithinTheBound) {
+  constexpr int kLayers = 256;
+  constexpr std::size_t kPixels = 4096;
+  const ErrorStats e8 = chain_error<std::uint8_t>(PixelFormat::rgba8, kLayers, kPixels);
+  double at8 = 0;
+  const ErrorStats e16 = chain_error<std::uint16_t>(PixelFormat::rgba16, kLayers, kPixels, &at8);
+  const ErrorStats e32 = chain_error<float>(PixelFormat::rgba32f, kLayers, kPixels);
+  EXPECT_LE(e8.max_lsb, error_bound_lsb(Operator::over, PixelFormat::rgba8, kLayers));
+  EXPECT_LE(e16.max_lsb, error_bound_lsb(Operator::over, PixelFormat::rgba16, kLayers));
+  EXPECT_LE(e32.max_lsb, error_bound_lsb(Operator::over, PixelFormat::rgba32f, kLayers));
+  EXPECT_LT(at8, 1.0) << "RGBA16 at 8-bit output";
+  EXPECT_LT(e16.max_lsb, e8.max_lsb);  // the wider format is the more accurate, as it must be
+  std::printf(
+      "256-layer chain, max/mean LSB: rgba8 %.2f/%.2f  rgba16 %.4f/%.4f (8-bit out %.3f)  rgba32f "
+      "%.6f/%.6f\n",
+      e8.max_lsb, e8.mean_lsb, e16.max_lsb, e16.mean_lsb, at8, e32.max_lsb, e32.mean_lsb);
+}
+
+TEST(CompositorRgba8, InvalidAndEdgeAlphasHaveDefinedResults) {
+  for (KernelLevel l : levels_here()) {
+    // Alpha 0 with colour (not premultiplied-valid): the colour adds, saturating.
+    std::uint8_t d[4] = {200, 10, 0, 100};
+    const std::uint8_t s[4] = {100, 20, 0, 0};
+    over_rgba8(d, s, 1, l);
+    EXPECT_EQ(d[0], 255);
+    EXPECT_EQ(d[1], 30);
+    EXPECT_EQ(d[3], 100);
+    // Alpha 255: the source replaces the destination exactly.
+    std::uint8_t d2[4] = {1, 2, 3, 4};
+    const std::uint8_t s2[4] = {9, 8, 7, 255};
+    over_rgba8(d2, s2, 1, l);
+    EXPECT_EQ(std::memcmp(d2, s2, 4), 0);
+    // Alpha 254: the destination shows through at 1/255.
+    std::uint8_t d3[4] = {255, 255, 255, 255};
+    const std::uint8_t s3[4] = {0, 0, 0, 254};
+    over_rgba8(d3, s3, 1, l);
+    EXPECT_EQ(d3[0], 1);
+    EXPECT_EQ(d3[3], 255);
+    // Under on an opaque destination leaves it untouched whatever is behind.
+    std::uint8_t d4[4] = {10, 20, 30, 255};
+    const std::uint8_t s4[4] = {255, 255, 255, 255};
+    under_rgba8(d4, s4, 1, l);
+    EXPECT_EQ(d4[0], 10);
+  }
+  // A coloured background under a half-transparent front pixel.
+  std::uint8_t front[4] = {64, 0, 0, 128};
+  const std::uint8_t background[4] = {0, 0, 200, 255};
+  under_rgba8(front, background, 1);
+  EXPECT_EQ(front[2], mul_un8(200, 127));
+  EXPECT_EQ(front[3], 255);
+}
+
+TEST(CompositorDepth, TiesNanAndInfinity) {
+  const float inf = std::numeric_limits<float>::infinity();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  // dst depth, src depth, whether src wins
+  const struct {
+    float dz, sz;
+    bool src_wins;
+  } cases[] = {{1.0F, 0.5F, true}, {0.5F, 1.0F, false}, {0.5F, 0.5F, false}, {nan, 0.5F, true},
+               {0.5F, nan, false}, {nan, nan, false},   {inf, 3.0F, true},   {inf, inf, false},
+               {2.0F, inf, false}, {-0.0F, 0.0F, false}};
+  for (const auto& c : cases) {
+    std::uint8_t d[4] = {1, 1, 1, 1};
+    const std::uint8_t s[4] = {9, 9, 9, 9};
+    float dz = c.dz;
+    depth_rgba8(d, &dz, s, &c.sz, 1);
+    EXPECT_EQ(d[0] == 9, c.src_wins) << "dst depth " << c.dz << " src depth " << c.sz;
+    float fd[4] = {0.1F, 0.1F, 0.1F, 0.1F};
+    const float fs[4] = {0.9F, 0.9F, 0.9F, 0.9F};
+    float fdz = c.dz;
+    depth_rgba32f(fd, &fdz, fs, &c.sz, 1);
+    EXPECT_EQ(fd[0] == 0.9F, c.src_wins);
+  }
+}
+
+TEST(CompositorFloat, DenormalsStayFiniteAndAccurate) {
+  constexpr std::size_t n = 1024;
+  std::vector<float> d(4 * n), s(4 * n);
+  for (std::size_t i = 0; i < 4 * n; ++i) {
+    d[i] = std::numeric_limits<float>::denorm_min() * static_cast<float>(i % 97 + 1);
+    s[i] = (i % 4 == 3) ? 1e-39F : 5e-40F;
+  }
+  std::vector<double> ref = to_double(PixelFormat::rgba32f, d.data(), n);
+  const std::vector<double> sd = to_double(PixelFormat::rgba32f, s.data(), n);
+  reference_composite(Operator::over, ref.data(), sd.data(), n);
+  over_rgba32f(d.data(), s.data(), n);
+  for (float v : d)
+    ASSERT_TRUE(std::isfinite(v));
+  EXPECT_LE(compare(PixelFormat::rgba32f, d.data(), ref.data(), n).max_lsb, 1e-30);
+}
+
+// (a over b) over c against a over (b over c): a tree grouping and the
+// pipeline's sequential grouping differ by a bounded amount.
+TEST(CompositorAssociativity, TreeAndSequentialGroupingsAgreeWithinBounds) {
+  std::mt19937 rng(3);
+  int max8 = 0;
+  double max32 = 0;
+  for (int t = 0; t < 200000; ++t) {
+    std::uint8_t p[3][4];
+    float f[3][4];
+    for (auto& px : p) {
+      px[3] = static_cast<std::uint8_t>(rng());
+      for (int c = 0; c < 3; ++c)
+        px[c] = static_cast<std::uint8_t>(px[3] == 0 ? 0 : rng() % (px[3] + 1));
+    }
+    for (int k = 0; k < 3; ++k) {
+      for (int c = 0; c < 4; ++c)
+        f[k][c] = p[k][c] / 255.0F;
+    }
+    // sequential: c, then b over it, then a over it  == (a over (b over c))
+    std::uint8_t seq[4], tree[4], ab[4];
+    std::memcpy(seq, p[2], 4);
+    over_rgba8(seq, p[1], 1);
+    over_rgba8(seq, p[0], 1);
+    std::memcpy(ab, p[1], 4);
+    over_rgba8(ab, p[0], 1);  // a over b
+    std::memcpy(tree, p[2], 4);
+    over_rgba8(tree, ab, 1);  // (a over b) over c
+    for (int c = 0; c < 4; ++c)
+      max8 = std::max(max8, std::abs(seq[c] - tree[c]));
+    float fs[4], ft[4], fab[4];
+    std::memcpy(fs, f[2], 16);
+    over_rgba32f(fs, f[1], 1);
+    over_rgba32f(fs, f[0], 1);
+    std::memcpy(fab, f[1], 16);
+    over_rgba32f(fab, f[0], 1);
+    std::memcpy(ft, f[2], 16);
+    over_rgba32f(ft, fab, 1);
+    for (int c = 0; c < 4; ++c)
+      max32 = std::max(max32, static_cast<double>(std::abs(fs[c] - ft[c])));
+  }
+  EXPECT_LE(max8, 2);
+  EXPECT_LE(max32, 4.0 * 0x1p-24);
+  std::printf("associativity: rgba8 max %d LSB, rgba32f max %.3g\n", max8, max32);
+}
+
+TEST(Precision, CheapestFormatMeetsTheBudget) {
+  EXPECT_EQ(cheapest_format(Operator::over, 2, 0.5).format, PixelFormat::rgba8);
+  EXPECT_EQ(cheapest_format(Operator::over, 256, 1.0).format, PixelFormat::rgba16);
+  EXPECT_EQ(cheapest_format(Operator::over, 256, 0.001).format, PixelFormat::rgba32f);
+  EXPECT_EQ(cheapest_format(Operator::max, 10000, 0.0).format, PixelFormat::rgba8);
+  EXPECT_EQ(cheapest_format(Operator::depth, 10000, 0.0).format, PixelFormat::rgba8);
+  const FormatChoice impossible = cheapest_format(Operator::over, 1 << 30, 1e-9);
+  EXPECT_FALSE(impossible.meets_budget);
+  for (PixelFormat f : {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f}) {
+    EXPECT_LE(error_bound_lsb(Operator::over, f, 1), 0.0);  // one layer: copied, exact
+  }
+}
+
+TEST(CompositorCustom, UserOperatorRunsPerChannel) {
+  std::uint8_t d[8] = {10, 20, 30, 40, 1, 2, 3, 4};
+  const std::uint8_t s[8] = {1, 1, 1, 1, 5, 5, 5, 5};
+  composite_custom(d, s, 2, [](std::uint8_t dv, std::uint8_t sv, std::uint8_t, std::uint8_t) {
+    return static_cast<std::uint8_t>(dv > sv ? dv - sv : 0);  // difference
+  });
+  EXPECT_EQ(d[0], 9);
+  EXPECT_EQ(d[4], 0);
+}
+
+}  // namespace
+}  // namespace tw::compositor
