@@ -21,7 +21,7 @@ include(GNUInstallDirs)
 
 add_subdirectory(compositor)
 add_subdirectory(verbs)
-# add_subdirectory(barrier)
+add_subdirectory(barrier)
 # add_subdirectory(pipeline)
 add_subdirectory(tools)
 add_subdirectory(examples)

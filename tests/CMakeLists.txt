@@ -33,3 +33,7 @@ gtest_discover_tests(tw_tests_compositor DISCOVERY_TIMEOUT 60 PROPERTIES LABELS 
 # The example runs for real, two ranks under tw-run.
 add_test(NAME example.tile_stream COMMAND $<TARGET_FILE:tw-run> -n 2 --timeout 60 $<TARGET_FILE:tile_stream> 200)
 set_tests_properties(example.tile_stream PROPERTIES LABELS "host" PASS_REGULAR_EXPRESSION "composited 200 tiles")
+
+add_executable(tw_tests_barrier test_barrier.cpp)
+target_link_libraries(tw_tests_barrier PRIVATE tw_test_support tilewire::barrier GTest::gtest_main tw_build_flags)
+gtest_discover_tests(tw_tests_barrier DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "barrier;host")

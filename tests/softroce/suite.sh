@@ -15,6 +15,8 @@ esac
 export TW_TEST_SCALE=0.01 GTEST_COLOR=no
 # The device-facing tests: probe, every transport and channel test.
 "$build/tests/tw_tests_verbs" --gtest_filter='Probe.*:Device.*:Transport.*:Channel.*'
+# The barriers on ibverbs, small N.
+"$build/tests/tw_tests_barrier" --gtest_filter='Ranks/TreeBarrierN.*/1:Ranks/TreeBarrierN.*/2:DisseminationBarrier.*:TreeBarrier.*:TreeShape.*'
 # Device open by name and by auto, with the GID chosen automatically.
 "$build/tools/tw-info" --json > /tmp/tw-info.json
 grep -q '"available":true' /tmp/tw-info.json || { echo "tw-info sees no RDMA device in the guest" >&2; exit 1; }

@@ -7,6 +7,7 @@
 // eventfd; a peer that dies is seen as a hang-up on the endpoint's socket.
 #include <fcntl.h>
 #include <poll.h>
+#include <sched.h>
 #include <sys/eventfd.h>
 #include <sys/mman.h>
 #include <sys/socket.h>
@@ -59,6 +60,17 @@ std::uint64_t arena_bytes_from_env() {
 
 inline void cpu_relax() noexcept {
   __builtin_ia32_pause();
+}
+
+// How long a wait yields its core between polls before it blocks: 1 ms is
+// about ten scheduler wakeups on this class of VM. TW_YIELD_NS; 0 disables.
+constexpr std::int64_t kDefaultYieldNs = 1'000'000;
+std::int64_t yield_ns_from_env() noexcept {
+  const char* v = std::getenv("TW_YIELD_NS");
+  if (v == nullptr || *v == '\0') return kDefaultYieldNs;
+  char* end = nullptr;
+  const long long n = std::strtoll(v, &end, 10);
+  return end != v && n >= 0 ? n : kDefaultYieldNs;
 }
 
 // Wakes a consumer that armed its eventfd. The fence pairs with the one in
@@ -276,6 +288,7 @@ class ShmCompletionQueue final : public CompletionQueue {
   std::vector<pollfd> pollfds_;      // [0] eventfd, then one socket per connected endpoint
   std::vector<ShmEndpoint*> by_id_;  // endpoint id -> endpoint, for receive wr_ids
   std::uint64_t local_head_seen_ = 0;
+  std::int64_t yield_ns_ = yield_ns_from_env();
 };
 
 // ---- endpoint --------------------------------------------------------------
@@ -883,6 +896,15 @@ int ShmCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexc
     if (const int n = poll(out); n > 0) return n;
     cpu_relax();
     if ((i & 63) == 0 && now_ns() >= spin_until) break;
+  }
+  // Then yield between polls for a while: when ranks outnumber cores the
+  // peer we wait for needs this core, and a yielding rank stays runnable, so
+  // it answers without a wakeup (which costs tens of microseconds in a VM).
+  // Only then block.
+  const std::int64_t yield_until = now_ns() + yield_ns_;
+  while (now_ns() < yield_until) {
+    sched_yield();
+    if (const int n = poll(out); n > 0) return n;
   }
   for (;;) {
     ring_->armed.store(1, std::memory_order_relaxed);

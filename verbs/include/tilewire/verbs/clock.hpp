@@ -21,6 +21,7 @@ class Deadline {
     return Deadline(now_ns() + d.count());
   }
   static Deadline never() noexcept { return Deadline(INT64_MAX); }
+  static Deadline at(std::int64_t ns) noexcept { return Deadline(ns); }
   bool expired() const noexcept { return now_ns() >= at_ns_; }
   // Milliseconds left for poll(2): rounded up, -1 for never, 0 when expired.
   int poll_timeout_ms() const noexcept {

@@ -1,0 +1,94 @@
+// TreeBarrier: a combining k-ary tree over RDMA writes that is also the
+// all-gather of one fixed-size record per rank (DESIGN.md, barrier/).
+//
+// Subtrees cover contiguous rank ranges, so a node forwards its whole
+// subtree's records to its parent in one write_with_imm; the root then writes
+// the full table down to its children, who forward it. Every rank leaves with
+// all N records in rank order after 2 * depth hops, depth ~ log_k N.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/mesh.hpp"
+
+namespace tw::barrier {
+
+// Largest record a rank may contribute (the routing record fits twice).
+inline constexpr std::size_t kMaxRecordBytes = 64;
+// Fan-out default: 4 (a node then waits for at most 4 children, and 4096
+// ranks need 6 levels). tw-barrier measures k = 2..8.
+inline constexpr int kDefaultFanout = 4;
+
+// The tree shape, a pure function of (rank, size, k): the same everywhere.
+struct TreeNode {
+  int parent = -1;            // -1 at the root
+  std::vector<int> children;  // in rank order
+  int lo = 0, hi = 0;         // this node's subtree: ranks [lo, hi)
+  int depth = 0;              // hops from the root
+};
+TreeNode tree_node(int rank, int size, int k);
+// Depth of the deepest rank.
+int tree_depth(int size, int k);
+
+class TreeBarrier {
+ public:
+  // Collective: every rank of `boot` constructs it with the same k and size.
+  TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::size_t record_bytes,
+              int k = kDefaultFanout);
+  ~TreeBarrier();
+
+  // Plain barrier: returns once every rank has arrived (throws tw::Error
+  // naming a lost rank or the peer that did not answer by the deadline).
+  void wait(Deadline deadline);
+  // Barrier with exchange: contributes `mine` (record_bytes) and returns the
+  // table of all records in rank order, valid until the next call returns.
+  std::span<const std::byte> exchange(std::span<const std::byte> mine, Deadline deadline);
+
+  std::uint64_t epoch() const noexcept { return epoch_; }
+  const TreeNode& node() const noexcept { return node_; }
+
+ private:
+  struct Arrivals;
+  void run(std::span<const std::byte> mine, Deadline deadline);
+  [[noreturn]] void abort(int lost, const std::string& why);
+
+  verbs::Device& device_;
+  verbs::Bootstrap& boot_;
+  std::size_t record_bytes_;
+  TreeNode node_;
+  int max_depth_ = 0;
+  std::unique_ptr<verbs::CompletionQueue> cq_;
+  std::unique_ptr<verbs::Mesh> mesh_;
+  std::unique_ptr<verbs::MemoryRegion> table_[2];   // by epoch parity: N records each
+  std::vector<verbs::RemoteBuffer> peer_table_[2];  // by rank
+  std::uint64_t epoch_ = 0;
+  std::unique_ptr<Arrivals> arrivals_;
+};
+
+// DisseminationBarrier: ceil(log2 N) rounds; in round j rank r signals
+// r + 2^j and waits for r - 2^j. Kept beside the tree for comparison.
+class DisseminationBarrier {
+ public:
+  DisseminationBarrier(verbs::Device& device, verbs::Bootstrap& boot);
+  ~DisseminationBarrier();
+  void wait(Deadline deadline);
+  int rounds() const noexcept { return rounds_; }
+
+ private:
+  verbs::Bootstrap& boot_;
+  int rounds_ = 0;
+  std::unique_ptr<verbs::CompletionQueue> cq_;
+  std::unique_ptr<verbs::Mesh> mesh_;
+  std::unique_ptr<verbs::MemoryRegion> dummy_;   // target of the zero-byte signals
+  std::vector<verbs::RemoteBuffer> peer_dummy_;  // by rank
+  std::uint64_t epoch_ = 0;
+  std::vector<int> arrived_;  // [parity * 32 + round]
+};
+
+}  // namespace tw::barrier

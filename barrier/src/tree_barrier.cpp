@@ -1,0 +1,308 @@
+// The combining tree barrier with record exchange, and the dissemination barrier.
+#include "tilewire/barrier/tree_barrier.hpp"
+
+#include <algorithm>
+#include <cstring>
+#include <string>
+
+namespace tw::barrier {
+namespace {
+
+using verbs::Completion;
+using verbs::Opcode;
+using verbs::Status;
+
+// Immediate: low 24 bits epoch (or the lost rank, for abort), bits 24-25 type.
+constexpr std::uint32_t kUp = 1U << 24;
+constexpr std::uint32_t kDown = 2U << 24;
+constexpr std::uint32_t kAbort = 3U << 24;
+constexpr std::uint32_t kTypeMask = 3U << 24;
+constexpr std::uint32_t kLowMask = (1U << 24) - 1;
+// Receives kept posted per neighbour: one message per epoch and direction
+// is in flight at most, plus an abort; 8 leaves room.
+constexpr int kRecvsPerPeer = 8;
+
+std::vector<int> tree_peers(const TreeNode& n) {
+  std::vector<int> p = n.children;
+  if (n.parent >= 0) p.push_back(n.parent);
+  return p;
+}
+
+verbs::Blob remote_bytes(const verbs::MemoryRegion& mr) {
+  const auto b = mr.remote().to_bytes();
+  return verbs::Blob(b.begin(), b.end());
+}
+
+void post_receives(verbs::Mesh& mesh) {
+  for (int p : mesh.peers()) {
+    for (int i = 0; i < kRecvsPerPeer; ++i) {
+      if (mesh.to(p).post_recv(0, nullptr, 0, 0) != Status::ok) {
+        throw Error("barrier: cannot post receives for rank " + std::to_string(p));
+      }
+    }
+  }
+}
+
+}  // namespace
+
+int tree_depth(int size, int k) {
+  int depth = 0;
+  for (int r = 0; r < size; ++r)
+    depth = std::max(depth, tree_node(r, size, k).depth);
+  return depth;
+}
+
+TreeNode tree_node(int rank, int size, int k) {
+  if (size < 1 || rank < 0 || rank >= size) {
+    throw Error("tree_node: rank " + std::to_string(rank) + " is not in a job of " +
+                std::to_string(size));
+  }
+  if (k < 1) throw Error("tree barrier: fan-out k = " + std::to_string(k) + " must be at least 1");
+  TreeNode node;
+  int lo = 0, hi = size, parent = -1, depth = 0;
+  for (;;) {
+    // [lo, hi) is rooted at lo; the rest splits into up to k contiguous parts.
+    const int rest = hi - lo - 1;
+    const int parts = std::min(k, rest);
+    std::vector<std::pair<int, int>> ranges;
+    int start = lo + 1;
+    for (int i = 0; i < parts; ++i) {
+      const int len = rest / parts + (i < rest % parts ? 1 : 0);
+      ranges.emplace_back(start, start + len);
+      start += len;
+    }
+    if (rank == lo) {
+      node.parent = parent;
+      node.lo = lo;
+      node.hi = hi;
+      node.depth = depth;
+      for (const auto& r : ranges)
+        node.children.push_back(r.first);
+      return node;
+    }
+    for (const auto& r : ranges) {
+      if (rank >= r.first && rank < r.second) {
+        parent = lo;
+        lo = r.first;
+        hi = r.second;
+        break;
+      }
+    }
+    ++depth;
+  }
+}
+
+struct TreeBarrier::Arrivals {
+  int up[2] = {0, 0};               // children's subtrees arrived, by epoch parity
+  std::vector<char> from_child[2];  // which child arrived, by epoch parity
+  int down[2] = {0, 0};             // the table from the parent arrived, by epoch parity
+};
+
+TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::size_t record_bytes,
+                         int k)
+    : device_(device),
+      boot_(boot),
+      record_bytes_(record_bytes),
+      node_(tree_node(boot.rank(), boot.size(), k)),
+      max_depth_(tree_depth(boot.size(), k)),
+      arrivals_(std::make_unique<Arrivals>()) {
+  for (auto& v : arrivals_->from_child)
+    v.assign(node_.children.size(), 0);
+  if (record_bytes > kMaxRecordBytes) {
+    throw Error("tree barrier: a record of " + std::to_string(record_bytes) +
+                " bytes is larger than the " + std::to_string(kMaxRecordBytes) +
+                "-byte slot each rank has");
+  }
+  const std::size_t table =
+      std::max<std::size_t>(record_bytes_ * static_cast<std::size_t>(boot.size()), 1);
+  cq_ = device.create_completion_queue(
+      static_cast<int>((node_.children.size() + 1) * kRecvsPerPeer * 2 + 64));
+  mesh_ = std::make_unique<verbs::Mesh>(device, *cq_, boot, tree_peers(node_),
+                                        verbs::EndpointOptions{64, kRecvsPerPeer * 2});
+  post_receives(*mesh_);
+  for (int p = 0; p < 2; ++p) {
+    table_[p] = device.allocate(table);
+    const auto all = boot.allgather(remote_bytes(*table_[p]));
+    for (const auto& b : all)
+      peer_table_[p].push_back(verbs::RemoteBuffer::from_bytes(b));
+  }
+  boot.barrier();  // every rank's receives are posted before the first epoch
+}
+
+TreeBarrier::~TreeBarrier() = default;
+
+void TreeBarrier::abort(int lost, const std::string& why) {
+  // Tell the neighbours, so ranks that are not next to the lost one learn
+  // its name too instead of waiting for their own deadline.
+  for (int p : mesh_->peers()) {
+    if (p == lost) continue;
+    mesh_->to(p).write_with_imm(0, *table_[0], 0, 0, peer_table_[0][static_cast<std::size_t>(p)], 0,
+                                kAbort | (static_cast<std::uint32_t>(lost) & kLowMask), false);
+  }
+  throw Error("tree barrier, epoch " + std::to_string(epoch_) + " on rank " +
+              std::to_string(boot_.rank()) + ": rank " + std::to_string(lost) + " was lost (" +
+              why + ")");
+}
+
+void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
+  const std::uint64_t e = epoch_++;
+  const int par = static_cast<int>(e & 1);
+  verbs::MemoryRegion& buf = *table_[par];
+  const std::size_t rec = record_bytes_;
+  if (rec > 0)
+    std::memcpy(buf.data() + static_cast<std::size_t>(boot_.rank()) * rec, mine.data(), rec);
+  const auto e24 = static_cast<std::uint32_t>(e) & kLowMask;
+
+  // When a rank dies and the transport does not say so (RC on some devices
+  // only times out), every rank would hit the same deadline and name its own
+  // neighbour. Staggered expiry makes the nearest rank give up first: waits
+  // for children expire deepest first, all before any wait for the parent,
+  // which expire shallowest first; the first to expire tells the others.
+  const std::int64_t now = now_ns();
+  const std::int64_t levels = 2 * std::int64_t{max_depth_} + 2;
+  const std::int64_t left = deadline.at_ns() == INT64_MAX
+                                ? 60'000'000'000
+                                : std::max<std::int64_t>(deadline.at_ns() - now, 0);
+  const std::int64_t step = std::min<std::int64_t>(100'000'000, left / levels);
+  const std::int64_t base = now + left - (levels - 1) * step;
+  const Deadline up_deadline = Deadline::at(base + (max_depth_ - node_.depth) * step);
+  const Deadline down_deadline = Deadline::at(base + (max_depth_ + 1 + node_.depth) * step);
+
+  auto progress = [&](int awaited, Deadline expire) {
+    Completion batch[16];
+    const int n = cq_->wait(batch, expire);
+    if (n == 0)
+      abort(awaited, "no message from rank " + std::to_string(awaited) + " by the deadline");
+    for (int i = 0; i < n; ++i) {
+      const Completion& c = batch[i];
+      if (!c.ok()) abort(c.peer, describe(c));
+      if (c.opcode != Opcode::recv_rdma_with_imm) continue;
+      mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+      const std::uint32_t type = c.imm & kTypeMask;
+      if (type == kAbort) {
+        abort(static_cast<int>(c.imm & kLowMask), "reported by rank " + std::to_string(c.peer));
+      }
+      const int p = static_cast<int>(c.imm & 1);
+      if (type == kUp) {
+        ++arrivals_->up[p];
+        const auto it = std::find(node_.children.begin(), node_.children.end(), c.peer);
+        if (it != node_.children.end())
+          arrivals_->from_child[p][static_cast<std::size_t>(it - node_.children.begin())] = 1;
+      }
+      if (type == kDown) ++arrivals_->down[p];
+    }
+  };
+
+  // Up: wait for every child's subtree, then forward ours in one write.
+  while (arrivals_->up[par] < static_cast<int>(node_.children.size())) {
+    const auto& seen = arrivals_->from_child[par];
+    const auto missing = std::find(seen.begin(), seen.end(), 0);
+    progress(missing == seen.end()
+                 ? node_.children.front()
+                 : node_.children[static_cast<std::size_t>(missing - seen.begin())],
+             up_deadline);
+  }
+  arrivals_->up[par] = 0;
+  std::fill(arrivals_->from_child[par].begin(), arrivals_->from_child[par].end(), 0);
+  if (node_.parent >= 0) {
+    const std::size_t off = static_cast<std::size_t>(node_.lo) * rec;
+    const std::size_t len = static_cast<std::size_t>(node_.hi - node_.lo) * rec;
+    const Status st = mesh_->to(node_.parent)
+                          .write_with_imm(0, buf, off, len,
+                                          peer_table_[par][static_cast<std::size_t>(node_.parent)],
+                                          off, kUp | e24, false);
+    if (st != Status::ok) abort(node_.parent, std::string(verbs::status_name(st)));
+    while (arrivals_->down[par] == 0)
+      progress(node_.parent, down_deadline);
+    arrivals_->down[par] = 0;
+  }
+  // Down: the full table to every child.
+  const std::size_t all = static_cast<std::size_t>(boot_.size()) * rec;
+  for (int c : node_.children) {
+    const Status st = mesh_->to(c).write_with_imm(
+        0, buf, 0, all, peer_table_[par][static_cast<std::size_t>(c)], 0, kDown | e24, false);
+    if (st != Status::ok) abort(c, std::string(verbs::status_name(st)));
+  }
+}
+
+void TreeBarrier::wait(Deadline deadline) {
+  run({}, deadline);
+}
+
+std::span<const std::byte> TreeBarrier::exchange(std::span<const std::byte> mine,
+                                                 Deadline deadline) {
+  if (mine.size() != record_bytes_) {
+    throw Error("tree barrier exchange: record of " + std::to_string(mine.size()) +
+                " bytes, the barrier was built for " + std::to_string(record_bytes_));
+  }
+  run(mine, deadline);
+  const verbs::MemoryRegion& buf = *table_[(epoch_ - 1) & 1];
+  return {buf.data(), record_bytes_ * static_cast<std::size_t>(boot_.size())};
+}
+
+// ---- dissemination ---------------------------------------------------------
+
+DisseminationBarrier::DisseminationBarrier(verbs::Device& device, verbs::Bootstrap& boot)
+    : boot_(boot), arrived_(64, 0) {
+  const int n = boot.size();
+  while ((1 << rounds_) < n)
+    ++rounds_;
+  std::vector<int> peers;
+  for (int j = 0; j < rounds_; ++j) {
+    peers.push_back((boot.rank() + (1 << j)) % n);
+    peers.push_back(((boot.rank() - (1 << j)) % n + n) % n);
+  }
+  std::sort(peers.begin(), peers.end());
+  peers.erase(std::unique(peers.begin(), peers.end()), peers.end());
+  peers.erase(std::remove(peers.begin(), peers.end(), boot.rank()), peers.end());
+  cq_ = device.create_completion_queue(static_cast<int>(peers.size() * kRecvsPerPeer * 2 + 64));
+  mesh_ = std::make_unique<verbs::Mesh>(device, *cq_, boot, peers,
+                                        verbs::EndpointOptions{64, kRecvsPerPeer * 2});
+  post_receives(*mesh_);
+  dummy_ = device.allocate(64);
+  for (const auto& b : boot.allgather(remote_bytes(*dummy_)))
+    peer_dummy_.push_back(verbs::RemoteBuffer::from_bytes(b));
+  boot.barrier();
+}
+
+DisseminationBarrier::~DisseminationBarrier() = default;
+
+void DisseminationBarrier::wait(Deadline deadline) {
+  const std::uint64_t e = epoch_++;
+  const int par = static_cast<int>(e & 1);
+  const int n = boot_.size();
+  for (int j = 0; j < rounds_; ++j) {
+    const int to = (boot_.rank() + (1 << j)) % n;
+    const int from = ((boot_.rank() - (1 << j)) % n + n) % n;
+    const Status st =
+        mesh_->to(to).write_with_imm(0, *dummy_, 0, 0, peer_dummy_[static_cast<std::size_t>(to)], 0,
+                                     kUp | static_cast<std::uint32_t>(j | par << 5), false);
+    if (st != Status::ok) {
+      throw Error("dissemination barrier: signal to rank " + std::to_string(to) +
+                  " failed: " + std::string(verbs::status_name(st)));
+    }
+    int& slot = arrived_[static_cast<std::size_t>(par * 32 + j)];
+    while (slot == 0) {
+      Completion batch[16];
+      const int got = cq_->wait(batch, deadline);
+      if (got == 0) {
+        throw Error("dissemination barrier, epoch " + std::to_string(e) + " on rank " +
+                    std::to_string(boot_.rank()) + ": no signal from rank " + std::to_string(from) +
+                    " by the deadline");
+      }
+      for (int i = 0; i < got; ++i) {
+        const Completion& c = batch[i];
+        if (!c.ok()) {
+          throw Error("dissemination barrier on rank " + std::to_string(boot_.rank()) + ": rank " +
+                      std::to_string(c.peer) + " was lost (" + describe(c) + ")");
+        }
+        if (c.opcode != Opcode::recv_rdma_with_imm) continue;
+        mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+        ++arrived_[static_cast<std::size_t>(((c.imm >> 5) & 1) * 32 + (c.imm & 31))];
+      }
+    }
+    --slot;
+  }
+}
+
+}  // namespace tw::barrier

@@ -1,0 +1,82 @@
+// mpi_barrier: the MPI peer of tw-barrier: MPI_Barrier and MPI_Allgather of
+// the same 32-byte routing records, timed per call on rank 0, same statistics.
+//   mpirun --allow-run-as-root --oversubscribe -np 4 bench/mpi_barrier
+#include <fmt/core.h>
+#include <mpi.h>
+#include <CLI/CLI.hpp>
+
+#include <vector>
+
+#include "report.hpp"
+#include "tilewire/verbs/clock.hpp"
+
+int main(int argc, char** argv) {
+  MPI_Init(&argc, &argv);
+  CLI::App app{"mpi_barrier: MPI_Barrier and MPI_Allgather latency"};
+  std::size_t iters = 10000, warmup = 1000;
+  bool json = false;
+  app.add_option("-n,--iters", iters, "measured calls per operation");
+  app.add_option("--warmup", warmup, "calls run first and dropped");
+  app.add_flag("--json", json, "print the report as JSON");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    MPI_Finalize();
+    return rc;
+  }
+  int rank = 0, size = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  constexpr int kRecord = 32;  // sizeof(tw::barrier::RoutingRecord)
+  std::vector<char> mine(kRecord, static_cast<char>(rank)),
+      table(static_cast<std::size_t>(kRecord * size));
+  tw::tools::JsonWriter w;
+  if (rank == 0) {
+    if (json) {
+      w.begin_object()
+          .field("program", "mpi_barrier")
+          .field("ranks", size)
+          .field("host", tw::bench::host_line());
+      w.begin_array("results");
+    } else {
+      fmt::print("mpi_barrier: {} ranks | {}\n", size, tw::bench::host_line());
+      fmt::print(" {:<14} {:>3} {:>6} {:>11} {:>12} {:>14} {:>12} {:>12}\n", "algorithm", "k",
+                 "ranks", "iterations", "t_min[usec]", "t_median[usec]", "t_avg[usec]",
+                 "t_p99[usec]");
+    }
+  }
+  for (int op = 0; op < 2; ++op) {
+    std::vector<double> samples;
+    for (std::size_t i = 0; i < iters + warmup; ++i) {
+      const std::int64_t t0 = tw::now_ns();
+      if (op == 0) {
+        MPI_Barrier(MPI_COMM_WORLD);
+      } else {
+        MPI_Allgather(mine.data(), kRecord, MPI_CHAR, table.data(), kRecord, MPI_CHAR,
+                      MPI_COMM_WORLD);
+      }
+      samples.push_back(static_cast<double>(tw::now_ns() - t0) / 1000.0);
+    }
+    if (rank != 0) continue;
+    const auto s = tw::bench::summarize(samples, warmup);
+    const char* name = op == 0 ? "MPI_Barrier" : "MPI_Allgather";
+    if (json) {
+      w.begin_object().field("algorithm", name).field("ranks", size).field("iterations", s.count);
+      w.field("t_min_us", s.min)
+          .field("t_median_us", s.median)
+          .field("t_avg_us", s.mean)
+          .field("t_p99_us", s.p99);
+      w.end_object();
+    } else {
+      fmt::print(" {:<14} {:>3} {:>6} {:>11} {:>12.2f} {:>14.2f} {:>12.2f} {:>12.2f}\n", name, "-",
+                 size, s.count, s.min, s.median, s.mean, s.p99);
+    }
+  }
+  if (rank == 0 && json) {
+    w.end_array().end_object();
+    fmt::print("{}\n", w.str());
+  }
+  MPI_Finalize();
+  return 0;
+}

@@ -1,0 +1,114 @@
+// tw-barrier: barrier latency over the tilewire transport, under tw-run -n N:
+// the tree barrier (k = 2..8), with and without the routing-record exchange,
+// and the dissemination barrier. Rank 0 times every call; min/median/p99.
+//   tw-run -n 4 bench/tw-barrier [-n iters] [-k 2,4,8] [--json]
+#include <fmt/core.h>
+#include <CLI/CLI.hpp>
+
+#include <cstdlib>
+#include <vector>
+
+#include "report.hpp"
+#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/barrier/tree_barrier.hpp"
+#include "topology.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"tw-barrier: tree and dissemination barrier latency (run under tw-run -n N)"};
+  std::size_t iters = 10000, warmup = 1000;
+  std::vector<int> ks{2, 4, 8};
+  std::string uri;
+  bool json = false;
+  app.add_option("-n,--iters", iters, "measured barriers per configuration");
+  app.add_option("--warmup", warmup, "barriers run first and dropped");
+  app.add_option("-k,--fanout", ks, "tree fan-outs to measure")->delimiter(',');
+  app.add_option("-d,--device", uri, "transport URI (default: TW_TRANSPORT, else auto)");
+  app.add_flag("--json", json, "print the report as JSON");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    using namespace tw;
+    const verbs::BootstrapConfig cfg = verbs::BootstrapConfig::from_environment();
+    verbs::Bootstrap boot(cfg);
+    auto dev = verbs::Device::open(uri, verbs::DeviceOptions{cfg.rank, cfg.job_key});
+    const bool report = cfg.rank == 0;
+    tools::JsonWriter w;
+    const char* b = std::getenv("TW_BINDING");
+    if (report) {
+      if (json) {
+        w.begin_object()
+            .field("program", "tw-barrier")
+            .field("transport", verbs::transport_name(dev->transport()));
+        w.field("device", dev->describe())
+            .field("ranks", cfg.size)
+            .field("host", bench::host_line());
+        w.field("binding_rank0", b != nullptr ? b : tools::current_binding())
+            .begin_array("results");
+      } else {
+        fmt::print("tw-barrier: {} ranks | {} | rank 0 binding {} | {}\n", cfg.size,
+                   dev->describe(), b != nullptr ? b : tools::current_binding(),
+                   bench::host_line());
+        fmt::print(" {:<14} {:>3} {:>6} {:>11} {:>12} {:>14} {:>12} {:>12}\n", "algorithm", "k",
+                   "ranks", "iterations", "t_min[usec]", "t_median[usec]", "t_avg[usec]",
+                   "t_p99[usec]");
+      }
+    }
+    auto emit = [&](const std::string& algo, int k, const std::vector<double>& samples) {
+      const bench::Stats s = bench::summarize(samples, warmup);
+      if (!report) return;
+      if (json) {
+        w.begin_object()
+            .field("algorithm", algo)
+            .field("k", k)
+            .field("ranks", cfg.size)
+            .field("iterations", s.count);
+        w.field("t_min_us", s.min)
+            .field("t_median_us", s.median)
+            .field("t_avg_us", s.mean)
+            .field("t_p99_us", s.p99);
+        w.end_object();
+      } else {
+        fmt::print(" {:<14} {:>3} {:>6} {:>11} {:>12.2f} {:>14.2f} {:>12.2f} {:>12.2f}\n", algo, k,
+                   cfg.size, s.count, s.min, s.median, s.mean, s.p99);
+      }
+    };
+    std::vector<double> samples;
+    samples.reserve(iters + warmup);
+    for (int k : ks) {
+      for (bool exchange : {false, true}) {
+        barrier::TreeBarrier tb(*dev, boot, exchange ? sizeof(barrier::RoutingRecord) : 0, k);
+        barrier::RoutingRecord rec;
+        rec.rank = cfg.rank;
+        samples.clear();
+        for (std::size_t i = 0; i < iters + warmup; ++i) {
+          const std::int64_t t0 = now_ns();
+          if (exchange) {
+            tb.exchange(std::as_bytes(std::span(&rec, 1)),
+                        Deadline::after(std::chrono::seconds(30)));
+          } else {
+            tb.wait(Deadline::after(std::chrono::seconds(30)));
+          }
+          samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
+        }
+        emit(exchange ? "tree+exchange" : "tree", k, samples);
+        boot.barrier();
+      }
+    }
+    barrier::DisseminationBarrier db(*dev, boot);
+    samples.clear();
+    for (std::size_t i = 0; i < iters + warmup; ++i) {
+      const std::int64_t t0 = now_ns();
+      db.wait(Deadline::after(std::chrono::seconds(30)));
+      samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
+    }
+    emit("dissemination", 2, samples);
+    boot.barrier();
+    if (report && json) {
+      w.end_array().end_object();
+      fmt::print("{}\n", w.str());
+    }
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "tw-barrier: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,183 @@
+// Barriers with real processes: N = 1..16, 10,000 consecutive epochs with
+// random per-rank delays; no rank leaves before every rank has arrived
+// (checked through a shared arrival board, not assumed); every table is
+// correct every epoch; odd N, N = 1, k > N; a killed rank is named.
+#include <gtest/gtest.h>
+#include <sys/mman.h>
+
+#include <atomic>
+#include <csignal>
+#include <cstring>
+#include <random>
+
+#include "multiprocess.hpp"
+#include "rank_context.hpp"
+#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/barrier/tree_barrier.hpp"
+
+namespace tw::barrier {
+namespace {
+
+using tw::testing::run_ranks;
+
+// Arrival board shared by the forked ranks (created before the fork).
+struct Board {
+  std::atomic<std::uint64_t> arrived[16];
+};
+Board* make_board() {
+  void* p = mmap(nullptr, sizeof(Board), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  return new (p) Board{};
+}
+
+RoutingRecord record_of(int rank, std::uint64_t epoch) {
+  RoutingRecord r;
+  r.rank = rank;
+  r.x = rank * 100 + static_cast<int>(epoch % 7);
+  r.y = -rank;
+  r.width = 640 + static_cast<std::uint32_t>(rank);
+  r.height = 480;
+  r.layer = static_cast<int>(epoch % 1000) - rank;
+  r.frame = static_cast<std::uint32_t>(epoch);
+  return r;
+}
+
+void delay(std::mt19937& rng) {
+  const std::int64_t until = now_ns() + static_cast<std::int64_t>(rng() % 4000);
+  while (now_ns() < until) {
+  }
+}
+
+class TreeBarrierN : public ::testing::TestWithParam<int> {};
+
+TEST_P(TreeBarrierN, ExchangeTenThousandEpochsWithRandomDelays) {
+  const int n = GetParam();
+  const long epochs = tw::testing::scaled(n <= 8 ? 10000 : 3000);
+  Board* board = make_board();
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    TreeBarrier tb(*ctx.device, ctx.boot, sizeof(RoutingRecord), 3);
+    std::mt19937 rng(static_cast<unsigned>(c.rank) * 7919U + 1);
+    long early = 0, wrong = 0;
+    for (long e = 0; e < epochs; ++e) {
+      if (rng() % 4 == 0) delay(rng);
+      board->arrived[c.rank].store(static_cast<std::uint64_t>(e + 1), std::memory_order_release);
+      const RoutingRecord mine = record_of(c.rank, static_cast<std::uint64_t>(e));
+      const auto table = tb.exchange(std::as_bytes(std::span(&mine, 1)),
+                                     Deadline::after(std::chrono::seconds(60)));
+      for (int r = 0; r < n; ++r) {
+        if (board->arrived[r].load(std::memory_order_acquire) < static_cast<std::uint64_t>(e + 1))
+          ++early;
+        RoutingRecord got;
+        std::memcpy(&got, table.data() + static_cast<std::size_t>(r) * sizeof(RoutingRecord),
+                    sizeof(got));
+        const RoutingRecord want = record_of(r, static_cast<std::uint64_t>(e));
+        if (std::memcmp(&got, &want, sizeof(got)) != 0) ++wrong;
+      }
+    }
+    EXPECT_EQ(early, 0) << "left a barrier before every rank had arrived";
+    EXPECT_EQ(wrong, 0) << "wrong records in the exchanged table";
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
+  munmap(board, sizeof(Board));
+}
+INSTANTIATE_TEST_SUITE_P(Ranks, TreeBarrierN, ::testing::Values(1, 2, 3, 4, 5, 7, 8, 12, 16));
+
+TEST(TreeShape, AnyNAndKLargerThanN) {
+  for (int n : {1, 2, 3, 7, 16, 100, 4097}) {
+    for (int k : {1, 2, 3, 4, 8, 200}) {
+      std::vector<int> parent_count(static_cast<std::size_t>(n), 0);
+      int roots = 0;
+      for (int r = 0; r < n; ++r) {
+        const TreeNode t = tree_node(r, n, k);
+        if (t.parent < 0) ++roots;
+        EXPECT_LE(static_cast<int>(t.children.size()), k);
+        EXPECT_EQ(t.lo, r);
+        for (int c : t.children) {
+          EXPECT_EQ(tree_node(c, n, k).parent, r);
+          ++parent_count[static_cast<std::size_t>(c)];
+        }
+      }
+      EXPECT_EQ(roots, 1);
+      for (int r = 1; r < n; ++r)
+        EXPECT_EQ(parent_count[static_cast<std::size_t>(r)], 1) << "n=" << n << " k=" << k;
+    }
+  }
+  for (int n : {1, 2, 3, 7, 16, 100}) {
+    for (int k : {2, 3, 4}) {
+      int deepest = 0;
+      for (int r = 0; r < n; ++r)
+        deepest = std::max(deepest, tree_node(r, n, k).depth);
+      EXPECT_EQ(tree_depth(n, k), deepest) << "n=" << n << " k=" << k;
+    }
+  }
+  // Depth grows like log_k N.
+  EXPECT_LE(tree_node(4095, 4096, 4).depth, 7);
+}
+
+TEST(TreeBarrier, RecordLargerThanTheSlotIsRefused) {
+  auto body = [](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c);
+    try {
+      TreeBarrier tb(*ctx.device, ctx.boot, kMaxRecordBytes + 1);
+      ADD_FAILURE() << "accepted a record larger than the slot";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("larger than the 64-byte slot"), std::string::npos)
+          << e.what();
+    }
+  };
+  tw::testing::expect_all_ok(run_ranks(1, body));
+}
+
+TEST(DisseminationBarrier, NoRankLeavesEarly) {
+  for (int n : {1, 2, 3, 6}) {
+    Board* board = make_board();
+    const long epochs = tw::testing::scaled(5000);
+    auto body = [&](const verbs::BootstrapConfig& c) {
+      tw::testing::RankContext ctx(c, 64);
+      DisseminationBarrier db(*ctx.device, ctx.boot);
+      std::mt19937 rng(static_cast<unsigned>(c.rank) + 5);
+      long early = 0;
+      for (long e = 0; e < epochs; ++e) {
+        if (rng() % 4 == 0) delay(rng);
+        board->arrived[c.rank].store(static_cast<std::uint64_t>(e + 1), std::memory_order_release);
+        db.wait(Deadline::after(std::chrono::seconds(60)));
+        for (int r = 0; r < n; ++r)
+          early += board->arrived[r].load() < static_cast<std::uint64_t>(e + 1) ? 1 : 0;
+      }
+      EXPECT_EQ(early, 0);
+      ctx.boot.barrier();
+    };
+    tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
+    munmap(board, sizeof(Board));
+  }
+}
+
+// Rank 3 dies at epoch 50: every other rank gets an error naming it.
+TEST(TreeBarrier, KilledRankIsNamedByEveryOtherRank) {
+  constexpr int kRanks = 6;
+  auto body = [](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    TreeBarrier tb(*ctx.device, ctx.boot, 0, 2);
+    try {
+      for (int e = 0; e < 1000; ++e) {
+        if (c.rank == 3 && e == 50) std::raise(SIGKILL);
+        tb.wait(Deadline::after(std::chrono::seconds(20)));
+      }
+      ADD_FAILURE() << "1000 barriers completed with a dead rank";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("rank 3 was lost"), std::string::npos) << e.what();
+    }
+  };
+  const auto results = run_ranks(kRanks, body, {std::chrono::seconds(120), {}});
+  for (const auto& r : results) {
+    if (r.rank == 3) {
+      EXPECT_EQ(r.signal, SIGKILL);
+    } else {
+      EXPECT_TRUE(r.ok()) << r.describe();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace tw::barrier
