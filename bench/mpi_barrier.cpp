@@ -41,9 +41,7 @@ int main(int argc, char** argv) {
       w.begin_array("results");
     } else {
       fmt::print("mpi_barrier: {} ranks | {}\n", size, tw::bench::host_line());
-      fmt::print(" {:<14} {:>3} {:>6} {:>11} {:>12} {:>14} {:>12} {:>12}\n", "algorithm", "k",
-                 "ranks", "iterations", "t_min[usec]", "t_median[usec]", "t_avg[usec]",
-                 "t_p99[usec]");
+      tw::bench::print_barrier_header();
     }
   }
   for (int op = 0; op < 2; ++op) {
@@ -61,17 +59,7 @@ int main(int argc, char** argv) {
     if (rank != 0) continue;
     const auto s = tw::bench::summarize(samples, warmup);
     const char* name = op == 0 ? "MPI_Barrier" : "MPI_Allgather";
-    if (json) {
-      w.begin_object().field("algorithm", name).field("ranks", size).field("iterations", s.count);
-      w.field("t_min_us", s.min)
-          .field("t_median_us", s.median)
-          .field("t_avg_us", s.mean)
-          .field("t_p99_us", s.p99);
-      w.end_object();
-    } else {
-      fmt::print(" {:<14} {:>3} {:>6} {:>11} {:>12.2f} {:>14.2f} {:>12.2f} {:>12.2f}\n", name, "-",
-                 size, s.count, s.min, s.median, s.mean, s.p99);
-    }
+    tw::bench::emit_barrier_row(w, json, name, "-", size, s);
   }
   if (rank == 0 && json) {
     w.end_array().end_object();

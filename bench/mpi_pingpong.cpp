@@ -98,11 +98,7 @@ int main(int argc, char** argv) {
       }
       if (rank == 0) {
         const auto st = tw::bench::summarize(samples, warmup);
-        if (json) {
-          tw::bench::json_latency_row(w, s, iters, st);
-        } else {
-          tw::bench::print_latency_row(s, iters, st);
-        }
+        tw::bench::emit_latency_row(w, json, s, iters, st);
       }
       continue;
     }
@@ -141,11 +137,7 @@ int main(int argc, char** argv) {
     }
     if (rank == 0) {
       const auto st = tw::bench::summarize(samples);
-      if (json) {
-        tw::bench::json_bandwidth_row(w, s, iters, seconds, st);
-      } else {
-        tw::bench::print_bandwidth_row(s, iters, seconds, st);
-      }
+      tw::bench::emit_bandwidth_row(w, json, s, iters, seconds, st);
     }
   }
   if (rank == 0) {

@@ -118,16 +118,10 @@ int main(int argc, char** argv) {
         tw::bench::print_header(info, bw);
       }
     }
-    if (json) {
-      if (bw) {
-        tw::bench::json_bandwidth_row(w, s, iters, seconds, st);
-      } else {
-        tw::bench::json_latency_row(w, s, iters, st);
-      }
-    } else if (bw) {
-      tw::bench::print_bandwidth_row(s, iters, seconds, st);
+    if (bw) {
+      tw::bench::emit_bandwidth_row(w, json, s, iters, seconds, st);
     } else {
-      tw::bench::print_latency_row(s, iters, st);
+      tw::bench::emit_latency_row(w, json, s, iters, st);
     }
   }
   if (rank == 1) _exit(0);

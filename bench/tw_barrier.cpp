@@ -47,29 +47,13 @@ int main(int argc, char** argv) {
         fmt::print("tw-barrier: {} ranks | {} | rank 0 binding {} | {}\n", cfg.size,
                    dev->describe(), b != nullptr ? b : tools::current_binding(),
                    bench::host_line());
-        fmt::print(" {:<14} {:>3} {:>6} {:>11} {:>12} {:>14} {:>12} {:>12}\n", "algorithm", "k",
-                   "ranks", "iterations", "t_min[usec]", "t_median[usec]", "t_avg[usec]",
-                   "t_p99[usec]");
+        tw::bench::print_barrier_header();
       }
     }
     auto emit = [&](const std::string& algo, int k, const std::vector<double>& samples) {
       const bench::Stats s = bench::summarize(samples, warmup);
       if (!report) return;
-      if (json) {
-        w.begin_object()
-            .field("algorithm", algo)
-            .field("k", k)
-            .field("ranks", cfg.size)
-            .field("iterations", s.count);
-        w.field("t_min_us", s.min)
-            .field("t_median_us", s.median)
-            .field("t_avg_us", s.mean)
-            .field("t_p99_us", s.p99);
-        w.end_object();
-      } else {
-        fmt::print(" {:<14} {:>3} {:>6} {:>11} {:>12.2f} {:>14.2f} {:>12.2f} {:>12.2f}\n", algo, k,
-                   cfg.size, s.count, s.min, s.median, s.mean, s.p99);
-      }
+      tw::bench::emit_barrier_row(w, json, algo, std::to_string(k), cfg.size, s);
     };
     std::vector<double> samples;
     samples.reserve(iters + warmup);

@@ -192,11 +192,7 @@ int main(int argc, char** argv) {
         }
         if (report) {
           const auto st = tw::bench::summarize(samples, warmup);
-          if (json) {
-            tw::bench::json_latency_row(w, s, iters, st);
-          } else {
-            tw::bench::print_latency_row(s, iters, st);
-          }
+          tw::bench::emit_latency_row(w, json, s, iters, st);
         }
         continue;
       }
@@ -214,11 +210,7 @@ int main(int argc, char** argv) {
         }
         if (report) {
           const auto st = tw::bench::summarize(samples, warmup);
-          if (json) {
-            tw::bench::json_latency_row(w, s, iters, st);
-          } else {
-            tw::bench::print_latency_row(s, iters, st);
-          }
+          tw::bench::emit_latency_row(w, json, s, iters, st);
         }
         continue;
       }
@@ -248,11 +240,7 @@ int main(int argc, char** argv) {
       }
       if (report) {
         const auto st = tw::bench::summarize(samples);
-        if (json) {
-          tw::bench::json_bandwidth_row(w, s, iters, seconds, st);
-        } else {
-          tw::bench::print_bandwidth_row(s, iters, seconds, st);
-        }
+        tw::bench::emit_bandwidth_row(w, json, s, iters, seconds, st);
       }
     }
     boot.barrier();

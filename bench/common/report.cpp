@@ -140,6 +140,49 @@ void json_run_info(tools::JsonWriter& w, const RunInfo& info) {
       .field("settings", info.extra);
 }
 
+void emit_latency_row(tools::JsonWriter& w, bool json, std::size_t bytes, std::size_t iterations,
+                      const Stats& s) {
+  if (json) {
+    json_latency_row(w, bytes, iterations, s);
+  } else {
+    print_latency_row(bytes, iterations, s);
+  }
+}
+
+void emit_bandwidth_row(tools::JsonWriter& w, bool json, std::size_t bytes, std::size_t iterations,
+                        double seconds, const Stats& s) {
+  if (json) {
+    json_bandwidth_row(w, bytes, iterations, seconds, s);
+  } else {
+    print_bandwidth_row(bytes, iterations, seconds, s);
+  }
+}
+
+void print_barrier_header() {
+  std::printf(" %-14s %3s %6s %11s %12s %14s %12s %12s\n", "algorithm", "k", "ranks", "iterations",
+              "t_min[usec]", "t_median[usec]", "t_avg[usec]", "t_p99[usec]");
+}
+
+void emit_barrier_row(tools::JsonWriter& w, bool json, const std::string& algorithm,
+                      const std::string& k, int ranks, const Stats& s) {
+  if (json) {
+    w.begin_object()
+        .field("algorithm", algorithm)
+        .field("k", k)
+        .field("ranks", ranks)
+        .field("iterations", s.count);
+    w.field("t_min_us", s.min)
+        .field("t_median_us", s.median)
+        .field("t_avg_us", s.mean)
+        .field("t_p99_us", s.p99);
+    w.end_object();
+  } else {
+    std::printf(" %-14s %3s %6d %11zu %12.2f %14.2f %12.2f %12.2f\n", algorithm.c_str(), k.c_str(),
+                ranks, s.count, s.min, s.median, s.mean, s.p99);
+    std::fflush(stdout);
+  }
+}
+
 std::vector<std::size_t> all_sizes() {
   std::vector<std::size_t> v;
   for (std::size_t s = 2; s <= (8U << 20); s *= 2)

@@ -44,6 +44,16 @@ void json_bandwidth_row(tools::JsonWriter& w, std::size_t bytes, std::size_t ite
                         double seconds, const Stats& per_msg_us);
 void json_run_info(tools::JsonWriter& w, const RunInfo& info);
 
+// One row, as text or (json) into w.
+void emit_latency_row(tools::JsonWriter& w, bool json, std::size_t bytes, std::size_t iterations,
+                      const Stats& s);
+void emit_bandwidth_row(tools::JsonWriter& w, bool json, std::size_t bytes, std::size_t iterations,
+                        double seconds, const Stats& s);
+// Barrier rows (tw-barrier, mpi_barrier): header, then one row per algorithm.
+void print_barrier_header();
+void emit_barrier_row(tools::JsonWriter& w, bool json, const std::string& algorithm,
+                      const std::string& k, int ranks, const Stats& s);
+
 // Sizes of --all: 2 B .. 8 MiB, powers of two (perftest's -a).
 std::vector<std::size_t> all_sizes();
 

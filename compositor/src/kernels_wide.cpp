@@ -48,8 +48,9 @@ TW_CLONES void under_rgba32f(float* d, const float* s, std::size_t n) noexcept {
 
 // `src < dst` is false for NaN on either side, and NaN dst must lose to any
 // surface: hence the explicit isnan test on dst.
-TW_CLONES void depth_rgba8(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
-                           std::size_t n) noexcept {
+template <typename T>
+[[gnu::always_inline]] inline void depth_select(T* d, float* dz, const T* s, const float* sz,
+                                                std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) {
     const bool take = sz[i] < dz[i] || (std::isnan(dz[i]) && !std::isnan(sz[i]));
     if (take) {
@@ -60,16 +61,14 @@ TW_CLONES void depth_rgba8(std::uint8_t* d, float* dz, const std::uint8_t* s, co
   }
 }
 
+TW_CLONES void depth_rgba8(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
+                           std::size_t n) noexcept {
+  depth_select(d, dz, s, sz, n);
+}
+
 TW_CLONES void depth_rgba32f(float* d, float* dz, const float* s, const float* sz,
                              std::size_t n) noexcept {
-  for (std::size_t i = 0; i < n; ++i) {
-    const bool take = sz[i] < dz[i] || (std::isnan(dz[i]) && !std::isnan(sz[i]));
-    if (take) {
-      dz[i] = sz[i];
-      for (int c = 0; c < 4; ++c)
-        d[4 * i + c] = s[4 * i + c];
-    }
-  }
+  depth_select(d, dz, s, sz, n);
 }
 
 std::string_view format_name(PixelFormat f) noexcept {
