@@ -108,7 +108,10 @@ int main(int argc, char** argv) {
     // runs should pass --spin-us to give the core back.
     if (spin_us >= 0) {
       cq->set_spin_ns(static_cast<std::int64_t>(spin_us * 1000));
-    } else if (std::getenv("TW_SPIN_NS") == nullptr) {
+    } else if (std::getenv("TW_SPIN_NS") == nullptr && !(bw && cfg.rank == 1)) {
+      // The passive side of a bandwidth run only waits for the final
+      // immediate: it keeps the default (spin briefly, then block), so it
+      // does not take a core from the device (rxe runs on the host's CPUs).
       cq->set_spin_ns(INT64_MAX / 4);
     }
     Mesh mesh(*dev, *cq, boot, Mesh::all_peers(boot), EndpointOptions{window, kRecvDepth});
@@ -222,10 +225,18 @@ int main(int argc, char** argv) {
         if (cfg.rank == 0) {
           const std::int64_t t0 = tw::now_ns();
           std::int64_t last = t0;
+          // The clock is read once per kClockEvery posts: in a software-
+          // emulated guest a clock read costs about as much as a post.
+          constexpr std::size_t kClockEvery = 16;
           for (std::size_t i = 0; i < n; ++i) {
             post_write(*cq, ep, *mr, s, peer, false, 0);
+            if ((i + 1) % kClockEvery != 0 && i + 1 != n) continue;
             const std::int64_t t = tw::now_ns();
-            samples.push_back(static_cast<double>(t - last) / 1000.0);
+            const std::size_t posts = (i % kClockEvery) + 1;
+            const double per_msg =
+                static_cast<double>(t - last) / 1000.0 / static_cast<double>(posts);
+            for (std::size_t k = 0; k < posts; ++k)
+              samples.push_back(per_msg);
             last = t;
           }
           post_write(*cq, ep, *mr, 0, peer, true, kDoneImm);
