@@ -111,7 +111,7 @@ inline void ring_init(RingHeader* h, std::uint32_t capacity) noexcept {
 // peer reads an entry only for a send (it needs the buffer); the wr_id of
 // every receive stays with the owner, which consumes them in posting order.
 struct RecvEntry {
-  std::uint64_t wr_id;
+  std::uint64_t reserved;  // zero; the wr_id stays with the owner (see above)
   std::uint64_t addr;    // owner's virtual address of the buffer (0: none)
   std::uint64_t length;  // bytes
 };
