@@ -37,3 +37,7 @@ set_tests_properties(example.tile_stream PROPERTIES LABELS "host" PASS_REGULAR_E
 add_executable(tw_tests_barrier test_barrier.cpp)
 target_link_libraries(tw_tests_barrier PRIVATE tw_test_support tilewire::barrier GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_barrier DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "barrier;host")
+
+add_executable(tw_tests_pipeline test_pipeline.cpp)
+target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
+gtest_discover_tests(tw_tests_pipeline DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")

@@ -149,7 +149,7 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
   const int par = static_cast<int>(e & 1);
   verbs::MemoryRegion& buf = *table_[par];
   const std::size_t rec = record_bytes_;
-  if (rec > 0)
+  if (rec > 0 && !mine.empty())  // wait(): a plain barrier carries no record
     std::memcpy(buf.data() + static_cast<std::size_t>(boot_.rank()) * rec, mine.data(), rec);
   const auto e24 = static_cast<std::uint32_t>(e) & kLowMask;
 

@@ -1,6 +1,7 @@
 // RGBA16, RGBA32F and depth kernels: plain loops the compiler vectorises,
 // cloned per target (AVX-512, AVX2, baseline) and picked at load time.
-// Floating-point contraction is off in ISO C++ mode, so every clone computes
+// Built with -ffp-contract=off (GCC would fuse multiply-adds in the vector
+// body but not always in the tail), so every clone and every tail computes
 // the same bits.
 #include <cmath>
 
@@ -46,6 +47,32 @@ TW_CLONES void under_rgba32f(float* d, const float* s, std::size_t n) noexcept {
   }
 }
 
+// max and add for the wide formats; add saturates the integer format and is
+// a plain sum in float32 (nominal range, not clamped: a sum above 1 is the
+// information an additive projection wants to keep).
+TW_CLONES void max_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < 4 * n; ++i)
+    d[i] = s[i] > d[i] ? s[i] : d[i];
+}
+
+TW_CLONES void add_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < 4 * n; ++i) {
+    const std::uint32_t v = std::uint32_t{d[i]} + s[i];
+    d[i] = static_cast<std::uint16_t>(v > 65535U ? 65535U : v);
+  }
+}
+
+// NaN inputs: `s > d` is false, so a NaN source never replaces a value.
+TW_CLONES void max_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < 4 * n; ++i)
+    d[i] = s[i] > d[i] ? s[i] : d[i];
+}
+
+TW_CLONES void add_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  for (std::size_t i = 0; i < 4 * n; ++i)
+    d[i] = d[i] + s[i];
+}
+
 // `src < dst` is false for NaN on either side, and NaN dst must lose to any
 // surface: hence the explicit isnan test on dst.
 template <typename T>
@@ -63,6 +90,11 @@ template <typename T>
 
 TW_CLONES void depth_rgba8(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
                            std::size_t n) noexcept {
+  depth_select(d, dz, s, sz, n);
+}
+
+TW_CLONES void depth_rgba16(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
+                            std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);
 }
 

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "tilewire/verbs/bootstrap.hpp"
@@ -49,6 +50,10 @@ class TreeBarrier {
   // Barrier with exchange: contributes `mine` (record_bytes) and returns the
   // table of all records in rank order, valid until the next call returns.
   std::span<const std::byte> exchange(std::span<const std::byte> mine, Deadline deadline);
+
+  // A layer above found rank `lost` gone: tell the tree (so ranks waiting in
+  // the barrier learn its name, not their own deadline) and throw tw::Error.
+  [[noreturn]] void report_lost(int lost, const std::string& why) { abort(lost, why); }
 
   std::uint64_t epoch() const noexcept { return epoch_; }
   const TreeNode& node() const noexcept { return node_; }

@@ -34,8 +34,12 @@ void add_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
 // RGBA16 and RGBA32F (the compiler vectorises these for the running CPU).
 void over_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
 void under_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
+void max_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
+void add_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
 void over_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
 void under_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
+void max_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
+void add_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
 
 // Depth: colour and depth of the nearer surface win. NaN depth is "no
 // surface" (never wins), +inf is background. On equal depth dst is kept:
@@ -43,8 +47,17 @@ void under_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
 // holds the tie, the same on every rank.
 void depth_rgba8(std::uint8_t* dst, float* dst_depth, const std::uint8_t* src,
                  const float* src_depth, std::size_t n) noexcept;
+void depth_rgba16(std::uint16_t* dst, float* dst_depth, const std::uint16_t* src,
+                  const float* src_depth, std::size_t n) noexcept;
 void depth_rgba32f(float* dst, float* dst_depth, const float* src, const float* src_depth,
                    std::size_t n) noexcept;
+
+// Run-time choice of operator and format, for callers such as the pipeline
+// that carry both as data: `dst`/`src` are colour planes of format `f`; the
+// depth planes are read and written by Operator::depth only (else ignored,
+// may be null).
+void composite(Operator op, PixelFormat f, void* dst, float* dst_depth, const void* src,
+               const float* src_depth, std::size_t n) noexcept;
 
 // Exactly rounded x * y / 255 and x * y / 65535 (the scalar reference).
 constexpr std::uint32_t mul_un8(std::uint32_t x, std::uint32_t y) noexcept {

@@ -1,0 +1,63 @@
+// composite(): the run-time switch from (operator, format) to a kernel.
+#include "tilewire/compositor/kernels.hpp"
+
+namespace tw::compositor {
+
+void composite(Operator op, PixelFormat f, void* dst, float* dst_depth, const void* src,
+               const float* src_depth, std::size_t n) noexcept {
+  switch (f) {
+    case PixelFormat::rgba8: {
+      auto* d = static_cast<std::uint8_t*>(dst);
+      const auto* s = static_cast<const std::uint8_t*>(src);
+      switch (op) {
+        case Operator::over:
+          return over_rgba8(d, s, n);
+        case Operator::under:
+          return under_rgba8(d, s, n);
+        case Operator::depth:
+          return depth_rgba8(d, dst_depth, s, src_depth, n);
+        case Operator::max:
+          return max_rgba8(d, s, n);
+        case Operator::add:
+          return add_rgba8(d, s, n);
+      }
+      return;
+    }
+    case PixelFormat::rgba16: {
+      auto* d = static_cast<std::uint16_t*>(dst);
+      const auto* s = static_cast<const std::uint16_t*>(src);
+      switch (op) {
+        case Operator::over:
+          return over_rgba16(d, s, n);
+        case Operator::under:
+          return under_rgba16(d, s, n);
+        case Operator::depth:
+          return depth_rgba16(d, dst_depth, s, src_depth, n);
+        case Operator::max:
+          return max_rgba16(d, s, n);
+        case Operator::add:
+          return add_rgba16(d, s, n);
+      }
+      return;
+    }
+    case PixelFormat::rgba32f: {
+      auto* d = static_cast<float*>(dst);
+      const auto* s = static_cast<const float*>(src);
+      switch (op) {
+        case Operator::over:
+          return over_rgba32f(d, s, n);
+        case Operator::under:
+          return under_rgba32f(d, s, n);
+        case Operator::depth:
+          return depth_rgba32f(d, dst_depth, s, src_depth, n);
+        case Operator::max:
+          return max_rgba32f(d, s, n);
+        case Operator::add:
+          return add_rgba32f(d, s, n);
+      }
+      return;
+    }
+  }
+}
+
+}  // namespace tw::compositor

@@ -1,0 +1,29 @@
+// FrameStats: what one frame cost on this rank, the struct display sinks and
+// benchmarks read (times in nanoseconds, CLOCK_MONOTONIC_RAW).
+#pragma once
+
+#include <cstdint>
+
+#include "tilewire/compositor/pixel.hpp"
+
+namespace tw::pipeline {
+
+struct FrameStats {
+  std::uint32_t frame = 0;
+  compositor::PixelFormat format = compositor::PixelFormat::rgba8;
+  compositor::Operator op = compositor::Operator::under;
+  std::int64_t bounds_ns = 0;     // active bounding box of the own image
+  std::int64_t exchange_ns = 0;   // routing-record exchange (the tree barrier)
+  std::int64_t route_ns = 0;      // local route solve
+  std::int64_t composite_ns = 0;  // stage engine: own stages and display tiles done
+  std::int64_t display_ns = 0;    // display barrier (waiting for the slowest rank)
+  std::int64_t total_ns = 0;
+  std::uint32_t stages = 0;           // stages this rank ran
+  std::uint32_t display_tiles = 0;    // tiles this rank's display received
+  std::uint64_t packets_sent = 0;
+  std::uint64_t empty_packets_sent = 0;  // headers only: nothing to composite there
+  std::uint64_t bytes_sent = 0;          // payload bytes, headers included
+  std::uint64_t deferred_packets = 0;    // waited for credit in a tile buffer
+};
+
+}  // namespace tw::pipeline

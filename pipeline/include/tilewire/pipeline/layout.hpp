@@ -1,0 +1,73 @@
+// Layout: the Virtual Display Surface (VDS), its tiles, the image sources
+// placed on it at (x, y, height) and the displays that show parts of it
+// (DESIGN.md, pipeline/). Plain data, validated once, identical on every rank.
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <vector>
+
+namespace tw::pipeline {
+
+// A rectangle on the VDS, in pixels: upper-left corner (x, y), size w x h.
+struct Rect {
+  std::int32_t x = 0, y = 0;
+  std::int32_t w = 0, h = 0;
+
+  bool empty() const noexcept { return w <= 0 || h <= 0; }
+  std::int64_t area() const noexcept { return empty() ? 0 : std::int64_t{w} * h; }
+  std::int32_t right() const noexcept { return x + w; }
+  std::int32_t bottom() const noexcept { return y + h; }
+  friend bool operator==(const Rect&, const Rect&) = default;
+};
+
+// The overlap of two rectangles (empty when they do not meet).
+Rect intersect(const Rect& a, const Rect& b) noexcept;
+
+// One image source: the rank that renders it, where its image lies on the VDS
+// and its stacking height (`layer`: larger is nearer the viewer).
+struct Source {
+  std::int32_t rank = 0;
+  Rect rect;                // the image, or only its active bounding box
+  std::int32_t layer = 0;   // the "height" of (x, y, height)
+};
+
+// One display: the rank that owns its framebuffer and the part of the VDS it
+// shows. A tile wall is a grid of displays; a tile may reach several.
+struct Display {
+  std::int32_t rank = 0;
+  Rect rect;
+};
+
+struct Layout {
+  std::int32_t vds_width = 0, vds_height = 0;
+  std::int32_t tile_width = 256, tile_height = 256;
+  std::vector<Source> sources;
+  std::vector<Display> displays;
+
+  // Throws tw::Error naming the first problem: a zero or negative size, a
+  // tile larger than the VDS or too many tiles, a display rectangle that is
+  // not inside the VDS, a rank outside [0, ranks) (ranks > 0) or listed
+  // twice among sources or among displays. Sources partly or wholly off the
+  // VDS are fine (they are clipped); a source of size 0 has no pixels.
+  void validate(int ranks = 0) const;
+
+  // The tile grid: tiles_x() * tiles_y() tiles in row-major order; the last
+  // column and row may be narrower (the VDS need not be a multiple).
+  std::int32_t tiles_x() const noexcept { return (vds_width + tile_width - 1) / tile_width; }
+  std::int32_t tiles_y() const noexcept { return (vds_height + tile_height - 1) / tile_height; }
+  std::int32_t tile_count() const noexcept { return tiles_x() * tiles_y(); }
+  Rect tile_rect(std::int32_t tile) const noexcept;
+  Rect vds() const noexcept { return Rect{0, 0, vds_width, vds_height}; }
+  // The tiles a VDS rectangle touches, as a tile-index range [tx0, tx1) x [ty0, ty1).
+  struct TileSpan {
+    std::int32_t tx0 = 0, ty0 = 0, tx1 = 0, ty1 = 0;
+    bool empty() const noexcept { return tx1 <= tx0 || ty1 <= ty0; }
+  };
+  TileSpan tiles_of(const Rect& r) const noexcept;
+};
+
+// Largest tile grid the pipeline addresses: tile ids travel in 24 bits.
+inline constexpr std::int32_t kMaxTiles = 1 << 24;
+
+}  // namespace tw::pipeline

@@ -1,0 +1,29 @@
+// PacketHeader: the wire format at the start of every pipeline packet (after
+// the channel's SlotHeader). A packet carries whole rows of one tile: the
+// colour rows, then (depth operator only) the depth rows.
+#pragma once
+
+#include <cstdint>
+#include <type_traits>
+
+namespace tw::pipeline {
+
+inline constexpr std::uint16_t kPacketVersion = 1;
+inline constexpr std::uint16_t kPacketEmpty = 1U << 0;      // no pixels follow: all background
+inline constexpr std::uint16_t kPacketToDisplay = 1U << 1;  // from a tile's last stage to a display
+// The sender gave up on the frame because rank `tile` was lost: the receiver
+// fails too, naming that rank, instead of waiting for its own deadline.
+inline constexpr std::uint16_t kPacketAbort = 1U << 2;
+
+struct PacketHeader {
+  std::uint32_t frame = 0;  // frame number; a packet of another frame is an error
+  std::uint32_t tile = 0;   // tile index in the layout's row-major grid
+  std::uint16_t row0 = 0;   // first tile row carried
+  std::uint16_t rows = 0;   // rows carried (pixels = rows * tile width)
+  std::uint16_t flags = 0;  // kPacket*
+  std::uint16_t version = kPacketVersion;
+};
+static_assert(sizeof(PacketHeader) == 16 && alignof(PacketHeader) == 4);
+static_assert(std::is_trivially_copyable_v<PacketHeader>);
+
+}  // namespace tw::pipeline

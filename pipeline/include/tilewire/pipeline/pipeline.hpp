@@ -1,0 +1,97 @@
+// Pipeline: the frame API for renderers that link tilewire, in the spirit of
+// IceT's icetCompositeImage. Each rank hands in its image at (x, y, layer);
+// display ranks get the composited framebuffer back.
+//
+//   tw::pipeline::Pipeline p(*device, boot, config);   // collective, once
+//   for (;;) {
+//     render(image);
+//     const Framebuffer* fb = p.composite(image, Deadline::after(5s));  // collective
+//     if (fb) show(*fb);
+//   }
+//
+// One frame: the rank's active bounding box becomes its routing record, the
+// tree barrier exchanges all records, every rank solves the routes itself,
+// the stage engine runs this rank's stages and display tiles, and a display
+// barrier ends the frame (DESIGN.md, "Data flow of one frame").
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "tilewire/barrier/tree_barrier.hpp"
+#include "tilewire/compositor/pixel.hpp"
+#include "tilewire/pipeline/display_sink.hpp"
+#include "tilewire/pipeline/frame_stats.hpp"
+#include "tilewire/pipeline/image.hpp"
+#include "tilewire/pipeline/layout.hpp"
+#include "tilewire/pipeline/router.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/device.hpp"
+
+namespace tw::pipeline {
+
+// Pixel payload per packet: 16 KiB, the Sepia-2 compositor's per-stage unit
+// and the size at which bench/tw-pipeline measured dt ~ per-packet cost
+// rather than per-message overhead on shm. TW_PACKET_BYTES overrides.
+inline constexpr std::size_t kDefaultPacketBytes = 16384;
+
+struct PipelineConfig {
+  compositor::Operator op = compositor::Operator::under;
+  compositor::PixelFormat format = compositor::PixelFormat::rgba8;
+  std::int32_t vds_width = 0, vds_height = 0;
+  std::int32_t tile_width = 256, tile_height = 256;
+  std::vector<Display> displays;  // empty: rank 0 shows the whole VDS
+  std::size_t packet_bytes = 0;   // 0: TW_PACKET_BYTES, else kDefaultPacketBytes
+  std::uint32_t channel_slots = 32;  // per (upstream, downstream) pair; a power of two
+  int barrier_fanout = barrier::kDefaultFanout;
+  // Declare only the active bounding box of each image (sources drop out of
+  // tiles they have no pixels in). Off: declare the whole image.
+  bool trim_to_active = true;
+};
+
+class StageEngine;
+
+class Pipeline {
+ public:
+  // Collective over all ranks of `boot`; every rank passes the same config.
+  // Connects every pair of ranks (channels both ways) and the barrier.
+  Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config);
+  ~Pipeline();
+  Pipeline(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  // Collective: composites one frame. Returns this rank's display framebuffer
+  // (valid until the next call) or nullptr when the rank shows no display.
+  // Throws tw::Error naming the rank at fault: a mismatched format or
+  // operator, an image of the wrong format, a lost rank, a missed deadline.
+  const Framebuffer* composite(const SourceImage& image, Deadline deadline);
+
+  // Display sinks on this rank, called after each frame (not owned).
+  void add_sink(DisplaySink& sink) { sinks_.push_back(&sink); }
+
+  const FrameStats& stats() const noexcept { return stats_; }
+  const PipelineConfig& config() const noexcept { return config_; }
+  // The layout of the last frame (sources from the exchanged records).
+  const Layout& layout() const noexcept { return layout_; }
+  std::size_t packet_bytes() const noexcept { return config_.packet_bytes; }
+
+ private:
+  verbs::Device& device_;
+  verbs::Bootstrap& boot_;
+  PipelineConfig config_;
+  Layout layout_;
+  LocalRoutes routes_;
+  std::unique_ptr<barrier::TreeBarrier> barrier_;
+  std::unique_ptr<StageEngine> engine_;
+  std::unique_ptr<Framebuffer> framebuffer_;
+  std::vector<DisplaySink*> sinks_;
+  FrameStats stats_;
+  std::uint32_t frame_ = 0;
+};
+
+// Reads TW_PACKET_BYTES (bytes), else kDefaultPacketBytes.
+std::size_t packet_bytes_from_env();
+
+}  // namespace tw::pipeline

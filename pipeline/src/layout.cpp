@@ -1,0 +1,80 @@
+// Layout validation and tile-grid arithmetic.
+#include "tilewire/pipeline/layout.hpp"
+
+#include <string>
+#include <unordered_set>
+
+#include "tilewire/verbs/error.hpp"
+
+namespace tw::pipeline {
+
+Rect intersect(const Rect& a, const Rect& b) noexcept {
+  const std::int32_t x0 = std::max(a.x, b.x), y0 = std::max(a.y, b.y);
+  const std::int32_t x1 = std::min(a.right(), b.right()), y1 = std::min(a.bottom(), b.bottom());
+  if (x1 <= x0 || y1 <= y0) return Rect{x0, y0, 0, 0};
+  return Rect{x0, y0, x1 - x0, y1 - y0};
+}
+
+namespace {
+std::string str(const Rect& r) {
+  return std::to_string(r.w) + "x" + std::to_string(r.h) + "+" + std::to_string(r.x) + "+" +
+         std::to_string(r.y);
+}
+[[noreturn]] void bad(const std::string& what) { throw Error("layout: " + what); }
+// Sums that must not overflow 32 bits (x + w is used everywhere).
+bool fits(const Rect& r) {
+  return std::int64_t{r.x} + r.w <= INT32_MAX && std::int64_t{r.y} + r.h <= INT32_MAX;
+}
+}  // namespace
+
+void Layout::validate(int ranks) const {
+  if (vds_width <= 0 || vds_height <= 0)
+    bad("VDS size " + std::to_string(vds_width) + "x" + std::to_string(vds_height) +
+        " must be positive");
+  if (tile_width <= 0 || tile_height <= 0)
+    bad("tile size " + std::to_string(tile_width) + "x" + std::to_string(tile_height) +
+        " must be positive");
+  if (tile_width > vds_width || tile_height > vds_height)
+    bad("tile size " + std::to_string(tile_width) + "x" + std::to_string(tile_height) +
+        " is larger than the VDS " + std::to_string(vds_width) + "x" + std::to_string(vds_height));
+  if (std::int64_t{tiles_x()} * tiles_y() > kMaxTiles)
+    bad("tile size " + std::to_string(tile_width) + "x" + std::to_string(tile_height) + " cuts the VDS into " +
+        std::to_string(std::int64_t{tiles_x()} * tiles_y()) + " tiles, more than " +
+        std::to_string(kMaxTiles));
+  std::unordered_set<std::int32_t> seen;
+  for (std::size_t i = 0; i < sources.size(); ++i) {
+    const Source& s = sources[i];
+    const std::string who = "source " + std::to_string(i) + " (rank " + std::to_string(s.rank) + ")";
+    if (s.rank < 0 || (ranks > 0 && s.rank >= ranks))
+      bad(who + ": rank outside 0.." + std::to_string(ranks - 1));
+    if (s.rect.w < 0 || s.rect.h < 0) bad(who + ": negative size " + str(s.rect));
+    if (!fits(s.rect)) bad(who + ": rectangle " + str(s.rect) + " overflows the coordinate range");
+    if (!seen.insert(s.rank).second) bad(who + ": rank " + std::to_string(s.rank) + " has two sources");
+  }
+  seen.clear();
+  for (std::size_t i = 0; i < displays.size(); ++i) {
+    const Display& d = displays[i];
+    const std::string who = "display " + std::to_string(i) + " (rank " + std::to_string(d.rank) + ")";
+    if (d.rank < 0 || (ranks > 0 && d.rank >= ranks))
+      bad(who + ": rank outside 0.." + std::to_string(ranks - 1));
+    if (d.rect.empty()) bad(who + ": rectangle " + str(d.rect) + " has no pixels");
+    if (!fits(d.rect) || intersect(d.rect, vds()) != d.rect)
+      bad(who + ": rectangle " + str(d.rect) + " is not inside the VDS " + str(vds()));
+    if (!seen.insert(d.rank).second) bad(who + ": rank " + std::to_string(d.rank) + " has two displays");
+  }
+}
+
+Rect Layout::tile_rect(std::int32_t tile) const noexcept {
+  const std::int32_t tx = tile % tiles_x(), ty = tile / tiles_x();
+  const std::int32_t x = tx * tile_width, y = ty * tile_height;
+  return Rect{x, y, std::min(tile_width, vds_width - x), std::min(tile_height, vds_height - y)};
+}
+
+Layout::TileSpan Layout::tiles_of(const Rect& r) const noexcept {
+  const Rect c = intersect(r, vds());
+  if (c.empty()) return TileSpan{};
+  return TileSpan{c.x / tile_width, c.y / tile_height, (c.right() - 1) / tile_width + 1,
+                  (c.bottom() - 1) / tile_height + 1};
+}
+
+}  // namespace tw::pipeline

@@ -1,0 +1,177 @@
+// Pipeline: one frame = bounds, exchange, route, stage engine, display barrier.
+#include "tilewire/pipeline/pipeline.hpp"
+
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "stage_engine.hpp"
+#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/compositor/sparse.hpp"
+
+namespace tw::pipeline {
+
+using compositor::format_name;
+using compositor::Operator;
+using compositor::operator_name;
+using compositor::PixelFormat;
+
+namespace {
+constexpr std::uint16_t kFlagNoPixels = 1U << 0;
+// Format and operator ride in the record's flags, so a rank configured
+// differently is named before any pixel moves.
+std::uint16_t flags_of(PixelFormat f, Operator op, bool no_pixels) {
+  return static_cast<std::uint16_t>((no_pixels ? kFlagNoPixels : 0) |
+                                    (static_cast<unsigned>(f) << 8) |
+                                    (static_cast<unsigned>(op) << 12));
+}
+PixelFormat format_of(std::uint16_t flags) { return static_cast<PixelFormat>((flags >> 8) & 0xF); }
+Operator op_of(std::uint16_t flags) { return static_cast<Operator>((flags >> 12) & 0xF); }
+}  // namespace
+
+std::size_t packet_bytes_from_env() {
+  if (const char* v = std::getenv("TW_PACKET_BYTES"); v != nullptr && *v != '\0') {
+    char* end = nullptr;
+    const unsigned long long n = std::strtoull(v, &end, 10);
+    if (end == v || *end != '\0' || n < 64 || n > (64ULL << 20))
+      throw Error("TW_PACKET_BYTES=" + std::string(v) + ": expected a byte count in 64..67108864");
+    return static_cast<std::size_t>(n);
+  }
+  return kDefaultPacketBytes;
+}
+
+Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config)
+    : device_(device), boot_(boot), config_(std::move(config)) {
+  if (config_.packet_bytes == 0) config_.packet_bytes = packet_bytes_from_env();
+  if (config_.displays.empty())
+    config_.displays.push_back(Display{0, Rect{0, 0, config_.vds_width, config_.vds_height}});
+  layout_.vds_width = config_.vds_width;
+  layout_.vds_height = config_.vds_height;
+  layout_.tile_width = config_.tile_width;
+  layout_.tile_height = config_.tile_height;
+  layout_.displays = config_.displays;
+  layout_.validate(boot.size());
+  const std::size_t px = compositor::bytes_per_pixel(config_.format) +
+                         (config_.op == Operator::depth ? sizeof(float) : 0);
+  if (static_cast<std::size_t>(config_.tile_width) * px > config_.packet_bytes)
+    throw Error("pipeline: a tile row of " +
+                std::to_string(static_cast<std::size_t>(config_.tile_width) * px) +
+                " bytes (tile width " + std::to_string(config_.tile_width) + ", " +
+                std::string(format_name(config_.format)) +
+                (config_.op == Operator::depth ? " + depth" : "") + ") is larger than a packet of " +
+                std::to_string(config_.packet_bytes) +
+                " bytes: raise packet_bytes (TW_PACKET_BYTES) or use narrower tiles");
+  barrier_ = std::make_unique<barrier::TreeBarrier>(device, boot, sizeof(barrier::RoutingRecord),
+                                                    config_.barrier_fanout);
+  engine_ = std::make_unique<StageEngine>(device, boot, config_.packet_bytes, config_.channel_slots);
+  for (std::size_t i = 0; i < layout_.displays.size(); ++i) {
+    if (layout_.displays[i].rank != boot.rank()) continue;
+    framebuffer_ = std::make_unique<Framebuffer>();
+    framebuffer_->reset(config_.format, layout_.displays[i].rect, static_cast<std::int32_t>(i),
+                        config_.op == Operator::depth);
+  }
+}
+
+Pipeline::~Pipeline() = default;
+
+const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadline) {
+  const std::int64_t t0 = now_ns();
+  const int me = boot_.rank();
+  const auto who = [&] { return "pipeline frame " + std::to_string(frame_) + " on rank " + std::to_string(me) + ": "; };
+  if (image.format != config_.format)
+    throw Error(who() + "the image is " + std::string(format_name(image.format)) +
+                " but the pipeline composites " + std::string(format_name(config_.format)));
+  if (image.width < 0 || image.height < 0)
+    throw Error(who() + "image size " + std::to_string(image.width) + "x" + std::to_string(image.height) + " is negative");
+  const bool has_pixels = image.width > 0 && image.height > 0;
+  if (has_pixels && image.color == nullptr) throw Error(who() + "the image has no colour plane");
+  if (has_pixels && config_.op == Operator::depth && image.depth == nullptr)
+    throw Error(who() + "the depth operator needs the image's depth plane");
+  if (image.stride != 0 &&
+      image.stride < static_cast<std::size_t>(image.width) * compositor::bytes_per_pixel(image.format))
+    throw Error(who() + "image stride " + std::to_string(image.stride) + " is shorter than a row");
+
+  // Declare the active bounding box (or the whole image).
+  Rect declared{image.x, image.y, image.width, image.height};
+  if (has_pixels && config_.trim_to_active) {
+    const compositor::Bounds b = compositor::active_bounds(
+        config_.op, image.format, image.color, image.depth, image.width, image.height, image.row_bytes());
+    declared = b.empty() ? Rect{image.x, image.y, 0, 0}
+                         : Rect{image.x + b.x0, image.y + b.y0, b.width(), b.height()};
+  }
+  const std::int64_t t1 = now_ns();
+
+  barrier::RoutingRecord mine;
+  mine.flags = flags_of(config_.format, config_.op, declared.empty());
+  mine.rank = me;
+  mine.x = declared.x;
+  mine.y = declared.y;
+  mine.width = static_cast<std::uint32_t>(declared.w);
+  mine.height = static_cast<std::uint32_t>(declared.h);
+  mine.layer = image.layer;
+  mine.frame = frame_;
+  const auto table = barrier_->exchange(std::as_bytes(std::span(&mine, 1)), deadline);
+  const std::int64_t t2 = now_ns();
+
+  layout_.sources.clear();
+  for (int r = 0; r < boot_.size(); ++r) {
+    barrier::RoutingRecord rec;
+    std::memcpy(&rec, table.data() + static_cast<std::size_t>(r) * sizeof(rec), sizeof(rec));
+    if (rec.version != mine.version || rec.rank != r)
+      throw Error(who() + "rank " + std::to_string(r) + " sent a routing record of version " +
+                  std::to_string(rec.version) + " for rank " + std::to_string(rec.rank));
+    if (format_of(rec.flags) != config_.format || op_of(rec.flags) != config_.op)
+      throw Error(who() + "rank " + std::to_string(r) + " composites " +
+                  std::string(format_name(format_of(rec.flags))) + " with " +
+                  std::string(operator_name(op_of(rec.flags))) + ", this rank " +
+                  std::string(format_name(config_.format)) + " with " +
+                  std::string(operator_name(config_.op)) + " (every rank must use the same config)");
+    if (rec.frame != frame_)
+      throw Error(who() + "rank " + std::to_string(r) + " is at frame " + std::to_string(rec.frame));
+    if ((rec.flags & kFlagNoPixels) != 0) continue;
+    layout_.sources.push_back(Source{r, Rect{rec.x, rec.y, static_cast<std::int32_t>(rec.width),
+                                             static_cast<std::int32_t>(rec.height)},
+                                     rec.layer});
+  }
+  route_for(layout_, order_for(config_.op), me, routes_);
+  const std::int64_t t3 = now_ns();
+
+  if (framebuffer_) framebuffer_->clear();
+  FrameStats st;
+  st.frame = frame_;
+  st.format = config_.format;
+  st.op = config_.op;
+  FrameWork work;
+  work.frame = frame_;
+  work.op = config_.op;
+  work.format = config_.format;
+  work.layout = &layout_;
+  work.routes = &routes_;
+  work.image = &image;
+  work.declared = declared;
+  work.framebuffer = framebuffer_.get();
+  try {
+    engine_->run(work, st, deadline);
+  } catch (const Error& e) {
+    // Ranks already waiting in the display barrier learn who was lost.
+    if (engine_->lost_rank() >= 0) barrier_->report_lost(engine_->lost_rank(), e.what());
+    throw;
+  }
+  const std::int64_t t4 = now_ns();
+  barrier_->wait(deadline);  // the display barrier ends the frame
+  const std::int64_t t5 = now_ns();
+
+  st.bounds_ns = t1 - t0;
+  st.exchange_ns = t2 - t1;
+  st.route_ns = t3 - t2;
+  st.composite_ns = t4 - t3;
+  st.display_ns = t5 - t4;
+  st.total_ns = t5 - t0;
+  stats_ = st;
+  ++frame_;
+  if (framebuffer_)
+    for (DisplaySink* s : sinks_) s->present(*framebuffer_, stats_);
+  return framebuffer_.get();
+}
+
+}  // namespace tw::pipeline

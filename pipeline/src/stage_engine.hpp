@@ -1,0 +1,101 @@
+// StageEngine: one progress loop per rank that serves all of its stages and
+// display tiles for one frame (DESIGN.md, pipeline/). Internal to the layer.
+//
+// Every ordered pair of ranks has one Channel; it carries the packets of all
+// pipelines between the two. A stage never holds a channel slot while it
+// waits for credit downstream: it copies the packet into its tile buffer and
+// releases the slot, so two ranks that feed each other (different tiles,
+// opposite orders) cannot deadlock.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "tilewire/compositor/pixel.hpp"
+#include "tilewire/pipeline/frame_stats.hpp"
+#include "tilewire/pipeline/image.hpp"
+#include "tilewire/pipeline/layout.hpp"
+#include "tilewire/pipeline/packet.hpp"
+#include "tilewire/pipeline/router.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/channel.hpp"
+#include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/mesh.hpp"
+
+namespace tw::pipeline {
+
+struct FrameWork {
+  std::uint32_t frame = 0;
+  compositor::Operator op = compositor::Operator::under;
+  compositor::PixelFormat format = compositor::PixelFormat::rgba8;
+  const Layout* layout = nullptr;
+  const LocalRoutes* routes = nullptr;
+  const SourceImage* image = nullptr;  // this rank's pixels (null: no source)
+  Rect declared;                       // the rectangle this rank declared (inside the image)
+  Framebuffer* framebuffer = nullptr;  // this rank's display, or null
+};
+
+class StageEngine {
+ public:
+  // Collective: connects channels to every other rank. `packet_bytes` is the
+  // pixel payload per packet; slots are sized to hold it.
+  StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::size_t packet_bytes,
+              std::uint32_t slots);
+  ~StageEngine();
+
+  // Runs this rank's part of one frame; returns when its stages have sent
+  // everything and its display tiles have all arrived. Throws tw::Error
+  // naming the peer on a transport error or when the deadline passes.
+  void run(const FrameWork& work, FrameStats& stats, Deadline deadline);
+
+  std::size_t packet_bytes() const noexcept { return packet_bytes_; }
+  // After run() threw: the rank held responsible (-1: none), for the caller
+  // to tell the barrier.
+  int lost_rank() const noexcept { return lost_; }
+
+ private:
+  struct Stage;
+  struct Pending;
+  struct Link;
+  bool pump_receivers(const FrameWork& w, FrameStats& stats);
+  bool pump_sends(const FrameWork& w, FrameStats& stats);
+  void forward(const FrameWork& w, Stage& s, const PacketHeader& h, const std::byte* pixels,
+               FrameStats& stats);
+  void on_display_packet(const FrameWork& w, const PacketHeader& h, const std::byte* pixels);
+  void produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
+               std::byte* out) const;
+  bool send_packet(const FrameWork& w, Stage& s, int packet, int dest, const std::byte* from,
+                   FrameStats& stats);
+  [[noreturn]] void fail(const FrameWork& w, const std::string& what, int peer);
+  void tell_peers_lost(const FrameWork& w, int lost) noexcept;
+  std::string waiting_for(const FrameWork& w) const;
+  int awaited_peer(const FrameWork& w) const;
+
+  verbs::Device& device_;
+  verbs::Bootstrap& boot_;
+  std::size_t packet_bytes_;
+  int lost_ = -1;
+  std::unique_ptr<verbs::CompletionQueue> cq_;
+  std::unique_ptr<verbs::Mesh> mesh_;
+  std::unique_ptr<verbs::ChannelHub> hub_;
+  std::vector<std::unique_ptr<Link>> links_;  // by peer rank (null for self)
+
+  // Per-frame state, capacity reused from frame to frame.
+  std::vector<Stage> stages_;
+  std::vector<std::int32_t> stage_of_tile_;    // -1: not ours
+  std::vector<std::int32_t> display_of_tile_;  // index into routes->display_tiles, -1: not shown
+  std::vector<std::int32_t> dests_;            // destinations of each stage (ranks)
+  std::vector<std::uint32_t> display_received_;  // by routes->display_tiles index
+  std::vector<std::uint32_t> display_packets_;
+  std::vector<std::int32_t> heads_;    // head stages with packets left to produce
+  std::vector<std::uint8_t> empty_;    // per stage packet: buffered as empty
+  std::unique_ptr<std::byte[]> buffers_;       // tile buffers of the stages
+  std::size_t buffers_bytes_ = 0;
+  std::size_t expected_ = 0;    // packets still to receive this frame
+  std::size_t to_produce_ = 0;  // head packets still to produce
+  std::size_t pending_ = 0;     // buffered packets still waiting for credit
+};
+
+}  // namespace tw::pipeline

@@ -1,0 +1,483 @@
+// The pipeline layer: layout validation, the router (order, ties, drops, one
+// rank's share against the whole table), and end to end with real processes:
+// random layouts, every operator and format, 1..4 displays, against a serial
+// reference composite of the same inputs; a rank that dies mid-frame.
+#include <gtest/gtest.h>
+#include <sys/mman.h>
+
+#include <atomic>
+#include <cmath>
+#include <csignal>
+#include <cstring>
+#include <random>
+#include <thread>
+
+#include "multiprocess.hpp"
+#include "rank_context.hpp"
+#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/pipeline/pipeline.hpp"
+#include "tilewire/pipeline/router.hpp"
+
+namespace tw::pipeline {
+namespace {
+
+using compositor::Operator;
+using compositor::PixelFormat;
+
+// ---- layout ----------------------------------------------------------------
+
+Layout small_layout() {
+  Layout l;
+  l.vds_width = 1000;
+  l.vds_height = 600;
+  l.tile_width = 256;
+  l.tile_height = 128;
+  l.sources = {{0, {0, 0, 300, 300}, 1}, {1, {-50, 500, 400, 400}, 2}};
+  l.displays = {{0, {0, 0, 1000, 600}}};
+  return l;
+}
+
+void expect_invalid(const Layout& l, const std::string& needle, int ranks = 0) {
+  try {
+    l.validate(ranks);
+    ADD_FAILURE() << "accepted a layout that should fail with: " << needle;
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(Layout, ValidLayoutPassesAndSourcesOffTheVdsAreClipped) {
+  Layout l = small_layout();
+  l.sources.push_back({2, {5000, 5000, 10, 10}, 0});  // wholly off: fine, overlaps nothing
+  EXPECT_NO_THROW(l.validate(3));
+  EXPECT_EQ(l.tiles_x(), 4);  // 1000 / 256: the last column is 232 wide
+  EXPECT_EQ(l.tiles_y(), 5);
+  EXPECT_EQ(l.tile_rect(3), (Rect{768, 0, 232, 128}));
+  EXPECT_EQ(l.tile_rect(19), (Rect{768, 512, 232, 88}));
+  const auto sp = l.tiles_of(l.sources[1].rect);  // clipped to x 0..350, y 500..600
+  EXPECT_EQ(sp.tx0, 0);
+  EXPECT_EQ(sp.tx1, 2);
+  EXPECT_EQ(sp.ty0, 3);
+  EXPECT_EQ(sp.ty1, 5);
+  EXPECT_TRUE(l.tiles_of(l.sources[2].rect).empty());
+}
+
+TEST(Layout, MalformedLayoutsAreRefusedNamingTheProblem) {
+  Layout l = small_layout();
+  l.vds_width = 0;
+  expect_invalid(l, "VDS size 0x600 must be positive");
+  l = small_layout();
+  l.tile_height = -4;
+  expect_invalid(l, "tile size 256x-4 must be positive");
+  l = small_layout();
+  l.tile_width = 2000;
+  expect_invalid(l, "larger than the VDS");
+  l = small_layout();
+  l.vds_width = 1 << 20, l.vds_height = 1 << 20, l.tile_width = 1, l.tile_height = 1;
+  expect_invalid(l, "tiles, more than");
+  l = small_layout();
+  l.displays[0].rect = {900, 0, 200, 100};
+  expect_invalid(l, "display 0 (rank 0): rectangle 200x100+900+0 is not inside the VDS");
+  l = small_layout();
+  l.displays[0].rect.w = 0;
+  expect_invalid(l, "has no pixels");
+  l = small_layout();
+  l.sources[1].rank = 0;
+  expect_invalid(l, "rank 0 has two sources");
+  l = small_layout();
+  l.displays.push_back({0, {0, 0, 10, 10}});
+  expect_invalid(l, "rank 0 has two displays");
+  l = small_layout();
+  l.sources[1].rect.w = -1;
+  expect_invalid(l, "negative size");
+  l = small_layout();
+  expect_invalid(l, "rank outside 0..0", 1);
+}
+
+// ---- router ----------------------------------------------------------------
+
+TEST(Router, OrdersByLayerThenRankAndReversesForOver) {
+  Layout l;
+  l.vds_width = l.vds_height = 256;
+  l.tile_width = l.tile_height = 256;
+  // Layers: rank 3 on top, ranks 0 and 2 tie below it, rank 1 at the bottom.
+  l.sources = {{0, {0, 0, 10, 10}, 5}, {1, {0, 0, 10, 10}, 1}, {2, {0, 0, 10, 10}, 5},
+               {3, {0, 0, 10, 10}, 9}};
+  l.displays = {{1, {0, 0, 256, 256}}};
+  const Routes f2b = route(l, Order::front_to_back);
+  const std::vector<std::int32_t> want{3, 0, 2, 1};
+  EXPECT_EQ(std::vector<std::int32_t>(f2b.stages(0).begin(), f2b.stages(0).end()), want);
+  const Routes b2f = route(l, Order::back_to_front);
+  const std::vector<std::int32_t> rev{1, 2, 0, 3};
+  EXPECT_EQ(std::vector<std::int32_t>(b2f.stages(0).begin(), b2f.stages(0).end()), rev);
+  EXPECT_EQ(f2b.displays(0).size(), 1U);
+  LocalRoutes mine;
+  route_for(l, Order::front_to_back, 0, mine);
+  ASSERT_EQ(mine.stages.size(), 1U);
+  EXPECT_EQ(mine.stages[0].upstream, 3);
+  EXPECT_EQ(mine.stages[0].downstream, 2);
+  EXPECT_EQ(mine.stages[0].position, 1);
+  route_for(l, Order::front_to_back, 1, mine);
+  ASSERT_EQ(mine.display_tiles.size(), 1U);
+  EXPECT_EQ(mine.display_tiles[0].tail, 1);  // rank 1 is last and shows the tile itself
+  EXPECT_EQ(mine.stages[0].downstream, -1);
+}
+
+Layout random_layout(std::mt19937& rng, int ranks, int displays) {
+  Layout l;
+  l.vds_width = 200 + static_cast<int>(rng() % 800);
+  l.vds_height = 200 + static_cast<int>(rng() % 600);
+  l.tile_width = 16 + static_cast<int>(rng() % 180);
+  l.tile_height = 16 + static_cast<int>(rng() % 180);
+  for (int r = 0; r < ranks; ++r) {
+    if (rng() % 8 == 0) continue;  // a rank without pixels this frame
+    const int w = static_cast<int>(rng() % 500), h = static_cast<int>(rng() % 400);
+    l.sources.push_back({r,
+                         {static_cast<int>(rng() % 1000) - 200, static_cast<int>(rng() % 800) - 200, w, h},
+                         static_cast<int>(rng() % 4)});  // few layers: many ties
+  }
+  // A wall: `displays` columns side by side (any rank may own one).
+  const int cols = displays;
+  for (int d = 0; d < cols; ++d) {
+    const int x0 = l.vds_width * d / cols, x1 = l.vds_width * (d + 1) / cols;
+    l.displays.push_back({d, {x0, 0, x1 - x0, l.vds_height}});  // displays <= ranks
+  }
+  return l;
+}
+
+TEST(Router, EachRanksShareAgreesWithTheWholeTable) {
+  std::mt19937 rng(7);
+  for (int iter = 0; iter < 300; ++iter) {
+    const int ranks = 1 + static_cast<int>(rng() % 16);
+    const int displays = 1 + static_cast<int>(rng() % std::min(4, ranks));
+    const Layout l = random_layout(rng, ranks, displays);
+    l.validate(ranks);
+    for (Order o : {Order::front_to_back, Order::back_to_front}) {
+      const Routes all = route(l, o);
+      LocalRoutes mine;
+      for (int r = 0; r < ranks; ++r) {
+        route_for(l, o, r, mine);
+        std::size_t k = 0;
+        for (std::int32_t t = 0; t < all.tiles; ++t) {
+          const auto st = all.stages(t);
+          for (std::size_t i = 0; i < st.size(); ++i) {
+            if (st[i] != r) continue;
+            ASSERT_LT(k, mine.stages.size());
+            const StageRoute& s = mine.stages[k++];
+            EXPECT_EQ(s.tile, t);
+            EXPECT_EQ(s.position, static_cast<std::int32_t>(i));
+            EXPECT_EQ(s.upstream, i == 0 ? -1 : st[i - 1]);
+            EXPECT_EQ(s.downstream, i + 1 == st.size() ? -1 : st[i + 1]);
+          }
+        }
+        EXPECT_EQ(k, mine.stages.size()) << "rank " << r << " runs stages the table does not list";
+        std::size_t shown = 0;
+        for (std::size_t d = 0; d < l.displays.size(); ++d) {
+          if (l.displays[d].rank != r) continue;
+          for (std::int32_t t = 0; t < all.tiles; ++t) {
+            const auto ds = all.displays(t);
+            if (std::find(ds.begin(), ds.end(), r) == ds.end() || all.stages(t).empty()) continue;
+            ASSERT_LT(shown, mine.display_tiles.size());
+            EXPECT_EQ(mine.display_tiles[shown].tile, t);
+            EXPECT_EQ(mine.display_tiles[shown].tail, all.stages(t).back());
+            ++shown;
+          }
+        }
+        EXPECT_EQ(shown, mine.display_tiles.size());
+      }
+    }
+  }
+}
+
+TEST(Router, SourcesWithoutPixelsCostNothing) {
+  Layout l = small_layout();
+  l.sources[1].rect.w = 0;  // declared an empty bounding box
+  const Routes r = route(l, Order::front_to_back);
+  std::size_t stages = 0;
+  for (std::int32_t t = 0; t < r.tiles; ++t)
+    for (std::int32_t s : r.stages(t)) {
+      EXPECT_EQ(s, 0);
+      ++stages;
+    }
+  EXPECT_EQ(stages, 6U);  // 300x300 at the origin touches 2 x 3 tiles of 256x128
+}
+
+// ---- end to end ------------------------------------------------------------
+
+// One rank's image for frame `frame` of scene `seed`: deterministic, so the
+// display rank regenerates every input for its reference.
+struct TestImage {
+  SourceImage view;
+  std::vector<std::byte> color;
+  std::vector<float> depth;
+};
+
+void make_image(TestImage& out, std::uint32_t seed, int rank, int frame, PixelFormat f, Operator op,
+                int vds_w, int vds_h) {
+  std::mt19937 rng(seed * 7919U + static_cast<unsigned>(rank) * 131U + static_cast<unsigned>(frame));
+  SourceImage& v = out.view;
+  v.format = f;
+  v.width = rng() % 10 == 0 ? 0 : 1 + static_cast<int>(rng() % static_cast<unsigned>(vds_w));
+  v.height = 1 + static_cast<int>(rng() % static_cast<unsigned>(vds_h));
+  v.x = static_cast<int>(rng() % static_cast<unsigned>(vds_w + 40)) - 40;  // some partly off the VDS
+  v.y = static_cast<int>(rng() % static_cast<unsigned>(vds_h + 40)) - 40;
+  v.layer = static_cast<int>(rng() % 3);  // ties on purpose
+  const std::size_t n = static_cast<std::size_t>(v.width) * static_cast<std::size_t>(v.height);
+  const std::size_t bpp = compositor::bytes_per_pixel(f);
+  out.color.assign(n * bpp, std::byte{0});
+  out.depth.assign(op == Operator::depth ? n : 0, INFINITY);
+  // A transparent margin (trimmed away by the bounding box) around content.
+  const int mx = v.width / 5, my = v.height / 5;
+  for (int y = my; y < v.height - my; ++y)
+    for (int x = mx; x < v.width - mx; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(v.width) + static_cast<std::size_t>(x);
+      const double a = rng() % 6 == 0 ? 1.0 : (rng() % 1000) / 999.0;
+      double c[4];
+      for (int k = 0; k < 3; ++k) c[k] = a * (rng() % 1000) / 999.0;
+      c[3] = a;
+      if (f == PixelFormat::rgba8) {
+        for (int k = 0; k < 4; ++k) out.color[4 * i + k] = static_cast<std::byte>(std::lround(c[k] * 255));
+      } else if (f == PixelFormat::rgba16) {
+        std::uint16_t q[4];
+        for (int k = 0; k < 4; ++k) q[k] = static_cast<std::uint16_t>(std::lround(c[k] * 65535));
+        std::memcpy(out.color.data() + 8 * i, q, 8);
+      } else {
+        float q[4];
+        for (int k = 0; k < 4; ++k) q[k] = static_cast<float>(c[k]);
+        std::memcpy(out.color.data() + 16 * i, q, 16);
+      }
+      if (op == Operator::depth) {
+        const unsigned r = rng() % 16;
+        out.depth[i] = r == 0 ? NAN : (r == 1 ? INFINITY : static_cast<float>(r % 5));  // ties
+      }
+    }
+  v.color = out.color.data();
+  v.depth = op == Operator::depth ? out.depth.data() : nullptr;
+  v.stride = 0;
+}
+
+// Serial reference: every source composited into the display rectangle in
+// pipeline order (the same grouping the pipeline uses).
+Framebuffer reference(std::uint32_t seed, int ranks, int frame, const PipelineConfig& cfg,
+                      const Rect& display) {
+  std::vector<TestImage> imgs(static_cast<std::size_t>(ranks));
+  std::vector<Source> order;
+  for (int r = 0; r < ranks; ++r) {
+    make_image(imgs[static_cast<std::size_t>(r)], seed, r, frame, cfg.format, cfg.op, cfg.vds_width, cfg.vds_height);
+    const SourceImage& v = imgs[static_cast<std::size_t>(r)].view;
+    order.push_back({r, {v.x, v.y, v.width, v.height}, v.layer});
+  }
+  const Order o = order_for(cfg.op);
+  std::sort(order.begin(), order.end(),
+            [&](const Source& a, const Source& b) { return order_key(a, o) < order_key(b, o); });
+  Framebuffer fb;
+  fb.reset(cfg.format, display, 0, cfg.op == Operator::depth);
+  const std::size_t bpp = compositor::bytes_per_pixel(cfg.format);
+  for (const Source& s : order) {
+    const SourceImage& v = imgs[static_cast<std::size_t>(s.rank)].view;
+    const Rect c = intersect(intersect(s.rect, Rect{0, 0, cfg.vds_width, cfg.vds_height}), display);
+    for (int y = c.y; y < c.bottom(); ++y) {
+      const std::size_t to = static_cast<std::size_t>(y - display.y) * static_cast<std::size_t>(display.w) +
+                             static_cast<std::size_t>(c.x - display.x);
+      const std::size_t from = static_cast<std::size_t>(y - v.y) * static_cast<std::size_t>(v.width) +
+                               static_cast<std::size_t>(c.x - v.x);
+      compositor::composite(cfg.op, cfg.format, fb.color.data() + to * bpp,
+                            fb.depth.empty() ? nullptr : fb.depth.data() + to,
+                            static_cast<const std::byte*>(v.color) + from * bpp,
+                            v.depth != nullptr ? v.depth + from : nullptr, static_cast<std::size_t>(c.w));
+    }
+  }
+  return fb;
+}
+
+struct E2E {
+  int ranks;
+  Operator op;
+  PixelFormat format;
+  int displays;
+};
+
+std::string e2e_name(const ::testing::TestParamInfo<E2E>& i) {
+  return "n" + std::to_string(i.param.ranks) + "_" + std::string(compositor::operator_name(i.param.op)) +
+         "_" + std::string(compositor::format_name(i.param.format)) + "_d" + std::to_string(i.param.displays);
+}
+
+class PipelineEndToEnd : public ::testing::TestWithParam<E2E> {};
+
+TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
+  const E2E p = GetParam();
+  const int frames = static_cast<int>(std::max<long>(2, tw::testing::scaled(4)));
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    std::mt19937 rng(static_cast<unsigned>(p.ranks * 31 + p.displays));
+    PipelineConfig cfg;
+    cfg.op = p.op;
+    cfg.format = p.format;
+    cfg.vds_width = 300 + static_cast<int>(rng() % 200);
+    cfg.vds_height = 200 + static_cast<int>(rng() % 100);
+    cfg.tile_width = 64 + static_cast<int>(rng() % 64);   // edge tiles narrower
+    cfg.tile_height = 48 + static_cast<int>(rng() % 64);
+    cfg.packet_bytes = 4096 + (rng() % 3) * 4096;          // several packets per tile
+    cfg.channel_slots = 8;                                 // small rings: credit stalls happen
+    for (int d = 0; d < p.displays; ++d) {  // a 2-row wall when there are 4
+      const int cols = p.displays == 4 ? 2 : p.displays, rows = p.displays == 4 ? 2 : 1;
+      const int cx = d % cols, cy = d / cols;
+      const int x0 = cfg.vds_width * cx / cols, x1 = cfg.vds_width * (cx + 1) / cols;
+      const int y0 = cfg.vds_height * cy / rows, y1 = cfg.vds_height * (cy + 1) / rows;
+      // Display ranks from the top down, so rank 0 is not always the display.
+      cfg.displays.push_back({p.ranks - 1 - d, {x0, y0, x1 - x0, y1 - y0}});
+    }
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    const std::uint32_t seed = 1234;
+    for (int f = 0; f < frames; ++f) {
+      TestImage img;
+      make_image(img, seed, c.rank, f, cfg.format, cfg.op, cfg.vds_width, cfg.vds_height);
+      const Framebuffer* fb = pipe.composite(img.view, Deadline::after(std::chrono::seconds(60)));
+      const bool shows = std::any_of(cfg.displays.begin(), cfg.displays.end(),
+                                     [&](const Display& d) { return d.rank == c.rank; });
+      ASSERT_EQ(fb != nullptr, shows);
+      if (fb == nullptr) continue;
+      const Framebuffer want = reference(seed, p.ranks, f, cfg, fb->rect);
+      std::size_t diff = 0;
+      std::size_t first = want.color.size();
+      for (std::size_t i = 0; i < want.color.size(); ++i)
+        if (want.color[i] != fb->color[i] && diff++ == 0) first = i;
+      if (first < want.color.size() && cfg.format == PixelFormat::rgba32f) {
+        float a, b;
+        std::memcpy(&a, &want.color[first & ~std::size_t{3}], 4);
+        std::memcpy(&b, &fb->color[first & ~std::size_t{3}], 4);
+        ADD_FAILURE() << "first difference at byte " << first << ": want " << a << " got " << b;
+      }
+      for (std::size_t i = 0; i < want.depth.size(); ++i)
+        diff += std::memcmp(&want.depth[i], &fb->depth[i], sizeof(float)) != 0;
+      EXPECT_EQ(diff, 0U) << "frame " << f << ", display rank " << c.rank << " " << fb->rect.w << "x"
+                          << fb->rect.h << "+" << fb->rect.x << "+" << fb->rect.y;
+      const FrameStats& st = pipe.stats();
+      EXPECT_EQ(st.frame, static_cast<std::uint32_t>(f));
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(p.ranks, body));
+}
+
+std::vector<E2E> e2e_cases() {
+  std::vector<E2E> v;
+  const Operator ops[] = {Operator::under, Operator::over, Operator::depth, Operator::max, Operator::add};
+  const PixelFormat fmts[] = {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f};
+  // Every operator x format at N = 3 with two displays; the rank and display
+  // axes with under/rgba8 and over/rgba16.
+  for (Operator op : ops)
+    for (PixelFormat f : fmts) v.push_back({3, op, f, 2});
+  for (int n : {1, 2, 4, 5, 8}) {
+    v.push_back({n, Operator::under, PixelFormat::rgba8, 1});
+    v.push_back({n, Operator::over, PixelFormat::rgba16, std::min(n, 4)});
+  }
+  v.push_back({8, Operator::depth, PixelFormat::rgba8, 4});
+  v.push_back({6, Operator::add, PixelFormat::rgba32f, 3});
+  return v;
+}
+
+INSTANTIATE_TEST_SUITE_P(Cases, PipelineEndToEnd, ::testing::ValuesIn(e2e_cases()), e2e_name);
+
+// ---- failures --------------------------------------------------------------
+
+TEST(PipelineErrors, MismatchedFormatIsNamed) {
+  auto body = [](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = 128;
+    cfg.vds_height = 128;
+    cfg.tile_width = cfg.tile_height = 64;
+    cfg.format = c.rank == 1 ? PixelFormat::rgba16 : PixelFormat::rgba8;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    TestImage img;
+    make_image(img, 5, c.rank, 0, cfg.format, cfg.op, 128, 128);
+    try {
+      pipe.composite(img.view, Deadline::after(std::chrono::seconds(20)));
+      ADD_FAILURE() << "a frame with mismatched formats went through";
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find(c.rank == 1 ? "rank 0 composites rgba8" : "rank 1 composites rgba16"), std::string::npos) << m;
+    }
+    // An image of the wrong format is refused before anything moves.
+    img.view.format = PixelFormat::rgba32f;
+    EXPECT_THROW(pipe.composite(img.view, Deadline::after(std::chrono::seconds(5))), Error);
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(2, body));
+}
+
+TEST(PipelineErrors, TileRowLargerThanAPacketIsRefused) {
+  auto body = [](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = 4096;
+    cfg.vds_height = 64;
+    cfg.tile_width = 4096;
+    cfg.tile_height = 64;
+    cfg.format = PixelFormat::rgba32f;
+    cfg.packet_bytes = 16384;  // one 4096-pixel row of rgba32f is 64 KiB
+    try {
+      Pipeline pipe(*ctx.device, ctx.boot, cfg);
+      ADD_FAILURE() << "accepted a tile row larger than a packet";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("a tile row of 65536 bytes"), std::string::npos) << e.what();
+    }
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(1, body));
+}
+
+// Shared by the forked ranks: who has reported an error, and its text.
+struct Reports {
+  std::atomic<int> reported;
+  char text[8][256];
+};
+
+TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOther) {
+  constexpr int kRanks = 4, kVictim = 2;
+  void* mem = mmap(nullptr, sizeof(Reports), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  auto* reports = new (mem) Reports{};
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = 1024;
+    cfg.vds_height = 512;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    TestImage img;
+    make_image(img, 9, c.rank, 0, cfg.format, cfg.op, 1024, 512);
+    if (c.rank == kVictim) {
+      // Fault injection, not synchronisation: die at some point inside the
+      // frame loop below.
+      std::thread([] {
+        std::this_thread::sleep_for(std::chrono::milliseconds(30));
+        std::raise(SIGKILL);
+      }).detach();
+    }
+    const Deadline deadline = Deadline::after(std::chrono::seconds(20));
+    try {
+      for (int f = 0; f < 1'000'000; ++f) pipe.composite(img.view, deadline);
+      ADD_FAILURE() << "frames went on without rank " << kVictim;
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      std::snprintf(reports->text[c.rank], sizeof(reports->text[c.rank]), "%s", m.c_str());
+      EXPECT_NE(m.find("rank " + std::to_string(kVictim)), std::string::npos) << m;
+      EXPECT_FALSE(deadline.expired()) << "named the lost rank only at the deadline: " << m;
+    }
+    // Stay alive until every survivor has reported, so no survivor's exit
+    // looks like a second death to the others.
+    reports->reported.fetch_add(1);
+    const Deadline wait = Deadline::after(std::chrono::seconds(30));
+    while (reports->reported.load() < kRanks - 1 && !wait.expired()) std::this_thread::yield();
+  };
+  const auto results = tw::testing::run_ranks(kRanks, body);
+  for (const auto& r : results) {
+    if (r.rank == kVictim) {
+      EXPECT_EQ(r.signal, SIGKILL);
+    } else {
+      EXPECT_TRUE(r.ok()) << r.describe() << ": " << reports->text[r.rank];
+    }
+  }
+}
+
+}  // namespace
+}  // namespace tw::pipeline
