@@ -36,3 +36,10 @@ if(TW_WITH_MPI)
   target_compile_definitions(mpi_barrier PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
   target_link_libraries(mpi_barrier PRIVATE tw_bench_common tw_tools_common MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
 endif()
+
+add_executable(router_bench router_bench.cpp)
+target_link_libraries(router_bench PRIVATE tw_pipeline_routing benchmark::benchmark tw_build_flags)
+
+add_executable(tw-pipeline tw_pipeline.cpp)
+target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_tools_common tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
+install(TARGETS tw-pipeline)

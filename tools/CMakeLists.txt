@@ -11,3 +11,7 @@ add_executable(tw-run tw-run/main.cpp)
 target_link_libraries(tw-run PRIVATE tw_tools_common CLI11::CLI11 fmt::fmt tw_build_flags)
 
 install(TARGETS tw-info tw-run)
+
+add_executable(tw-demo tw-demo/main.cpp tw-demo/scene.cpp)
+target_link_libraries(tw-demo PRIVATE tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
+install(TARGETS tw-demo)

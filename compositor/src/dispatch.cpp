@@ -1,4 +1,6 @@
 // composite(): the run-time switch from (operator, format) to a kernel.
+#include <cstring>
+
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::compositor {
@@ -58,6 +60,30 @@ void composite(Operator op, PixelFormat f, void* dst, float* dst_depth, const vo
       return;
     }
   }
+}
+
+void composite_to(Operator op, PixelFormat f, void* out, float* out_depth, const void* dst,
+                  const float* dst_depth, const void* src, const float* src_depth,
+                  std::size_t n) noexcept {
+  if (f == PixelFormat::rgba8 && op != Operator::depth) {
+    auto* o = static_cast<std::uint8_t*>(out);
+    const auto* d = static_cast<const std::uint8_t*>(dst);
+    const auto* s = static_cast<const std::uint8_t*>(src);
+    switch (op) {
+      case Operator::over:
+        return over_rgba8_to(o, d, s, n);
+      case Operator::under:
+        return under_rgba8_to(o, d, s, n);
+      case Operator::max:
+        return max_rgba8_to(o, d, s, n);
+      default:
+        return add_rgba8_to(o, d, s, n);
+    }
+  }
+  if (out != dst) std::memcpy(out, dst, n * bytes_per_pixel(f));
+  if (op == Operator::depth && out_depth != dst_depth)
+    std::memcpy(out_depth, dst_depth, n * sizeof(float));
+  composite(op, f, out, out_depth, src, src_depth, n);
 }
 
 }  // namespace tw::compositor

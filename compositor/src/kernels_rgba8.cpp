@@ -5,50 +5,61 @@
 #include <immintrin.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
+#include <string_view>
 
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::compositor {
 namespace {
 
+// Every kernel is out-of-place, o = op(d, s); the in-place entry points pass
+// o == d. Where under skips an opaque pixel, an out-of-place call still
+// copies it.
+
 inline std::uint8_t sat8(std::uint32_t v) {
   return static_cast<std::uint8_t>(v > 255 ? 255 : v);
 }
 
-void over_scalar(std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i, d += 4, s += 4) {
+void over_scalar(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i, o += 4, d += 4, s += 4) {
     const std::uint32_t inv = 255U - s[3];
     for (int c = 0; c < 4; ++c)
-      d[c] = sat8(s[c] + mul_un8(d[c], inv));
+      o[c] = sat8(s[c] + mul_un8(d[c], inv));
   }
 }
-void under_scalar(std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i, d += 4, s += 4) {
+void under_scalar(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i, o += 4, d += 4, s += 4) {
     const std::uint32_t inv = 255U - d[3];
-    if (inv == 0) continue;  // already opaque: front-to-back stops touching it
+    if (inv == 0) {  // already opaque: front-to-back stops touching it
+      if (o != d) std::memcpy(o, d, 4);
+      continue;
+    }
     for (int c = 0; c < 4; ++c)
-      d[c] = sat8(d[c] + mul_un8(s[c], inv));
+      o[c] = sat8(d[c] + mul_un8(s[c], inv));
   }
 }
-void max_scalar(std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+void max_scalar(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
   for (std::size_t i = 0; i < 4 * n; ++i)
-    d[i] = std::max(d[i], s[i]);
+    o[i] = std::max(d[i], s[i]);
 }
-void add_scalar(std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+void add_scalar(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
   for (std::size_t i = 0; i < 4 * n; ++i)
-    d[i] = sat8(std::uint32_t{d[i]} + s[i]);
+    o[i] = sat8(std::uint32_t{d[i]} + s[i]);
 }
 
 // ---- AVX2: 8 pixels per step ----------------------------------------------
 
-__attribute__((target("avx2"))) inline __m256i alpha_bcast256(__m256i v) {
+#define TW_AVX2 __attribute__((target("avx2")))
+
+TW_AVX2 inline __m256i alpha_bcast256(__m256i v) {
   const __m256i idx = _mm256_setr_epi8(3, 3, 3, 3, 7, 7, 7, 7, 11, 11, 11, 11, 15, 15, 15, 15, 3, 3,
                                        3, 3, 7, 7, 7, 7, 11, 11, 11, 11, 15, 15, 15, 15);
   return _mm256_shuffle_epi8(v, idx);
 }
 // x * y / 255 exactly rounded, per byte.
-__attribute__((target("avx2"))) inline __m256i mul_un8_256(__m256i x, __m256i y) {
+TW_AVX2 inline __m256i mul_un8_256(__m256i x, __m256i y) {
   const __m256i zero = _mm256_setzero_si256();
   const __m256i c128 = _mm256_set1_epi16(128);
   const __m256i c257 = _mm256_set1_epi16(257);
@@ -58,55 +69,50 @@ __attribute__((target("avx2"))) inline __m256i mul_un8_256(__m256i x, __m256i y)
   hi = _mm256_mulhi_epu16(_mm256_add_epi16(hi, c128), c257);
   return _mm256_packus_epi16(lo, hi);
 }
-
-__attribute__((target("avx2"))) void over_avx2(std::uint8_t* d, const std::uint8_t* s,
-                                               std::size_t n) {
-  const __m256i ones = _mm256_set1_epi8(static_cast<char>(0xff));
-  std::size_t i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const __m256i vs = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + 4 * i));
-    const __m256i vd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + 4 * i));
-    const __m256i inv = _mm256_xor_si256(alpha_bcast256(vs), ones);
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 4 * i),
-                        _mm256_adds_epu8(vs, mul_un8_256(vd, inv)));
-  }
-  over_scalar(d + 4 * i, s + 4 * i, n - i);
+TW_AVX2 inline __m256i load256(const std::uint8_t* p) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
 }
-__attribute__((target("avx2"))) void under_avx2(std::uint8_t* d, const std::uint8_t* s,
-                                                std::size_t n) {
+TW_AVX2 inline void store256(std::uint8_t* p, __m256i v) {
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v);
+}
+
+TW_AVX2 void over_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
   const __m256i ones = _mm256_set1_epi8(static_cast<char>(0xff));
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
-    const __m256i vd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + 4 * i));
+    const __m256i vs = load256(s + 4 * i);
+    const __m256i vd = load256(d + 4 * i);
+    const __m256i inv = _mm256_xor_si256(alpha_bcast256(vs), ones);
+    store256(o + 4 * i, _mm256_adds_epu8(vs, mul_un8_256(vd, inv)));
+  }
+  over_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
+}
+TW_AVX2 void under_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+  const __m256i ones = _mm256_set1_epi8(static_cast<char>(0xff));
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const __m256i vd = load256(d + 4 * i);
     const __m256i ad = alpha_bcast256(vd);
     // Eight opaque pixels: nothing behind them can show (early termination).
-    if (_mm256_movemask_epi8(_mm256_cmpeq_epi8(ad, ones)) == -1) continue;
-    const __m256i vs = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + 4 * i));
+    if (_mm256_movemask_epi8(_mm256_cmpeq_epi8(ad, ones)) == -1) {
+      if (o != d) store256(o + 4 * i, vd);
+      continue;
+    }
+    const __m256i vs = load256(s + 4 * i);
     const __m256i inv = _mm256_xor_si256(ad, ones);
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 4 * i),
-                        _mm256_adds_epu8(vd, mul_un8_256(vs, inv)));
+    store256(o + 4 * i, _mm256_adds_epu8(vd, mul_un8_256(vs, inv)));
   }
-  under_scalar(d + 4 * i, s + 4 * i, n - i);
+  under_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
-__attribute__((target("avx2"))) void max_avx2(std::uint8_t* d, const std::uint8_t* s,
-                                              std::size_t n) {
+TW_AVX2 void max_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
   std::size_t i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const __m256i vs = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + 4 * i));
-    const __m256i vd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + 4 * i));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 4 * i), _mm256_max_epu8(vd, vs));
-  }
-  max_scalar(d + 4 * i, s + 4 * i, n - i);
+  for (; i + 8 <= n; i += 8) store256(o + 4 * i, _mm256_max_epu8(load256(d + 4 * i), load256(s + 4 * i)));
+  max_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
-__attribute__((target("avx2"))) void add_avx2(std::uint8_t* d, const std::uint8_t* s,
-                                              std::size_t n) {
+TW_AVX2 void add_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
   std::size_t i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const __m256i vs = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + 4 * i));
-    const __m256i vd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + 4 * i));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 4 * i), _mm256_adds_epu8(vd, vs));
-  }
-  add_scalar(d + 4 * i, s + 4 * i, n - i);
+  for (; i + 8 <= n; i += 8) store256(o + 4 * i, _mm256_adds_epu8(load256(d + 4 * i), load256(s + 4 * i)));
+  add_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
 
 // ---- AVX-512BW: 16 pixels per step, masked tail --------------------------
@@ -132,44 +138,73 @@ TW_AVX512 inline __mmask64 tail_mask(std::size_t pixels) {
   return pixels >= 16 ? ~__mmask64{0} : ((__mmask64{1} << (4 * pixels)) - 1);
 }
 
-TW_AVX512 void over_avx512(std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+// Full 16-pixel blocks use plain loads and stores; only the tail is masked
+// (masked stores to memory are slow on some cores, Zen 4 among them: 2-3x
+// on a frame that is not in cache, measured with out-of-cache frames).
+#define TW_AVX512_LOOP(BODY)                                   \
+  std::size_t i = 0;                                           \
+  for (; i + 16 <= n; i += 16) {                               \
+    const __m512i vs = _mm512_loadu_si512(s + 4 * i);          \
+    const __m512i vd = _mm512_loadu_si512(d + 4 * i);          \
+    BODY(_mm512_storeu_si512(o + 4 * i, r), ~__mmask64{0});    \
+  }                                                            \
+  if (i < n) {                                                 \
+    const __mmask64 m = tail_mask(n - i);                      \
+    const __m512i vs = _mm512_maskz_loadu_epi8(m, s + 4 * i);  \
+    const __m512i vd = _mm512_maskz_loadu_epi8(m, d + 4 * i);  \
+    BODY(_mm512_mask_storeu_epi8(o + 4 * i, m, r), m);         \
+  }
+
+TW_AVX512 void over_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
   const __m512i ones = _mm512_set1_epi8(static_cast<char>(0xff));
-  for (std::size_t i = 0; i < n; i += 16) {
-    const __mmask64 m = tail_mask(n - i);
-    const __m512i vs = _mm512_maskz_loadu_epi8(m, s + 4 * i);
-    const __m512i vd = _mm512_maskz_loadu_epi8(m, d + 4 * i);
-    const __m512i inv = _mm512_xor_si512(alpha_bcast512(vs), ones);
-    _mm512_mask_storeu_epi8(d + 4 * i, m, _mm512_adds_epu8(vs, mul_un8_512(vd, inv)));
+#define TW_OVER(STORE, M)                                          \
+  {                                                                \
+    const __m512i inv = _mm512_xor_si512(alpha_bcast512(vs), ones); \
+    const __m512i r = _mm512_adds_epu8(vs, mul_un8_512(vd, inv));   \
+    STORE;                                                         \
   }
+  TW_AVX512_LOOP(TW_OVER)
+#undef TW_OVER
 }
-TW_AVX512 void under_avx512(std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+TW_AVX512 void under_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
   const __m512i ones = _mm512_set1_epi8(static_cast<char>(0xff));
-  for (std::size_t i = 0; i < n; i += 16) {
-    const __mmask64 m = tail_mask(n - i);
-    const __m512i vd = _mm512_maskz_loadu_epi8(m, d + 4 * i);
-    const __m512i ad = alpha_bcast512(vd);
-    if ((_mm512_cmpeq_epi8_mask(ad, ones) & m) == m) continue;  // all opaque: early termination
-    const __m512i vs = _mm512_maskz_loadu_epi8(m, s + 4 * i);
-    const __m512i inv = _mm512_xor_si512(ad, ones);
-    _mm512_mask_storeu_epi8(d + 4 * i, m, _mm512_adds_epu8(vd, mul_un8_512(vs, inv)));
+  // All (masked-in) pixels opaque: early termination, nothing behind shows.
+#define TW_UNDER(STORE, M)                                              \
+  {                                                                     \
+    const __m512i ad = alpha_bcast512(vd);                              \
+    if ((_mm512_cmpeq_epi8_mask(ad, ones) & (M)) == (M)) {              \
+      if (o != d) {                                                     \
+        const __m512i r = vd;                                           \
+        STORE;                                                          \
+      }                                                                 \
+    } else {                                                            \
+      const __m512i inv = _mm512_xor_si512(ad, ones);                   \
+      const __m512i r = _mm512_adds_epu8(vd, mul_un8_512(vs, inv));     \
+      STORE;                                                            \
+    }                                                                   \
   }
+  TW_AVX512_LOOP(TW_UNDER)
+#undef TW_UNDER
 }
-TW_AVX512 void max_avx512(std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
-  for (std::size_t i = 0; i < n; i += 16) {
-    const __mmask64 m = tail_mask(n - i);
-    const __m512i vs = _mm512_maskz_loadu_epi8(m, s + 4 * i);
-    const __m512i vd = _mm512_maskz_loadu_epi8(m, d + 4 * i);
-    _mm512_mask_storeu_epi8(d + 4 * i, m, _mm512_max_epu8(vd, vs));
+TW_AVX512 void max_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+#define TW_MAX(STORE, M)                        \
+  {                                             \
+    const __m512i r = _mm512_max_epu8(vd, vs);  \
+    STORE;                                      \
   }
+  TW_AVX512_LOOP(TW_MAX)
+#undef TW_MAX
 }
-TW_AVX512 void add_avx512(std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
-  for (std::size_t i = 0; i < n; i += 16) {
-    const __mmask64 m = tail_mask(n - i);
-    const __m512i vs = _mm512_maskz_loadu_epi8(m, s + 4 * i);
-    const __m512i vd = _mm512_maskz_loadu_epi8(m, d + 4 * i);
-    _mm512_mask_storeu_epi8(d + 4 * i, m, _mm512_adds_epu8(vd, vs));
+TW_AVX512 void add_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+#define TW_ADD(STORE, M)                         \
+  {                                              \
+    const __m512i r = _mm512_adds_epu8(vd, vs);  \
+    STORE;                                       \
   }
+  TW_AVX512_LOOP(TW_ADD)
+#undef TW_ADD
 }
+#undef TW_AVX512_LOOP
 
 KernelLevel resolve(KernelLevel l) noexcept {
   return l == KernelLevel::best ? best_kernel_level() : l;
@@ -177,12 +212,23 @@ KernelLevel resolve(KernelLevel l) noexcept {
 
 }  // namespace
 
+// The widest level the CPU has, except that AMD cores (Zen 4 runs 512-bit
+// operations as two 256-bit halves) get AVX2: on this project's EPYC host
+// AVX2 composited an out-of-cache 1280x1024 frame in ~210 us, AVX-512BW in
+// 190-580 us (split 64-byte loads, slow masked stores). TW_KERNEL_LEVEL
+// (scalar, avx2, avx512bw) overrides, down to what the CPU supports.
 KernelLevel best_kernel_level() noexcept {
   static const KernelLevel level = [] {
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512f"))
-      return KernelLevel::avx512bw;
-    if (__builtin_cpu_supports("avx2")) return KernelLevel::avx2;
+    const bool avx512 = __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512f");
+    const bool avx2 = __builtin_cpu_supports("avx2");
+    const char* env = std::getenv("TW_KERNEL_LEVEL");
+    const std::string_view want = env != nullptr ? env : "";
+    if (want == "scalar") return KernelLevel::scalar;
+    if (want == "avx2") return avx2 ? KernelLevel::avx2 : KernelLevel::scalar;
+    if (want == "avx512bw" && avx512) return KernelLevel::avx512bw;
+    if (avx512 && (want == "avx512bw" || !__builtin_cpu_is("amd"))) return KernelLevel::avx512bw;
+    if (avx2) return KernelLevel::avx2;
     return KernelLevel::scalar;
   }();
   return level;
@@ -202,17 +248,21 @@ std::string_view kernel_level_name(KernelLevel l) noexcept {
   return "?";
 }
 
-#define TW_DISPATCH(name)                                                      \
-  void name##_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n, \
-                    KernelLevel l) noexcept {                                  \
-    switch (resolve(l)) {                                                      \
-      case KernelLevel::avx512bw:                                              \
-        return name##_avx512(dst, src, n);                                     \
-      case KernelLevel::avx2:                                                  \
-        return name##_avx2(dst, src, n);                                       \
-      default:                                                                 \
-        return name##_scalar(dst, src, n);                                     \
-    }                                                                          \
+#define TW_DISPATCH(name)                                                                   \
+  void name##_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src, \
+                       std::size_t n, KernelLevel l) noexcept {                             \
+    switch (resolve(l)) {                                                                   \
+      case KernelLevel::avx512bw:                                                           \
+        return name##_avx512(out, dst, src, n);                                             \
+      case KernelLevel::avx2:                                                               \
+        return name##_avx2(out, dst, src, n);                                               \
+      default:                                                                              \
+        return name##_scalar(out, dst, src, n);                                             \
+    }                                                                                       \
+  }                                                                                         \
+  void name##_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,              \
+                    KernelLevel l) noexcept {                                               \
+    name##_rgba8_to(dst, dst, src, n, l);                                                   \
   }
 TW_DISPATCH(over)
 TW_DISPATCH(under)

@@ -8,13 +8,6 @@
 
 namespace tw::pipeline {
 
-Rect intersect(const Rect& a, const Rect& b) noexcept {
-  const std::int32_t x0 = std::max(a.x, b.x), y0 = std::max(a.y, b.y);
-  const std::int32_t x1 = std::min(a.right(), b.right()), y1 = std::min(a.bottom(), b.bottom());
-  if (x1 <= x0 || y1 <= y0) return Rect{x0, y0, 0, 0};
-  return Rect{x0, y0, x1 - x0, y1 - y0};
-}
-
 namespace {
 std::string str(const Rect& r) {
   return std::to_string(r.w) + "x" + std::to_string(r.h) + "+" + std::to_string(r.x) + "+" +
@@ -70,11 +63,5 @@ Rect Layout::tile_rect(std::int32_t tile) const noexcept {
   return Rect{x, y, std::min(tile_width, vds_width - x), std::min(tile_height, vds_height - y)};
 }
 
-Layout::TileSpan Layout::tiles_of(const Rect& r) const noexcept {
-  const Rect c = intersect(r, vds());
-  if (c.empty()) return TileSpan{};
-  return TileSpan{c.x / tile_width, c.y / tile_height, (c.right() - 1) / tile_width + 1,
-                  (c.bottom() - 1) / tile_height + 1};
-}
 
 }  // namespace tw::pipeline

@@ -136,7 +136,6 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
   route_for(layout_, order_for(config_.op), me, routes_);
   const std::int64_t t3 = now_ns();
 
-  if (framebuffer_) framebuffer_->clear();
   FrameStats st;
   st.frame = frame_;
   st.format = config_.format;

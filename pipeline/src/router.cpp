@@ -65,55 +65,163 @@ Routes route(const Layout& layout, Order order) {
 }
 
 namespace {
-Layout::TileSpan overlap(const Layout::TileSpan& a, const Layout::TileSpan& b) noexcept {
+
+inline Layout::TileSpan overlap(const Layout::TileSpan& a, const Layout::TileSpan& b) noexcept {
   return Layout::TileSpan{std::max(a.tx0, b.tx0), std::max(a.ty0, b.ty0), std::min(a.tx1, b.tx1),
                           std::min(a.ty1, b.ty1)};
 }
-constexpr std::uint64_t kNone = std::numeric_limits<std::uint64_t>::max();
+
+// A source that overlaps the tiles a rank cares about (`area`).
+struct Candidate {
+  std::uint64_t key;
+  std::int32_t rank;
+  Layout::TileSpan span;  // clipped to the area
+};
+
+// Tile counts over `area` from rectangle increments (a 2-D difference array):
+// O(candidates + tiles), however large the rectangles.
+void coverage(const std::vector<Candidate>& cands, const Layout::TileSpan& area,
+              std::vector<std::int32_t>& count) {
+  const std::int32_t w = area.tx1 - area.tx0, h = area.ty1 - area.ty0;
+  count.assign(static_cast<std::size_t>((w + 1) * (h + 1)), 0);
+  const auto at = [&](std::int32_t x, std::int32_t y) -> std::int32_t& {
+    return count[static_cast<std::size_t>((y - area.ty0) * (w + 1) + (x - area.tx0))];
+  };
+  for (const Candidate& c : cands) {
+    ++at(c.span.tx0, c.span.ty0);
+    --at(c.span.tx1, c.span.ty0);
+    --at(c.span.tx0, c.span.ty1);
+    ++at(c.span.tx1, c.span.ty1);
+  }
+  for (std::int32_t y = 0; y <= h; ++y)
+    for (std::int32_t x = 0; x <= w; ++x) {
+      std::int32_t& v = count[static_cast<std::size_t>(y * (w + 1) + x)];
+      if (x > 0) v += count[static_cast<std::size_t>(y * (w + 1) + x - 1)];
+      if (y > 0) v += count[static_cast<std::size_t>((y - 1) * (w + 1) + x)];
+      if (x > 0 && y > 0) v -= count[static_cast<std::size_t>((y - 1) * (w + 1) + x - 1)];
+    }
+}
+
+// For every tile of `area`, the rank of the covering candidate with the
+// largest key (`largest`) or the smallest. Candidates are visited in that key
+// order in growing batches (a selection, not a full sort) and each tile is
+// settled by the first candidate that covers it; with heavy overlap almost
+// every tile is settled after a few dozen sources. The few left (edge tiles
+// that few sources reach) are then settled in one pass over the remaining
+// candidates, each looking only at the unsettled tiles of its own rows.
+void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, bool largest,
+                   std::size_t covered, std::vector<std::int32_t>& out) {
+  const std::int32_t w = area.tx1 - area.tx0, h = area.ty1 - area.ty0;
+  out.assign(static_cast<std::size_t>(w * h), -1);
+  const auto first = [largest](const Candidate& a, const Candidate& b) {
+    return largest ? a.key > b.key : a.key < b.key;
+  };
+  constexpr std::size_t kFewLeft = 48;  // below this, one final pass beats more batches
+  std::size_t settled = 0, begin = 0, batch = 32;
+  while (settled < covered && begin < cands.size() && (begin == 0 || covered - settled > kFewLeft)) {
+    const std::size_t end = std::min(cands.size(), begin + batch);
+    const auto b = cands.begin() + static_cast<std::ptrdiff_t>(begin);
+    const auto e = cands.begin() + static_cast<std::ptrdiff_t>(end);
+    if (end < cands.size()) std::nth_element(b, e, cands.end(), first);
+    std::sort(b, e, first);
+    for (auto c = b; c != e && settled < covered; ++c)
+      for (std::int32_t y = c->span.ty0; y < c->span.ty1; ++y) {
+        std::int32_t* row = out.data() + static_cast<std::size_t>((y - area.ty0) * w);
+        for (std::int32_t x = c->span.tx0; x < c->span.tx1; ++x)
+          if (row[x - area.tx0] < 0) row[x - area.tx0] = c->rank, ++settled;
+      }
+    begin = end;
+    batch *= 2;
+  }
+  if (settled == covered || begin >= cands.size()) return;
+
+  // Final pass: the unsettled tiles by row, with the best key seen so far.
+  thread_local std::vector<std::uint32_t> row_begin;
+  thread_local std::vector<std::int32_t> cols;
+  thread_local std::vector<std::uint64_t> best;
+  row_begin.assign(static_cast<std::size_t>(h) + 1, 0);
+  cols.clear();
+  for (std::int32_t y = 0; y < h; ++y) {
+    for (std::int32_t x = 0; x < w; ++x)
+      if (out[static_cast<std::size_t>(y * w + x)] < 0) cols.push_back(x + area.tx0);
+    row_begin[static_cast<std::size_t>(y) + 1] = static_cast<std::uint32_t>(cols.size());
+  }
+  best.assign(cols.size(), largest ? 0 : ~std::uint64_t{0});
+  thread_local std::vector<std::int32_t> best_rank;
+  best_rank.assign(cols.size(), -1);
+  for (std::size_t i = begin; i < cands.size(); ++i) {
+    const Candidate& c = cands[i];
+    for (std::int32_t y = c.span.ty0; y < c.span.ty1; ++y) {
+      const auto r = static_cast<std::size_t>(y - area.ty0);
+      for (std::uint32_t j = row_begin[r]; j < row_begin[r + 1]; ++j) {
+        if (cols[j] < c.span.tx0 || cols[j] >= c.span.tx1) continue;
+        if (best_rank[j] < 0 || (largest ? c.key > best[j] : c.key < best[j]))
+          best[j] = c.key, best_rank[j] = c.rank;
+      }
+    }
+  }
+  for (std::int32_t y = 0; y < h; ++y)
+    for (std::uint32_t j = row_begin[static_cast<std::size_t>(y)]; j < row_begin[static_cast<std::size_t>(y) + 1]; ++j)
+      out[static_cast<std::size_t>(y * w + cols[j] - area.tx0)] = best_rank[j];
+}
+
+// The pixels of a tile span, clipped to the VDS: a source that misses them
+// overlaps none of its tiles (tested before any division).
+Rect pixels_of(const Layout& l, const Layout::TileSpan& sp) noexcept {
+  return intersect(Rect{sp.tx0 * l.tile_width, sp.ty0 * l.tile_height, (sp.tx1 - sp.tx0) * l.tile_width,
+                        (sp.ty1 - sp.ty0) * l.tile_height},
+                   l.vds());
+}
+
+inline bool touches(const Rect& a, const Rect& b) noexcept {
+  return a.x < b.right() && b.x < a.right() && a.y < b.bottom() && b.y < a.bottom() && !a.empty() &&
+         !b.empty();
+}
+
 }  // namespace
 
 void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes& out) {
   out.stages.clear();
   out.display_tiles.clear();
   const std::int32_t tx = layout.tiles_x();
+  thread_local std::vector<Candidate> before, after;
+  thread_local std::vector<std::int32_t> count_before, count_after, up, down;
 
-  // Own stages: for each of my tiles, the nearest source before me
-  // (upstream), the nearest after me (downstream) and how many come before.
+  // Own stages: in each of my tiles, upstream is the covering source just
+  // before me (largest key below mine), downstream the one just after.
   const Source* me = nullptr;
   for (const Source& s : layout.sources)
     if (s.rank == rank) me = &s;
-  if (me != nullptr) {
-    const Layout::TileSpan mine = layout.tiles_of(me->rect);
+  const Layout::TileSpan mine = me != nullptr ? layout.tiles_of(me->rect) : Layout::TileSpan{};
+  if (!mine.empty()) {
     const std::uint64_t my_key = order_key(*me, order);
-    const std::int32_t mw = mine.tx1 - mine.tx0;
-    struct Near {
-      std::uint64_t up_key = 0, down_key = kNone;
-      std::int32_t up = -1, down = -1, before = 0;
-    };
-    thread_local std::vector<Near> near;
-    near.assign(mine.empty() ? 0 : static_cast<std::size_t>(mw * (mine.ty1 - mine.ty0)), Near{});
+    before.clear();
+    after.clear();
+    const Rect area = pixels_of(layout, mine);
     for (const Source& s : layout.sources) {
-      if (&s == me) continue;
+      if (&s == me || !touches(s.rect, area)) continue;
       const Layout::TileSpan o = overlap(layout.tiles_of(s.rect), mine);
       if (o.empty()) continue;
       const std::uint64_t k = order_key(s, order);
-      for (std::int32_t ty = o.ty0; ty < o.ty1; ++ty) {
-        Near* row = near.data() + static_cast<std::size_t>((ty - mine.ty0) * mw);
-        for (std::int32_t x = o.tx0; x < o.tx1; ++x) {
-          Near& n = row[x - mine.tx0];
-          if (k < my_key) {
-            ++n.before;
-            if (n.up < 0 || k > n.up_key) n.up_key = k, n.up = s.rank;
-          } else if (k < n.down_key) {
-            n.down_key = k, n.down = s.rank;
-          }
-        }
-      }
+      (k < my_key ? before : after).push_back(Candidate{k, s.rank, o});
     }
-    for (std::int32_t ty = mine.ty0; ty < mine.ty1; ++ty)
-      for (std::int32_t x = mine.tx0; x < mine.tx1; ++x) {
-        const Near& n = near[static_cast<std::size_t>((ty - mine.ty0) * mw + (x - mine.tx0))];
-        out.stages.push_back(StageRoute{ty * tx + x, n.before, n.up, n.down});
+    coverage(before, mine, count_before);
+    coverage(after, mine, count_after);
+    const std::int32_t w = mine.tx1 - mine.tx0, h = mine.ty1 - mine.ty0;
+    std::size_t covered_before = 0, covered_after = 0;
+    for (std::int32_t y = 0; y < h; ++y)
+      for (std::int32_t x = 0; x < w; ++x) {
+        covered_before += count_before[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
+        covered_after += count_after[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
+      }
+    extreme_cover(before, mine, true, covered_before, up);
+    extreme_cover(after, mine, false, covered_after, down);
+    for (std::int32_t y = 0; y < h; ++y)
+      for (std::int32_t x = 0; x < w; ++x) {
+        const auto i = static_cast<std::size_t>(y * w + x);
+        out.stages.push_back(StageRoute{(mine.ty0 + y) * tx + mine.tx0 + x,
+                                        count_before[static_cast<std::size_t>(y * (w + 1) + x)],
+                                        up[i], down[i]});
       }
   }
 
@@ -121,31 +229,24 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
   for (std::size_t d = 0; d < layout.displays.size(); ++d) {
     if (layout.displays[d].rank != rank) continue;
     const Layout::TileSpan shown = layout.tiles_of(layout.displays[d].rect);
-    const std::int32_t sw = shown.tx1 - shown.tx0;
-    struct Tail {
-      std::uint64_t key = 0;
-      std::int32_t rank = -1;
-    };
-    thread_local std::vector<Tail> tail;
-    tail.assign(static_cast<std::size_t>(sw * (shown.ty1 - shown.ty0)), Tail{});
+    after.clear();
+    const Rect area = pixels_of(layout, shown);
     for (const Source& s : layout.sources) {
+      if (!touches(s.rect, area)) continue;
       const Layout::TileSpan o = overlap(layout.tiles_of(s.rect), shown);
-      if (o.empty()) continue;
-      const std::uint64_t k = order_key(s, order);
-      for (std::int32_t ty = o.ty0; ty < o.ty1; ++ty) {
-        Tail* row = tail.data() + static_cast<std::size_t>((ty - shown.ty0) * sw);
-        for (std::int32_t x = o.tx0; x < o.tx1; ++x) {
-          Tail& t = row[x - shown.tx0];
-          if (t.rank < 0 || k > t.key) t.key = k, t.rank = s.rank;
-        }
-      }
+      if (!o.empty()) after.push_back(Candidate{order_key(s, order), s.rank, o});
     }
-    for (std::int32_t ty = shown.ty0; ty < shown.ty1; ++ty)
-      for (std::int32_t x = shown.tx0; x < shown.tx1; ++x) {
-        const Tail& t = tail[static_cast<std::size_t>((ty - shown.ty0) * sw + (x - shown.tx0))];
-        if (t.rank >= 0)
-          out.display_tiles.push_back(DisplayTile{ty * tx + x, static_cast<std::int32_t>(d), t.rank});
-      }
+    coverage(after, shown, count_after);
+    const std::int32_t w = shown.tx1 - shown.tx0, h = shown.ty1 - shown.ty0;
+    std::size_t covered = 0;
+    for (std::int32_t y = 0; y < h; ++y)
+      for (std::int32_t x = 0; x < w; ++x) covered += count_after[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
+    extreme_cover(after, shown, true, covered, down);
+    for (std::int32_t y = 0; y < h; ++y)
+      for (std::int32_t x = 0; x < w; ++x)
+        if (const std::int32_t tail = down[static_cast<std::size_t>(y * w + x)]; tail >= 0)
+          out.display_tiles.push_back(
+              DisplayTile{(shown.ty0 + y) * tx + shown.tx0 + x, static_cast<std::int32_t>(d), tail});
   }
 }
 

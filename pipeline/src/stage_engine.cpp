@@ -43,6 +43,7 @@ struct StageEngine::Stage {
   std::size_t packet_base = 0;  // index of packet 0 in empty_
   std::byte* buffer = nullptr;  // packets back to back, each in wire layout
   bool direct = false;          // one remote destination: produce straight into its slot
+  bool to_framebuffer = false;  // only destination is this rank's display, which holds the tile
 };
 
 namespace {
@@ -70,7 +71,12 @@ StageEngine::StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::siz
   cc.validate();
   const int peers = boot.size() - 1;
   cq_ = device.create_completion_queue(peers * static_cast<int>(2 * slots + 16) + 64);
-  mesh_ = std::make_unique<verbs::Mesh>(device, *cq_, boot, verbs::Mesh::all_peers(boot));
+  // Each endpoint carries one channel each way: `slots` data receives, the
+  // credit receives, and room for probes and abort packets.
+  verbs::EndpointOptions eo;
+  eo.recv_depth = slots + slots / cc.batch() + 8;
+  eo.send_depth = std::max<std::uint32_t>(eo.send_depth, slots + 16);
+  mesh_ = std::make_unique<verbs::Mesh>(device, *cq_, boot, verbs::Mesh::all_peers(boot), eo);
   hub_ = std::make_unique<verbs::ChannelHub>(*cq_);
   links_.resize(static_cast<std::size_t>(boot.size()));
   std::vector<verbs::Blob> rx_blobs(links_.size()), tx_blobs(links_.size());
@@ -117,32 +123,50 @@ void StageEngine::fail(const FrameWork& w, const std::string& what, int peer) {
               (peer >= 0 ? " (peer rank " + std::to_string(peer) + ")" : std::string()));
 }
 
-// Fills one packet in wire layout at `out` (colour rows, then depth rows):
-// the upstream pixels (or background) with this rank's pixels composited in.
+// Fills one packet's rows at `out`: the upstream pixels (`upstream`, in wire
+// layout; null: background) with this rank's pixels composited in. Each row
+// is one pass: upstream copied where this rank has no pixels, composited out
+// of place where it has (the head's background case copies its own pixels:
+// op(background, x) == x exactly for the integer formats' colour operators).
 void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
-                          std::byte* out) const {
+                          const Output& out) const {
   const std::int32_t row0 = packet * s.rows_per_packet;
   const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
   const std::size_t bpp = bytes_per_pixel(w.format);
   const auto tw = static_cast<std::size_t>(s.tile.w);
-  const std::size_t color_bytes = static_cast<std::size_t>(rows) * tw * bpp;
   const bool depth = w.op == Operator::depth;
-  const std::size_t total = color_bytes + (depth ? static_cast<std::size_t>(rows) * tw * 4 : 0);
-  float* out_depth = depth ? reinterpret_cast<float*>(out + color_bytes) : nullptr;
-  if (upstream != nullptr) {
-    std::memcpy(out, upstream, total);
-  } else {
-    std::memset(out, 0, color_bytes);
-    if (depth) std::fill_n(out_depth, static_cast<std::size_t>(rows) * tw, INFINITY);
-  }
+  const float* up_depth =
+      upstream != nullptr && depth
+          ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * bpp)
+          : nullptr;
   const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
   const Rect o = intersect(band, w.declared);
-  if (o.empty()) return;
+  const bool copy_own = upstream == nullptr && !depth && w.format != compositor::PixelFormat::rgba32f;
   const SourceImage& img = *w.image;
   const std::size_t stride = img.row_bytes();
-  for (std::int32_t y = o.y; y < o.bottom(); ++y) {
-    const std::size_t at = static_cast<std::size_t>(y - band.y) * tw +
-                           static_cast<std::size_t>(o.x - s.tile.x);
+  for (std::int32_t r = 0; r < rows; ++r) {
+    std::byte* oc = out.color + static_cast<std::size_t>(r) * out.color_stride;
+    float* oz = depth ? out.depth + static_cast<std::size_t>(r) * out.depth_stride : nullptr;
+    const std::byte* uc = upstream != nullptr ? upstream + static_cast<std::size_t>(r) * tw * bpp : nullptr;
+    const float* uz = up_depth != nullptr ? up_depth + static_cast<std::size_t>(r) * tw : nullptr;
+    const std::int32_t y = band.y + r;
+    const bool mine = y >= o.y && y < o.bottom() && !o.empty();
+    const std::size_t x0 = mine ? static_cast<std::size_t>(o.x - s.tile.x) : tw;
+    const std::size_t x1 = mine ? static_cast<std::size_t>(o.right() - s.tile.x) : tw;
+    // Where this rank has no pixels: upstream, or background.
+    const auto pass_through = [&](std::size_t from, std::size_t to) {
+      if (to <= from) return;
+      if (uc != nullptr) {
+        std::memcpy(oc + from * bpp, uc + from * bpp, (to - from) * bpp);
+        if (depth) std::memcpy(oz + from, uz + from, (to - from) * sizeof(float));
+      } else {
+        std::memset(oc + from * bpp, 0, (to - from) * bpp);
+        if (depth) std::fill(oz + from, oz + to, INFINITY);
+      }
+    };
+    pass_through(0, x0);
+    pass_through(x1, tw);
+    if (!mine) continue;
     const auto* src = static_cast<const std::byte*>(img.color) +
                       static_cast<std::size_t>(y - img.y) * stride +
                       static_cast<std::size_t>(o.x - img.x) * bpp;
@@ -150,9 +174,46 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
         depth ? img.depth + static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
                     static_cast<std::size_t>(o.x - img.x)
               : nullptr;
-    compositor::composite(w.op, w.format, out + at * bpp, depth ? out_depth + at : nullptr, src,
-                          src_depth, static_cast<std::size_t>(o.w));
+    const std::size_t n = x1 - x0;
+    if (copy_own) {
+      std::memcpy(oc + x0 * bpp, src, n * bpp);
+    } else if (uc == nullptr) {
+      pass_through(x0, x1);
+      compositor::composite(w.op, w.format, oc + x0 * bpp, depth ? oz + x0 : nullptr, src,
+                            src_depth, n);
+    } else {
+      compositor::composite_to(w.op, w.format, oc + x0 * bpp, depth ? oz + x0 : nullptr,
+                               uc + x0 * bpp, depth ? uz + x0 : nullptr, src, src_depth, n);
+    }
   }
+}
+
+StageEngine::Output StageEngine::packet_output(const FrameWork& w, const Stage& s, int packet,
+                                               std::byte* at) const {
+  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - packet * s.rows_per_packet);
+  const std::size_t bpp = bytes_per_pixel(w.format);
+  const auto tw = static_cast<std::size_t>(s.tile.w);
+  Output o;
+  o.color = at;
+  o.color_stride = tw * bpp;
+  o.depth = reinterpret_cast<float*>(at + static_cast<std::size_t>(rows) * tw * bpp);
+  o.depth_stride = tw;
+  return o;
+}
+
+StageEngine::Output StageEngine::framebuffer_output(const FrameWork& w, const Stage& s,
+                                                    int packet) const {
+  Framebuffer& fb = *w.framebuffer;
+  const std::size_t bpp = bytes_per_pixel(w.format);
+  const auto fw = static_cast<std::size_t>(fb.rect.w);
+  const std::size_t at = static_cast<std::size_t>(s.tile.y + packet * s.rows_per_packet - fb.rect.y) * fw +
+                         static_cast<std::size_t>(s.tile.x - fb.rect.x);
+  Output o;
+  o.color = fb.color.data() + at * bpp;
+  o.color_stride = fw * bpp;
+  o.depth = fb.depth.empty() ? nullptr : fb.depth.data() + at;
+  o.depth_stride = fw;
+  return o;
 }
 
 namespace {
@@ -229,7 +290,7 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
       }
       // Composite straight into the downstream slot: no tile-buffer copy.
       std::byte* slot = l.tx.staging().data();
-      produce(w, s, packet, pixels, slot + sizeof(PacketHeader));
+      produce(w, s, packet, pixels, packet_output(w, s, packet, slot + sizeof(PacketHeader)));
       PacketHeader out = h;
       out.flags = static_cast<std::uint16_t>(s.route.downstream < 0 ? kPacketToDisplay : 0);
       std::memcpy(slot, &out, sizeof(out));
@@ -241,17 +302,24 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
       return;
     }
   }
+  if (s.to_framebuffer) {  // the last stage shows the whole tile itself
+    if (empty) return;     // left to clear_unwritten()
+    produce(w, s, packet, pixels, framebuffer_output(w, s, packet));
+    mark_written(s.route.tile, packet);
+    return;
+  }
   // Through the tile buffer: several destinations, a local display, or no
   // credit downstream (the slot is released now; the packet waits here).
   const std::size_t region = static_cast<std::size_t>(s.rows_per_packet) *
                              static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
   std::byte* at = s.buffer + static_cast<std::size_t>(packet) * region;
   empty_[s.packet_base + static_cast<std::size_t>(packet)] = empty ? 1 : 0;
-  if (!empty) produce(w, s, packet, pixels, at);
+  if (!empty) produce(w, s, packet, pixels, packet_output(w, s, packet, at));
   for (std::uint32_t i = 0; i < s.dest_count; ++i) {
     const int d = dests[i];
     if (d == boot_.rank()) {
       deliver(w, s.tile, h.row0, h.rows, empty ? nullptr : at);
+      if (!empty) mark_written(s.route.tile, packet);
       continue;
     }
     Link& l = *links_[static_cast<std::size_t>(d)];
@@ -267,7 +335,10 @@ void StageEngine::on_display_packet(const FrameWork& w, const PacketHeader& h,
                                     const std::byte* pixels) {
   ++display_received_[static_cast<std::size_t>(display_of_tile_[h.tile])];
   --expected_;
-  deliver(w, w.layout->tile_rect(static_cast<std::int32_t>(h.tile)), h.row0, h.rows, pixels);
+  const Rect tile = w.layout->tile_rect(static_cast<std::int32_t>(h.tile));
+  deliver(w, tile, h.row0, h.rows, pixels);
+  if (pixels != nullptr)
+    mark_written(static_cast<std::int32_t>(h.tile), h.row0 / rows_per_packet(packet_bytes_, tile.w, pixel_bytes(w)));
 }
 
 bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
@@ -378,6 +449,45 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
   return any;
 }
 
+void StageEngine::mark_written(std::int32_t tile, int packet) noexcept {
+  const std::int32_t di = display_of_tile_[static_cast<std::size_t>(tile)];
+  if (di >= 0) written_[display_packet_base_[static_cast<std::size_t>(di)] + static_cast<std::size_t>(packet)] = 1;
+}
+
+// The framebuffer is not cleared up front (a full-frame memset is as costly
+// as a composite pass): whatever no packet wrote this frame becomes
+// background now.
+void StageEngine::clear_unwritten(const FrameWork& w) {
+  Framebuffer& fb = *w.framebuffer;
+  const Layout& layout = *w.layout;
+  const std::size_t bpp = bytes_per_pixel(w.format), px = pixel_bytes(w);
+  const auto clear_rows = [&](const Rect& r) {
+    const Rect c = intersect(r, fb.rect);
+    for (std::int32_t y = c.y; y < c.bottom(); ++y) {
+      const std::size_t at = static_cast<std::size_t>(y - fb.rect.y) * static_cast<std::size_t>(fb.rect.w) +
+                             static_cast<std::size_t>(c.x - fb.rect.x);
+      std::memset(fb.color.data() + at * bpp, 0, static_cast<std::size_t>(c.w) * bpp);
+      if (!fb.depth.empty()) std::fill_n(fb.depth.data() + at, c.w, INFINITY);
+    }
+  };
+  const Layout::TileSpan sp = layout.tiles_of(fb.rect);
+  for (std::int32_t ty = sp.ty0; ty < sp.ty1; ++ty)
+    for (std::int32_t tx = sp.tx0; tx < sp.tx1; ++tx) {
+      const std::int32_t t = ty * layout.tiles_x() + tx;
+      const Rect tile = layout.tile_rect(t);
+      const std::int32_t di = display_of_tile_[static_cast<std::size_t>(t)];
+      if (di < 0) {
+        clear_rows(tile);
+        continue;
+      }
+      const std::int32_t rpp = rows_per_packet(packet_bytes_, tile.w, px);
+      for (std::uint32_t k = 0; k < display_packets_[static_cast<std::size_t>(di)]; ++k)
+        if (written_[display_packet_base_[static_cast<std::size_t>(di)] + k] == 0)
+          clear_rows(Rect{tile.x, tile.y + static_cast<std::int32_t>(k) * rpp, tile.w,
+                          std::min(rpp, tile.h - static_cast<std::int32_t>(k) * rpp)});
+    }
+}
+
 int StageEngine::awaited_peer(const FrameWork& w) const {
   for (const Stage& s : stages_)
     if (s.route.upstream >= 0 && s.received < s.packets) return s.route.upstream;
@@ -452,6 +562,8 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     }
     s.dest_count = static_cast<std::uint32_t>(dests_.size()) - s.dest_begin;
     s.direct = s.dest_count == 1 && dests_[s.dest_begin] != me;
+    s.to_framebuffer = s.dest_count == 1 && dests_[s.dest_begin] == me && w.framebuffer != nullptr &&
+                       intersect(s.tile, w.framebuffer->rect) == s.tile;
     s.packet_base = empty_.size();
     empty_.resize(empty_.size() + static_cast<std::size_t>(s.packets), 0);
     buffer_bytes += static_cast<std::size_t>(s.packets) * static_cast<std::size_t>(s.rows_per_packet) *
@@ -477,12 +589,16 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   }
   display_received_.assign(routes.display_tiles.size(), 0);
   display_packets_.assign(routes.display_tiles.size(), 0);
+  display_packet_base_.assign(routes.display_tiles.size(), 0);
+  written_.clear();
   for (std::size_t i = 0; i < routes.display_tiles.size(); ++i) {
     const DisplayTile& d = routes.display_tiles[i];
     display_of_tile_[static_cast<std::size_t>(d.tile)] = static_cast<std::int32_t>(i);
     const Rect t = layout.tile_rect(d.tile);
     const std::int32_t rpp = rows_per_packet(packet_bytes_, t.w, px);
     display_packets_[i] = static_cast<std::uint32_t>((t.h + rpp - 1) / rpp);
+    display_packet_base_[i] = written_.size();
+    written_.resize(written_.size() + display_packets_[i], 0);
     if (d.tail != me) expected_ += display_packets_[i];
   }
   stats.stages = static_cast<std::uint32_t>(stages_.size());
@@ -507,6 +623,7 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
         fail(w, "liveness probe failed: " + std::string(status_name(ps)), p);
     }
   }
+  if (w.framebuffer != nullptr) clear_unwritten(w);
 }
 
 }  // namespace tw::pipeline

@@ -64,13 +64,24 @@ class StageEngine {
   void forward(const FrameWork& w, Stage& s, const PacketHeader& h, const std::byte* pixels,
                FrameStats& stats);
   void on_display_packet(const FrameWork& w, const PacketHeader& h, const std::byte* pixels);
+  // Where produce() writes a packet's rows: wire layout, or the framebuffer.
+  struct Output {
+    std::byte* color = nullptr;
+    std::size_t color_stride = 0;  // bytes between rows
+    float* depth = nullptr;
+    std::size_t depth_stride = 0;  // floats between rows
+  };
   void produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
-               std::byte* out) const;
+               const Output& out) const;
+  Output packet_output(const FrameWork& w, const Stage& s, int packet, std::byte* at) const;
+  Output framebuffer_output(const FrameWork& w, const Stage& s, int packet) const;
   bool send_packet(const FrameWork& w, Stage& s, int packet, int dest, const std::byte* from,
                    FrameStats& stats);
   [[noreturn]] void fail(const FrameWork& w, const std::string& what, int peer);
   void tell_peers_lost(const FrameWork& w, int lost) noexcept;
   std::string waiting_for(const FrameWork& w) const;
+  void mark_written(std::int32_t tile, int packet) noexcept;
+  void clear_unwritten(const FrameWork& w);
   int awaited_peer(const FrameWork& w) const;
 
   verbs::Device& device_;
@@ -89,6 +100,8 @@ class StageEngine {
   std::vector<std::int32_t> dests_;            // destinations of each stage (ranks)
   std::vector<std::uint32_t> display_received_;  // by routes->display_tiles index
   std::vector<std::uint32_t> display_packets_;
+  std::vector<std::size_t> display_packet_base_;  // index of packet 0 in written_
+  std::vector<std::uint8_t> written_;             // per display packet: pixels arrived
   std::vector<std::int32_t> heads_;    // head stages with packets left to produce
   std::vector<std::uint8_t> empty_;    // per stage packet: buffered as empty
   std::unique_ptr<std::byte[]> buffers_;       // tile buffers of the stages

@@ -31,6 +31,17 @@ void max_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
 void add_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
                KernelLevel l = KernelLevel::best) noexcept;
 
+// Out of place: out = op(dst, src), one pass over three buffers where a copy
+// and an in-place pass would make two (out may equal dst; no other overlap).
+void over_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src,
+                   std::size_t n, KernelLevel l = KernelLevel::best) noexcept;
+void under_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src,
+                    std::size_t n, KernelLevel l = KernelLevel::best) noexcept;
+void max_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src,
+                  std::size_t n, KernelLevel l = KernelLevel::best) noexcept;
+void add_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src,
+                  std::size_t n, KernelLevel l = KernelLevel::best) noexcept;
+
 // RGBA16 and RGBA32F (the compiler vectorises these for the running CPU).
 void over_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
 void under_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
@@ -58,6 +69,12 @@ void depth_rgba32f(float* dst, float* dst_depth, const float* src, const float* 
 // may be null).
 void composite(Operator op, PixelFormat f, void* dst, float* dst_depth, const void* src,
                const float* src_depth, std::size_t n) noexcept;
+// Out of place: out = op(dst, src) with the same bits as copying dst to out
+// and compositing in place (one pass for rgba8 colour operators; a copy and
+// the in-place kernel otherwise).
+void composite_to(Operator op, PixelFormat f, void* out, float* out_depth, const void* dst,
+                  const float* dst_depth, const void* src, const float* src_depth,
+                  std::size_t n) noexcept;
 
 // Exactly rounded x * y / 255 and x * y / 65535 (the scalar reference).
 constexpr std::uint32_t mul_un8(std::uint32_t x, std::uint32_t y) noexcept {

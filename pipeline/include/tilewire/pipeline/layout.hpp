@@ -21,8 +21,14 @@ struct Rect {
   friend bool operator==(const Rect&, const Rect&) = default;
 };
 
-// The overlap of two rectangles (empty when they do not meet).
-Rect intersect(const Rect& a, const Rect& b) noexcept;
+// The overlap of two rectangles (empty when they do not meet). Inline: the
+// router calls it per source.
+inline Rect intersect(const Rect& a, const Rect& b) noexcept {
+  const std::int32_t x0 = std::max(a.x, b.x), y0 = std::max(a.y, b.y);
+  const std::int32_t x1 = std::min(a.right(), b.right()), y1 = std::min(a.bottom(), b.bottom());
+  if (x1 <= x0 || y1 <= y0) return Rect{x0, y0, 0, 0};
+  return Rect{x0, y0, x1 - x0, y1 - y0};
+}
 
 // One image source: the rank that renders it, where its image lies on the VDS
 // and its stacking height (`layer`: larger is nearer the viewer).
@@ -64,7 +70,12 @@ struct Layout {
     std::int32_t tx0 = 0, ty0 = 0, tx1 = 0, ty1 = 0;
     bool empty() const noexcept { return tx1 <= tx0 || ty1 <= ty0; }
   };
-  TileSpan tiles_of(const Rect& r) const noexcept;
+  TileSpan tiles_of(const Rect& r) const noexcept {
+    const Rect c = intersect(r, vds());
+    if (c.empty()) return TileSpan{};
+    return TileSpan{c.x / tile_width, c.y / tile_height, (c.right() - 1) / tile_width + 1,
+                    (c.bottom() - 1) / tile_height + 1};
+  }
 };
 
 // Largest tile grid the pipeline addresses: tile ids travel in 24 bits.

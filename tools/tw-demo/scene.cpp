@@ -1,0 +1,238 @@
+// Synthetic field, bricks and the ray caster of tw-demo.
+#include "scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace tw::demo {
+namespace {
+
+Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+Vec3 operator-(Vec3 a, Vec3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+Vec3 operator*(double s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
+double dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+double get(const Vec3& a, int i) { return i == 0 ? a.x : (i == 1 ? a.y : a.z); }
+
+constexpr double kPi = 3.14159265358979323846;
+// Eye distance: every ray starts outside the volume's bounding sphere.
+constexpr double kEye = 2.0;
+
+// A torus knot of soft tubes around a few blobs: structure at several scales,
+// so the composite shows overlap, translucency and occlusion.
+double field(double x, double y, double z) {
+  double f = 0;
+  const double r = std::sqrt(x * x + z * z);
+  const double tube = (r - 0.6) * (r - 0.6) + y * y;
+  f += 0.9 * std::exp(-tube / 0.012);
+  const Vec3 blobs[] = {{0.35, 0.35, 0.1}, {-0.4, -0.3, 0.3}, {0.1, -0.45, -0.45}, {-0.2, 0.5, -0.3}};
+  for (const Vec3& b : blobs) {
+    const double d2 = (x - b.x) * (x - b.x) + (y - b.y) * (y - b.y) + (z - b.z) * (z - b.z);
+    f += 0.7 * std::exp(-d2 / 0.02);
+  }
+  f += 0.15 * (0.5 + 0.5 * std::sin(9 * x) * std::sin(9 * y) * std::sin(9 * z)) *
+       std::exp(-(x * x + y * y + z * z) / 0.5);
+  return f;
+}
+
+struct Sampler {
+  const Brick& b;
+  double voxel;  // world size of one voxel
+  // Trilinear interpolation at a world position inside the brick.
+  double at(Vec3 p) const {
+    const double g[3] = {(p.x + 1) / voxel - 0.5 - b.v0[0], (p.y + 1) / voxel - 0.5 - b.v0[1],
+                         (p.z + 1) / voxel - 0.5 - b.v0[2]};
+    int i[3];
+    double t[3];
+    for (int k = 0; k < 3; ++k) {
+      const double c = std::clamp(g[k], 0.0, static_cast<double>(b.n[k] - 1) - 1e-9);
+      i[k] = static_cast<int>(c);
+      t[k] = c - i[k];
+      if (i[k] + 1 >= b.n[k]) i[k] = b.n[k] - 2, t[k] = 1;
+    }
+    const auto idx = [&](int x, int y, int z) {
+      return (static_cast<std::size_t>(z) * b.n[1] + y) * b.n[0] + x;
+    };
+    double acc = 0;
+    for (int dz = 0; dz < 2; ++dz)
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) {
+          const double w = (dx ? t[0] : 1 - t[0]) * (dy ? t[1] : 1 - t[1]) * (dz ? t[2] : 1 - t[2]);
+          acc += w * b.density[idx(i[0] + dx, i[1] + dy, i[2] + dz)];
+        }
+    return acc;
+  }
+};
+
+// Transfer function: density -> premultiplied colour and opacity per unit length.
+void classify(double d, double out[4]) {
+  const double a = std::clamp((d - 0.12) * 1.4, 0.0, 1.0);
+  const double r = std::clamp(0.2 + 1.6 * d, 0.0, 1.0);
+  const double g = std::clamp(0.15 + 0.9 * d * d, 0.0, 1.0);
+  const double bl = std::clamp(0.9 - 0.9 * d, 0.1, 1.0);
+  out[0] = r, out[1] = g, out[2] = bl, out[3] = a;
+}
+
+}  // namespace
+
+Camera Camera::orbit(double azimuth_deg, double elevation_deg, int width, int height) {
+  const double az = azimuth_deg * kPi / 180, el = elevation_deg * kPi / 180;
+  Camera c;
+  c.dir = {-std::cos(el) * std::sin(az), -std::sin(el), -std::cos(el) * std::cos(az)};
+  c.u = {std::cos(az), 0, -std::sin(az)};
+  // v = u x dir, pointing up.
+  c.v = {c.u.y * c.dir.z - c.u.z * c.dir.y, c.u.z * c.dir.x - c.u.x * c.dir.z,
+         c.u.x * c.dir.y - c.u.y * c.dir.x};
+  if (c.v.y < 0) c.v = -1.0 * c.v;
+  c.width = width;
+  c.height = height;
+  // The field lies within radius 0.9; brick corners beyond the VDS are clipped.
+  c.scale = 0.5 * std::min(width, height);
+  return c;
+}
+
+Vec3 Camera::origin(double px, double py) const {
+  const double sx = (px - width / 2.0) / scale, sy = -(py - height / 2.0) / scale;
+  return sx * u + sy * v - kEye * dir;
+}
+
+std::array<int, 3> brick_grid(int ranks) {
+  std::array<int, 3> best{ranks, 1, 1};
+  int best_cost = std::numeric_limits<int>::max();
+  for (int a = 1; a <= ranks; ++a)
+    for (int b = 1; a * b <= ranks; ++b) {
+      if (ranks % (a * b) != 0) continue;
+      const int c = ranks / (a * b);
+      const int cost = std::max({a, b, c}) - std::min({a, b, c});
+      if (cost < best_cost) best_cost = cost, best = {a, b, c};
+    }
+  return best;
+}
+
+namespace {
+void brick_box(int rank, int ranks, Vec3& lo, Vec3& hi, std::array<int, 3>& cell) {
+  const auto g = brick_grid(ranks);
+  cell = {rank % g[0], (rank / g[0]) % g[1], rank / (g[0] * g[1])};
+  lo = {-1 + 2.0 * cell[0] / g[0], -1 + 2.0 * cell[1] / g[1], -1 + 2.0 * cell[2] / g[2]};
+  hi = {-1 + 2.0 * (cell[0] + 1) / g[0], -1 + 2.0 * (cell[1] + 1) / g[1], -1 + 2.0 * (cell[2] + 1) / g[2]};
+}
+}  // namespace
+
+Vec3 brick_center(int rank, int ranks) {
+  Vec3 lo, hi;
+  std::array<int, 3> cell;
+  brick_box(rank, ranks, lo, hi, cell);
+  return 0.5 * (lo + hi);
+}
+
+Brick make_brick(int rank, int ranks, int voxels) {
+  Brick b;
+  std::array<int, 3> cell;
+  brick_box(rank, ranks, b.lo, b.hi, cell);
+  const auto g = brick_grid(ranks);
+  const double voxel = 2.0 / voxels;
+  for (int k = 0; k < 3; ++k) {
+    const int first = voxels * cell[k] / g[k], last = voxels * (cell[k] + 1) / g[k];
+    b.v0[k] = std::max(0, first - 1);
+    b.n[k] = std::min(voxels, last + 1) - b.v0[k];
+  }
+  b.density.resize(static_cast<std::size_t>(b.n[0]) * b.n[1] * b.n[2]);
+  std::size_t i = 0;
+  for (int z = 0; z < b.n[2]; ++z)
+    for (int y = 0; y < b.n[1]; ++y)
+      for (int x = 0; x < b.n[0]; ++x)
+        b.density[i++] = static_cast<float>(field(-1 + (b.v0[0] + x + 0.5) * voxel,
+                                                  -1 + (b.v0[1] + y + 0.5) * voxel,
+                                                  -1 + (b.v0[2] + z + 0.5) * voxel));
+  return b;
+}
+
+Footprint footprint(const Brick& b, const Camera& c) {
+  double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+  for (int k = 0; k < 8; ++k) {
+    const Vec3 p{(k & 1) ? b.hi.x : b.lo.x, (k & 2) ? b.hi.y : b.lo.y, (k & 4) ? b.hi.z : b.lo.z};
+    const double px = c.width / 2.0 + dot(p, c.u) * c.scale;
+    const double py = c.height / 2.0 - dot(p, c.v) * c.scale;
+    x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
+  }
+  Footprint f;
+  f.x = std::max(0, static_cast<int>(std::floor(x0)));
+  f.y = std::max(0, static_cast<int>(std::floor(y0)));
+  f.w = std::min(c.width, static_cast<int>(std::ceil(x1)) + 1) - f.x;
+  f.h = std::min(c.height, static_cast<int>(std::ceil(y1)) + 1) - f.y;
+  if (f.w < 0) f.w = 0;
+  if (f.h < 0) f.h = 0;
+  return f;
+}
+
+void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int voxels,
+            std::vector<float>& rgba, std::vector<float>& depth) {
+  const std::size_t n = static_cast<std::size_t>(f.w) * static_cast<std::size_t>(f.h);
+  rgba.assign(4 * n, 0.0F);
+  depth.assign(mode == Mode::iso ? n : 0, std::numeric_limits<float>::infinity());
+  const double voxel = 2.0 / voxels;
+  const double step = 0.5 * voxel;
+  const Sampler s{b, voxel};
+  constexpr double kIso = 0.45;
+  for (int y = 0; y < f.h; ++y)
+    for (int x = 0; x < f.w; ++x) {
+      const Vec3 o = c.origin(f.x + x + 0.5, f.y + y + 0.5);
+      // Slab test against the brick.
+      double t0 = 0, t1 = 1e30;
+      for (int k = 0; k < 3; ++k) {
+        const double od = get(o, k), dd = get(c.dir, k);
+        const double lo = get(b.lo, k), hi = get(b.hi, k);
+        if (std::abs(dd) < 1e-12) {
+          if (od < lo || od >= hi) t1 = -1;
+          continue;
+        }
+        double a = (lo - od) / dd, e = (hi - od) / dd;
+        if (a > e) std::swap(a, e);
+        t0 = std::max(t0, a), t1 = std::min(t1, e);
+      }
+      if (t1 <= t0) continue;
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(f.w) + static_cast<std::size_t>(x);
+      // Samples at t = k * step: [t0, t1) owns every k with t0 <= k * step < t1.
+      const double k0 = std::ceil(t0 / step);
+      if (mode == Mode::volume) {
+        double acc[4] = {0, 0, 0, 0};
+        for (double k = k0; k * step < t1 && acc[3] < 0.995; k += 1) {
+          const double d = s.at(o + (k * step) * c.dir);
+          double cl[4];
+          classify(d, cl);
+          const double a = 1 - std::pow(1 - cl[3], step / voxel * 0.35);  // opacity per step
+          const double w = (1 - acc[3]) * a;
+          acc[0] += w * cl[0], acc[1] += w * cl[1], acc[2] += w * cl[2], acc[3] += w;
+        }
+        for (int k = 0; k < 4; ++k) rgba[4 * i + k] = static_cast<float>(acc[k]);
+      } else {
+        // The first sample at or above the iso value is the surface; a ray
+        // that enters a brick already inside hits at the brick's face, which
+        // the nearer brick's own hit hides whenever it had one.
+        for (double k = k0; k * step < t1; k += 1) {
+          const double t = k * step;
+          const double d = s.at(o + t * c.dir);
+          if (d >= kIso) {
+            const Vec3 p = o + t * c.dir;
+            const double e = voxel;
+            Vec3 nrm{s.at(p + Vec3{e, 0, 0}) - s.at(p - Vec3{e, 0, 0}),
+                     s.at(p + Vec3{0, e, 0}) - s.at(p - Vec3{0, e, 0}),
+                     s.at(p + Vec3{0, 0, e}) - s.at(p - Vec3{0, 0, e})};
+            const double len = std::sqrt(dot(nrm, nrm));
+            if (len > 0) nrm = (-1.0 / len) * nrm;
+            const Vec3 light{0.4, 0.7, -0.6};
+            const double lambert = std::max(0.0, dot(nrm, (1 / std::sqrt(dot(light, light))) * light));
+            const double shade = 0.2 + 0.8 * std::abs(lambert);
+            rgba[4 * i + 0] = static_cast<float>(shade * 0.95);
+            rgba[4 * i + 1] = static_cast<float>(shade * 0.75);
+            rgba[4 * i + 2] = static_cast<float>(shade * 0.35);
+            rgba[4 * i + 3] = 1.0F;
+            depth[i] = static_cast<float>(t);
+            break;
+          }
+        }
+      }
+    }
+}
+
+}  // namespace tw::demo

@@ -1,0 +1,53 @@
+// The demo's scene: a synthetic volume generated in code (no data download),
+// cut into one brick per rank, ray-cast by an orthographic orbiting camera.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace tw::demo {
+
+struct Vec3 {
+  double x = 0, y = 0, z = 0;
+};
+
+// Orthographic camera orbiting the volume [-1, 1]^3 about the vertical axis.
+struct Camera {
+  Vec3 dir, u, v;  // view direction (into the scene), screen right, screen up
+  double scale = 1;  // pixels per world unit
+  int width = 0, height = 0;
+  static Camera orbit(double azimuth_deg, double elevation_deg, int width, int height);
+  // Ray origin for the centre of pixel (px, py) of the VDS; rays run along dir.
+  Vec3 origin(double px, double py) const;
+};
+
+// A box of the volume rendered by one rank, with the voxels it samples
+// (one voxel of overlap on each side, so neighbours interpolate the same).
+struct Brick {
+  Vec3 lo, hi;                  // world extent
+  std::array<int, 3> v0{}, n{};  // first voxel and voxel count (with overlap)
+  std::vector<float> density;   // n[0] * n[1] * n[2], x fastest
+};
+
+// Splits `ranks` into a grid of bricks as close to cubic as it can.
+std::array<int, 3> brick_grid(int ranks);
+// The brick of `rank`, its voxels evaluated from the synthetic field over a
+// `voxels`^3 grid.
+Brick make_brick(int rank, int ranks, int voxels);
+Vec3 brick_center(int rank, int ranks);
+
+struct Footprint {
+  int x = 0, y = 0, w = 0, h = 0;  // VDS pixels (clamped to the VDS)
+};
+Footprint footprint(const Brick& b, const Camera& c);
+
+enum class Mode { volume, iso };
+
+// Renders the brick into a premultiplied float RGBA image of its footprint;
+// iso mode also writes depth (ray parameter of the first hit, +inf: none).
+// Samples lie at t = k * step on every ray, so bricks split each ray exactly.
+void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int voxels,
+            std::vector<float>& rgba, std::vector<float>& depth);
+
+}  // namespace tw::demo
