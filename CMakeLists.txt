@@ -12,6 +12,7 @@ option(TW_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(TW_BUILD_BENCH "Build the benchmarks" ON)
 set(TW_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined or thread (empty: none)")
 option(TW_WERROR "Treat warnings as errors" OFF)
+option(TW_BUILD_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(TilewireDependencies)
@@ -31,6 +32,10 @@ endif()
 if(TW_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(TW_BUILD_FUZZ)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
 endif()
 
 # Installation: `find_package(tilewire)` from another CMake project.

@@ -41,3 +41,12 @@ gtest_discover_tests(tw_tests_barrier DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "ba
 add_executable(tw_tests_pipeline test_pipeline.cpp)
 target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_pipeline DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
+
+# The frame-API example and the demo run for real (4 ranks on shm).
+add_test(NAME example.composite_image
+         COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 60 $<TARGET_FILE:composite_image> ${CMAKE_CURRENT_BINARY_DIR}/composite_image.png)
+set_tests_properties(example.composite_image PROPERTIES LABELS "host" PASS_REGULAR_EXPRESSION "4 ranks composited")
+add_test(NAME demo.tw_demo_wall
+         COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 120 $<TARGET_FILE:tw-demo> --size 320x240 --voxels 48
+                 --frames 2 --mode iso --displays 2x2 --out ${CMAKE_CURRENT_BINARY_DIR}/tw-demo-test)
+set_tests_properties(demo.tw_demo_wall PROPERTIES LABELS "host" PASS_REGULAR_EXPRESSION "wrote .*frame-0001-d3.png")

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/sparse.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/compositor/reference.hpp"
 
@@ -19,11 +20,13 @@ namespace {
 
 using Rgba8Kernel = void (*)(std::uint8_t*, const std::uint8_t*, std::size_t, KernelLevel) noexcept;
 
+// Every level this CPU can run (not only the one best_kernel_level picks).
 std::vector<KernelLevel> levels_here() {
+  __builtin_cpu_init();
   std::vector<KernelLevel> v{KernelLevel::scalar};
-  if (best_kernel_level() == KernelLevel::avx2 || best_kernel_level() == KernelLevel::avx512bw)
-    v.push_back(KernelLevel::avx2);
-  if (best_kernel_level() == KernelLevel::avx512bw) v.push_back(KernelLevel::avx512bw);
+  if (__builtin_cpu_supports("avx2")) v.push_back(KernelLevel::avx2);
+  if (__builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512f"))
+    v.push_back(KernelLevel::avx512bw);
   return v;
 }
 
@@ -85,6 +88,103 @@ TEST(CompositorRgba8, SimdEqualsScalarOnEveryTailUnaligned) {
       }
     }
   }
+}
+
+// Out of place (out = op(dst, src), out distinct from dst) gives the same
+// bytes as in place, on every level, tail length and misalignment; dst is
+// left untouched.
+TEST(CompositorRgba8, OutOfPlaceEqualsInPlace) {
+  using ToKernel = void (*)(std::uint8_t*, const std::uint8_t*, const std::uint8_t*, std::size_t,
+                            KernelLevel) noexcept;
+  const Rgba8Kernel in_place[] = {over_rgba8, under_rgba8, max_rgba8, add_rgba8};
+  const ToKernel to[] = {over_rgba8_to, under_rgba8_to, max_rgba8_to, add_rgba8_to};
+  std::mt19937 rng(11);
+  for (int k = 0; k < 4; ++k)
+    for (std::size_t n : {0, 1, 7, 15, 16, 17, 31, 33, 63, 64, 257}) {
+      const std::size_t misalign = n % 4;
+      std::vector<std::uint8_t> s(4 * n + 8), d(4 * n + 8);
+      for (auto& b : s) b = static_cast<std::uint8_t>(rng());
+      for (auto& b : d) b = static_cast<std::uint8_t>(rng());
+      for (std::size_t i = 0; i < n; i += 2) d[misalign + 4 * i + 3] = 255;  // opaque runs for under
+      for (std::size_t i = 0; i + 16 <= n; i += 40)
+        for (std::size_t j = 0; j < 16; ++j) d[misalign + 4 * (i + j) + 3] = 255;
+      std::vector<std::uint8_t> want = d;
+      in_place[k](want.data() + misalign, s.data() + misalign, n, KernelLevel::scalar);
+      for (KernelLevel l : levels_here()) {
+        std::vector<std::uint8_t> out(d.size(), 0xAB), dst = d;
+        to[k](out.data() + misalign, dst.data() + misalign, s.data() + misalign, n, l);
+        ASSERT_TRUE(std::equal(want.begin() + static_cast<std::ptrdiff_t>(misalign),
+                               want.begin() + static_cast<std::ptrdiff_t>(misalign + 4 * n),
+                               out.begin() + static_cast<std::ptrdiff_t>(misalign)))
+            << "kernel " << k << " n=" << n << " level " << kernel_level_name(l);
+        ASSERT_EQ(dst, d) << "the out-of-place kernel wrote its input";
+      }
+    }
+}
+
+// The run-time dispatch reaches every (operator, format) pair and its out of
+// place form agrees with copying and compositing in place.
+TEST(CompositorDispatch, CompositeToEqualsCopyThenComposite) {
+  std::mt19937 rng(5);
+  const Operator ops[] = {Operator::over, Operator::under, Operator::depth, Operator::max, Operator::add};
+  const PixelFormat fmts[] = {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f};
+  constexpr std::size_t n = 77;
+  for (Operator op : ops)
+    for (PixelFormat f : fmts) {
+      const std::size_t bytes = n * bytes_per_pixel(f);
+      std::vector<std::uint8_t> s(bytes), d(bytes);
+      for (auto& b : s) b = static_cast<std::uint8_t>(rng() & 0x3F);  // small floats, valid ints
+      for (auto& b : d) b = static_cast<std::uint8_t>(rng() & 0x3F);
+      std::vector<float> sz(n), dz(n);
+      for (std::size_t i = 0; i < n; ++i) sz[i] = static_cast<float>(rng() % 4), dz[i] = static_cast<float>(rng() % 4);
+      std::vector<std::uint8_t> want = d;
+      std::vector<float> want_z = dz;
+      composite(op, f, want.data(), want_z.data(), s.data(), sz.data(), n);
+      std::vector<std::uint8_t> out(bytes);
+      std::vector<float> out_z(n);
+      composite_to(op, f, out.data(), out_z.data(), d.data(), dz.data(), s.data(), sz.data(), n);
+      EXPECT_EQ(out, want) << operator_name(op) << " " << format_name(f);
+      if (op == Operator::depth) {
+        EXPECT_EQ(out_z, want_z) << format_name(f);
+      } else {
+        EXPECT_NE(want, d) << "the kernel did nothing: " << operator_name(op);
+      }
+    }
+}
+
+TEST(Sparse, BoundingBoxRunsAndTransparency) {
+  constexpr int w = 40, h = 30;
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(w * h * 4), 0);
+  EXPECT_TRUE(active_bounds(Operator::over, PixelFormat::rgba8, img.data(), nullptr, w, h, w * 4).empty());
+  EXPECT_TRUE(is_transparent(PixelFormat::rgba8, img.data(), w * h));
+  // Two pixels: alpha-only at (3, 5); colour with alpha 0 (still active) at (30, 21).
+  img[(5 * w + 3) * 4 + 3] = 1;
+  img[(21 * w + 30) * 4 + 0] = 9;
+  const Bounds b = active_bounds(Operator::over, PixelFormat::rgba8, img.data(), nullptr, w, h, w * 4);
+  EXPECT_EQ(b.x0, 3);
+  EXPECT_EQ(b.y0, 5);
+  EXPECT_EQ(b.x1, 31);
+  EXPECT_EQ(b.y1, 22);
+  EXPECT_FALSE(is_transparent(PixelFormat::rgba8, img.data(), w * h));
+  // Runs in row 21 after adding pixels 10..12.
+  for (int x = 10; x < 13; ++x) img[(21 * w + x) * 4 + 3] = 200;
+  compositor::Run runs[4];
+  const std::size_t nr = active_runs(PixelFormat::rgba8, img.data() + 21 * w * 4, w, runs);
+  ASSERT_EQ(nr, 2U);
+  EXPECT_EQ(runs[0].begin, 10U);
+  EXPECT_EQ(runs[0].end, 13U);
+  EXPECT_EQ(runs[1].begin, 30U);
+  EXPECT_EQ(runs[1].end, 31U);
+  // Depth: only depth below +inf is active, whatever the colour.
+  std::vector<float> z(static_cast<std::size_t>(w * h), INFINITY);
+  z[7 * w + 2] = NAN;
+  EXPECT_TRUE(active_bounds(Operator::depth, PixelFormat::rgba8, img.data(), z.data(), w, h, w * 4).empty());
+  z[8 * w + 39] = 0.5F;
+  const Bounds bz = active_bounds(Operator::depth, PixelFormat::rgba8, img.data(), z.data(), w, h, w * 4);
+  EXPECT_EQ(bz.x0, 39);
+  EXPECT_EQ(bz.y0, 8);
+  EXPECT_EQ(bz.width(), 1);
+  EXPECT_EQ(bz.height(), 1);
 }
 
 template <typename T>

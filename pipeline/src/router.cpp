@@ -9,8 +9,9 @@
 namespace tw::pipeline {
 
 std::uint64_t order_key(const Source& s, Order o) noexcept {
-  // Front to back: larger layer first, then smaller rank.
-  const auto layer = static_cast<std::uint32_t>(std::numeric_limits<std::int32_t>::max() - s.layer);
+  // Front to back: larger layer first, then smaller rank. Flipping the sign
+  // bit maps int32 to uint32 in order; the complement puts larger first.
+  const std::uint32_t layer = ~(static_cast<std::uint32_t>(s.layer) ^ 0x8000'0000U);
   const std::uint64_t k = (std::uint64_t{layer} << 32) | static_cast<std::uint32_t>(s.rank);
   return o == Order::front_to_back ? k : ~k;
 }

@@ -17,6 +17,9 @@ export TW_TEST_SCALE=0.01 GTEST_COLOR=no
 "$build/tests/tw_tests_verbs" --gtest_filter='Probe.*:Device.*:Transport.*:Channel.*'
 # The barriers on ibverbs, small N.
 "$build/tests/tw_tests_barrier" --gtest_filter='Ranks/TreeBarrierN.*/1:Ranks/TreeBarrierN.*/2:DisseminationBarrier.*:TreeBarrier.*:TreeShape.*'
+# The pipeline end to end on ibverbs, small: two and three ranks, the
+# integer formats, every operator at N = 3 in rgba8, and a mismatched format.
+"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.MismatchedFormatIsNamed'
 # Device open by name and by auto, with the GID chosen automatically.
 "$build/tools/tw-info" --json > /tmp/tw-info.json
 grep -q '"available":true' /tmp/tw-info.json || { echo "tw-info sees no RDMA device in the guest" >&2; exit 1; }

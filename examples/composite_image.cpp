@@ -1,0 +1,56 @@
+// composite_image: the frame API in its smallest form (the README's example).
+// Every rank renders a translucent disc at its own place on a 512x512 VDS,
+// hands it to the pipeline at (x, y, layer) and rank 0 writes the composite.
+//   tw-run -n 4 examples/composite_image out.png
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "tilewire/pipeline/pipeline.hpp"
+
+int main(int argc, char** argv) {
+  using namespace tw;
+  try {
+    const verbs::BootstrapConfig cfg = verbs::BootstrapConfig::from_environment();
+    verbs::Bootstrap boot(cfg);
+    auto device = verbs::Device::open("", verbs::DeviceOptions{cfg.rank, cfg.job_key});
+
+    pipeline::PipelineConfig pc;  // under, rgba8, 256x256 tiles, rank 0 shows the VDS
+    pc.vds_width = pc.vds_height = 512;
+    pipeline::Pipeline pipe(*device, boot, pc);  // collective, once
+    pipeline::PngSink png(argc > 1 ? argv[1] : "composite_image.png");
+    if (cfg.rank == 0) pipe.add_sink(png);
+
+    // Render: a premultiplied disc of radius 100 in a 200x200 image.
+    std::vector<std::uint8_t> rgba(200 * 200 * 4, 0);
+    for (int y = 0; y < 200; ++y)
+      for (int x = 0; x < 200; ++x) {
+        if (std::hypot(x - 99.5, y - 99.5) > 100) continue;
+        const int a = 160;
+        std::uint8_t* p = &rgba[(static_cast<std::size_t>(y) * 200 + static_cast<std::size_t>(x)) * 4];
+        p[0] = static_cast<std::uint8_t>(a * ((cfg.rank & 1) ? 1 : 0.2));
+        p[1] = static_cast<std::uint8_t>(a * ((cfg.rank & 2) ? 1 : 0.2));
+        p[2] = static_cast<std::uint8_t>(a * 0.6);
+        p[3] = static_cast<std::uint8_t>(a);
+      }
+    pipeline::SourceImage img;
+    img.width = img.height = 200;
+    img.color = rgba.data();
+    img.x = 60 + 70 * cfg.rank;  // overlapping discs along the diagonal
+    img.y = 60 + 50 * cfg.rank;
+    img.layer = cfg.rank;  // a larger layer is nearer the viewer
+
+    const pipeline::Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
+    if (fb != nullptr) {
+      const auto* c = reinterpret_cast<const std::uint8_t*>(fb->color.data());
+      const std::size_t mid = (256 * 512 + 256) * 4;  // the VDS centre
+      std::printf("composite_image: %d ranks composited on %s into %dx%d; centre pixel (%u, %u, %u, %u); wrote %s\n",
+                  cfg.size, device->describe().c_str(), fb->rect.w, fb->rect.h, c[mid], c[mid + 1],
+                  c[mid + 2], c[mid + 3], png.last_path().c_str());
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "composite_image: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
