@@ -43,3 +43,11 @@ target_link_libraries(router_bench PRIVATE tw_pipeline_routing benchmark::benchm
 add_executable(tw-pipeline tw_pipeline.cpp)
 target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_tools_common tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-pipeline)
+
+add_executable(tw-barrier-model barrier_model.cpp)
+target_link_libraries(tw-barrier-model PRIVATE tilewire::barrier CLI11::CLI11 fmt::fmt tw_build_flags)
+install(TARGETS tw-barrier-model)
+
+add_executable(tw-accuracy tw_accuracy.cpp)
+target_link_libraries(tw-accuracy PRIVATE tw_bench_common tilewire::compositor tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
+install(TARGETS tw-accuracy)

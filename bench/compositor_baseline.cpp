@@ -6,13 +6,19 @@
 
 namespace tw::bench {
 
+// Per pixel, channels unrolled, in 16-bit arithmetic (every intermediate
+// fits): GCC 12 turns this into 16-bit vector lanes. The first version
+// indexed alpha as s[(i & ~3) + 3] in a flat channel loop and was not
+// vectorised at all (0.15 Gpx/s).
 void over_rgba8_autovec(std::uint8_t* __restrict d, const std::uint8_t* __restrict s,
                         std::size_t n) {
-  for (std::size_t i = 0; i < 4 * n; ++i) {
-    const std::uint32_t inv = 255U - s[(i & ~std::size_t{3}) + 3];
-    const std::uint32_t t = d[i] * inv + 128;
-    const std::uint32_t v = s[i] + ((t + (t >> 8)) >> 8);
-    d[i] = static_cast<std::uint8_t>(v > 255 ? 255 : v);
+  for (std::size_t p = 0; p < n; ++p) {
+    const auto inv = static_cast<std::uint16_t>(255 - s[4 * p + 3]);
+    for (int c = 0; c < 4; ++c) {
+      const auto t = static_cast<std::uint16_t>(d[4 * p + c] * inv + 128);
+      const auto v = static_cast<std::uint16_t>(s[4 * p + c] + ((t + (t >> 8)) >> 8));
+      d[4 * p + c] = static_cast<std::uint8_t>(v > 255 ? 255 : v);
+    }
   }
 }
 

@@ -124,12 +124,21 @@ void BM_autovec_over_rgba8(benchmark::State& st) {
   const std::size_t n = pixels_of(st);
   auto s = premultiplied<std::uint8_t>(n, 1, 255);
   auto d = premultiplied<std::uint8_t>(n, 2, 255);
+  // Same bits as the library's kernel, or the comparison means nothing.
+  auto check = d;
+  tw::bench::over_rgba8_autovec(check.data(), s.data(), n);
+  auto want = d;
+  over_rgba8(want.data(), s.data(), n);
+  if (check != want) {
+    st.SkipWithError("the auto-vectorised loop differs from over_rgba8");
+    return;
+  }
   for (auto _ : st) {
     tw::bench::over_rgba8_autovec(d.data(), s.data(), n);
     benchmark::DoNotOptimize(d.data());
   }
   counters(st, n, 12);
-  st.SetLabel("plain loop, -O3 -march=native");
+  st.SetLabel("plain loop, -O3 -march=native, bit-identical to over_rgba8");
 }
 
 void BM_memcpy(benchmark::State& st) {

@@ -1,10 +1,10 @@
 # compositor/: pixel formats, operators, SIMD kernels, float64 reference
 # (tilewire::compositor). Depends on nothing in tilewire.
 tw_add_layer(compositor
-  SOURCES src/simd.cpp src/kernels_rgba8.cpp src/kernels_wide.cpp src/reference.cpp src/precision.cpp src/dispatch.cpp src/sparse.cpp
+  SOURCES src/simd.cpp src/kernels_rgba8.cpp src/kernels_rgba16.cpp src/kernels_wide.cpp src/reference.cpp src/precision.cpp src/dispatch.cpp src/sparse.cpp
   PRIVATE_DEPS hwy::hwy)
 # The kernels are the hot path: build them at -O3 whatever the preset says.
 # No fused multiply-add contraction: GCC contracts by default even in ISO C++
 # mode, and a vectorised body (fused) beside a scalar tail (or another clone)
 # would give a pixel different bits depending on where a row starts.
-set_source_files_properties(src/kernels_rgba8.cpp src/kernels_wide.cpp PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
+set_source_files_properties(src/kernels_rgba8.cpp src/kernels_rgba16.cpp src/kernels_wide.cpp PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")

@@ -187,6 +187,38 @@ TEST(Sparse, BoundingBoxRunsAndTransparency) {
   EXPECT_EQ(bz.height(), 1);
 }
 
+// mul_un16 in 32-bit arithmetic is exactly rounded (checked on every y for a
+// spread of x, including the extremes), and the AVX2 RGBA16 kernels equal a
+// scalar loop of it on every tail length and misalignment.
+TEST(CompositorRgba16, ExactProductsAndSimdEqualsScalar) {
+  for (std::uint32_t x : {0U, 1U, 2U, 255U, 256U, 32767U, 32768U, 40000U, 65534U, 65535U})
+    for (std::uint32_t y = 0; y <= 65535; ++y)
+      ASSERT_EQ(mul_un16(x, y), static_cast<std::uint32_t>(std::floor(x * double(y) / 65535.0 + 0.5)))
+          << x << " * " << y;
+  std::mt19937 rng(3);
+  for (int op = 0; op < 2; ++op)
+    for (std::size_t n = 0; n < 20; ++n)
+      for (std::size_t mis = 0; mis < 2; ++mis) {
+        std::vector<std::uint16_t> s(4 * n + 8), d(4 * n + 8);
+        for (auto& v : s) v = static_cast<std::uint16_t>(rng() % 3 == 0 ? 65535 : rng());
+        for (auto& v : d) v = static_cast<std::uint16_t>(rng() % 3 == 0 ? 65535 : rng());
+        for (std::size_t i = 0; i + 4 <= n; i += 8)  // whole opaque groups for under's skip
+          for (std::size_t j = 0; j < 4; ++j) d[mis + 4 * (i + j) + 3] = 65535;
+        std::vector<std::uint16_t> want = d, got = d;
+        for (std::size_t i = 0; i < n; ++i) {
+          std::uint16_t* w = want.data() + mis + 4 * i;
+          const std::uint16_t* sp = s.data() + mis + 4 * i;
+          const std::uint32_t inv = 65535U - (op == 0 ? sp[3] : w[3]);
+          for (int c = 0; c < 4; ++c) {
+            const std::uint32_t v = op == 0 ? sp[c] + mul_un16(w[c], inv) : w[c] + mul_un16(sp[c], inv);
+            w[c] = static_cast<std::uint16_t>(v > 65535U ? 65535U : v);
+          }
+        }
+        (op == 0 ? over_rgba16 : under_rgba16)(got.data() + mis, s.data() + mis, n);
+        ASSERT_EQ(got, want) << (op == 0 ? "over" : "under") << " n=" << n << " misalign=" << mis;
+      }
+}
+
 template <typename T>
 T quantize(double v, PixelFormat f) {
   if (f == PixelFormat::rgba8) return static_cast<T>(std::lround(v * 255.0));

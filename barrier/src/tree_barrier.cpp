@@ -193,6 +193,15 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
     }
   };
 
+  // Two ranks: the root sends its record down before waiting, so both
+  // directions cross at once and the exchange takes one hop, not two.
+  const bool pair = boot_.size() == 2 && node_.parent < 0;
+  if (pair) {
+    const int c = node_.children.front();
+    const Status st = mesh_->to(c).write_with_imm(
+        0, buf, 0, rec, peer_table_[par][static_cast<std::size_t>(c)], 0, kDown | e24, false);
+    if (st != Status::ok) abort(c, std::string(verbs::status_name(st)));
+  }
   // Up: wait for every child's subtree, then forward ours in one write.
   while (arrivals_->up[par] < static_cast<int>(node_.children.size())) {
     const auto& seen = arrivals_->from_child[par];
@@ -217,6 +226,7 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
     arrivals_->down[par] = 0;
   }
   // Down: the full table to every child.
+  if (pair) return;
   const std::size_t all = static_cast<std::size_t>(boot_.size()) * rec;
   for (int c : node_.children) {
     const Status st = mesh_->to(c).write_with_imm(

@@ -11,7 +11,13 @@ namespace tw::compositor {
 
 #define TW_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 
-TW_CLONES void over_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
+// RGBA16 over/under: these loops are the portable fallback and the tail of
+// the AVX2 kernels in kernels_rgba16.cpp (the compiler's vectorisation of
+// them ran at ~0.4 Gpx/s).
+void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
+void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
+
+TW_CLONES void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t inv = 65535U - s[4 * i + 3];
     for (int c = 0; c < 4; ++c) {
@@ -21,7 +27,7 @@ TW_CLONES void over_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t
   }
 }
 
-TW_CLONES void under_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
+TW_CLONES void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t inv = 65535U - d[4 * i + 3];
     for (int c = 0; c < 4; ++c) {
@@ -31,11 +37,16 @@ TW_CLONES void under_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_
   }
 }
 
+// Float sums saturate at 1.0, the nominal maximum, like the integer formats
+// at theirs: valid premultiplied input never exceeds it, and invalid input
+// (colour above alpha) then composites to the same image in every format.
+inline float sat1(float v) { return v > 1.0F ? 1.0F : v; }
+
 TW_CLONES void over_rgba32f(float* d, const float* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     const float inv = 1.0F - s[4 * i + 3];
     for (int c = 0; c < 4; ++c)
-      d[4 * i + c] = s[4 * i + c] + d[4 * i + c] * inv;
+      d[4 * i + c] = sat1(s[4 * i + c] + d[4 * i + c] * inv);
   }
 }
 
@@ -43,13 +54,12 @@ TW_CLONES void under_rgba32f(float* d, const float* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     const float inv = 1.0F - d[4 * i + 3];
     for (int c = 0; c < 4; ++c)
-      d[4 * i + c] = d[4 * i + c] + s[4 * i + c] * inv;
+      d[4 * i + c] = sat1(d[4 * i + c] + s[4 * i + c] * inv);
   }
 }
 
-// max and add for the wide formats; add saturates the integer format and is
-// a plain sum in float32 (nominal range, not clamped: a sum above 1 is the
-// information an additive projection wants to keep).
+// max and add for the wide formats; add saturates at the format's maximum
+// (1.0 for float32), as the float64 reference does.
 TW_CLONES void max_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < 4 * n; ++i)
     d[i] = s[i] > d[i] ? s[i] : d[i];
@@ -70,7 +80,7 @@ TW_CLONES void max_rgba32f(float* d, const float* s, std::size_t n) noexcept {
 
 TW_CLONES void add_rgba32f(float* d, const float* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < 4 * n; ++i)
-    d[i] = d[i] + s[i];
+    d[i] = sat1(d[i] + s[i]);
 }
 
 // `src < dst` is false for NaN on either side, and NaN dst must lose to any

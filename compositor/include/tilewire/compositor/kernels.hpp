@@ -81,9 +81,11 @@ constexpr std::uint32_t mul_un8(std::uint32_t x, std::uint32_t y) noexcept {
   const std::uint32_t t = x * y + 128;
   return (t + (t >> 8)) >> 8;
 }
+// 32-bit arithmetic suffices (x * y + 32768 <= 4294868993, and adding t >> 16
+// stays below 2^32), so the compiler vectorises it in 32-bit lanes.
 constexpr std::uint32_t mul_un16(std::uint32_t x, std::uint32_t y) noexcept {
-  const std::uint64_t t = std::uint64_t{x} * y + 32768;
-  return static_cast<std::uint32_t>((t + (t >> 16)) >> 16);
+  const std::uint32_t t = x * y + 32768U;
+  return (t + (t >> 16)) >> 16;
 }
 
 // A user-defined operator: a functor `T op(T dst, T src, T dst_alpha,
