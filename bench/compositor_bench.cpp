@@ -53,7 +53,16 @@ void BM_rgba8(benchmark::State& st, Rgba8Kernel kernel, KernelLevel level) {
   const std::size_t n = pixels_of(st);
   auto s = premultiplied<std::uint8_t>(n, 1, 255);
   auto d = premultiplied<std::uint8_t>(n, 2, 255);
+  // under in place drifts towards an opaque destination (then skipped):
+  // restore it, untimed, before every run.
+  const bool restore = kernel == &under_rgba8;
+  const auto pristine = d;
   for (auto _ : st) {
+    if (restore) {
+      st.PauseTiming();
+      std::memcpy(d.data(), pristine.data(), d.size());
+      st.ResumeTiming();
+    }
     kernel(d.data(), s.data(), n, level);
     benchmark::DoNotOptimize(d.data());
   }
@@ -113,7 +122,15 @@ void BM_depth_rgba8(benchmark::State& st) {
     z = static_cast<float>(rng() % 1000);
   for (auto& z : dz)
     z = static_cast<float>(rng() % 1000);
+  // In place the destination keeps the nearer surface, so a second run would
+  // find nothing to take: restore it, untimed, before every run.
+  const auto pristine = d;
+  const auto pristine_z = dz;
   for (auto _ : st) {
+    st.PauseTiming();
+    std::memcpy(d.data(), pristine.data(), d.size());
+    std::memcpy(dz.data(), pristine_z.data(), dz.size() * sizeof(float));
+    st.ResumeTiming();
     depth_rgba8(d.data(), dz.data(), s.data(), sz.data(), n);
     benchmark::DoNotOptimize(d.data());
   }

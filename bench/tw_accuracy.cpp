@@ -120,8 +120,10 @@ ErrorStats run_case(const Case& cs, Operator op, PixelFormat f, std::size_t pixe
 double throughput_mpx(Operator op, PixelFormat f, std::size_t pixels, int reps) {
   const std::size_t bpp = bytes_per_pixel(f);
   std::vector<std::byte> a(pixels * bpp), b(pixels * bpp);
-  std::vector<float> az(pixels, 1.0F), bz(pixels, 2.0F);
+  std::vector<float> az(pixels), bz(pixels);
   std::mt19937 rng(1);
+  for (std::size_t i = 0; i < pixels; ++i)  // the source wins about half the pixels
+    az[i] = static_cast<float>(rng() % 1000), bz[i] = static_cast<float>(rng() % 1000);
   for (std::size_t i = 0; i < pixels; ++i) {
     double c[4];
     random_pixel(rng, 0, i, c);
@@ -129,8 +131,14 @@ double throughput_mpx(Operator op, PixelFormat f, std::size_t pixels, int reps) 
     random_pixel(rng, 0, i, c);
     store(f, b.data() + i * bpp, c);
   }
+  // Every run starts from the same destination: in place, under drifts to
+  // opaque (then skipped) and depth keeps the nearer surface.
+  const auto pristine = a;
+  const auto pristine_z = az;
   std::vector<double> t;
   for (int r = 0; r < reps; ++r) {
+    a = pristine;
+    az = pristine_z;
     const auto t0 = std::chrono::steady_clock::now();
     composite(op, f, a.data(), az.data(), b.data(), bz.data(), pixels);
     t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());

@@ -332,6 +332,33 @@ TEST(CompositorDepth, TiesNanAndInfinity) {
     depth_rgba32f(fd, &fdz, fs, &c.sz, 1);
     EXPECT_EQ(fd[0] == 0.9F, c.src_wins);
   }
+  // The same cases side by side, 3 x 10 + 3 pixels, so the SIMD body and its
+  // tail both see every one of them.
+  constexpr std::size_t n = 33, k = sizeof(cases) / sizeof(cases[0]);
+  std::vector<std::uint8_t> d(4 * n, 1), s(4 * n, 9);
+  std::vector<float> dz(n), sz(n);
+  for (std::size_t i = 0; i < n; ++i) dz[i] = cases[i % k].dz, sz[i] = cases[i % k].sz;
+  depth_rgba8(d.data(), dz.data(), s.data(), sz.data(), n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& c = cases[i % k];
+    EXPECT_EQ(d[4 * i] == 9 && d[4 * i + 3] == 9, c.src_wins) << "pixel " << i << ": dst " << c.dz << " src " << c.sz;
+    const float want = c.src_wins ? c.sz : c.dz;
+    EXPECT_TRUE(std::memcmp(&dz[i], &want, 4) == 0) << "pixel " << i;
+  }
+  // And the wide formats' SIMD depth kernels.
+  std::vector<std::uint16_t> d16(4 * n, 1), s16(4 * n, 9);
+  std::vector<float> d32(4 * n, 0.1F), s32(4 * n, 0.9F), z16(n), z32(n);
+  for (std::size_t i = 0; i < n; ++i) z16[i] = z32[i] = cases[i % k].dz;
+  depth_rgba16(d16.data(), z16.data(), s16.data(), sz.data(), n);
+  depth_rgba32f(d32.data(), z32.data(), s32.data(), sz.data(), n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool wins = cases[i % k].src_wins;
+    for (int c = 0; c < 4; ++c) {
+      EXPECT_EQ(d16[4 * i + static_cast<std::size_t>(c)] == 9, wins) << "rgba16 pixel " << i;
+      EXPECT_EQ(d32[4 * i + static_cast<std::size_t>(c)] == 0.9F, wins) << "rgba32f pixel " << i;
+    }
+    EXPECT_TRUE(std::memcmp(&z16[i], &dz[i], 4) == 0 && std::memcmp(&z32[i], &dz[i], 4) == 0) << "pixel " << i;
+  }
 }
 
 TEST(CompositorFloat, DenormalsStayFiniteAndAccurate) {

@@ -1,6 +1,7 @@
-// RGBA16 over/under with AVX2 (4 pixels per step), bit-exact with the scalar
-// loop: products in 32-bit lanes, mul_un16 = (t + (t >> 16)) >> 16 with
-// t = x * y + 32768, which 32 bits hold (see kernels.hpp).
+// AVX2 kernels for the wide formats: RGBA16 over/under (4 pixels per step),
+// bit-exact with the scalar loop: products in 32-bit lanes, mul_un16 =
+// (t + (t >> 16)) >> 16 with t = x * y + 32768, which 32 bits hold (see
+// kernels.hpp); and depth for RGBA16 and RGBA32F (8 pixels per step).
 #include <immintrin.h>
 
 #include <cstring>
@@ -12,6 +13,10 @@ namespace tw::compositor {
 // The portable loops (kernels_wide.cpp).
 void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
 void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
+void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
+                          std::size_t n) noexcept;
+void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
+                           std::size_t n) noexcept;
 
 namespace {
 
@@ -65,6 +70,40 @@ TW_AVX2 void under_avx2(std::uint16_t* d, const std::uint16_t* s, std::size_t n)
   under_rgba16_generic(d + 4 * i, s + 4 * i, n - i);
 }
 
+// Which of 8 pixels the source wins (same rule as the scalar depth_select).
+TW_AVX2 inline __m256 depth_take(const float* sz, const float* dz, __m256& vs) {
+  vs = _mm256_loadu_ps(sz);
+  const __m256 vd = _mm256_loadu_ps(dz);
+  const __m256 nearer = _mm256_cmp_ps(vs, vd, _CMP_LT_OQ);
+  const __m256 fill = _mm256_and_ps(_mm256_cmp_ps(vd, vd, _CMP_UNORD_Q), _mm256_cmp_ps(vs, vs, _CMP_ORD_Q));
+  return _mm256_or_ps(nearer, fill);
+}
+
+// Colour planes of `bytes_per_pixel` (8 or 16) bytes: one register holds
+// 32 / bytes_per_pixel pixels; the per-pixel mask is spread over their lanes.
+template <int kBytesPerPixel>
+TW_AVX2 void depth_avx2(std::byte* d, float* dz, const std::byte* s, const float* sz, std::size_t n,
+                        void (*tail)(std::byte*, float*, const std::byte*, const float*, std::size_t)) {
+  constexpr int kPerReg = 32 / kBytesPerPixel;  // 4 (rgba16) or 2 (rgba32f)
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    __m256 vs;
+    const __m256 take = depth_take(sz + i, dz + i, vs);
+    if (_mm256_movemask_ps(take) == 0) continue;
+    _mm256_storeu_ps(dz + i, _mm256_blendv_ps(_mm256_loadu_ps(dz + i), vs, take));
+    for (int r = 0; r < 8 / kPerReg; ++r) {
+      const __m256i idx = kPerReg == 4
+                              ? _mm256_setr_epi32(4 * r, 4 * r, 4 * r + 1, 4 * r + 1, 4 * r + 2, 4 * r + 2, 4 * r + 3, 4 * r + 3)
+                              : _mm256_setr_epi32(2 * r, 2 * r, 2 * r, 2 * r, 2 * r + 1, 2 * r + 1, 2 * r + 1, 2 * r + 1);
+      const __m256 m = _mm256_permutevar8x32_ps(take, idx);
+      auto* dp = reinterpret_cast<float*>(d + (i + static_cast<std::size_t>(r * kPerReg)) * kBytesPerPixel);
+      const auto* sp = reinterpret_cast<const float*>(s + (i + static_cast<std::size_t>(r * kPerReg)) * kBytesPerPixel);
+      _mm256_storeu_ps(dp, _mm256_blendv_ps(_mm256_loadu_ps(dp), _mm256_loadu_ps(sp), m));
+    }
+  }
+  tail(d + i * kBytesPerPixel, dz + i, s + i * kBytesPerPixel, sz + i, n - i);
+}
+
 bool has_avx2() {
   static const bool yes = [] {
     __builtin_cpu_init();
@@ -74,6 +113,23 @@ bool has_avx2() {
 }
 
 }  // namespace
+
+void depth_rgba16(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz, std::size_t n) noexcept {
+  if (!has_avx2()) return depth_rgba16_generic(d, dz, s, sz, n);
+  depth_avx2<8>(reinterpret_cast<std::byte*>(d), dz, reinterpret_cast<const std::byte*>(s), sz, n,
+                [](std::byte* dd, float* ddz, const std::byte* ss, const float* ssz, std::size_t m) {
+                  depth_rgba16_generic(reinterpret_cast<std::uint16_t*>(dd), ddz,
+                                       reinterpret_cast<const std::uint16_t*>(ss), ssz, m);
+                });
+}
+
+void depth_rgba32f(float* d, float* dz, const float* s, const float* sz, std::size_t n) noexcept {
+  if (!has_avx2()) return depth_rgba32f_generic(d, dz, s, sz, n);
+  depth_avx2<16>(reinterpret_cast<std::byte*>(d), dz, reinterpret_cast<const std::byte*>(s), sz, n,
+                 [](std::byte* dd, float* ddz, const std::byte* ss, const float* ssz, std::size_t m) {
+                   depth_rgba32f_generic(reinterpret_cast<float*>(dd), ddz, reinterpret_cast<const float*>(ss), ssz, m);
+                 });
+}
 
 void over_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
   if (has_avx2()) return over_avx2(d, s, n);

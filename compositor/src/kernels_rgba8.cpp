@@ -12,6 +12,10 @@
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::compositor {
+
+void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
+                         std::size_t n) noexcept;
+
 namespace {
 
 // Every kernel is out-of-place, o = op(d, s); the in-place entry points pass
@@ -113,6 +117,26 @@ TW_AVX2 void add_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) store256(o + 4 * i, _mm256_adds_epu8(load256(d + 4 * i), load256(s + 4 * i)));
   add_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
+}
+
+// Depth, 8 pixels per step: the source wins where it is nearer, or where the
+// destination has no surface (NaN) and the source has one; one compare mask
+// per pixel selects its depth and its 4 colour bytes together.
+TW_AVX2 void depth_avx2(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
+                        std::size_t n) {
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const __m256 vs = _mm256_loadu_ps(sz + i);
+    const __m256 vd = _mm256_loadu_ps(dz + i);
+    const __m256 nearer = _mm256_cmp_ps(vs, vd, _CMP_LT_OQ);
+    const __m256 fill = _mm256_and_ps(_mm256_cmp_ps(vd, vd, _CMP_UNORD_Q), _mm256_cmp_ps(vs, vs, _CMP_ORD_Q));
+    const __m256 take = _mm256_or_ps(nearer, fill);
+    if (_mm256_movemask_ps(take) == 0) continue;
+    _mm256_storeu_ps(dz + i, _mm256_blendv_ps(vd, vs, take));
+    const __m256i c = _mm256_blendv_epi8(load256(d + 4 * i), load256(s + 4 * i), _mm256_castps_si256(take));
+    store256(d + 4 * i, c);
+  }
+  depth_rgba8_generic(d + 4 * i, dz + i, s + 4 * i, sz + i, n - i);
 }
 
 // ---- AVX-512BW: 16 pixels per step, masked tail --------------------------
@@ -269,5 +293,11 @@ TW_DISPATCH(under)
 TW_DISPATCH(max)
 TW_DISPATCH(add)
 #undef TW_DISPATCH
+
+void depth_rgba8(std::uint8_t* dst, float* dst_depth, const std::uint8_t* src, const float* src_depth,
+                 std::size_t n) noexcept {
+  if (resolve(KernelLevel::best) != KernelLevel::scalar) return depth_avx2(dst, dst_depth, src, src_depth, n);
+  depth_rgba8_generic(dst, dst_depth, src, src_depth, n);
+}
 
 }  // namespace tw::compositor

@@ -16,6 +16,13 @@ namespace tw::compositor {
 // them ran at ~0.4 Gpx/s).
 void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
 void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
+// The portable depth_rgba8 (the AVX2 one is in kernels_rgba8.cpp).
+void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
+                         std::size_t n) noexcept;
+void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
+                          std::size_t n) noexcept;
+void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
+                           std::size_t n) noexcept;
 
 TW_CLONES void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
@@ -85,30 +92,30 @@ TW_CLONES void add_rgba32f(float* d, const float* s, std::size_t n) noexcept {
 
 // `src < dst` is false for NaN on either side, and NaN dst must lose to any
 // surface: hence the explicit isnan test on dst.
+// Written as selects, not a branch: with surfaces interleaved a branch
+// mispredicts on every other pixel (0.19 Gpx/s measured), selects vectorise.
 template <typename T>
 [[gnu::always_inline]] inline void depth_select(T* d, float* dz, const T* s, const float* sz,
                                                 std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) {
     const bool take = sz[i] < dz[i] || (std::isnan(dz[i]) && !std::isnan(sz[i]));
-    if (take) {
-      dz[i] = sz[i];
-      for (int c = 0; c < 4; ++c)
-        d[4 * i + c] = s[4 * i + c];
-    }
+    dz[i] = take ? sz[i] : dz[i];
+    for (int c = 0; c < 4; ++c)
+      d[4 * i + c] = take ? s[4 * i + c] : d[4 * i + c];
   }
 }
 
-TW_CLONES void depth_rgba8(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
+TW_CLONES void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
                            std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);
 }
 
-TW_CLONES void depth_rgba16(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
+TW_CLONES void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
                             std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);
 }
 
-TW_CLONES void depth_rgba32f(float* d, float* dz, const float* s, const float* sz,
+TW_CLONES void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
                              std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);
 }
