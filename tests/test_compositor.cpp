@@ -4,6 +4,7 @@
 // depth ties and NaN/inf, denormals, associativity, format choice.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -217,6 +218,23 @@ TEST(CompositorRgba16, ExactProductsAndSimdEqualsScalar) {
         (op == 0 ? over_rgba16 : under_rgba16)(got.data() + mis, s.data() + mis, n);
         ASSERT_EQ(got, want) << (op == 0 ? "over" : "under") << " n=" << n << " misalign=" << mis;
       }
+}
+
+// The SIMD float kernels (2 pixels per step) and their scalar tails (one
+// pixel at a time) give the same bits, including sums that saturate at 1.
+TEST(CompositorFloat, SimdEqualsScalarTail) {
+  std::mt19937 rng(9);
+  constexpr std::size_t n = 37;
+  for (int op = 0; op < 2; ++op) {
+    std::vector<float> s(4 * n), d(4 * n);
+    for (auto& v : s) v = static_cast<float>(rng() % 100000) / 70000.0F;  // some above 1: invalid on purpose
+    for (auto& v : d) v = static_cast<float>(rng() % 100000) / 99999.0F;
+    std::vector<float> bulk = d, one = d;
+    (op == 0 ? over_rgba32f : under_rgba32f)(bulk.data(), s.data(), n);
+    for (std::size_t i = 0; i < n; ++i) (op == 0 ? over_rgba32f : under_rgba32f)(one.data() + 4 * i, s.data() + 4 * i, 1);
+    EXPECT_EQ(std::memcmp(bulk.data(), one.data(), bulk.size() * sizeof(float)), 0) << (op == 0 ? "over" : "under");
+    EXPECT_LE(*std::max_element(bulk.begin(), bulk.end()), 1.0F);
+  }
 }
 
 template <typename T>

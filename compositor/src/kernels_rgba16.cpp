@@ -17,6 +17,8 @@ void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, c
                           std::size_t n) noexcept;
 void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
                            std::size_t n) noexcept;
+void over_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
+void under_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
 
 namespace {
 
@@ -104,6 +106,36 @@ TW_AVX2 void depth_avx2(std::byte* d, float* dz, const std::byte* s, const float
   tail(d + i * kBytesPerPixel, dz + i, s + i * kBytesPerPixel, sz + i, n - i);
 }
 
+// RGBA32F over/under, 2 pixels per register: the same multiply, add and
+// clamp at 1.0 as the scalar loop, separately rounded (no FMA), so the same
+// bits.
+TW_AVX2 inline __m256 alpha32f(__m256 v) { return _mm256_shuffle_ps(v, v, 0xFF); }
+
+TW_AVX2 void over32f_avx2(float* d, const float* s, std::size_t n) {
+  const __m256 one = _mm256_set1_ps(1.0F);
+  std::size_t i = 0;
+  for (; i + 2 <= n; i += 2) {
+    const __m256 vs = _mm256_loadu_ps(s + 4 * i), vd = _mm256_loadu_ps(d + 4 * i);
+    const __m256 inv = _mm256_sub_ps(one, alpha32f(vs));
+    const __m256 r = _mm256_add_ps(vs, _mm256_mul_ps(vd, inv));
+    // sat1(v) = v > 1 ? 1 : v, NaN kept: blend on the ordered compare.
+    _mm256_storeu_ps(d + 4 * i, _mm256_blendv_ps(r, one, _mm256_cmp_ps(r, one, _CMP_GT_OQ)));
+  }
+  over_rgba32f_generic(d + 4 * i, s + 4 * i, n - i);
+}
+
+TW_AVX2 void under32f_avx2(float* d, const float* s, std::size_t n) {
+  const __m256 one = _mm256_set1_ps(1.0F);
+  std::size_t i = 0;
+  for (; i + 2 <= n; i += 2) {
+    const __m256 vs = _mm256_loadu_ps(s + 4 * i), vd = _mm256_loadu_ps(d + 4 * i);
+    const __m256 inv = _mm256_sub_ps(one, alpha32f(vd));
+    const __m256 r = _mm256_add_ps(vd, _mm256_mul_ps(vs, inv));
+    _mm256_storeu_ps(d + 4 * i, _mm256_blendv_ps(r, one, _mm256_cmp_ps(r, one, _CMP_GT_OQ)));
+  }
+  under_rgba32f_generic(d + 4 * i, s + 4 * i, n - i);
+}
+
 bool has_avx2() {
   static const bool yes = [] {
     __builtin_cpu_init();
@@ -129,6 +161,16 @@ void depth_rgba32f(float* d, float* dz, const float* s, const float* sz, std::si
                  [](std::byte* dd, float* ddz, const std::byte* ss, const float* ssz, std::size_t m) {
                    depth_rgba32f_generic(reinterpret_cast<float*>(dd), ddz, reinterpret_cast<const float*>(ss), ssz, m);
                  });
+}
+
+void over_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  if (has_avx2()) return over32f_avx2(d, s, n);
+  over_rgba32f_generic(d, s, n);
+}
+
+void under_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  if (has_avx2()) return under32f_avx2(d, s, n);
+  under_rgba32f_generic(d, s, n);
 }
 
 void over_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {

@@ -23,6 +23,8 @@ void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, c
                           std::size_t n) noexcept;
 void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
                            std::size_t n) noexcept;
+void over_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
+void under_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
 
 TW_CLONES void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
@@ -49,7 +51,7 @@ TW_CLONES void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, st
 // (colour above alpha) then composites to the same image in every format.
 inline float sat1(float v) { return v > 1.0F ? 1.0F : v; }
 
-TW_CLONES void over_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+TW_CLONES void over_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     const float inv = 1.0F - s[4 * i + 3];
     for (int c = 0; c < 4; ++c)
@@ -57,7 +59,7 @@ TW_CLONES void over_rgba32f(float* d, const float* s, std::size_t n) noexcept {
   }
 }
 
-TW_CLONES void under_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+TW_CLONES void under_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     const float inv = 1.0F - d[4 * i + 3];
     for (int c = 0; c < 4; ++c)
