@@ -7,8 +7,10 @@
 // each end: posting a write costs `o`, a sender's bytes leave one write
 // after another at bandwidth B, and a parent's link takes its children's
 // subtrees one after another at B too. Oversubscribed hosts (ranks > cores)
-// add an expected wake-up delay per hop, w = s * (m - 1) / m with m ranks per
-// core, since a message often lands on a rank whose core is running another.
+// add a delay per hop, w = s * (m - 1) with m ranks per core: a message lands
+// on a core where the other m - 1 ranks are runnable, and waits take turns by
+// yielding, so the receiver runs after each of them had its slice (fitted on
+// this host: s = 6.5 us from N = 3 and 4; see the barrier issue's note).
 //
 //   tw-barrier-model --hop-us 1.5 --bw-gbs 12 -N 1024,4096        # an IB cluster
 //   tw-barrier-model --preset shm --measured 2:0.67,4:14.1 ...    # validate
@@ -46,7 +48,7 @@ double simulate(int n, int k, const Params& p, double bytes_per_record) {
   for (int r = 0; r < n; ++r) nodes[static_cast<std::size_t>(r)] = tw::barrier::tree_node(r, n, k);
   const double per_byte_us = 1.0 / (p.bw_gbs * 1e3);  // GB/s -> bytes per us
   const int m = p.cores > 0 ? (n + p.cores - 1) / p.cores : 1;
-  const double wake = m > 1 ? p.switch_us * (m - 1) / m : 0.0;
+  const double wake = m > 1 ? p.switch_us * (m - 1) : 0.0;
   // Up: a node is ready once all its children's subtrees have arrived.
   std::vector<double> up_arrival(static_cast<std::size_t>(n), 0.0), ready(static_cast<std::size_t>(n), 0.0);
   std::vector<double> up_bytes(static_cast<std::size_t>(n), 0.0);
@@ -68,6 +70,11 @@ double simulate(int n, int k, const Params& p, double bytes_per_record) {
       up_bytes[static_cast<std::size_t>(r)] = bytes;
       up_arrival[static_cast<std::size_t>(r)] = t + p.overhead_us + p.hop_us + bytes * per_byte_us + wake;
     }
+  }
+  // Two ranks: the barrier sends both directions at once (one hop).
+  if (n == 2) {
+    const double bytes = std::max(8.0, bytes_per_record);
+    return std::max(up_arrival[1], p.overhead_us + p.hop_us + bytes * per_byte_us + wake);
   }
   // Down: the root's table (or release) to each child, children in turn;
   // a child forwards as the table arrives (in segments when cut-through).
