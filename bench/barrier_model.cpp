@@ -28,13 +28,13 @@
 namespace {
 
 struct Params {
-  double hop_us = 1.5;        // one-way latency of a small RDMA write
-  double overhead_us = 0.1;   // sender's cost to post one write
-  double bw_gbs = 12.0;       // bytes per ns the sender's link moves
-  double record_bytes = 32;   // one routing record
-  double switch_us = 0;       // wake-up cost of an oversubscribed rank (s)
-  int cores = 0;              // 0: one core per rank (no oversubscription)
-  std::size_t segment = 0;    // down-phase cut-through segment, bytes (0: whole table)
+  double hop_us = 1.5;       // one-way latency of a small RDMA write
+  double overhead_us = 0.1;  // sender's cost to post one write
+  double bw_gbs = 12.0;      // bytes per ns the sender's link moves
+  double record_bytes = 32;  // one routing record
+  double switch_us = 0;      // wake-up cost of an oversubscribed rank (s)
+  int cores = 0;             // 0: one core per rank (no oversubscription)
+  std::size_t segment = 0;   // down-phase cut-through segment, bytes (0: whole table)
 };
 
 struct Result {
@@ -45,19 +45,22 @@ struct Result {
 // Time the last rank leaves, for one call with `bytes_per_record` (0: plain barrier).
 double simulate(int n, int k, const Params& p, double bytes_per_record) {
   std::vector<tw::barrier::TreeNode> nodes(static_cast<std::size_t>(n));
-  for (int r = 0; r < n; ++r) nodes[static_cast<std::size_t>(r)] = tw::barrier::tree_node(r, n, k);
+  for (int r = 0; r < n; ++r)
+    nodes[static_cast<std::size_t>(r)] = tw::barrier::tree_node(r, n, k);
   const double per_byte_us = 1.0 / (p.bw_gbs * 1e3);  // GB/s -> bytes per us
   const int m = p.cores > 0 ? (n + p.cores - 1) / p.cores : 1;
   const double wake = m > 1 ? p.switch_us * (m - 1) : 0.0;
   // Up: a node is ready once all its children's subtrees have arrived.
-  std::vector<double> up_arrival(static_cast<std::size_t>(n), 0.0), ready(static_cast<std::size_t>(n), 0.0);
+  std::vector<double> up_arrival(static_cast<std::size_t>(n), 0.0),
+      ready(static_cast<std::size_t>(n), 0.0);
   std::vector<double> up_bytes(static_cast<std::size_t>(n), 0.0);
   for (int r = n - 1; r >= 0; --r) {  // children have larger ranks than their parent
     const auto& node = nodes[static_cast<std::size_t>(r)];
     // The children's subtrees share this node's incoming link, earliest first.
     std::vector<std::pair<double, double>> in;  // (arrival if alone, bytes)
     for (int c : node.children)
-      in.emplace_back(up_arrival[static_cast<std::size_t>(c)], up_bytes[static_cast<std::size_t>(c)]);
+      in.emplace_back(up_arrival[static_cast<std::size_t>(c)],
+                      up_bytes[static_cast<std::size_t>(c)]);
     std::sort(in.begin(), in.end());
     double t = 0, link = 0;
     for (const auto& [arrive, bytes] : in) {
@@ -68,7 +71,8 @@ double simulate(int n, int k, const Params& p, double bytes_per_record) {
     if (node.parent >= 0) {
       const double bytes = std::max(8.0, bytes_per_record * (node.hi - node.lo));
       up_bytes[static_cast<std::size_t>(r)] = bytes;
-      up_arrival[static_cast<std::size_t>(r)] = t + p.overhead_us + p.hop_us + bytes * per_byte_us + wake;
+      up_arrival[static_cast<std::size_t>(r)] =
+          t + p.overhead_us + p.hop_us + bytes * per_byte_us + wake;
     }
   }
   // Two ranks: the barrier sends both directions at once (one hop).
@@ -79,9 +83,10 @@ double simulate(int n, int k, const Params& p, double bytes_per_record) {
   // Down: the root's table (or release) to each child, children in turn;
   // a child forwards as the table arrives (in segments when cut-through).
   const double table = std::max(8.0, bytes_per_record * n);
-  const std::size_t segs = p.segment > 0 && bytes_per_record > 0
-                               ? static_cast<std::size_t>(std::ceil(table / static_cast<double>(p.segment)))
-                               : 1;
+  const std::size_t segs =
+      p.segment > 0 && bytes_per_record > 0
+          ? static_cast<std::size_t>(std::ceil(table / static_cast<double>(p.segment)))
+          : 1;
   const double seg_bytes = table / static_cast<double>(segs);
   // arrival[r][j]: segment j at rank r. Kept per rank: the last segment time
   // and the per-segment schedule of its parent's sends.
@@ -117,13 +122,16 @@ Result predict(int n, int k, const Params& p) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"tw-barrier-model: tree barrier and exchange latency at scale, from measured hop costs"};
+  CLI::App app{
+      "tw-barrier-model: tree barrier and exchange latency at scale, from measured hop costs"};
   Params p;
   std::string preset;
   std::vector<int> ns{2, 4, 8, 16, 64, 256, 1024, 4096, 16384, 65536};
   std::vector<int> ks{2, 4, 8, 16};
   std::vector<std::string> measured;
-  app.add_option("--preset", preset, "shm | rxe | ib: this host's measured shm hop, the soft-RoCE guest's, a 1.5 us InfiniBand hop")
+  app.add_option("--preset", preset,
+                 "shm | rxe | ib: this host's measured shm hop, the soft-RoCE guest's, a 1.5 us "
+                 "InfiniBand hop")
       ->check(CLI::IsMember({"shm", "rxe", "ib"}));
   app.add_option("--hop-us", p.hop_us, "one-way small-write latency, us");
   app.add_option("--overhead-us", p.overhead_us, "sender cost per write, us");
@@ -131,39 +139,49 @@ int main(int argc, char** argv) {
   app.add_option("--record-bytes", p.record_bytes, "bytes per routing record");
   app.add_option("--switch-us", p.switch_us, "wake-up cost of an oversubscribed rank, us");
   app.add_option("--cores", p.cores, "cores the ranks share (0: one each)");
-  app.add_option("--segment", p.segment, "cut-through segment of the down phase, bytes (0: store and forward)");
+  app.add_option("--segment", p.segment,
+                 "cut-through segment of the down phase, bytes (0: store and forward)");
   app.add_option("-N,--ranks", ns, "rank counts")->delimiter(',');
   app.add_option("-k,--fanout", ks, "fan-outs")->delimiter(',');
-  app.add_option("--measured", measured, "N:us pairs of the measured tree barrier (k = the first fan-out) to validate against")
+  app.add_option(
+         "--measured", measured,
+         "N:us pairs of the measured tree barrier (k = the first fan-out) to validate against")
       ->delimiter(',');
   CLI11_PARSE(app, argc, argv);
   // Presets: the figures measured on this project's host and guest (see the
   // barrier issue's closing note for the commands).
-  if (preset == "shm" && app.count("--hop-us") == 0) p.hop_us = 0.30, p.overhead_us = 0.05, p.bw_gbs = 10;
-  if (preset == "rxe" && app.count("--hop-us") == 0) p.hop_us = 20.2, p.overhead_us = 1.0, p.bw_gbs = 0.042;
-  if (preset == "ib" && app.count("--hop-us") == 0) p.hop_us = 1.5, p.overhead_us = 0.1, p.bw_gbs = 12;
+  if (preset == "shm" && app.count("--hop-us") == 0)
+    p.hop_us = 0.30, p.overhead_us = 0.05, p.bw_gbs = 10;
+  if (preset == "rxe" && app.count("--hop-us") == 0)
+    p.hop_us = 20.2, p.overhead_us = 1.0, p.bw_gbs = 0.042;
+  if (preset == "ib" && app.count("--hop-us") == 0)
+    p.hop_us = 1.5, p.overhead_us = 0.1, p.bw_gbs = 12;
 
-  fmt::print("tw-barrier-model: hop {:.2f} us, post {:.2f} us, {:.3g} GB/s, {} B records, {}, {}\n", p.hop_us,
-             p.overhead_us, p.bw_gbs, p.record_bytes,
-             p.cores > 0 ? fmt::format("{} cores, wake-up {:.2f} us", p.cores, p.switch_us) : "one core per rank",
-             p.segment > 0 ? fmt::format("cut-through {} B segments", p.segment) : "store-and-forward table");
-  fmt::print("{:>7} {:>3} {:>6} {:>13} {:>14} {:>10}  {}\n", "N", "k", "depth", "barrier[us]", "exchange[us]",
-             "sum[us]", "budgets: barrier < 1000 us, exchange < 166 us");
+  fmt::print("tw-barrier-model: hop {:.2f} us, post {:.2f} us, {:.3g} GB/s, {} B records, {}, {}\n",
+             p.hop_us, p.overhead_us, p.bw_gbs, p.record_bytes,
+             p.cores > 0 ? fmt::format("{} cores, wake-up {:.2f} us", p.cores, p.switch_us)
+                         : "one core per rank",
+             p.segment > 0 ? fmt::format("cut-through {} B segments", p.segment)
+                           : "store-and-forward table");
+  fmt::print("{:>7} {:>3} {:>6} {:>13} {:>14} {:>10}  {}\n", "N", "k", "depth", "barrier[us]",
+             "exchange[us]", "sum[us]", "budgets: barrier < 1000 us, exchange < 166 us");
   for (int n : ns) {
     double best = 1e300;
     int best_k = 0;
     for (int k : ks) {
       const Result r = predict(n, k, p);
       if (r.exchange_us < best) best = r.exchange_us, best_k = k;
-      fmt::print("{:>7} {:>3} {:>6} {:>13.2f} {:>14.2f} {:>10.2f}  {}{}\n", n, k, r.depth, r.barrier_us, r.exchange_us,
-                 r.barrier_us + r.exchange_us, r.barrier_us < 1000 ? "ok" : "OVER", r.exchange_us < 166 ? " ok" : " OVER");
+      fmt::print("{:>7} {:>3} {:>6} {:>13.2f} {:>14.2f} {:>10.2f}  {}{}\n", n, k, r.depth,
+                 r.barrier_us, r.exchange_us, r.barrier_us + r.exchange_us,
+                 r.barrier_us < 1000 ? "ok" : "OVER", r.exchange_us < 166 ? " ok" : " OVER");
     }
     fmt::print("{:>7}   best fan-out for the exchange: k = {}\n", n, best_k);
   }
   if (!measured.empty()) {
     const int k = ks.front();
     double worst = 0;
-    fmt::print("validation (tree barrier, k = {}):\n{:>7} {:>13} {:>13} {:>8}\n", k, "N", "measured[us]", "model[us]", "error");
+    fmt::print("validation (tree barrier, k = {}):\n{:>7} {:>13} {:>13} {:>8}\n", k, "N",
+               "measured[us]", "model[us]", "error");
     for (const std::string& m : measured) {
       const auto colon = m.find(':');
       const int n = std::stoi(m.substr(0, colon));

@@ -21,11 +21,13 @@ Layout scene(int sources, int wall = 1) {
   std::mt19937 rng(42);
   for (int r = 0; r < sources; ++r)
     l.sources.push_back({r,
-                         {static_cast<int>(rng() % (8192 - 2048)), static_cast<int>(rng() % (6144 - 1536)), 2048, 1536},
+                         {static_cast<int>(rng() % (8192 - 2048)),
+                          static_cast<int>(rng() % (6144 - 1536)), 2048, 1536},
                          static_cast<int>(rng() % 1024)});
   // A wall x wall grid of displays on ranks 0, 1, ...
   for (int d = 0; d < wall * wall; ++d)
-    l.displays.push_back({d, {8192 / wall * (d % wall), 6144 / wall * (d / wall), 8192 / wall, 6144 / wall}});
+    l.displays.push_back(
+        {d, {8192 / wall * (d % wall), 6144 / wall * (d / wall), 8192 / wall, 6144 / wall}});
   return l;
 }
 
@@ -56,9 +58,14 @@ void BM_RouteOneRank(benchmark::State& st) {
 // 4x4 tile wall, rank 0 shows one sixteenth (2048x1536) of it.
 BENCHMARK(BM_RouteWholeTable)->Arg(4096)->Arg(16384)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_RouteOneRank)
-    ->Args({4096, 1000, 1})->Args({4096, 0, 1})->Args({4096, 0, 4})
-    ->Args({16384, 1000, 1})->Args({16384, 0, 1})->Args({16384, 0, 4})
-    ->ArgNames({"sources", "rank", "wall"})->Unit(benchmark::kMicrosecond);
+    ->Args({4096, 1000, 1})
+    ->Args({4096, 0, 1})
+    ->Args({4096, 0, 4})
+    ->Args({16384, 1000, 1})
+    ->Args({16384, 0, 1})
+    ->Args({16384, 0, 4})
+    ->ArgNames({"sources", "rank", "wall"})
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -39,23 +39,28 @@ struct Case {
 
 void random_pixel(std::mt19937& rng, int, std::size_t, double c[4]) {
   const double a = (rng() % 1001) / 1000.0;
-  for (int j = 0; j < 3; ++j) c[j] = a * (rng() % 1001) / 1000.0;
+  for (int j = 0; j < 3; ++j)
+    c[j] = a * (rng() % 1001) / 1000.0;
   c[3] = a;
 }
 void faint_pixel(std::mt19937& rng, int, std::size_t, double c[4]) {  // alpha 1..3 / 255
   const double a = (1 + rng() % 3) / 255.0;
-  for (int j = 0; j < 3; ++j) c[j] = a * (rng() % 1001) / 1000.0;
+  for (int j = 0; j < 3; ++j)
+    c[j] = a * (rng() % 1001) / 1000.0;
   c[3] = a;
 }
-void edge_alpha_pixel(std::mt19937& rng, int, std::size_t i, double c[4]) {  // 0 with colour, 254, 255
+void edge_alpha_pixel(std::mt19937& rng, int, std::size_t i,
+                      double c[4]) {  // 0 with colour, 254, 255
   const double alphas[] = {0.0, 254.0 / 255.0, 1.0};
   const double a = alphas[i % 3];
-  for (int j = 0; j < 3; ++j) c[j] = (a == 0 ? 0.2 : a) * (rng() % 1001) / 1000.0;
+  for (int j = 0; j < 3; ++j)
+    c[j] = (a == 0 ? 0.2 : a) * (rng() % 1001) / 1000.0;
   c[3] = a;
 }
 void denormal_pixel(std::mt19937& rng, int, std::size_t, double c[4]) {  // float32 denormals
   const double tiny = std::numeric_limits<float>::denorm_min() * (1 + rng() % 1000);
-  for (int j = 0; j < 3; ++j) c[j] = tiny;
+  for (int j = 0; j < 3; ++j)
+    c[j] = tiny;
   c[3] = tiny * 2;
 }
 
@@ -106,7 +111,8 @@ ErrorStats run_case(const Case& cs, Operator op, PixelFormat f, std::size_t pixe
       for (std::size_t i = 0; i < pixels; ++i)
         if (layer_z[i] < ref_z[i]) {
           ref_z[i] = layer_z[i];
-          std::copy(ld.begin() + static_cast<std::ptrdiff_t>(4 * i), ld.begin() + static_cast<std::ptrdiff_t>(4 * i + 4),
+          std::copy(ld.begin() + static_cast<std::ptrdiff_t>(4 * i),
+                    ld.begin() + static_cast<std::ptrdiff_t>(4 * i + 4),
                     ref.begin() + static_cast<std::ptrdiff_t>(4 * i));
         }
     } else {
@@ -152,16 +158,26 @@ double throughput_mpx(Operator op, PixelFormat f, std::size_t pixels, int reps) 
 // A 3x5 pixel font for the labels the plot needs (rows top to bottom, 3 bits each).
 const std::map<char, std::uint16_t>& font() {
   static const std::map<char, std::uint16_t> f = {
-      {'0', 0b111101101101111}, {'1', 0b010110010010111}, {'2', 0b111001111100111}, {'3', 0b111001111001111},
-      {'4', 0b101101111001001}, {'5', 0b111100111001111}, {'6', 0b111100111101111}, {'7', 0b111001001001001},
-      {'8', 0b111101111101111}, {'9', 0b111101111001111}, {'.', 0b000000000000010}, {'-', 0b000000111000000},
-      {'/', 0b001001010100100}, {' ', 0}, {'a', 0b000111101111101}, {'b', 0b100100111101111},
-      {'d', 0b001001111101111}, {'e', 0b000111111100111}, {'g', 0b000111101111001}, {'h', 0b100100111101101},
-      {'l', 0b110010010010111}, {'m', 0b000111111101101}, {'n', 0b000110101101101}, {'o', 0b000111101101111},
-      {'p', 0b000111101111100}, {'r', 0b000111100100100}, {'s', 0b000111100001111}, {'t', 0b010111010010011},
-      {'u', 0b000101101101111}, {'v', 0b000101101101010}, {'x', 0b000101010101101}, {'f', 0b011010111010010},
-      {'c', 0b000111100100111}, {'i', 0b010000010010010}, {'k', 0b100101110101101}, {'w', 0b000101101111111},
-      {'y', 0b000101111001111}, {'(', 0b010100100100010}, {')', 0b010001001001010}, {'=', 0b000111000111000},
+      {'0', 0b111101101101111}, {'1', 0b010110010010111},
+      {'2', 0b111001111100111}, {'3', 0b111001111001111},
+      {'4', 0b101101111001001}, {'5', 0b111100111001111},
+      {'6', 0b111100111101111}, {'7', 0b111001001001001},
+      {'8', 0b111101111101111}, {'9', 0b111101111001111},
+      {'.', 0b000000000000010}, {'-', 0b000000111000000},
+      {'/', 0b001001010100100}, {' ', 0},
+      {'a', 0b000111101111101}, {'b', 0b100100111101111},
+      {'d', 0b001001111101111}, {'e', 0b000111111100111},
+      {'g', 0b000111101111001}, {'h', 0b100100111101101},
+      {'l', 0b110010010010111}, {'m', 0b000111111101101},
+      {'n', 0b000110101101101}, {'o', 0b000111101101111},
+      {'p', 0b000111101111100}, {'r', 0b000111100100100},
+      {'s', 0b000111100001111}, {'t', 0b010111010010011},
+      {'u', 0b000101101101111}, {'v', 0b000101101101010},
+      {'x', 0b000101010101101}, {'f', 0b011010111010010},
+      {'c', 0b000111100100111}, {'i', 0b010000010010010},
+      {'k', 0b100101110101101}, {'w', 0b000101101111111},
+      {'y', 0b000101111001111}, {'(', 0b010100100100010},
+      {')', 0b010001001001010}, {'=', 0b000111000111000},
       {'E', 0b111100111100111}, {':', 0b000010000010000}};
   return f;
 }
@@ -172,12 +188,15 @@ struct Canvas {
   Canvas(int w_, int h_) : w(w_), h(h_), px(static_cast<std::size_t>(w_ * h_) * 4, 255) {}
   void dot(int x, int y, const std::uint8_t c[3]) {
     if (x < 0 || y < 0 || x >= w || y >= h) return;
-    std::uint8_t* p = &px[(static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)) * 4];
+    std::uint8_t* p = &px[(static_cast<std::size_t>(y) * static_cast<std::size_t>(w) +
+                           static_cast<std::size_t>(x)) *
+                          4];
     p[0] = c[0], p[1] = c[1], p[2] = c[2], p[3] = 255;
   }
   void rect(int x0, int y0, int x1, int y1, const std::uint8_t c[3]) {
     for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) dot(x, y, c);
+      for (int x = x0; x <= x1; ++x)
+        dot(x, y, c);
   }
   void text(int x, int y, const std::string& s, const std::uint8_t c[3], int scale = 2) {
     for (char ch : s) {
@@ -185,18 +204,21 @@ struct Canvas {
       const std::uint16_t g = it != font().end() ? it->second : 0;
       for (int r = 0; r < 5; ++r)
         for (int col = 0; col < 3; ++col)
-          if ((g >> (14 - (r * 3 + col))) & 1) rect(x + col * scale, y + r * scale, x + col * scale + scale - 1, y + r * scale + scale - 1, c);
+          if ((g >> (14 - (r * 3 + col))) & 1)
+            rect(x + col * scale, y + r * scale, x + col * scale + scale - 1,
+                 y + r * scale + scale - 1, c);
       x += 4 * scale;
     }
   }
   void marker(int x, int y, int shape, const std::uint8_t c[3]) {
     for (int dy = -5; dy <= 5; ++dy)
       for (int dx = -5; dx <= 5; ++dx) {
-        const bool on = shape == 0 ? (std::abs(dx) <= 4 && std::abs(dy) <= 4)                     // square
-                        : shape == 1 ? (std::abs(dx) == std::abs(dy))                              // cross
-                        : shape == 2 ? (dx * dx + dy * dy <= 25 && dx * dx + dy * dy >= 9)          // ring
-                        : shape == 3 ? (dy >= -4 && dy <= 4 && std::abs(dx) <= (dy + 5) / 2)        // triangle
-                                     : (std::abs(dx) + std::abs(dy) <= 5);                         // diamond
+        const bool on = shape == 0   ? (std::abs(dx) <= 4 && std::abs(dy) <= 4)  // square
+                        : shape == 1 ? (std::abs(dx) == std::abs(dy))            // cross
+                        : shape == 2 ? (dx * dx + dy * dy <= 25 && dx * dx + dy * dy >= 9)  // ring
+                        : shape == 3
+                            ? (dy >= -4 && dy <= 4 && std::abs(dx) <= (dy + 5) / 2)  // triangle
+                            : (std::abs(dx) + std::abs(dy) <= 5);                    // diamond
         if (on) dot(x + dx, y + dy, c);
       }
   }
@@ -210,7 +232,8 @@ struct Row {
   std::vector<std::pair<std::string, ErrorStats>> errors;
   double worst_lsb() const {
     double m = 0;
-    for (const auto& e : errors) m = std::max(m, e.second.max_lsb);
+    for (const auto& e : errors)
+      m = std::max(m, e.second.max_lsb);
     return m;
   }
 };
@@ -221,7 +244,8 @@ void plot(const std::vector<Row>& rows, const std::string& path) {
   const std::uint8_t black[3] = {0, 0, 0}, grey[3] = {210, 210, 210};
   const std::uint8_t colors[3][3] = {{215, 48, 39}, {26, 152, 80}, {49, 54, 149}};
   double xmax = 0;
-  for (const Row& r : rows) xmax = std::max(xmax, r.mpx / 1000.0);
+  for (const Row& r : rows)
+    xmax = std::max(xmax, r.mpx / 1000.0);
   xmax = std::ceil(xmax);
   const double ylo = -8, yhi = 2;  // log10 of max error in LSB; exact results sit on the floor
   const auto X = [&](double gpx) { return L + static_cast<int>(gpx / xmax * (W - L - R)); };
@@ -244,7 +268,8 @@ void plot(const std::vector<Row>& rows, const std::string& path) {
   cv.text(L + 120, H - 30, "kernel speed gpx/s (1280x1024 out of cache)", black);
   cv.text(8, 12, "max error lsb (8-bit) over all cases, log scale", black);
   for (const Row& r : rows)
-    cv.marker(X(r.mpx / 1000.0), Y(r.worst_lsb()), static_cast<int>(r.op), colors[static_cast<int>(r.format)]);
+    cv.marker(X(r.mpx / 1000.0), Y(r.worst_lsb()), static_cast<int>(r.op),
+              colors[static_cast<int>(r.format)]);
   // Legend.
   int ly = T + 10;
   for (int f = 0; f < 3; ++f, ly += 22) {
@@ -265,7 +290,8 @@ void plot(const std::vector<Row>& rows, const std::string& path) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"tw-accuracy: throughput and error against the float64 reference, per format and operator"};
+  CLI::App app{
+      "tw-accuracy: throughput and error against the float64 reference, per format and operator"};
   bool json = false;
   std::string plot_path;
   int reps = 15;
@@ -275,10 +301,8 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     const std::vector<Case> cases = {
-        {"random16", 16, random_pixel},
-        {"chain256", 256, faint_pixel},
-        {"edge_alpha", 8, edge_alpha_pixel},
-        {"denormal", 8, denormal_pixel},
+        {"random16", 16, random_pixel},        {"chain256", 256, faint_pixel},
+        {"edge_alpha", 8, edge_alpha_pixel},   {"denormal", 8, denormal_pixel},
         {"background", 8, random_pixel, true},
     };
     constexpr std::size_t kFrame = 1280 * 1024, kAccuracyPixels = 16384;
@@ -290,38 +314,57 @@ int main(int argc, char** argv) {
         r.op = static_cast<Operator>(oi);
         r.wire_bytes = bytes_per_pixel(r.format) + (r.op == Operator::depth ? 4 : 0);
         r.mpx = throughput_mpx(r.op, r.format, kFrame, reps);
-        r.gbs = r.mpx * 1e6 * 3.0 * static_cast<double>(r.wire_bytes) / 1e9;  // read dst, read src, write dst
-        for (const Case& c : cases) r.errors.emplace_back(c.name, run_case(c, r.op, r.format, kAccuracyPixels));
+        r.gbs = r.mpx * 1e6 * 3.0 * static_cast<double>(r.wire_bytes) /
+                1e9;  // read dst, read src, write dst
+        for (const Case& c : cases)
+          r.errors.emplace_back(c.name, run_case(c, r.op, r.format, kAccuracyPixels));
         rows.push_back(r);
       }
     if (json) {
       tw::tools::JsonWriter w;
-      w.begin_object().field("program", "tw-accuracy").field("kernel_level", kernel_level_name(KernelLevel::best));
-      w.field("frame_pixels", static_cast<double>(kFrame)).field("accuracy_pixels", static_cast<double>(kAccuracyPixels));
+      w.begin_object()
+          .field("program", "tw-accuracy")
+          .field("kernel_level", kernel_level_name(KernelLevel::best));
+      w.field("frame_pixels", static_cast<double>(kFrame))
+          .field("accuracy_pixels", static_cast<double>(kAccuracyPixels));
       w.begin_array("results");
       for (const Row& r : rows) {
-        w.begin_object().field("format", format_name(r.format)).field("operator", operator_name(r.op));
-        w.field("mpx_per_s", r.mpx).field("gb_per_s", r.gbs).field("wire_bytes_per_pixel", static_cast<double>(r.wire_bytes));
+        w.begin_object()
+            .field("format", format_name(r.format))
+            .field("operator", operator_name(r.op));
+        w.field("mpx_per_s", r.mpx)
+            .field("gb_per_s", r.gbs)
+            .field("wire_bytes_per_pixel", static_cast<double>(r.wire_bytes));
         w.begin_array("errors");
         for (const auto& [name, e] : r.errors)
-          w.begin_object().field("case", name).field("max_lsb", e.max_lsb).field("mean_lsb", e.mean_lsb)
-              .field("psnr_db", e.psnr_db).end_object();
+          w.begin_object()
+              .field("case", name)
+              .field("max_lsb", e.max_lsb)
+              .field("mean_lsb", e.mean_lsb)
+              .field("psnr_db", e.psnr_db)
+              .end_object();
         w.end_array().end_object();
       }
       w.end_array().end_object();
       fmt::print("{}\n", w.str());
     } else {
-      fmt::print("tw-accuracy: kernel level {}, throughput on a {}-pixel frame (median of {}), error on {} pixels\n",
-                 kernel_level_name(KernelLevel::best), kFrame, reps, kAccuracyPixels);
+      fmt::print(
+          "tw-accuracy: kernel level {}, throughput on a {}-pixel frame (median of {}), error on "
+          "{} pixels\n",
+          kernel_level_name(KernelLevel::best), kFrame, reps, kAccuracyPixels);
       fmt::print("{:<8} {:<6} {:>9} {:>7} {:>5}", "format", "op", "Mpx/s", "GB/s", "B/px");
-      for (const Case& c : cases) fmt::print(" {:>19}", c.name + " max/mean");
+      for (const Case& c : cases)
+        fmt::print(" {:>19}", c.name + " max/mean");
       fmt::print("\n");
       for (const Row& r : rows) {
-        fmt::print("{:<8} {:<6} {:>9.0f} {:>7.1f} {:>5}", format_name(r.format), operator_name(r.op), r.mpx, r.gbs, r.wire_bytes);
-        for (const auto& e : r.errors) fmt::print(" {:>9.3g}/{:<9.3g}", e.second.max_lsb, e.second.mean_lsb);
+        fmt::print("{:<8} {:<6} {:>9.0f} {:>7.1f} {:>5}", format_name(r.format),
+                   operator_name(r.op), r.mpx, r.gbs, r.wire_bytes);
+        for (const auto& e : r.errors)
+          fmt::print(" {:>9.3g}/{:<9.3g}", e.second.max_lsb, e.second.mean_lsb);
         fmt::print("\n");
       }
-      fmt::print("errors in 8-bit LSB against the float64 reference; B/px: bytes per pixel on the wire\n");
+      fmt::print(
+          "errors in 8-bit LSB against the float64 reference; B/px: bytes per pixel on the wire\n");
     }
     if (!plot_path.empty()) {
       plot(rows, plot_path);

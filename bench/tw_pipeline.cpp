@@ -29,7 +29,8 @@ std::vector<std::uint8_t> translucent_rgba8(int w, int h, unsigned seed) {
   std::vector<std::uint8_t> v(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
   for (std::size_t i = 0; i < v.size(); i += 4) {
     const unsigned a = 1 + rng() % 254;  // never opaque: no pixel is skipped
-    for (int c = 0; c < 3; ++c) v[i + static_cast<std::size_t>(c)] = static_cast<std::uint8_t>(rng() % (a + 1));
+    for (int c = 0; c < 3; ++c)
+      v[i + static_cast<std::size_t>(c)] = static_cast<std::uint8_t>(rng() % (a + 1));
     v[i + 3] = static_cast<std::uint8_t>(a);
   }
   return v;
@@ -40,20 +41,23 @@ struct Sample {
 };
 
 // Runs `frames` frames (after `warmup`) and returns this rank's samples.
-std::vector<Sample> run_frames(pipeline::Pipeline& p, const pipeline::SourceImage& img, int frames, int warmup) {
+std::vector<Sample> run_frames(pipeline::Pipeline& p, const pipeline::SourceImage& img, int frames,
+                               int warmup) {
   std::vector<Sample> out;
   for (int f = 0; f < frames + warmup; ++f) {
     p.composite(img, Deadline::after(std::chrono::seconds(60)));
     const pipeline::FrameStats& s = p.stats();
     if (f >= warmup)
-      out.push_back({s.total_ns / 1e3, s.exchange_ns / 1e3, s.route_ns / 1e3, s.composite_ns / 1e3, s.display_ns / 1e3});
+      out.push_back({s.total_ns / 1e3, s.exchange_ns / 1e3, s.route_ns / 1e3, s.composite_ns / 1e3,
+                     s.display_ns / 1e3});
   }
   return out;
 }
 
 bench::Stats stats_of(const std::vector<Sample>& v, double Sample::*field) {
   std::vector<double> x;
-  for (const Sample& s : v) x.push_back(s.*field);
+  for (const Sample& s : v)
+    x.push_back(s.*field);
   return bench::summarize(x);
 }
 
@@ -67,13 +71,18 @@ int main(int argc, char** argv) {
   std::uint32_t slots = 32;
   std::vector<int> packets{1, 2, 4, 8, 16, 32, 64};
   bool json = false;
-  app.add_option("--mode", mode, "blend or latency")->check(CLI::IsMember({"blend", "latency"}))->capture_default_str();
+  app.add_option("--mode", mode, "blend or latency")
+      ->check(CLI::IsMember({"blend", "latency"}))
+      ->capture_default_str();
   app.add_option("-W,--width", width, "image width (blend)")->capture_default_str();
   app.add_option("-H,--height", height, "image height (blend)")->capture_default_str();
-  app.add_option("--op", op_name, "under or over")->check(CLI::IsMember({"under", "over"}))->capture_default_str();
+  app.add_option("--op", op_name, "under or over")
+      ->check(CLI::IsMember({"under", "over"}))
+      ->capture_default_str();
   app.add_option("--tile", tile, "tile size (square)")->capture_default_str();
   app.add_option("--packet", packet, "packet payload bytes (default TW_PACKET_BYTES or 16384)");
-  app.add_option("--slots", slots, "channel slots per rank pair (a power of two)")->capture_default_str();
+  app.add_option("--slots", slots, "channel slots per rank pair (a power of two)")
+      ->capture_default_str();
   app.add_option("-p,--packets", packets, "latency: packets per tile to measure")->delimiter(',');
   app.add_option("-n,--frames", frames, "measured frames per configuration")->capture_default_str();
   app.add_option("--warmup", warmup, "frames run first and dropped")->capture_default_str();
@@ -112,11 +121,16 @@ int main(int argc, char** argv) {
         const double mb = static_cast<double>(width) * height * 4 / 1e6;
         if (json) {
           w.begin_object().field("program", "tw-pipeline").field("mode", "blend").field("ranks", n);
-          w.field("transport", verbs::transport_name(dev->transport())).field("device", dev->describe());
+          w.field("transport", verbs::transport_name(dev->transport()))
+              .field("device", dev->describe());
           w.field("binding", binding).field("host", bench::host_line()).field("op", op_name);
           w.field("width", width).field("height", height).field("tile", cfg.tile_width);
-          w.field("packet_bytes", static_cast<double>(packet)).field("slots", static_cast<double>(slots)).field("frames", frames);
-          w.field("frame_us_min", t.min).field("frame_us_median", t.median).field("frame_us_p99", t.p99);
+          w.field("packet_bytes", static_cast<double>(packet))
+              .field("slots", static_cast<double>(slots))
+              .field("frames", frames);
+          w.field("frame_us_min", t.min)
+              .field("frame_us_median", t.median)
+              .field("frame_us_p99", t.p99);
           w.field("exchange_us_median", stats_of(samples, &Sample::exchange_us).median);
           w.field("route_us_median", stats_of(samples, &Sample::route_us).median);
           w.field("composite_us_median", stats_of(samples, &Sample::composite_us).median);
@@ -124,13 +138,22 @@ int main(int argc, char** argv) {
           w.end_object();
           fmt::print("{}\n", w.str());
         } else {
-          fmt::print("tw-pipeline blend: {} ranks | {} | binding {} | {}\n", n, dev->describe(), binding, bench::host_line());
-          fmt::print("  {} full-overlap {}x{} rgba8 images ({:.2f} MB each), {}, tiles {}, packets of {} B, {} slots, {} frames\n",
-                     n, width, height, mb, op_name, cfg.tile_width, packet, slots, frames);
-          fmt::print("  frame time (display rank 0): min {:.1f} us, median {:.1f} us, p99 {:.1f} us\n", t.min, t.median, t.p99);
-          fmt::print("  median breakdown: exchange {:.1f}, route {:.1f}, composite {:.1f}, display barrier {:.1f} us\n",
-                     stats_of(samples, &Sample::exchange_us).median, stats_of(samples, &Sample::route_us).median,
-                     stats_of(samples, &Sample::composite_us).median, stats_of(samples, &Sample::display_us).median);
+          fmt::print("tw-pipeline blend: {} ranks | {} | binding {} | {}\n", n, dev->describe(),
+                     binding, bench::host_line());
+          fmt::print(
+              "  {} full-overlap {}x{} rgba8 images ({:.2f} MB each), {}, tiles {}, packets of {} "
+              "B, {} slots, {} frames\n",
+              n, width, height, mb, op_name, cfg.tile_width, packet, slots, frames);
+          fmt::print(
+              "  frame time (display rank 0): min {:.1f} us, median {:.1f} us, p99 {:.1f} us\n",
+              t.min, t.median, t.p99);
+          fmt::print(
+              "  median breakdown: exchange {:.1f}, route {:.1f}, composite {:.1f}, display "
+              "barrier {:.1f} us\n",
+              stats_of(samples, &Sample::exchange_us).median,
+              stats_of(samples, &Sample::route_us).median,
+              stats_of(samples, &Sample::composite_us).median,
+              stats_of(samples, &Sample::display_us).median);
         }
       }
     } else {
@@ -140,10 +163,14 @@ int main(int argc, char** argv) {
       const std::size_t row = static_cast<std::size_t>(tw_px) * 4;
       const int rows_per_packet = static_cast<int>(std::max<std::size_t>(1, packet / row));
       if (me == 0 && !json) {
-        fmt::print("tw-pipeline latency: {} stages | {} | binding {} | {}\n", n, dev->describe(), binding, bench::host_line());
-        fmt::print("  one tile {} px wide, rgba8, {} rows ({} B) per packet, chain rank 0 -> ... -> rank {} (display)\n",
-                   tw_px, rows_per_packet, row * static_cast<std::size_t>(rows_per_packet), n - 1);
-        fmt::print("  {:>8} {:>12} {:>12} {:>12} {:>12}\n", "packets", "min[us]", "median[us]", "p99[us]", "model[us]");
+        fmt::print("tw-pipeline latency: {} stages | {} | binding {} | {}\n", n, dev->describe(),
+                   binding, bench::host_line());
+        fmt::print(
+            "  one tile {} px wide, rgba8, {} rows ({} B) per packet, chain rank 0 -> ... -> rank "
+            "{} (display)\n",
+            tw_px, rows_per_packet, row * static_cast<std::size_t>(rows_per_packet), n - 1);
+        fmt::print("  {:>8} {:>12} {:>12} {:>12} {:>12}\n", "packets", "min[us]", "median[us]",
+                   "p99[us]", "model[us]");
       }
       std::vector<bench::Stats> rows;
       for (int p : packets) {
@@ -157,7 +184,8 @@ int main(int argc, char** argv) {
         cfg.channel_slots = slots;
         cfg.displays = {{n - 1, {0, 0, cfg.vds_width, cfg.vds_height}}};
         pipeline::Pipeline pl(*dev, boot, cfg);
-        const auto pixels = translucent_rgba8(cfg.vds_width, cfg.vds_height, static_cast<unsigned>(me) + 1);
+        const auto pixels =
+            translucent_rgba8(cfg.vds_width, cfg.vds_height, static_cast<unsigned>(me) + 1);
         pipeline::SourceImage img;
         img.width = cfg.vds_width;
         img.height = cfg.vds_height;
@@ -188,23 +216,34 @@ int main(int argc, char** argv) {
         worst = std::max(worst, std::abs(dt * (ps[i] + n - 1) - ls[i]) / ls[i]);
       if (me == 0) {
         if (json) {
-          w.begin_object().field("program", "tw-pipeline").field("mode", "latency").field("stages", n);
-          w.field("transport", verbs::transport_name(dev->transport())).field("device", dev->describe());
+          w.begin_object()
+              .field("program", "tw-pipeline")
+              .field("mode", "latency")
+              .field("stages", n);
+          w.field("transport", verbs::transport_name(dev->transport()))
+              .field("device", dev->describe());
           w.field("binding", binding).field("host", bench::host_line());
-          w.field("packet_bytes", static_cast<double>(row * static_cast<std::size_t>(rows_per_packet)));
+          w.field("packet_bytes",
+                  static_cast<double>(row * static_cast<std::size_t>(rows_per_packet)));
           w.field("dt_us", dt).field("model_worst_error", worst).begin_array("results");
           for (std::size_t i = 0; i < ps.size(); ++i)
-            w.begin_object().field("packets", ps[i]).field("latency_us_min", rows[i].min)
-                .field("latency_us_median", rows[i].median).field("latency_us_p99", rows[i].p99)
-                .field("model_us", dt * (ps[i] + n - 1)).end_object();
+            w.begin_object()
+                .field("packets", ps[i])
+                .field("latency_us_min", rows[i].min)
+                .field("latency_us_median", rows[i].median)
+                .field("latency_us_p99", rows[i].p99)
+                .field("model_us", dt * (ps[i] + n - 1))
+                .end_object();
           w.end_array().end_object();
           fmt::print("{}\n", w.str());
         } else {
           for (std::size_t i = 0; i < ps.size(); ++i)
-            fmt::print("  {:>8} {:>12.1f} {:>12.1f} {:>12.1f} {:>12.1f}\n", ps[i], rows[i].min, rows[i].median,
-                       rows[i].p99, dt * (ps[i] + n - 1));
-          fmt::print("  fit l = (p + N - 1) * dt: dt = {:.2f} us per packet-stage, worst model error {:.1f}%\n", dt,
-                     100 * worst);
+            fmt::print("  {:>8} {:>12.1f} {:>12.1f} {:>12.1f} {:>12.1f}\n", ps[i], rows[i].min,
+                       rows[i].median, rows[i].p99, dt * (ps[i] + n - 1));
+          fmt::print(
+              "  fit l = (p + N - 1) * dt: dt = {:.2f} us per packet-stage, worst model error "
+              "{:.1f}%\n",
+              dt, 100 * worst);
         }
       }
     }

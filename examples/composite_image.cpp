@@ -27,7 +27,8 @@ int main(int argc, char** argv) {
       for (int x = 0; x < 200; ++x) {
         if (std::hypot(x - 99.5, y - 99.5) > 100) continue;
         const int a = 160;
-        std::uint8_t* p = &rgba[(static_cast<std::size_t>(y) * 200 + static_cast<std::size_t>(x)) * 4];
+        std::uint8_t* p =
+            &rgba[(static_cast<std::size_t>(y) * 200 + static_cast<std::size_t>(x)) * 4];
         p[0] = static_cast<std::uint8_t>(a * ((cfg.rank & 1) ? 1 : 0.2));
         p[1] = static_cast<std::uint8_t>(a * ((cfg.rank & 2) ? 1 : 0.2));
         p[2] = static_cast<std::uint8_t>(a * 0.6);
@@ -40,13 +41,16 @@ int main(int argc, char** argv) {
     img.y = 60 + 50 * cfg.rank;
     img.layer = cfg.rank;  // a larger layer is nearer the viewer
 
-    const pipeline::Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
+    const pipeline::Framebuffer* fb =
+        pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
     if (fb != nullptr) {
       const auto* c = reinterpret_cast<const std::uint8_t*>(fb->color.data());
       const std::size_t mid = (256 * 512 + 256) * 4;  // the VDS centre
-      std::printf("composite_image: %d ranks composited on %s into %dx%d; centre pixel (%u, %u, %u, %u); wrote %s\n",
-                  cfg.size, device->describe().c_str(), fb->rect.w, fb->rect.h, c[mid], c[mid + 1],
-                  c[mid + 2], c[mid + 3], png.last_path().c_str());
+      std::printf(
+          "composite_image: %d ranks composited on %s into %dx%d; centre pixel (%u, %u, %u, %u); "
+          "wrote %s\n",
+          cfg.size, device->describe().c_str(), fb->rect.w, fb->rect.h, c[mid], c[mid + 1],
+          c[mid + 2], c[mid + 3], png.last_path().c_str());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "composite_image: %s\n", e.what());

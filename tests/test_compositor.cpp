@@ -12,9 +12,9 @@
 #include <vector>
 
 #include "tilewire/compositor/kernels.hpp"
-#include "tilewire/compositor/sparse.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/compositor/reference.hpp"
+#include "tilewire/compositor/sparse.hpp"
 
 namespace tw::compositor {
 namespace {
@@ -104,11 +104,15 @@ TEST(CompositorRgba8, OutOfPlaceEqualsInPlace) {
     for (std::size_t n : {0, 1, 7, 15, 16, 17, 31, 33, 63, 64, 257}) {
       const std::size_t misalign = n % 4;
       std::vector<std::uint8_t> s(4 * n + 8), d(4 * n + 8);
-      for (auto& b : s) b = static_cast<std::uint8_t>(rng());
-      for (auto& b : d) b = static_cast<std::uint8_t>(rng());
-      for (std::size_t i = 0; i < n; i += 2) d[misalign + 4 * i + 3] = 255;  // opaque runs for under
+      for (auto& b : s)
+        b = static_cast<std::uint8_t>(rng());
+      for (auto& b : d)
+        b = static_cast<std::uint8_t>(rng());
+      for (std::size_t i = 0; i < n; i += 2)
+        d[misalign + 4 * i + 3] = 255;  // opaque runs for under
       for (std::size_t i = 0; i + 16 <= n; i += 40)
-        for (std::size_t j = 0; j < 16; ++j) d[misalign + 4 * (i + j) + 3] = 255;
+        for (std::size_t j = 0; j < 16; ++j)
+          d[misalign + 4 * (i + j) + 3] = 255;
       std::vector<std::uint8_t> want = d;
       in_place[k](want.data() + misalign, s.data() + misalign, n, KernelLevel::scalar);
       for (KernelLevel l : levels_here()) {
@@ -127,17 +131,21 @@ TEST(CompositorRgba8, OutOfPlaceEqualsInPlace) {
 // place form agrees with copying and compositing in place.
 TEST(CompositorDispatch, CompositeToEqualsCopyThenComposite) {
   std::mt19937 rng(5);
-  const Operator ops[] = {Operator::over, Operator::under, Operator::depth, Operator::max, Operator::add};
+  const Operator ops[] = {Operator::over, Operator::under, Operator::depth, Operator::max,
+                          Operator::add};
   const PixelFormat fmts[] = {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f};
   constexpr std::size_t n = 77;
   for (Operator op : ops)
     for (PixelFormat f : fmts) {
       const std::size_t bytes = n * bytes_per_pixel(f);
       std::vector<std::uint8_t> s(bytes), d(bytes);
-      for (auto& b : s) b = static_cast<std::uint8_t>(rng() & 0x3F);  // small floats, valid ints
-      for (auto& b : d) b = static_cast<std::uint8_t>(rng() & 0x3F);
+      for (auto& b : s)
+        b = static_cast<std::uint8_t>(rng() & 0x3F);  // small floats, valid ints
+      for (auto& b : d)
+        b = static_cast<std::uint8_t>(rng() & 0x3F);
       std::vector<float> sz(n), dz(n);
-      for (std::size_t i = 0; i < n; ++i) sz[i] = static_cast<float>(rng() % 4), dz[i] = static_cast<float>(rng() % 4);
+      for (std::size_t i = 0; i < n; ++i)
+        sz[i] = static_cast<float>(rng() % 4), dz[i] = static_cast<float>(rng() % 4);
       std::vector<std::uint8_t> want = d;
       std::vector<float> want_z = dz;
       composite(op, f, want.data(), want_z.data(), s.data(), sz.data(), n);
@@ -156,19 +164,22 @@ TEST(CompositorDispatch, CompositeToEqualsCopyThenComposite) {
 TEST(Sparse, BoundingBoxRunsAndTransparency) {
   constexpr int w = 40, h = 30;
   std::vector<std::uint8_t> img(static_cast<std::size_t>(w * h * 4), 0);
-  EXPECT_TRUE(active_bounds(Operator::over, PixelFormat::rgba8, img.data(), nullptr, w, h, w * 4).empty());
+  EXPECT_TRUE(
+      active_bounds(Operator::over, PixelFormat::rgba8, img.data(), nullptr, w, h, w * 4).empty());
   EXPECT_TRUE(is_transparent(PixelFormat::rgba8, img.data(), w * h));
   // Two pixels: alpha-only at (3, 5); colour with alpha 0 (still active) at (30, 21).
   img[(5 * w + 3) * 4 + 3] = 1;
   img[(21 * w + 30) * 4 + 0] = 9;
-  const Bounds b = active_bounds(Operator::over, PixelFormat::rgba8, img.data(), nullptr, w, h, w * 4);
+  const Bounds b =
+      active_bounds(Operator::over, PixelFormat::rgba8, img.data(), nullptr, w, h, w * 4);
   EXPECT_EQ(b.x0, 3);
   EXPECT_EQ(b.y0, 5);
   EXPECT_EQ(b.x1, 31);
   EXPECT_EQ(b.y1, 22);
   EXPECT_FALSE(is_transparent(PixelFormat::rgba8, img.data(), w * h));
   // Runs in row 21 after adding pixels 10..12.
-  for (int x = 10; x < 13; ++x) img[(21 * w + x) * 4 + 3] = 200;
+  for (int x = 10; x < 13; ++x)
+    img[(21 * w + x) * 4 + 3] = 200;
   compositor::Run runs[4];
   const std::size_t nr = active_runs(PixelFormat::rgba8, img.data() + 21 * w * 4, w, runs);
   ASSERT_EQ(nr, 2U);
@@ -179,9 +190,11 @@ TEST(Sparse, BoundingBoxRunsAndTransparency) {
   // Depth: only depth below +inf is active, whatever the colour.
   std::vector<float> z(static_cast<std::size_t>(w * h), INFINITY);
   z[7 * w + 2] = NAN;
-  EXPECT_TRUE(active_bounds(Operator::depth, PixelFormat::rgba8, img.data(), z.data(), w, h, w * 4).empty());
+  EXPECT_TRUE(active_bounds(Operator::depth, PixelFormat::rgba8, img.data(), z.data(), w, h, w * 4)
+                  .empty());
   z[8 * w + 39] = 0.5F;
-  const Bounds bz = active_bounds(Operator::depth, PixelFormat::rgba8, img.data(), z.data(), w, h, w * 4);
+  const Bounds bz =
+      active_bounds(Operator::depth, PixelFormat::rgba8, img.data(), z.data(), w, h, w * 4);
   EXPECT_EQ(bz.x0, 39);
   EXPECT_EQ(bz.y0, 8);
   EXPECT_EQ(bz.width(), 1);
@@ -194,24 +207,29 @@ TEST(Sparse, BoundingBoxRunsAndTransparency) {
 TEST(CompositorRgba16, ExactProductsAndSimdEqualsScalar) {
   for (std::uint32_t x : {0U, 1U, 2U, 255U, 256U, 32767U, 32768U, 40000U, 65534U, 65535U})
     for (std::uint32_t y = 0; y <= 65535; ++y)
-      ASSERT_EQ(mul_un16(x, y), static_cast<std::uint32_t>(std::floor(x * double(y) / 65535.0 + 0.5)))
+      ASSERT_EQ(mul_un16(x, y),
+                static_cast<std::uint32_t>(std::floor(x * double(y) / 65535.0 + 0.5)))
           << x << " * " << y;
   std::mt19937 rng(3);
   for (int op = 0; op < 2; ++op)
     for (std::size_t n = 0; n < 20; ++n)
       for (std::size_t mis = 0; mis < 2; ++mis) {
         std::vector<std::uint16_t> s(4 * n + 8), d(4 * n + 8);
-        for (auto& v : s) v = static_cast<std::uint16_t>(rng() % 3 == 0 ? 65535 : rng());
-        for (auto& v : d) v = static_cast<std::uint16_t>(rng() % 3 == 0 ? 65535 : rng());
+        for (auto& v : s)
+          v = static_cast<std::uint16_t>(rng() % 3 == 0 ? 65535 : rng());
+        for (auto& v : d)
+          v = static_cast<std::uint16_t>(rng() % 3 == 0 ? 65535 : rng());
         for (std::size_t i = 0; i + 4 <= n; i += 8)  // whole opaque groups for under's skip
-          for (std::size_t j = 0; j < 4; ++j) d[mis + 4 * (i + j) + 3] = 65535;
+          for (std::size_t j = 0; j < 4; ++j)
+            d[mis + 4 * (i + j) + 3] = 65535;
         std::vector<std::uint16_t> want = d, got = d;
         for (std::size_t i = 0; i < n; ++i) {
           std::uint16_t* w = want.data() + mis + 4 * i;
           const std::uint16_t* sp = s.data() + mis + 4 * i;
           const std::uint32_t inv = 65535U - (op == 0 ? sp[3] : w[3]);
           for (int c = 0; c < 4; ++c) {
-            const std::uint32_t v = op == 0 ? sp[c] + mul_un16(w[c], inv) : w[c] + mul_un16(sp[c], inv);
+            const std::uint32_t v =
+                op == 0 ? sp[c] + mul_un16(w[c], inv) : w[c] + mul_un16(sp[c], inv);
             w[c] = static_cast<std::uint16_t>(v > 65535U ? 65535U : v);
           }
         }
@@ -227,12 +245,16 @@ TEST(CompositorFloat, SimdEqualsScalarTail) {
   constexpr std::size_t n = 37;
   for (int op = 0; op < 2; ++op) {
     std::vector<float> s(4 * n), d(4 * n);
-    for (auto& v : s) v = static_cast<float>(rng() % 100000) / 70000.0F;  // some above 1: invalid on purpose
-    for (auto& v : d) v = static_cast<float>(rng() % 100000) / 99999.0F;
+    for (auto& v : s)
+      v = static_cast<float>(rng() % 100000) / 70000.0F;  // some above 1: invalid on purpose
+    for (auto& v : d)
+      v = static_cast<float>(rng() % 100000) / 99999.0F;
     std::vector<float> bulk = d, one = d;
     (op == 0 ? over_rgba32f : under_rgba32f)(bulk.data(), s.data(), n);
-    for (std::size_t i = 0; i < n; ++i) (op == 0 ? over_rgba32f : under_rgba32f)(one.data() + 4 * i, s.data() + 4 * i, 1);
-    EXPECT_EQ(std::memcmp(bulk.data(), one.data(), bulk.size() * sizeof(float)), 0) << (op == 0 ? "over" : "under");
+    for (std::size_t i = 0; i < n; ++i)
+      (op == 0 ? over_rgba32f : under_rgba32f)(one.data() + 4 * i, s.data() + 4 * i, 1);
+    EXPECT_EQ(std::memcmp(bulk.data(), one.data(), bulk.size() * sizeof(float)), 0)
+        << (op == 0 ? "over" : "under");
     EXPECT_LE(*std::max_element(bulk.begin(), bulk.end()), 1.0F);
   }
 }
@@ -355,18 +377,21 @@ TEST(CompositorDepth, TiesNanAndInfinity) {
   constexpr std::size_t n = 33, k = sizeof(cases) / sizeof(cases[0]);
   std::vector<std::uint8_t> d(4 * n, 1), s(4 * n, 9);
   std::vector<float> dz(n), sz(n);
-  for (std::size_t i = 0; i < n; ++i) dz[i] = cases[i % k].dz, sz[i] = cases[i % k].sz;
+  for (std::size_t i = 0; i < n; ++i)
+    dz[i] = cases[i % k].dz, sz[i] = cases[i % k].sz;
   depth_rgba8(d.data(), dz.data(), s.data(), sz.data(), n);
   for (std::size_t i = 0; i < n; ++i) {
     const auto& c = cases[i % k];
-    EXPECT_EQ(d[4 * i] == 9 && d[4 * i + 3] == 9, c.src_wins) << "pixel " << i << ": dst " << c.dz << " src " << c.sz;
+    EXPECT_EQ(d[4 * i] == 9 && d[4 * i + 3] == 9, c.src_wins)
+        << "pixel " << i << ": dst " << c.dz << " src " << c.sz;
     const float want = c.src_wins ? c.sz : c.dz;
     EXPECT_TRUE(std::memcmp(&dz[i], &want, 4) == 0) << "pixel " << i;
   }
   // And the wide formats' SIMD depth kernels.
   std::vector<std::uint16_t> d16(4 * n, 1), s16(4 * n, 9);
   std::vector<float> d32(4 * n, 0.1F), s32(4 * n, 0.9F), z16(n), z32(n);
-  for (std::size_t i = 0; i < n; ++i) z16[i] = z32[i] = cases[i % k].dz;
+  for (std::size_t i = 0; i < n; ++i)
+    z16[i] = z32[i] = cases[i % k].dz;
   depth_rgba16(d16.data(), z16.data(), s16.data(), sz.data(), n);
   depth_rgba32f(d32.data(), z32.data(), s32.data(), sz.data(), n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -375,7 +400,8 @@ TEST(CompositorDepth, TiesNanAndInfinity) {
       EXPECT_EQ(d16[4 * i + static_cast<std::size_t>(c)] == 9, wins) << "rgba16 pixel " << i;
       EXPECT_EQ(d32[4 * i + static_cast<std::size_t>(c)] == 0.9F, wins) << "rgba32f pixel " << i;
     }
-    EXPECT_TRUE(std::memcmp(&z16[i], &dz[i], 4) == 0 && std::memcmp(&z32[i], &dz[i], 4) == 0) << "pixel " << i;
+    EXPECT_TRUE(std::memcmp(&z16[i], &dz[i], 4) == 0 && std::memcmp(&z32[i], &dz[i], 4) == 0)
+        << "pixel " << i;
   }
 }
 

@@ -101,7 +101,9 @@ TEST(Router, OrdersByLayerThenRankAndReversesForOver) {
   l.vds_width = l.vds_height = 256;
   l.tile_width = l.tile_height = 256;
   // Layers: rank 3 on top, ranks 0 and 2 tie below it, rank 1 at the bottom.
-  l.sources = {{0, {0, 0, 10, 10}, 5}, {1, {0, 0, 10, 10}, 1}, {2, {0, 0, 10, 10}, 5},
+  l.sources = {{0, {0, 0, 10, 10}, 5},
+               {1, {0, 0, 10, 10}, 1},
+               {2, {0, 0, 10, 10}, 5},
                {3, {0, 0, 10, 10}, 9}};
   l.displays = {{1, {0, 0, 256, 256}}};
   const Routes f2b = route(l, Order::front_to_back);
@@ -132,9 +134,10 @@ Layout random_layout(std::mt19937& rng, int ranks, int displays) {
   for (int r = 0; r < ranks; ++r) {
     if (rng() % 8 == 0) continue;  // a rank without pixels this frame
     const int w = static_cast<int>(rng() % 500), h = static_cast<int>(rng() % 400);
-    l.sources.push_back({r,
-                         {static_cast<int>(rng() % 1000) - 200, static_cast<int>(rng() % 800) - 200, w, h},
-                         static_cast<int>(rng() % 4)});  // few layers: many ties
+    l.sources.push_back(
+        {r,
+         {static_cast<int>(rng() % 1000) - 200, static_cast<int>(rng() % 800) - 200, w, h},
+         static_cast<int>(rng() % 4)});  // few layers: many ties
   }
   // A wall: `displays` columns side by side (any rank may own one).
   const int cols = displays;
@@ -214,12 +217,14 @@ struct TestImage {
 
 void make_image(TestImage& out, std::uint32_t seed, int rank, int frame, PixelFormat f, Operator op,
                 int vds_w, int vds_h) {
-  std::mt19937 rng(seed * 7919U + static_cast<unsigned>(rank) * 131U + static_cast<unsigned>(frame));
+  std::mt19937 rng(seed * 7919U + static_cast<unsigned>(rank) * 131U +
+                   static_cast<unsigned>(frame));
   SourceImage& v = out.view;
   v.format = f;
   v.width = rng() % 10 == 0 ? 0 : 1 + static_cast<int>(rng() % static_cast<unsigned>(vds_w));
   v.height = 1 + static_cast<int>(rng() % static_cast<unsigned>(vds_h));
-  v.x = static_cast<int>(rng() % static_cast<unsigned>(vds_w + 40)) - 40;  // some partly off the VDS
+  v.x =
+      static_cast<int>(rng() % static_cast<unsigned>(vds_w + 40)) - 40;  // some partly off the VDS
   v.y = static_cast<int>(rng() % static_cast<unsigned>(vds_h + 40)) - 40;
   v.layer = static_cast<int>(rng() % 3);  // ties on purpose
   const std::size_t n = static_cast<std::size_t>(v.width) * static_cast<std::size_t>(v.height);
@@ -230,20 +235,25 @@ void make_image(TestImage& out, std::uint32_t seed, int rank, int frame, PixelFo
   const int mx = v.width / 5, my = v.height / 5;
   for (int y = my; y < v.height - my; ++y)
     for (int x = mx; x < v.width - mx; ++x) {
-      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(v.width) + static_cast<std::size_t>(x);
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(v.width) +
+                            static_cast<std::size_t>(x);
       const double a = rng() % 6 == 0 ? 1.0 : (rng() % 1000) / 999.0;
       double c[4];
-      for (int k = 0; k < 3; ++k) c[k] = a * (rng() % 1000) / 999.0;
+      for (int k = 0; k < 3; ++k)
+        c[k] = a * (rng() % 1000) / 999.0;
       c[3] = a;
       if (f == PixelFormat::rgba8) {
-        for (int k = 0; k < 4; ++k) out.color[4 * i + k] = static_cast<std::byte>(std::lround(c[k] * 255));
+        for (int k = 0; k < 4; ++k)
+          out.color[4 * i + k] = static_cast<std::byte>(std::lround(c[k] * 255));
       } else if (f == PixelFormat::rgba16) {
         std::uint16_t q[4];
-        for (int k = 0; k < 4; ++k) q[k] = static_cast<std::uint16_t>(std::lround(c[k] * 65535));
+        for (int k = 0; k < 4; ++k)
+          q[k] = static_cast<std::uint16_t>(std::lround(c[k] * 65535));
         std::memcpy(out.color.data() + 8 * i, q, 8);
       } else {
         float q[4];
-        for (int k = 0; k < 4; ++k) q[k] = static_cast<float>(c[k]);
+        for (int k = 0; k < 4; ++k)
+          q[k] = static_cast<float>(c[k]);
         std::memcpy(out.color.data() + 16 * i, q, 16);
       }
       if (op == Operator::depth) {
@@ -263,7 +273,8 @@ Framebuffer reference(std::uint32_t seed, int ranks, int frame, const PipelineCo
   std::vector<TestImage> imgs(static_cast<std::size_t>(ranks));
   std::vector<Source> order;
   for (int r = 0; r < ranks; ++r) {
-    make_image(imgs[static_cast<std::size_t>(r)], seed, r, frame, cfg.format, cfg.op, cfg.vds_width, cfg.vds_height);
+    make_image(imgs[static_cast<std::size_t>(r)], seed, r, frame, cfg.format, cfg.op, cfg.vds_width,
+               cfg.vds_height);
     const SourceImage& v = imgs[static_cast<std::size_t>(r)].view;
     order.push_back({r, {v.x, v.y, v.width, v.height}, v.layer});
   }
@@ -277,14 +288,17 @@ Framebuffer reference(std::uint32_t seed, int ranks, int frame, const PipelineCo
     const SourceImage& v = imgs[static_cast<std::size_t>(s.rank)].view;
     const Rect c = intersect(intersect(s.rect, Rect{0, 0, cfg.vds_width, cfg.vds_height}), display);
     for (int y = c.y; y < c.bottom(); ++y) {
-      const std::size_t to = static_cast<std::size_t>(y - display.y) * static_cast<std::size_t>(display.w) +
-                             static_cast<std::size_t>(c.x - display.x);
-      const std::size_t from = static_cast<std::size_t>(y - v.y) * static_cast<std::size_t>(v.width) +
-                               static_cast<std::size_t>(c.x - v.x);
+      const std::size_t to =
+          static_cast<std::size_t>(y - display.y) * static_cast<std::size_t>(display.w) +
+          static_cast<std::size_t>(c.x - display.x);
+      const std::size_t from =
+          static_cast<std::size_t>(y - v.y) * static_cast<std::size_t>(v.width) +
+          static_cast<std::size_t>(c.x - v.x);
       compositor::composite(cfg.op, cfg.format, fb.color.data() + to * bpp,
                             fb.depth.empty() ? nullptr : fb.depth.data() + to,
                             static_cast<const std::byte*>(v.color) + from * bpp,
-                            v.depth != nullptr ? v.depth + from : nullptr, static_cast<std::size_t>(c.w));
+                            v.depth != nullptr ? v.depth + from : nullptr,
+                            static_cast<std::size_t>(c.w));
     }
   }
   return fb;
@@ -298,8 +312,10 @@ struct E2E {
 };
 
 std::string e2e_name(const ::testing::TestParamInfo<E2E>& i) {
-  return "n" + std::to_string(i.param.ranks) + "_" + std::string(compositor::operator_name(i.param.op)) +
-         "_" + std::string(compositor::format_name(i.param.format)) + "_d" + std::to_string(i.param.displays);
+  return "n" + std::to_string(i.param.ranks) + "_" +
+         std::string(compositor::operator_name(i.param.op)) + "_" +
+         std::string(compositor::format_name(i.param.format)) + "_d" +
+         std::to_string(i.param.displays);
 }
 
 class PipelineEndToEnd : public ::testing::TestWithParam<E2E> {};
@@ -315,11 +331,11 @@ TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
     cfg.format = p.format;
     cfg.vds_width = 300 + static_cast<int>(rng() % 200);
     cfg.vds_height = 200 + static_cast<int>(rng() % 100);
-    cfg.tile_width = 64 + static_cast<int>(rng() % 64);   // edge tiles narrower
+    cfg.tile_width = 64 + static_cast<int>(rng() % 64);  // edge tiles narrower
     cfg.tile_height = 48 + static_cast<int>(rng() % 64);
-    cfg.packet_bytes = 4096 + (rng() % 3) * 4096;          // several packets per tile
-    cfg.channel_slots = 8;                                 // small rings: credit stalls happen
-    for (int d = 0; d < p.displays; ++d) {  // a 2-row wall when there are 4
+    cfg.packet_bytes = 4096 + (rng() % 3) * 4096;  // several packets per tile
+    cfg.channel_slots = 8;                         // small rings: credit stalls happen
+    for (int d = 0; d < p.displays; ++d) {         // a 2-row wall when there are 4
       const int cols = p.displays == 4 ? 2 : p.displays, rows = p.displays == 4 ? 2 : 1;
       const int cx = d % cols, cy = d / cols;
       const int x0 = cfg.vds_width * cx / cols, x1 = cfg.vds_width * (cx + 1) / cols;
@@ -350,8 +366,8 @@ TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
       }
       for (std::size_t i = 0; i < want.depth.size(); ++i)
         diff += std::memcmp(&want.depth[i], &fb->depth[i], sizeof(float)) != 0;
-      EXPECT_EQ(diff, 0U) << "frame " << f << ", display rank " << c.rank << " " << fb->rect.w << "x"
-                          << fb->rect.h << "+" << fb->rect.x << "+" << fb->rect.y;
+      EXPECT_EQ(diff, 0U) << "frame " << f << ", display rank " << c.rank << " " << fb->rect.w
+                          << "x" << fb->rect.h << "+" << fb->rect.x << "+" << fb->rect.y;
       const FrameStats& st = pipe.stats();
       EXPECT_EQ(st.frame, static_cast<std::uint32_t>(f));
     }
@@ -362,12 +378,14 @@ TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
 
 std::vector<E2E> e2e_cases() {
   std::vector<E2E> v;
-  const Operator ops[] = {Operator::under, Operator::over, Operator::depth, Operator::max, Operator::add};
+  const Operator ops[] = {Operator::under, Operator::over, Operator::depth, Operator::max,
+                          Operator::add};
   const PixelFormat fmts[] = {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f};
   // Every operator x format at N = 3 with two displays; the rank and display
   // axes with under/rgba8 and over/rgba16.
   for (Operator op : ops)
-    for (PixelFormat f : fmts) v.push_back({3, op, f, 2});
+    for (PixelFormat f : fmts)
+      v.push_back({3, op, f, 2});
   for (int n : {1, 2, 4, 5, 8}) {
     v.push_back({n, Operator::under, PixelFormat::rgba8, 1});
     v.push_back({n, Operator::over, PixelFormat::rgba16, std::min(n, 4)});
@@ -397,7 +415,9 @@ TEST(PipelineErrors, MismatchedFormatIsNamed) {
       ADD_FAILURE() << "a frame with mismatched formats went through";
     } catch (const Error& e) {
       const std::string m = e.what();
-      EXPECT_NE(m.find(c.rank == 1 ? "rank 0 composites rgba8" : "rank 1 composites rgba16"), std::string::npos) << m;
+      EXPECT_NE(m.find(c.rank == 1 ? "rank 0 composites rgba8" : "rank 1 composites rgba16"),
+                std::string::npos)
+          << m;
     }
     // An image of the wrong format is refused before anything moves.
     img.view.format = PixelFormat::rgba32f;
@@ -421,7 +441,8 @@ TEST(PipelineErrors, TileRowLargerThanAPacketIsRefused) {
       Pipeline pipe(*ctx.device, ctx.boot, cfg);
       ADD_FAILURE() << "accepted a tile row larger than a packet";
     } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("a tile row of 65536 bytes"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("a tile row of 65536 bytes"), std::string::npos)
+          << e.what();
     }
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(1, body));
@@ -435,7 +456,8 @@ struct Reports {
 
 TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOther) {
   constexpr int kRanks = 4, kVictim = 2;
-  void* mem = mmap(nullptr, sizeof(Reports), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  void* mem =
+      mmap(nullptr, sizeof(Reports), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
   auto* reports = new (mem) Reports{};
   auto body = [&](const verbs::BootstrapConfig& c) {
     tw::testing::RankContext ctx(c, 64);
@@ -455,7 +477,8 @@ TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOther) {
     }
     const Deadline deadline = Deadline::after(std::chrono::seconds(20));
     try {
-      for (int f = 0; f < 1'000'000; ++f) pipe.composite(img.view, deadline);
+      for (int f = 0; f < 1'000'000; ++f)
+        pipe.composite(img.view, deadline);
       ADD_FAILURE() << "frames went on without rank " << kVictim;
     } catch (const Error& e) {
       const std::string m = e.what();
@@ -467,7 +490,8 @@ TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOther) {
     // looks like a second death to the others.
     reports->reported.fetch_add(1);
     const Deadline wait = Deadline::after(std::chrono::seconds(30));
-    while (reports->reported.load() < kRanks - 1 && !wait.expired()) std::this_thread::yield();
+    while (reports->reported.load() < kRanks - 1 && !wait.expired())
+      std::this_thread::yield();
   };
   const auto results = tw::testing::run_ranks(kRanks, body);
   for (const auto& r : results) {

@@ -26,8 +26,8 @@ namespace {
 
 // Alpha (channel 3 of each 8-byte pixel) to all four channels.
 TW_AVX2 inline __m256i alpha16(__m256i v) {
-  const __m256i idx = _mm256_setr_epi8(6, 7, 6, 7, 6, 7, 6, 7, 14, 15, 14, 15, 14, 15, 14, 15, 6, 7, 6,
-                                       7, 6, 7, 6, 7, 14, 15, 14, 15, 14, 15, 14, 15);
+  const __m256i idx = _mm256_setr_epi8(6, 7, 6, 7, 6, 7, 6, 7, 14, 15, 14, 15, 14, 15, 14, 15, 6, 7,
+                                       6, 7, 6, 7, 6, 7, 14, 15, 14, 15, 14, 15, 14, 15);
   return _mm256_shuffle_epi8(v, idx);
 }
 
@@ -53,7 +53,8 @@ TW_AVX2 void over_avx2(std::uint16_t* d, const std::uint16_t* s, std::size_t n) 
     const __m256i vs = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + 4 * i));
     const __m256i vd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + 4 * i));
     const __m256i inv = _mm256_xor_si256(alpha16(vs), ones);
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 4 * i), _mm256_adds_epu16(vs, mul_un16_256(vd, inv)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 4 * i),
+                        _mm256_adds_epu16(vs, mul_un16_256(vd, inv)));
   }
   over_rgba16_generic(d + 4 * i, s + 4 * i, n - i);
 }
@@ -64,10 +65,12 @@ TW_AVX2 void under_avx2(std::uint16_t* d, const std::uint16_t* s, std::size_t n)
   for (; i + 4 <= n; i += 4) {
     const __m256i vd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + 4 * i));
     const __m256i ad = alpha16(vd);
-    if (_mm256_movemask_epi8(_mm256_cmpeq_epi16(ad, ones)) == -1) continue;  // opaque: early termination
+    if (_mm256_movemask_epi8(_mm256_cmpeq_epi16(ad, ones)) == -1)
+      continue;  // opaque: early termination
     const __m256i vs = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + 4 * i));
     const __m256i inv = _mm256_xor_si256(ad, ones);
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 4 * i), _mm256_adds_epu16(vd, mul_un16_256(vs, inv)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 4 * i),
+                        _mm256_adds_epu16(vd, mul_un16_256(vs, inv)));
   }
   under_rgba16_generic(d + 4 * i, s + 4 * i, n - i);
 }
@@ -77,7 +80,8 @@ TW_AVX2 inline __m256 depth_take(const float* sz, const float* dz, __m256& vs) {
   vs = _mm256_loadu_ps(sz);
   const __m256 vd = _mm256_loadu_ps(dz);
   const __m256 nearer = _mm256_cmp_ps(vs, vd, _CMP_LT_OQ);
-  const __m256 fill = _mm256_and_ps(_mm256_cmp_ps(vd, vd, _CMP_UNORD_Q), _mm256_cmp_ps(vs, vs, _CMP_ORD_Q));
+  const __m256 fill =
+      _mm256_and_ps(_mm256_cmp_ps(vd, vd, _CMP_UNORD_Q), _mm256_cmp_ps(vs, vs, _CMP_ORD_Q));
   return _mm256_or_ps(nearer, fill);
 }
 
@@ -85,7 +89,8 @@ TW_AVX2 inline __m256 depth_take(const float* sz, const float* dz, __m256& vs) {
 // 32 / bytes_per_pixel pixels; the per-pixel mask is spread over their lanes.
 template <int kBytesPerPixel>
 TW_AVX2 void depth_avx2(std::byte* d, float* dz, const std::byte* s, const float* sz, std::size_t n,
-                        void (*tail)(std::byte*, float*, const std::byte*, const float*, std::size_t)) {
+                        void (*tail)(std::byte*, float*, const std::byte*, const float*,
+                                     std::size_t)) {
   constexpr int kPerReg = 32 / kBytesPerPixel;  // 4 (rgba16) or 2 (rgba32f)
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
@@ -95,11 +100,15 @@ TW_AVX2 void depth_avx2(std::byte* d, float* dz, const std::byte* s, const float
     _mm256_storeu_ps(dz + i, _mm256_blendv_ps(_mm256_loadu_ps(dz + i), vs, take));
     for (int r = 0; r < 8 / kPerReg; ++r) {
       const __m256i idx = kPerReg == 4
-                              ? _mm256_setr_epi32(4 * r, 4 * r, 4 * r + 1, 4 * r + 1, 4 * r + 2, 4 * r + 2, 4 * r + 3, 4 * r + 3)
-                              : _mm256_setr_epi32(2 * r, 2 * r, 2 * r, 2 * r, 2 * r + 1, 2 * r + 1, 2 * r + 1, 2 * r + 1);
+                              ? _mm256_setr_epi32(4 * r, 4 * r, 4 * r + 1, 4 * r + 1, 4 * r + 2,
+                                                  4 * r + 2, 4 * r + 3, 4 * r + 3)
+                              : _mm256_setr_epi32(2 * r, 2 * r, 2 * r, 2 * r, 2 * r + 1, 2 * r + 1,
+                                                  2 * r + 1, 2 * r + 1);
       const __m256 m = _mm256_permutevar8x32_ps(take, idx);
-      auto* dp = reinterpret_cast<float*>(d + (i + static_cast<std::size_t>(r * kPerReg)) * kBytesPerPixel);
-      const auto* sp = reinterpret_cast<const float*>(s + (i + static_cast<std::size_t>(r * kPerReg)) * kBytesPerPixel);
+      auto* dp = reinterpret_cast<float*>(d + (i + static_cast<std::size_t>(r * kPerReg)) *
+                                                  kBytesPerPixel);
+      const auto* sp = reinterpret_cast<const float*>(
+          s + (i + static_cast<std::size_t>(r * kPerReg)) * kBytesPerPixel);
       _mm256_storeu_ps(dp, _mm256_blendv_ps(_mm256_loadu_ps(dp), _mm256_loadu_ps(sp), m));
     }
   }
@@ -109,7 +118,9 @@ TW_AVX2 void depth_avx2(std::byte* d, float* dz, const std::byte* s, const float
 // RGBA32F over/under, 2 pixels per register: the same multiply, add and
 // clamp at 1.0 as the scalar loop, separately rounded (no FMA), so the same
 // bits.
-TW_AVX2 inline __m256 alpha32f(__m256 v) { return _mm256_shuffle_ps(v, v, 0xFF); }
+TW_AVX2 inline __m256 alpha32f(__m256 v) {
+  return _mm256_shuffle_ps(v, v, 0xFF);
+}
 
 TW_AVX2 void over32f_avx2(float* d, const float* s, std::size_t n) {
   const __m256 one = _mm256_set1_ps(1.0F);
@@ -146,21 +157,25 @@ bool has_avx2() {
 
 }  // namespace
 
-void depth_rgba16(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz, std::size_t n) noexcept {
+void depth_rgba16(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
+                  std::size_t n) noexcept {
   if (!has_avx2()) return depth_rgba16_generic(d, dz, s, sz, n);
-  depth_avx2<8>(reinterpret_cast<std::byte*>(d), dz, reinterpret_cast<const std::byte*>(s), sz, n,
-                [](std::byte* dd, float* ddz, const std::byte* ss, const float* ssz, std::size_t m) {
-                  depth_rgba16_generic(reinterpret_cast<std::uint16_t*>(dd), ddz,
-                                       reinterpret_cast<const std::uint16_t*>(ss), ssz, m);
-                });
+  depth_avx2<8>(
+      reinterpret_cast<std::byte*>(d), dz, reinterpret_cast<const std::byte*>(s), sz, n,
+      [](std::byte* dd, float* ddz, const std::byte* ss, const float* ssz, std::size_t m) {
+        depth_rgba16_generic(reinterpret_cast<std::uint16_t*>(dd), ddz,
+                             reinterpret_cast<const std::uint16_t*>(ss), ssz, m);
+      });
 }
 
 void depth_rgba32f(float* d, float* dz, const float* s, const float* sz, std::size_t n) noexcept {
   if (!has_avx2()) return depth_rgba32f_generic(d, dz, s, sz, n);
-  depth_avx2<16>(reinterpret_cast<std::byte*>(d), dz, reinterpret_cast<const std::byte*>(s), sz, n,
-                 [](std::byte* dd, float* ddz, const std::byte* ss, const float* ssz, std::size_t m) {
-                   depth_rgba32f_generic(reinterpret_cast<float*>(dd), ddz, reinterpret_cast<const float*>(ss), ssz, m);
-                 });
+  depth_avx2<16>(
+      reinterpret_cast<std::byte*>(d), dz, reinterpret_cast<const std::byte*>(s), sz, n,
+      [](std::byte* dd, float* ddz, const std::byte* ss, const float* ssz, std::size_t m) {
+        depth_rgba32f_generic(reinterpret_cast<float*>(dd), ddz, reinterpret_cast<const float*>(ss),
+                              ssz, m);
+      });
 }
 
 void over_rgba32f(float* d, const float* s, std::size_t n) noexcept {

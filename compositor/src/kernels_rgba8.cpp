@@ -80,7 +80,8 @@ TW_AVX2 inline void store256(std::uint8_t* p, __m256i v) {
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v);
 }
 
-TW_AVX2 void over_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+TW_AVX2 void over_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
+                       std::size_t n) {
   const __m256i ones = _mm256_set1_epi8(static_cast<char>(0xff));
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
@@ -91,7 +92,8 @@ TW_AVX2 void over_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_
   }
   over_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
-TW_AVX2 void under_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+TW_AVX2 void under_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
+                        std::size_t n) {
   const __m256i ones = _mm256_set1_epi8(static_cast<char>(0xff));
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
@@ -108,14 +110,18 @@ TW_AVX2 void under_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8
   }
   under_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
-TW_AVX2 void max_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+TW_AVX2 void max_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
+                      std::size_t n) {
   std::size_t i = 0;
-  for (; i + 8 <= n; i += 8) store256(o + 4 * i, _mm256_max_epu8(load256(d + 4 * i), load256(s + 4 * i)));
+  for (; i + 8 <= n; i += 8)
+    store256(o + 4 * i, _mm256_max_epu8(load256(d + 4 * i), load256(s + 4 * i)));
   max_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
-TW_AVX2 void add_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+TW_AVX2 void add_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
+                      std::size_t n) {
   std::size_t i = 0;
-  for (; i + 8 <= n; i += 8) store256(o + 4 * i, _mm256_adds_epu8(load256(d + 4 * i), load256(s + 4 * i)));
+  for (; i + 8 <= n; i += 8)
+    store256(o + 4 * i, _mm256_adds_epu8(load256(d + 4 * i), load256(s + 4 * i)));
   add_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
 
@@ -129,11 +135,13 @@ TW_AVX2 void depth_avx2(std::uint8_t* d, float* dz, const std::uint8_t* s, const
     const __m256 vs = _mm256_loadu_ps(sz + i);
     const __m256 vd = _mm256_loadu_ps(dz + i);
     const __m256 nearer = _mm256_cmp_ps(vs, vd, _CMP_LT_OQ);
-    const __m256 fill = _mm256_and_ps(_mm256_cmp_ps(vd, vd, _CMP_UNORD_Q), _mm256_cmp_ps(vs, vs, _CMP_ORD_Q));
+    const __m256 fill =
+        _mm256_and_ps(_mm256_cmp_ps(vd, vd, _CMP_UNORD_Q), _mm256_cmp_ps(vs, vs, _CMP_ORD_Q));
     const __m256 take = _mm256_or_ps(nearer, fill);
     if (_mm256_movemask_ps(take) == 0) continue;
     _mm256_storeu_ps(dz + i, _mm256_blendv_ps(vd, vs, take));
-    const __m256i c = _mm256_blendv_epi8(load256(d + 4 * i), load256(s + 4 * i), _mm256_castps_si256(take));
+    const __m256i c =
+        _mm256_blendv_epi8(load256(d + 4 * i), load256(s + 4 * i), _mm256_castps_si256(take));
     store256(d + 4 * i, c);
   }
   depth_rgba8_generic(d + 4 * i, dz + i, s + 4 * i, sz + i, n - i);
@@ -165,69 +173,72 @@ TW_AVX512 inline __mmask64 tail_mask(std::size_t pixels) {
 // Full 16-pixel blocks use plain loads and stores; only the tail is masked
 // (masked stores to memory are slow on some cores, Zen 4 among them: 2-3x
 // on a frame that is not in cache, measured with out-of-cache frames).
-#define TW_AVX512_LOOP(BODY)                                   \
-  std::size_t i = 0;                                           \
-  for (; i + 16 <= n; i += 16) {                               \
-    const __m512i vs = _mm512_loadu_si512(s + 4 * i);          \
-    const __m512i vd = _mm512_loadu_si512(d + 4 * i);          \
-    BODY(_mm512_storeu_si512(o + 4 * i, r), ~__mmask64{0});    \
-  }                                                            \
-  if (i < n) {                                                 \
-    const __mmask64 m = tail_mask(n - i);                      \
-    const __m512i vs = _mm512_maskz_loadu_epi8(m, s + 4 * i);  \
-    const __m512i vd = _mm512_maskz_loadu_epi8(m, d + 4 * i);  \
-    BODY(_mm512_mask_storeu_epi8(o + 4 * i, m, r), m);         \
+#define TW_AVX512_LOOP(BODY)                                  \
+  std::size_t i = 0;                                          \
+  for (; i + 16 <= n; i += 16) {                              \
+    const __m512i vs = _mm512_loadu_si512(s + 4 * i);         \
+    const __m512i vd = _mm512_loadu_si512(d + 4 * i);         \
+    BODY(_mm512_storeu_si512(o + 4 * i, r), ~__mmask64{0});   \
+  }                                                           \
+  if (i < n) {                                                \
+    const __mmask64 m = tail_mask(n - i);                     \
+    const __m512i vs = _mm512_maskz_loadu_epi8(m, s + 4 * i); \
+    const __m512i vd = _mm512_maskz_loadu_epi8(m, d + 4 * i); \
+    BODY(_mm512_mask_storeu_epi8(o + 4 * i, m, r), m);        \
   }
 
-TW_AVX512 void over_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+TW_AVX512 void over_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
+                           std::size_t n) {
   const __m512i ones = _mm512_set1_epi8(static_cast<char>(0xff));
-#define TW_OVER(STORE, M)                                          \
-  {                                                                \
+#define TW_OVER(STORE, M)                                           \
+  {                                                                 \
     const __m512i inv = _mm512_xor_si512(alpha_bcast512(vs), ones); \
     const __m512i r = _mm512_adds_epu8(vs, mul_un8_512(vd, inv));   \
-    STORE;                                                         \
+    STORE;                                                          \
   }
   TW_AVX512_LOOP(TW_OVER)
 #undef TW_OVER
 }
-TW_AVX512 void under_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
+TW_AVX512 void under_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
+                            std::size_t n) {
   const __m512i ones = _mm512_set1_epi8(static_cast<char>(0xff));
   // All (masked-in) pixels opaque: early termination, nothing behind shows.
-#define TW_UNDER(STORE, M)                                              \
-  {                                                                     \
-    const __m512i ad = alpha_bcast512(vd);                              \
-    if ((_mm512_cmpeq_epi8_mask(ad, ones) & (M)) == (M)) {              \
-      if (o != d) {                                                     \
-        const __m512i r = vd;                                           \
-        STORE;                                                          \
-      }                                                                 \
-    } else {                                                            \
-      const __m512i inv = _mm512_xor_si512(ad, ones);                   \
-      const __m512i r = _mm512_adds_epu8(vd, mul_un8_512(vs, inv));     \
-      STORE;                                                            \
-    }                                                                   \
+#define TW_UNDER(STORE, M)                                          \
+  {                                                                 \
+    const __m512i ad = alpha_bcast512(vd);                          \
+    if ((_mm512_cmpeq_epi8_mask(ad, ones) & (M)) == (M)) {          \
+      if (o != d) {                                                 \
+        const __m512i r = vd;                                       \
+        STORE;                                                      \
+      }                                                             \
+    } else {                                                        \
+      const __m512i inv = _mm512_xor_si512(ad, ones);               \
+      const __m512i r = _mm512_adds_epu8(vd, mul_un8_512(vs, inv)); \
+      STORE;                                                        \
+    }                                                               \
   }
   TW_AVX512_LOOP(TW_UNDER)
 #undef TW_UNDER
 }
-TW_AVX512 void max_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
-#define TW_MAX(STORE, M)                        \
+TW_AVX512 void max_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
+                          std::size_t n){
+#define TW_MAX(STORE, M)                       \
+  {                                            \
+    const __m512i r = _mm512_max_epu8(vd, vs); \
+    STORE;                                     \
+  }
+    TW_AVX512_LOOP(TW_MAX)
+#undef TW_MAX
+} TW_AVX512
+    void add_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n){
+#define TW_ADD(STORE, M)                        \
   {                                             \
-    const __m512i r = _mm512_max_epu8(vd, vs);  \
+    const __m512i r = _mm512_adds_epu8(vd, vs); \
     STORE;                                      \
   }
-  TW_AVX512_LOOP(TW_MAX)
-#undef TW_MAX
-}
-TW_AVX512 void add_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
-#define TW_ADD(STORE, M)                         \
-  {                                              \
-    const __m512i r = _mm512_adds_epu8(vd, vs);  \
-    STORE;                                       \
-  }
-  TW_AVX512_LOOP(TW_ADD)
+        TW_AVX512_LOOP(TW_ADD)
 #undef TW_ADD
-}
+    }
 #undef TW_AVX512_LOOP
 
 KernelLevel resolve(KernelLevel l) noexcept {
@@ -294,9 +305,10 @@ TW_DISPATCH(max)
 TW_DISPATCH(add)
 #undef TW_DISPATCH
 
-void depth_rgba8(std::uint8_t* dst, float* dst_depth, const std::uint8_t* src, const float* src_depth,
-                 std::size_t n) noexcept {
-  if (resolve(KernelLevel::best) != KernelLevel::scalar) return depth_avx2(dst, dst_depth, src, src_depth, n);
+void depth_rgba8(std::uint8_t* dst, float* dst_depth, const std::uint8_t* src,
+                 const float* src_depth, std::size_t n) noexcept {
+  if (resolve(KernelLevel::best) != KernelLevel::scalar)
+    return depth_avx2(dst, dst_depth, src, src_depth, n);
   depth_rgba8_generic(dst, dst_depth, src, src_depth, n);
 }
 

@@ -26,7 +26,8 @@ void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
 void over_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
 void under_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
 
-TW_CLONES void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
+TW_CLONES void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s,
+                                   std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t inv = 65535U - s[4 * i + 3];
     for (int c = 0; c < 4; ++c) {
@@ -36,7 +37,8 @@ TW_CLONES void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std
   }
 }
 
-TW_CLONES void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
+TW_CLONES void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s,
+                                    std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t inv = 65535U - d[4 * i + 3];
     for (int c = 0; c < 4; ++c) {
@@ -49,7 +51,9 @@ TW_CLONES void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, st
 // Float sums saturate at 1.0, the nominal maximum, like the integer formats
 // at theirs: valid premultiplied input never exceeds it, and invalid input
 // (colour above alpha) then composites to the same image in every format.
-inline float sat1(float v) { return v > 1.0F ? 1.0F : v; }
+inline float sat1(float v) {
+  return v > 1.0F ? 1.0F : v;
+}
 
 TW_CLONES void over_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
@@ -107,18 +111,18 @@ template <typename T>
   }
 }
 
-TW_CLONES void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
-                           std::size_t n) noexcept {
+TW_CLONES void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s,
+                                   const float* sz, std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);
 }
 
-TW_CLONES void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
-                            std::size_t n) noexcept {
+TW_CLONES void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s,
+                                    const float* sz, std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);
 }
 
 TW_CLONES void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
-                             std::size_t n) noexcept {
+                                     std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);
 }
 

@@ -26,16 +26,20 @@ bool pixel_nonzero(const std::byte* p, std::size_t bpp) noexcept {
 bool row_extent(const std::byte* row, std::size_t n, std::size_t bpp, std::size_t& first,
                 std::size_t& last) noexcept {
   std::size_t i = 0;
-  while (i < n && !pixel_nonzero(row + i * bpp, bpp)) ++i;
+  while (i < n && !pixel_nonzero(row + i * bpp, bpp))
+    ++i;
   if (i == n) return false;
   std::size_t j = n - 1;
-  while (j > i && !pixel_nonzero(row + j * bpp, bpp)) --j;
+  while (j > i && !pixel_nonzero(row + j * bpp, bpp))
+    --j;
   first = i;
   last = j;
   return true;
 }
 
-bool depth_active(float z) noexcept { return z < INFINITY; }  // false for NaN and +inf
+bool depth_active(float z) noexcept {
+  return z < INFINITY;
+}  // false for NaN and +inf
 
 }  // namespace
 
@@ -50,10 +54,12 @@ Bounds active_bounds(Operator op, PixelFormat f, const void* color, const float*
     if (op == Operator::depth) {
       const float* z = depth + static_cast<std::size_t>(y) * w;
       std::size_t i = 0;
-      while (i < w && !depth_active(z[i])) ++i;
+      while (i < w && !depth_active(z[i]))
+        ++i;
       if (i < w) {
         std::size_t j = w - 1;
-        while (j > i && !depth_active(z[j])) --j;
+        while (j > i && !depth_active(z[j]))
+          --j;
         first = i;
         last = j;
         any = true;
@@ -82,7 +88,8 @@ bool is_transparent(PixelFormat f, const void* color, std::size_t n) noexcept {
     std::memcpy(&v, p + i, 8);
     acc |= v;
   }
-  for (; i < bytes; ++i) acc |= static_cast<std::uint64_t>(p[i]);
+  for (; i < bytes; ++i)
+    acc |= static_cast<std::uint64_t>(p[i]);
   return acc == 0;
 }
 
@@ -92,10 +99,12 @@ std::size_t active_runs(PixelFormat f, const void* row, std::size_t n,
   const std::size_t bpp = bytes_per_pixel(f);
   std::size_t count = 0, i = 0;
   while (i < n && count < out.size()) {
-    while (i < n && !pixel_nonzero(p + i * bpp, bpp)) ++i;
+    while (i < n && !pixel_nonzero(p + i * bpp, bpp))
+      ++i;
     if (i == n) break;
     const std::size_t begin = i;
-    while (i < n && pixel_nonzero(p + i * bpp, bpp)) ++i;
+    while (i < n && pixel_nonzero(p + i * bpp, bpp))
+      ++i;
     out[count++] = Run{static_cast<std::uint32_t>(begin), static_cast<std::uint32_t>(i)};
   }
   return count;

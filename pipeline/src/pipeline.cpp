@@ -25,8 +25,12 @@ std::uint16_t flags_of(PixelFormat f, Operator op, bool no_pixels) {
                                     (static_cast<unsigned>(f) << 8) |
                                     (static_cast<unsigned>(op) << 12));
 }
-PixelFormat format_of(std::uint16_t flags) { return static_cast<PixelFormat>((flags >> 8) & 0xF); }
-Operator op_of(std::uint16_t flags) { return static_cast<Operator>((flags >> 12) & 0xF); }
+PixelFormat format_of(std::uint16_t flags) {
+  return static_cast<PixelFormat>((flags >> 8) & 0xF);
+}
+Operator op_of(std::uint16_t flags) {
+  return static_cast<Operator>((flags >> 12) & 0xF);
+}
 }  // namespace
 
 std::size_t packet_bytes_from_env() {
@@ -58,12 +62,13 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
                 std::to_string(static_cast<std::size_t>(config_.tile_width) * px) +
                 " bytes (tile width " + std::to_string(config_.tile_width) + ", " +
                 std::string(format_name(config_.format)) +
-                (config_.op == Operator::depth ? " + depth" : "") + ") is larger than a packet of " +
-                std::to_string(config_.packet_bytes) +
+                (config_.op == Operator::depth ? " + depth" : "") +
+                ") is larger than a packet of " + std::to_string(config_.packet_bytes) +
                 " bytes: raise packet_bytes (TW_PACKET_BYTES) or use narrower tiles");
   barrier_ = std::make_unique<barrier::TreeBarrier>(device, boot, sizeof(barrier::RoutingRecord),
                                                     config_.barrier_fanout);
-  engine_ = std::make_unique<StageEngine>(device, boot, config_.packet_bytes, config_.channel_slots);
+  engine_ =
+      std::make_unique<StageEngine>(device, boot, config_.packet_bytes, config_.channel_slots);
   for (std::size_t i = 0; i < layout_.displays.size(); ++i) {
     if (layout_.displays[i].rank != boot.rank()) continue;
     framebuffer_ = std::make_unique<Framebuffer>();
@@ -77,25 +82,29 @@ Pipeline::~Pipeline() = default;
 const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadline) {
   const std::int64_t t0 = now_ns();
   const int me = boot_.rank();
-  const auto who = [&] { return "pipeline frame " + std::to_string(frame_) + " on rank " + std::to_string(me) + ": "; };
+  const auto who = [&] {
+    return "pipeline frame " + std::to_string(frame_) + " on rank " + std::to_string(me) + ": ";
+  };
   if (image.format != config_.format)
     throw Error(who() + "the image is " + std::string(format_name(image.format)) +
                 " but the pipeline composites " + std::string(format_name(config_.format)));
   if (image.width < 0 || image.height < 0)
-    throw Error(who() + "image size " + std::to_string(image.width) + "x" + std::to_string(image.height) + " is negative");
+    throw Error(who() + "image size " + std::to_string(image.width) + "x" +
+                std::to_string(image.height) + " is negative");
   const bool has_pixels = image.width > 0 && image.height > 0;
   if (has_pixels && image.color == nullptr) throw Error(who() + "the image has no colour plane");
   if (has_pixels && config_.op == Operator::depth && image.depth == nullptr)
     throw Error(who() + "the depth operator needs the image's depth plane");
-  if (image.stride != 0 &&
-      image.stride < static_cast<std::size_t>(image.width) * compositor::bytes_per_pixel(image.format))
+  if (image.stride != 0 && image.stride < static_cast<std::size_t>(image.width) *
+                                              compositor::bytes_per_pixel(image.format))
     throw Error(who() + "image stride " + std::to_string(image.stride) + " is shorter than a row");
 
   // Declare the active bounding box (or the whole image).
   Rect declared{image.x, image.y, image.width, image.height};
   if (has_pixels && config_.trim_to_active) {
-    const compositor::Bounds b = compositor::active_bounds(
-        config_.op, image.format, image.color, image.depth, image.width, image.height, image.row_bytes());
+    const compositor::Bounds b =
+        compositor::active_bounds(config_.op, image.format, image.color, image.depth, image.width,
+                                  image.height, image.row_bytes());
     declared = b.empty() ? Rect{image.x, image.y, 0, 0}
                          : Rect{image.x + b.x0, image.y + b.y0, b.width(), b.height()};
   }
@@ -125,12 +134,15 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
                   std::string(format_name(format_of(rec.flags))) + " with " +
                   std::string(operator_name(op_of(rec.flags))) + ", this rank " +
                   std::string(format_name(config_.format)) + " with " +
-                  std::string(operator_name(config_.op)) + " (every rank must use the same config)");
+                  std::string(operator_name(config_.op)) +
+                  " (every rank must use the same config)");
     if (rec.frame != frame_)
-      throw Error(who() + "rank " + std::to_string(r) + " is at frame " + std::to_string(rec.frame));
+      throw Error(who() + "rank " + std::to_string(r) + " is at frame " +
+                  std::to_string(rec.frame));
     if ((rec.flags & kFlagNoPixels) != 0) continue;
-    layout_.sources.push_back(Source{r, Rect{rec.x, rec.y, static_cast<std::int32_t>(rec.width),
-                                             static_cast<std::int32_t>(rec.height)},
+    layout_.sources.push_back(Source{r,
+                                     Rect{rec.x, rec.y, static_cast<std::int32_t>(rec.width),
+                                          static_cast<std::int32_t>(rec.height)},
                                      rec.layer});
   }
   route_for(layout_, order_for(config_.op), me, routes_);
@@ -169,7 +181,8 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
   stats_ = st;
   ++frame_;
   if (framebuffer_)
-    for (DisplaySink* s : sinks_) s->present(*framebuffer_, stats_);
+    for (DisplaySink* s : sinks_)
+      s->present(*framebuffer_, stats_);
   return framebuffer_.get();
 }
 

@@ -27,7 +27,8 @@ std::uint16_t unpremultiply(double c, double a, double max) {
 std::string expand(const std::string& pattern, std::uint32_t frame, std::int32_t display) {
   std::string out = pattern;
   const auto put = [&](const std::string& key, const std::string& value) {
-    for (std::size_t at = out.find(key); at != std::string::npos; at = out.find(key, at + value.size()))
+    for (std::size_t at = out.find(key); at != std::string::npos;
+         at = out.find(key, at + value.size()))
       out.replace(at, key.size(), value);
   };
   char buf[16];
@@ -47,20 +48,23 @@ void write_png(const Framebuffer& fb, const std::string& path) {
     double max = 1.0;
     switch (fb.format) {
       case compositor::PixelFormat::rgba8:
-        for (int k = 0; k < 4; ++k) c[k] = static_cast<double>(static_cast<std::uint8_t>(fb.color[4 * i + k]));
+        for (int k = 0; k < 4; ++k)
+          c[k] = static_cast<double>(static_cast<std::uint8_t>(fb.color[4 * i + k]));
         max = 255;
         break;
       case compositor::PixelFormat::rgba16: {
         std::uint16_t v[4];
         std::memcpy(v, fb.color.data() + 8 * i, 8);
-        for (int k = 0; k < 4; ++k) c[k] = v[k];
+        for (int k = 0; k < 4; ++k)
+          c[k] = v[k];
         max = 65535;
         break;
       }
       case compositor::PixelFormat::rgba32f: {
         float v[4];
         std::memcpy(v, fb.color.data() + 16 * i, 16);
-        for (int k = 0; k < 4; ++k) c[k] = std::isfinite(v[k]) ? std::clamp(static_cast<double>(v[k]), 0.0, 1.0) : 0.0;
+        for (int k = 0; k < 4; ++k)
+          c[k] = std::isfinite(v[k]) ? std::clamp(static_cast<double>(v[k]), 0.0, 1.0) : 0.0;
         max = 1;
         break;
       }
@@ -68,7 +72,8 @@ void write_png(const Framebuffer& fb, const std::string& path) {
     const double out_max = eight ? 255 : 65535;
     const double a = c[3] / max;
     std::uint16_t px[4];
-    for (int k = 0; k < 3; ++k) px[k] = unpremultiply(c[k] / max, a, out_max);
+    for (int k = 0; k < 3; ++k)
+      px[k] = unpremultiply(c[k] / max, a, out_max);
     px[3] = static_cast<std::uint16_t>(std::round(a * out_max));
     for (int k = 0; k < 4; ++k) {
       if (eight) {
@@ -96,7 +101,8 @@ void write_png(const Framebuffer& fb, const std::string& path) {
   }
   std::vector<png_bytep> row_ptrs(h);
   const std::size_t stride = w * 4 * (eight ? 1 : 2);
-  for (std::size_t y = 0; y < h; ++y) row_ptrs[y] = rows.data() + y * stride;
+  for (std::size_t y = 0; y < h; ++y)
+    row_ptrs[y] = rows.data() + y * stride;
   png_init_io(png, f.get());
   png_set_IHDR(png, info, static_cast<png_uint_32>(w), static_cast<png_uint_32>(h), eight ? 8 : 16,
                PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
@@ -106,7 +112,8 @@ void write_png(const Framebuffer& fb, const std::string& path) {
   png_write_image(png, row_ptrs.data());
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
-  if (std::fflush(f.get()) != 0) throw Error("write_png: writing " + path + ": " + std::strerror(errno));
+  if (std::fflush(f.get()) != 0)
+    throw Error("write_png: writing " + path + ": " + std::strerror(errno));
 }
 
 void PngSink::present(const Framebuffer& fb, const FrameStats& stats) {

@@ -119,7 +119,8 @@ void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, 
   };
   constexpr std::size_t kFewLeft = 48;  // below this, one final pass beats more batches
   std::size_t settled = 0, begin = 0, batch = 32;
-  while (settled < covered && begin < cands.size() && (begin == 0 || covered - settled > kFewLeft)) {
+  while (settled < covered && begin < cands.size() &&
+         (begin == 0 || covered - settled > kFewLeft)) {
     const std::size_t end = std::min(cands.size(), begin + batch);
     const auto b = cands.begin() + static_cast<std::ptrdiff_t>(begin);
     const auto e = cands.begin() + static_cast<std::ptrdiff_t>(end);
@@ -162,15 +163,16 @@ void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, 
     }
   }
   for (std::int32_t y = 0; y < h; ++y)
-    for (std::uint32_t j = row_begin[static_cast<std::size_t>(y)]; j < row_begin[static_cast<std::size_t>(y) + 1]; ++j)
+    for (std::uint32_t j = row_begin[static_cast<std::size_t>(y)];
+         j < row_begin[static_cast<std::size_t>(y) + 1]; ++j)
       out[static_cast<std::size_t>(y * w + cols[j] - area.tx0)] = best_rank[j];
 }
 
 // The pixels of a tile span, clipped to the VDS: a source that misses them
 // overlaps none of its tiles (tested before any division).
 Rect pixels_of(const Layout& l, const Layout::TileSpan& sp) noexcept {
-  return intersect(Rect{sp.tx0 * l.tile_width, sp.ty0 * l.tile_height, (sp.tx1 - sp.tx0) * l.tile_width,
-                        (sp.ty1 - sp.ty0) * l.tile_height},
+  return intersect(Rect{sp.tx0 * l.tile_width, sp.ty0 * l.tile_height,
+                        (sp.tx1 - sp.tx0) * l.tile_width, (sp.ty1 - sp.ty0) * l.tile_height},
                    l.vds());
 }
 
@@ -241,13 +243,14 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
     const std::int32_t w = shown.tx1 - shown.tx0, h = shown.ty1 - shown.ty0;
     std::size_t covered = 0;
     for (std::int32_t y = 0; y < h; ++y)
-      for (std::int32_t x = 0; x < w; ++x) covered += count_after[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
+      for (std::int32_t x = 0; x < w; ++x)
+        covered += count_after[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
     extreme_cover(after, shown, true, covered, down);
     for (std::int32_t y = 0; y < h; ++y)
       for (std::int32_t x = 0; x < w; ++x)
         if (const std::int32_t tail = down[static_cast<std::size_t>(y * w + x)]; tail >= 0)
-          out.display_tiles.push_back(
-              DisplayTile{(shown.ty0 + y) * tx + shown.tx0 + x, static_cast<std::int32_t>(d), tail});
+          out.display_tiles.push_back(DisplayTile{(shown.ty0 + y) * tx + shown.tx0 + x,
+                                                  static_cast<std::int32_t>(d), tail});
   }
 }
 

@@ -141,13 +141,15 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
           : nullptr;
   const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
   const Rect o = intersect(band, w.declared);
-  const bool copy_own = upstream == nullptr && !depth && w.format != compositor::PixelFormat::rgba32f;
+  const bool copy_own =
+      upstream == nullptr && !depth && w.format != compositor::PixelFormat::rgba32f;
   const SourceImage& img = *w.image;
   const std::size_t stride = img.row_bytes();
   for (std::int32_t r = 0; r < rows; ++r) {
     std::byte* oc = out.color + static_cast<std::size_t>(r) * out.color_stride;
     float* oz = depth ? out.depth + static_cast<std::size_t>(r) * out.depth_stride : nullptr;
-    const std::byte* uc = upstream != nullptr ? upstream + static_cast<std::size_t>(r) * tw * bpp : nullptr;
+    const std::byte* uc =
+        upstream != nullptr ? upstream + static_cast<std::size_t>(r) * tw * bpp : nullptr;
     const float* uz = up_depth != nullptr ? up_depth + static_cast<std::size_t>(r) * tw : nullptr;
     const std::int32_t y = band.y + r;
     const bool mine = y >= o.y && y < o.bottom() && !o.empty();
@@ -171,7 +173,8 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
                       static_cast<std::size_t>(y - img.y) * stride +
                       static_cast<std::size_t>(o.x - img.x) * bpp;
     const float* src_depth =
-        depth ? img.depth + static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
+        depth ? img.depth +
+                    static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
                     static_cast<std::size_t>(o.x - img.x)
               : nullptr;
     const std::size_t n = x1 - x0;
@@ -206,8 +209,9 @@ StageEngine::Output StageEngine::framebuffer_output(const FrameWork& w, const St
   Framebuffer& fb = *w.framebuffer;
   const std::size_t bpp = bytes_per_pixel(w.format);
   const auto fw = static_cast<std::size_t>(fb.rect.w);
-  const std::size_t at = static_cast<std::size_t>(s.tile.y + packet * s.rows_per_packet - fb.rect.y) * fw +
-                         static_cast<std::size_t>(s.tile.x - fb.rect.x);
+  const std::size_t at =
+      static_cast<std::size_t>(s.tile.y + packet * s.rows_per_packet - fb.rect.y) * fw +
+      static_cast<std::size_t>(s.tile.x - fb.rect.x);
   Output o;
   o.color = fb.color.data() + at * bpp;
   o.color_stride = fw * bpp;
@@ -232,9 +236,12 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
   const std::size_t color_bytes = static_cast<std::size_t>(rows) * tw * bpp;
   const auto fw = static_cast<std::size_t>(fb.rect.w);
   for (std::int32_t y = o.y; y < o.bottom(); ++y) {
-    const std::size_t from = static_cast<std::size_t>(y - band.y) * tw + static_cast<std::size_t>(o.x - tile.x);
-    const std::size_t to = static_cast<std::size_t>(y - fb.rect.y) * fw + static_cast<std::size_t>(o.x - fb.rect.x);
-    std::memcpy(fb.color.data() + to * bpp, pixels + from * bpp, static_cast<std::size_t>(o.w) * bpp);
+    const std::size_t from =
+        static_cast<std::size_t>(y - band.y) * tw + static_cast<std::size_t>(o.x - tile.x);
+    const std::size_t to =
+        static_cast<std::size_t>(y - fb.rect.y) * fw + static_cast<std::size_t>(o.x - fb.rect.x);
+    std::memcpy(fb.color.data() + to * bpp, pixels + from * bpp,
+                static_cast<std::size_t>(o.w) * bpp);
     if (w.op == Operator::depth) {
       std::memcpy(fb.depth.data() + to, pixels + color_bytes + from * sizeof(float),
                   static_cast<std::size_t>(o.w) * sizeof(float));
@@ -260,13 +267,17 @@ bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest
   h.flags = static_cast<std::uint16_t>((from == nullptr ? kPacketEmpty : 0) |
                                        (s.route.downstream < 0 ? kPacketToDisplay : 0));
   const std::size_t bytes =
-      from == nullptr ? 0 : static_cast<std::size_t>(rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
+      from == nullptr
+          ? 0
+          : static_cast<std::size_t>(rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
   std::byte* slot = l.tx.staging().data();
   std::memcpy(slot, &h, sizeof(h));
   if (bytes != 0) std::memcpy(slot + sizeof(h), from, bytes);
   if (const Status st = l.tx.commit(h.tile, sizeof(h) + bytes); st != Status::ok)
-    fail(w, std::string("sending a packet of tile ") + std::to_string(h.tile) + ": " +
-                std::string(status_name(st)), dest);
+    fail(w,
+         std::string("sending a packet of tile ") + std::to_string(h.tile) + ": " +
+             std::string(status_name(st)),
+         dest);
   ++stats.packets_sent;
   stats.bytes_sent += sizeof(h) + bytes;
   if (from == nullptr) ++stats.empty_packets_sent;
@@ -294,9 +305,13 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
       PacketHeader out = h;
       out.flags = static_cast<std::uint16_t>(s.route.downstream < 0 ? kPacketToDisplay : 0);
       std::memcpy(slot, &out, sizeof(out));
-      const std::size_t bytes = static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
+      const std::size_t bytes =
+          static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
       if (const Status st = l.tx.commit(out.tile, sizeof(out) + bytes); st != Status::ok)
-        fail(w, "sending a packet of tile " + std::to_string(out.tile) + ": " + std::string(status_name(st)), dests[0]);
+        fail(w,
+             "sending a packet of tile " + std::to_string(out.tile) + ": " +
+                 std::string(status_name(st)),
+             dests[0]);
       ++stats.packets_sent;
       stats.bytes_sent += sizeof(out) + bytes;
       return;
@@ -338,7 +353,8 @@ void StageEngine::on_display_packet(const FrameWork& w, const PacketHeader& h,
   const Rect tile = w.layout->tile_rect(static_cast<std::int32_t>(h.tile));
   deliver(w, tile, h.row0, h.rows, pixels);
   if (pixels != nullptr)
-    mark_written(static_cast<std::int32_t>(h.tile), h.row0 / rows_per_packet(packet_bytes_, tile.w, pixel_bytes(w)));
+    mark_written(static_cast<std::int32_t>(h.tile),
+                 h.row0 / rows_per_packet(packet_bytes_, tile.w, pixel_bytes(w)));
 }
 
 bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
@@ -359,20 +375,27 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
                     " was lost (reported by rank " + std::to_string(p) + ")");
       }
       if (h.version != kPacketVersion)
-        fail(w, "a packet of version " + std::to_string(h.version) + " arrived (this build speaks " +
-                    std::to_string(kPacketVersion) + ")", p);
+        fail(w,
+             "a packet of version " + std::to_string(h.version) + " arrived (this build speaks " +
+                 std::to_string(kPacketVersion) + ")",
+             p);
       if (h.frame != w.frame)
         fail(w, "a packet of frame " + std::to_string(h.frame) + " arrived", p);
       if (h.tile >= static_cast<std::uint32_t>(w.layout->tile_count()))
-        fail(w, "a packet for tile " + std::to_string(h.tile) + " (the layout has " +
-                    std::to_string(w.layout->tile_count()) + ")", p);
+        fail(w,
+             "a packet for tile " + std::to_string(h.tile) + " (the layout has " +
+                 std::to_string(w.layout->tile_count()) + ")",
+             p);
       const Rect tile = w.layout->tile_rect(static_cast<std::int32_t>(h.tile));
       const bool empty = (h.flags & kPacketEmpty) != 0;
-      const std::size_t want = empty ? 0 : static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(tile.w) * px;
+      const std::size_t want =
+          empty ? 0 : static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(tile.w) * px;
       if (h.rows == 0 || h.row0 + h.rows > tile.h || m->payload.size() != sizeof(h) + want)
-        fail(w, "a malformed packet for tile " + std::to_string(h.tile) + " (rows " +
-                    std::to_string(h.row0) + "+" + std::to_string(h.rows) + ", " +
-                    std::to_string(m->payload.size()) + " bytes)", p);
+        fail(w,
+             "a malformed packet for tile " + std::to_string(h.tile) + " (rows " +
+                 std::to_string(h.row0) + "+" + std::to_string(h.rows) + ", " +
+                 std::to_string(m->payload.size()) + " bytes)",
+             p);
       const std::byte* pixels = empty ? nullptr : m->payload.data() + sizeof(h);
       if ((h.flags & kPacketToDisplay) != 0) {
         const std::int32_t di = display_of_tile_[h.tile];
@@ -382,7 +405,10 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
       } else {
         const std::int32_t si = stage_of_tile_[h.tile];
         if (si < 0 || stages_[static_cast<std::size_t>(si)].route.upstream != p)
-          fail(w, "an unexpected packet for tile " + std::to_string(h.tile) + " (not our upstream there)", p);
+          fail(w,
+               "an unexpected packet for tile " + std::to_string(h.tile) +
+                   " (not our upstream there)",
+               p);
         Stage& s = stages_[static_cast<std::size_t>(si)];
         if (h.row0 % s.rows_per_packet != 0 || s.received >= s.packets)
           fail(w, "a packet out of the tile's packet grid for tile " + std::to_string(h.tile), p);
@@ -407,9 +433,12 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
     while (l.backlog()) {
       const Pending& pd = l.pending[l.head];
       Stage& s = stages_[static_cast<std::size_t>(pd.stage)];
-      const std::size_t region = static_cast<std::size_t>(s.rows_per_packet) * static_cast<std::size_t>(s.tile.w) * px;
+      const std::size_t region =
+          static_cast<std::size_t>(s.rows_per_packet) * static_cast<std::size_t>(s.tile.w) * px;
       const bool empty = empty_[s.packet_base + static_cast<std::size_t>(pd.packet)] != 0;
-      if (!send_packet(w, s, pd.packet, p, empty ? nullptr : s.buffer + static_cast<std::size_t>(pd.packet) * region, stats))
+      if (!send_packet(w, s, pd.packet, p,
+                       empty ? nullptr : s.buffer + static_cast<std::size_t>(pd.packet) * region,
+                       stats))
         break;
       ++l.head;
       --pending_;
@@ -451,7 +480,9 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
 
 void StageEngine::mark_written(std::int32_t tile, int packet) noexcept {
   const std::int32_t di = display_of_tile_[static_cast<std::size_t>(tile)];
-  if (di >= 0) written_[display_packet_base_[static_cast<std::size_t>(di)] + static_cast<std::size_t>(packet)] = 1;
+  if (di >= 0)
+    written_[display_packet_base_[static_cast<std::size_t>(di)] +
+             static_cast<std::size_t>(packet)] = 1;
 }
 
 // The framebuffer is not cleared up front (a full-frame memset is as costly
@@ -464,8 +495,9 @@ void StageEngine::clear_unwritten(const FrameWork& w) {
   const auto clear_rows = [&](const Rect& r) {
     const Rect c = intersect(r, fb.rect);
     for (std::int32_t y = c.y; y < c.bottom(); ++y) {
-      const std::size_t at = static_cast<std::size_t>(y - fb.rect.y) * static_cast<std::size_t>(fb.rect.w) +
-                             static_cast<std::size_t>(c.x - fb.rect.x);
+      const std::size_t at =
+          static_cast<std::size_t>(y - fb.rect.y) * static_cast<std::size_t>(fb.rect.w) +
+          static_cast<std::size_t>(c.x - fb.rect.x);
       std::memset(fb.color.data() + at * bpp, 0, static_cast<std::size_t>(c.w) * bpp);
       if (!fb.depth.empty()) std::fill_n(fb.depth.data() + at, c.w, INFINITY);
     }
@@ -508,13 +540,15 @@ std::string StageEngine::waiting_for(const FrameWork& w) const {
   for (std::size_t i = 0; i < w.routes->display_tiles.size(); ++i) {
     const DisplayTile& d = w.routes->display_tiles[i];
     if (d.tail != boot_.rank() && display_received_[i] < display_packets_[i])
-      return "display tile " + std::to_string(d.tile) + ": " + std::to_string(display_received_[i]) +
-             " of " + std::to_string(display_packets_[i]) + " packets from rank " + std::to_string(d.tail);
+      return "display tile " + std::to_string(d.tile) + ": " +
+             std::to_string(display_received_[i]) + " of " + std::to_string(display_packets_[i]) +
+             " packets from rank " + std::to_string(d.tail);
   }
   for (int p : mesh_->peers())
     if (links_[static_cast<std::size_t>(p)]->backlog())
       return "credit from rank " + std::to_string(p) + " for " +
-             std::to_string(links_[static_cast<std::size_t>(p)]->pending.size() - links_[static_cast<std::size_t>(p)]->head) +
+             std::to_string(links_[static_cast<std::size_t>(p)]->pending.size() -
+                            links_[static_cast<std::size_t>(p)]->head) +
              " packets";
   return "nothing";
 }
@@ -525,11 +559,12 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   const int me = boot_.rank();
   const std::size_t px = pixel_bytes(w);
   if (static_cast<std::size_t>(layout.tile_width) * px > packet_bytes_)
-    throw Error("pipeline: a tile row of " + std::to_string(static_cast<std::size_t>(layout.tile_width) * px) +
+    throw Error("pipeline: a tile row of " +
+                std::to_string(static_cast<std::size_t>(layout.tile_width) * px) +
                 " bytes (tile width " + std::to_string(layout.tile_width) + ", " +
-                std::string(compositor::format_name(w.format)) + (w.op == Operator::depth ? " + depth" : "") +
-                ") does not fit a packet of " + std::to_string(packet_bytes_) +
-                " bytes: raise packet_bytes or use narrower tiles");
+                std::string(compositor::format_name(w.format)) +
+                (w.op == Operator::depth ? " + depth" : "") + ") does not fit a packet of " +
+                std::to_string(packet_bytes_) + " bytes: raise packet_bytes or use narrower tiles");
 
   lost_ = -1;
   // Per-frame tables.
@@ -562,11 +597,12 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     }
     s.dest_count = static_cast<std::uint32_t>(dests_.size()) - s.dest_begin;
     s.direct = s.dest_count == 1 && dests_[s.dest_begin] != me;
-    s.to_framebuffer = s.dest_count == 1 && dests_[s.dest_begin] == me && w.framebuffer != nullptr &&
-                       intersect(s.tile, w.framebuffer->rect) == s.tile;
+    s.to_framebuffer = s.dest_count == 1 && dests_[s.dest_begin] == me &&
+                       w.framebuffer != nullptr && intersect(s.tile, w.framebuffer->rect) == s.tile;
     s.packet_base = empty_.size();
     empty_.resize(empty_.size() + static_cast<std::size_t>(s.packets), 0);
-    buffer_bytes += static_cast<std::size_t>(s.packets) * static_cast<std::size_t>(s.rows_per_packet) *
+    buffer_bytes += static_cast<std::size_t>(s.packets) *
+                    static_cast<std::size_t>(s.rows_per_packet) *
                     static_cast<std::size_t>(s.tile.w) * px;
     stage_of_tile_[static_cast<std::size_t>(r.tile)] = static_cast<std::int32_t>(stages_.size());
     if (r.upstream < 0) {
@@ -615,7 +651,8 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     const Status st = hub_->wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
     if (st == Status::ok) continue;
     if (st != Status::timeout) fail(w, verbs::describe(hub_->error()), hub_->error().peer);
-    if (deadline.expired()) fail(w, "deadline passed waiting for " + waiting_for(w), awaited_peer(w));
+    if (deadline.expired())
+      fail(w, "deadline passed waiting for " + waiting_for(w), awaited_peer(w));
     // Nothing for a probe interval: probe every peer; a dead one fails its probe.
     for (int p : mesh_->peers()) {
       const Status ps = hub_->probe(links_[static_cast<std::size_t>(p)]->tx);

@@ -95,16 +95,16 @@ class StageEngine {
 
   // Per-frame state, capacity reused from frame to frame.
   std::vector<Stage> stages_;
-  std::vector<std::int32_t> stage_of_tile_;    // -1: not ours
-  std::vector<std::int32_t> display_of_tile_;  // index into routes->display_tiles, -1: not shown
-  std::vector<std::int32_t> dests_;            // destinations of each stage (ranks)
+  std::vector<std::int32_t> stage_of_tile_;      // -1: not ours
+  std::vector<std::int32_t> display_of_tile_;    // index into routes->display_tiles, -1: not shown
+  std::vector<std::int32_t> dests_;              // destinations of each stage (ranks)
   std::vector<std::uint32_t> display_received_;  // by routes->display_tiles index
   std::vector<std::uint32_t> display_packets_;
   std::vector<std::size_t> display_packet_base_;  // index of packet 0 in written_
   std::vector<std::uint8_t> written_;             // per display packet: pixels arrived
-  std::vector<std::int32_t> heads_;    // head stages with packets left to produce
-  std::vector<std::uint8_t> empty_;    // per stage packet: buffered as empty
-  std::unique_ptr<std::byte[]> buffers_;       // tile buffers of the stages
+  std::vector<std::int32_t> heads_;               // head stages with packets left to produce
+  std::vector<std::uint8_t> empty_;               // per stage packet: buffered as empty
+  std::unique_ptr<std::byte[]> buffers_;          // tile buffers of the stages
   std::size_t buffers_bytes_ = 0;
   std::size_t expected_ = 0;    // packets still to receive this frame
   std::size_t to_produce_ = 0;  // head packets still to produce

@@ -44,10 +44,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const int ranks = in.next(1, 24);
   const int sources = in.next(0, 24);
   for (int i = 0; i < sources; ++i)
-    l.sources.push_back({in.next(-1, 25), {in.next(-3000, 3000), in.next(-3000, 3000), in.next(-2, 3000), in.next(-2, 3000)}, in.next(-3, 3)});
+    l.sources.push_back(
+        {in.next(-1, 25),
+         {in.next(-3000, 3000), in.next(-3000, 3000), in.next(-2, 3000), in.next(-2, 3000)},
+         in.next(-3, 3)});
   const int displays = in.next(0, 5);
   for (int i = 0; i < displays; ++i)
-    l.displays.push_back({in.next(-1, 25), {in.next(-10, 2048), in.next(-10, 2048), in.next(-2, 2048), in.next(-2, 2048)}});
+    l.displays.push_back(
+        {in.next(-1, 25),
+         {in.next(-10, 2048), in.next(-10, 2048), in.next(-2, 2048), in.next(-2, 2048)}});
   try {
     l.validate(ranks);
   } catch (const tw::Error&) {

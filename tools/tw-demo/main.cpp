@@ -41,7 +41,8 @@ void quantize(const std::vector<float>& rgba, PixelFormat f, std::vector<std::by
       break;
     case PixelFormat::rgba16:
       for (std::size_t i = 0; i < n; ++i) {
-        const auto v = static_cast<std::uint16_t>(std::lround(std::clamp(rgba[i], 0.0F, 1.0F) * 65535.0F));
+        const auto v =
+            static_cast<std::uint16_t>(std::lround(std::clamp(rgba[i], 0.0F, 1.0F) * 65535.0F));
         std::memcpy(out.data() + 2 * i, &v, 2);
       }
       break;
@@ -60,7 +61,9 @@ void make_dirs(const std::string& path) {
   }
 }
 
-double ms(std::int64_t ns) { return static_cast<double>(ns) / 1e6; }
+double ms(std::int64_t ns) {
+  return static_cast<double>(ns) / 1e6;
+}
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
@@ -77,17 +80,27 @@ int main(int argc, char** argv) {
   int frames = 1, tile = 256, voxels = 128, timeout_s = 60;
   double budget = 2.0, azimuth = 30, elevation = 20;
   app.add_option("--size", size, "VDS size WxH")->capture_default_str();
-  app.add_option("--frames", frames, "frames; the camera orbits once over them")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--frames", frames, "frames; the camera orbits once over them")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_option("--mode", mode_name, "volume (translucent, under) or iso (opaque surface, depth)")
-      ->check(CLI::IsMember({"volume", "iso"}))->capture_default_str();
+      ->check(CLI::IsMember({"volume", "iso"}))
+      ->capture_default_str();
   app.add_option("--displays", walls, "tile wall CxR: display d on rank d")->capture_default_str();
   app.add_option("--out", out, "directory for the PNG frames")->capture_default_str();
-  app.add_option("--tile", tile, "tile size in pixels (square)")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--voxels", voxels, "volume resolution per side")->capture_default_str()->check(CLI::Range(8, 1024));
-  app.add_option("--budget", budget, "error budget in 8-bit LSB for the automatic pixel format")->capture_default_str();
+  app.add_option("--tile", tile, "tile size in pixels (square)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--voxels", voxels, "volume resolution per side")
+      ->capture_default_str()
+      ->check(CLI::Range(8, 1024));
+  app.add_option("--budget", budget, "error budget in 8-bit LSB for the automatic pixel format")
+      ->capture_default_str();
   app.add_option("--format", format_name, "auto, rgba8, rgba16 or rgba32f")
-      ->check(CLI::IsMember({"auto", "rgba8", "rgba16", "rgba32f"}))->capture_default_str();
-  app.add_option("--azimuth", azimuth, "camera azimuth of the first frame, degrees")->capture_default_str();
+      ->check(CLI::IsMember({"auto", "rgba8", "rgba16", "rgba32f"}))
+      ->capture_default_str();
+  app.add_option("--azimuth", azimuth, "camera azimuth of the first frame, degrees")
+      ->capture_default_str();
   app.add_option("--elevation", elevation, "camera elevation, degrees")->capture_default_str();
   app.add_option("--timeout", timeout_s, "deadline of each frame, seconds")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
@@ -95,12 +108,14 @@ int main(int argc, char** argv) {
   try {
     int vw = 0, vh = 0, wc = 0, wr = 0;
     if (!parse_pair(size, vw, vh)) throw tw::Error("tw-demo: --size " + size + ": expected WxH");
-    if (!parse_pair(walls, wc, wr)) throw tw::Error("tw-demo: --displays " + walls + ": expected CxR");
+    if (!parse_pair(walls, wc, wr))
+      throw tw::Error("tw-demo: --displays " + walls + ": expected CxR");
     const tw::verbs::BootstrapConfig bc = tw::verbs::BootstrapConfig::from_environment();
     const int n = bc.size, me = bc.rank;
     if (wc * wr > n)
       throw tw::Error("tw-demo: a " + walls + " wall needs " + std::to_string(wc * wr) +
-                      " ranks (display d runs on rank d); run with tw-run -n " + std::to_string(wc * wr));
+                      " ranks (display d runs on rank d); run with tw-run -n " +
+                      std::to_string(wc * wr));
     tw::verbs::Bootstrap boot(bc);
     auto device = tw::verbs::Device::open("", tw::verbs::DeviceOptions{me, bc.job_key});
 
@@ -108,8 +123,8 @@ int main(int argc, char** argv) {
     tw::pipeline::PipelineConfig cfg;
     cfg.op = mode == tw::demo::Mode::iso ? Operator::depth : Operator::under;
     const tw::compositor::FormatChoice choice = tw::compositor::cheapest_format(cfg.op, n, budget);
-    cfg.format = format_name == "rgba8"    ? PixelFormat::rgba8
-                 : format_name == "rgba16" ? PixelFormat::rgba16
+    cfg.format = format_name == "rgba8"     ? PixelFormat::rgba8
+                 : format_name == "rgba16"  ? PixelFormat::rgba16
                  : format_name == "rgba32f" ? PixelFormat::rgba32f
                                             : choice.format;
     cfg.vds_width = vw;
@@ -118,25 +133,30 @@ int main(int argc, char** argv) {
     cfg.tile_height = std::min(tile, vh);
     for (int r = 0; r < wr; ++r)
       for (int c = 0; c < wc; ++c) {
-        const int x0 = vw * c / wc, x1 = vw * (c + 1) / wc, y0 = vh * r / wr, y1 = vh * (r + 1) / wr;
+        const int x0 = vw * c / wc, x1 = vw * (c + 1) / wc, y0 = vh * r / wr,
+                  y1 = vh * (r + 1) / wr;
         cfg.displays.push_back({r * wc + c, {x0, y0, x1 - x0, y1 - y0}});
       }
     tw::pipeline::Pipeline pipeline(*device, boot, cfg);
-    tw::pipeline::PngSink sink(out + (wc * wr > 1 ? "/frame-{frame}-d{display}.png" : "/frame-{frame}.png"));
+    tw::pipeline::PngSink sink(
+        out + (wc * wr > 1 ? "/frame-{frame}-d{display}.png" : "/frame-{frame}.png"));
     const bool shows = me < wc * wr;
     if (shows) {
       make_dirs(out);
       pipeline.add_sink(sink);
     }
     if (me == 0) {
-      fmt::print("tw-demo: {} ranks on {}, VDS {}x{}, tiles {}x{}, packets of {} B, {} display(s) {}\n", n,
-                 device->describe(), vw, vh, cfg.tile_width, cfg.tile_height,
-                 pipeline.packet_bytes(), wc * wr, walls);
-      fmt::print("tw-demo: mode {} ({}), pixel format {} ({} B/px; worst-case error {:.3g} LSB for {} layers, budget {} LSB{})\n",
-                 mode_name, tw::compositor::operator_name(cfg.op), tw::compositor::format_name(cfg.format),
-                 tw::compositor::bytes_per_pixel(cfg.format),
-                 tw::compositor::error_bound_lsb(cfg.op, cfg.format, n), n, budget,
-                 format_name == "auto" ? ", chosen automatically" : ", forced by --format");
+      fmt::print(
+          "tw-demo: {} ranks on {}, VDS {}x{}, tiles {}x{}, packets of {} B, {} display(s) {}\n", n,
+          device->describe(), vw, vh, cfg.tile_width, cfg.tile_height, pipeline.packet_bytes(),
+          wc * wr, walls);
+      fmt::print(
+          "tw-demo: mode {} ({}), pixel format {} ({} B/px; worst-case error {:.3g} LSB for {} "
+          "layers, budget {} LSB{})\n",
+          mode_name, tw::compositor::operator_name(cfg.op), tw::compositor::format_name(cfg.format),
+          tw::compositor::bytes_per_pixel(cfg.format),
+          tw::compositor::error_bound_lsb(cfg.op, cfg.format, n), n, budget,
+          format_name == "auto" ? ", chosen automatically" : ", forced by --format");
     }
 
     const tw::demo::Brick brick = tw::demo::make_brick(me, n, voxels);
@@ -157,8 +177,10 @@ int main(int argc, char** argv) {
         const tw::demo::Vec3 c = tw::demo::brick_center(r, n);
         return c.x * cam.dir.x + c.y * cam.dir.y + c.z * cam.dir.z;
       };
-      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return depth_of(a) < depth_of(b); });
-      const int layer = n - 1 - static_cast<int>(std::find(order.begin(), order.end(), me) - order.begin());
+      std::stable_sort(order.begin(), order.end(),
+                       [&](int a, int b) { return depth_of(a) < depth_of(b); });
+      const int layer =
+          n - 1 - static_cast<int>(std::find(order.begin(), order.end(), me) - order.begin());
       const std::int64_t r1 = tw::now_ns();
 
       tw::pipeline::SourceImage img;
@@ -187,22 +209,28 @@ int main(int argc, char** argv) {
         for (const auto& b : rows) {
           Row r;
           std::memcpy(&r, b.data(), sizeof(r));
-          rmax = std::max(rmax, r.render), cmax = std::max(cmax, r.composite), tmax = std::min(tmax, r.total);
+          rmax = std::max(rmax, r.render), cmax = std::max(cmax, r.composite),
+          tmax = std::min(tmax, r.total);
           bytes += r.bytes;
         }
         totals.push_back(tmax), composites.push_back(cmax), renders.push_back(rmax);
-        fmt::print("frame {}/{} azimuth {:.0f}: render {:.1f} ms | bounds {:.3f} exchange {:.3f} route {:.3f} "
-                   "composite {:.3f} display {:.3f} ms (rank 0) | slowest composite {:.3f}, latency {:.3f} ms | {:.2f} MB moved, {}\n",
-                   f + 1, frames, az, rmax, ms(st.bounds_ns), ms(st.exchange_ns), ms(st.route_ns),
-                   ms(st.composite_ns), ms(st.display_ns), cmax, tmax, static_cast<double>(bytes) / 1e6,
-                   tw::compositor::format_name(cfg.format));
+        fmt::print(
+            "frame {}/{} azimuth {:.0f}: render {:.1f} ms | bounds {:.3f} exchange {:.3f} route "
+            "{:.3f} "
+            "composite {:.3f} display {:.3f} ms (rank 0) | slowest composite {:.3f}, latency "
+            "{:.3f} ms | {:.2f} MB moved, {}\n",
+            f + 1, frames, az, rmax, ms(st.bounds_ns), ms(st.exchange_ns), ms(st.route_ns),
+            ms(st.composite_ns), ms(st.display_ns), cmax, tmax, static_cast<double>(bytes) / 1e6,
+            tw::compositor::format_name(cfg.format));
       }
       if (shows) fmt::print("tw-demo: rank {} wrote {}\n", me, sink.last_path());
       std::fflush(stdout);
     }
     if (me == 0)
-      fmt::print("tw-demo: {} frames, medians: render {:.1f} ms, slowest composite {:.3f} ms, compositing latency {:.3f} ms\n",
-                 frames, median(renders), median(composites), median(totals));
+      fmt::print(
+          "tw-demo: {} frames, medians: render {:.1f} ms, slowest composite {:.3f} ms, compositing "
+          "latency {:.3f} ms\n",
+          frames, median(renders), median(composites), median(totals));
     boot.barrier();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tw-demo: %s\n", e.what());

@@ -8,11 +8,21 @@
 namespace tw::demo {
 namespace {
 
-Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-Vec3 operator-(Vec3 a, Vec3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-Vec3 operator*(double s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
-double dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-double get(const Vec3& a, int i) { return i == 0 ? a.x : (i == 1 ? a.y : a.z); }
+Vec3 operator+(Vec3 a, Vec3 b) {
+  return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+Vec3 operator-(Vec3 a, Vec3 b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+Vec3 operator*(double s, Vec3 a) {
+  return {s * a.x, s * a.y, s * a.z};
+}
+double dot(Vec3 a, Vec3 b) {
+  return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+double get(const Vec3& a, int i) {
+  return i == 0 ? a.x : (i == 1 ? a.y : a.z);
+}
 
 constexpr double kPi = 3.14159265358979323846;
 // Eye distance: every ray starts outside the volume's bounding sphere.
@@ -25,7 +35,8 @@ double field(double x, double y, double z) {
   const double r = std::sqrt(x * x + z * z);
   const double tube = (r - 0.6) * (r - 0.6) + y * y;
   f += 0.9 * std::exp(-tube / 0.012);
-  const Vec3 blobs[] = {{0.35, 0.35, 0.1}, {-0.4, -0.3, 0.3}, {0.1, -0.45, -0.45}, {-0.2, 0.5, -0.3}};
+  const Vec3 blobs[] = {
+      {0.35, 0.35, 0.1}, {-0.4, -0.3, 0.3}, {0.1, -0.45, -0.45}, {-0.2, 0.5, -0.3}};
   for (const Vec3& b : blobs) {
     const double d2 = (x - b.x) * (x - b.x) + (y - b.y) * (y - b.y) + (z - b.z) * (z - b.z);
     f += 0.7 * std::exp(-d2 / 0.02);
@@ -114,7 +125,8 @@ void brick_box(int rank, int ranks, Vec3& lo, Vec3& hi, std::array<int, 3>& cell
   const auto g = brick_grid(ranks);
   cell = {rank % g[0], (rank / g[0]) % g[1], rank / (g[0] * g[1])};
   lo = {-1 + 2.0 * cell[0] / g[0], -1 + 2.0 * cell[1] / g[1], -1 + 2.0 * cell[2] / g[2]};
-  hi = {-1 + 2.0 * (cell[0] + 1) / g[0], -1 + 2.0 * (cell[1] + 1) / g[1], -1 + 2.0 * (cell[2] + 1) / g[2]};
+  hi = {-1 + 2.0 * (cell[0] + 1) / g[0], -1 + 2.0 * (cell[1] + 1) / g[1],
+        -1 + 2.0 * (cell[2] + 1) / g[2]};
 }
 }  // namespace
 
@@ -191,7 +203,8 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
         t0 = std::max(t0, a), t1 = std::min(t1, e);
       }
       if (t1 <= t0) continue;
-      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(f.w) + static_cast<std::size_t>(x);
+      const std::size_t i =
+          static_cast<std::size_t>(y) * static_cast<std::size_t>(f.w) + static_cast<std::size_t>(x);
       // Samples at t = k * step: [t0, t1) owns every k with t0 <= k * step < t1.
       const double k0 = std::ceil(t0 / step);
       if (mode == Mode::volume) {
@@ -204,7 +217,8 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
           const double w = (1 - acc[3]) * a;
           acc[0] += w * cl[0], acc[1] += w * cl[1], acc[2] += w * cl[2], acc[3] += w;
         }
-        for (int k = 0; k < 4; ++k) rgba[4 * i + k] = static_cast<float>(acc[k]);
+        for (int k = 0; k < 4; ++k)
+          rgba[4 * i + k] = static_cast<float>(acc[k]);
       } else {
         // The first sample at or above the iso value is the surface; a ray
         // that enters a brick already inside hits at the brick's face, which
@@ -221,7 +235,8 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
             const double len = std::sqrt(dot(nrm, nrm));
             if (len > 0) nrm = (-1.0 / len) * nrm;
             const Vec3 light{0.4, 0.7, -0.6};
-            const double lambert = std::max(0.0, dot(nrm, (1 / std::sqrt(dot(light, light))) * light));
+            const double lambert =
+                std::max(0.0, dot(nrm, (1 / std::sqrt(dot(light, light))) * light));
             const double shade = 0.2 + 0.8 * std::abs(lambert);
             rgba[4 * i + 0] = static_cast<float>(shade * 0.95);
             rgba[4 * i + 1] = static_cast<float>(shade * 0.75);

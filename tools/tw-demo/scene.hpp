@@ -14,7 +14,7 @@ struct Vec3 {
 
 // Orthographic camera orbiting the volume [-1, 1]^3 about the vertical axis.
 struct Camera {
-  Vec3 dir, u, v;  // view direction (into the scene), screen right, screen up
+  Vec3 dir, u, v;    // view direction (into the scene), screen right, screen up
   double scale = 1;  // pixels per world unit
   int width = 0, height = 0;
   static Camera orbit(double azimuth_deg, double elevation_deg, int width, int height);
@@ -25,9 +25,9 @@ struct Camera {
 // A box of the volume rendered by one rank, with the voxels it samples
 // (one voxel of overlap on each side, so neighbours interpolate the same).
 struct Brick {
-  Vec3 lo, hi;                  // world extent
+  Vec3 lo, hi;                   // world extent
   std::array<int, 3> v0{}, n{};  // first voxel and voxel count (with overlap)
-  std::vector<float> density;   // n[0] * n[1] * n[2], x fastest
+  std::vector<float> density;    // n[0] * n[1] * n[2], x fastest
 };
 
 // Splits `ranks` into a grid of bricks as close to cubic as it can.

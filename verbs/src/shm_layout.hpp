@@ -112,8 +112,8 @@ inline void ring_init(RingHeader* h, std::uint32_t capacity) noexcept {
 // every receive stays with the owner, which consumes them in posting order.
 struct RecvEntry {
   std::uint64_t reserved;  // zero; the wr_id stays with the owner (see above)
-  std::uint64_t addr;    // owner's virtual address of the buffer (0: none)
-  std::uint64_t length;  // bytes
+  std::uint64_t addr;      // owner's virtual address of the buffer (0: none)
+  std::uint64_t length;    // bytes
 };
 static_assert(sizeof(RecvEntry) == 24);
 

@@ -40,7 +40,6 @@ bool is_transparent(PixelFormat f, const void* color, std::size_t n) noexcept;
 struct Run {
   std::uint32_t begin = 0, end = 0;
 };
-std::size_t active_runs(PixelFormat f, const void* row, std::size_t n,
-                        std::span<Run> out) noexcept;
+std::size_t active_runs(PixelFormat f, const void* row, std::size_t n, std::span<Run> out) noexcept;
 
 }  // namespace tw::compositor

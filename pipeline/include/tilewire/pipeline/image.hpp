@@ -16,11 +16,11 @@ namespace tw::pipeline {
 struct SourceImage {
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
   std::int32_t width = 0, height = 0;
-  std::size_t stride = 0;          // bytes between rows; 0: width * bytes per pixel
-  const void* color = nullptr;     // height rows of width pixels
-  const float* depth = nullptr;    // width * height, dense; Operator::depth only
-  std::int32_t x = 0, y = 0;       // VDS position of the upper-left corner
-  std::int32_t layer = 0;          // stacking height: larger is nearer the viewer
+  std::size_t stride = 0;        // bytes between rows; 0: width * bytes per pixel
+  const void* color = nullptr;   // height rows of width pixels
+  const float* depth = nullptr;  // width * height, dense; Operator::depth only
+  std::int32_t x = 0, y = 0;     // VDS position of the upper-left corner
+  std::int32_t layer = 0;        // stacking height: larger is nearer the viewer
 
   std::size_t row_bytes() const noexcept {
     return stride != 0 ? stride
@@ -32,7 +32,7 @@ struct SourceImage {
 // rows packed. Background is all-zero colour and +inf depth.
 struct Framebuffer {
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
-  Rect rect;            // the display's part of the VDS
+  Rect rect;                 // the display's part of the VDS
   std::int32_t display = 0;  // index in the layout's display list
   std::vector<std::byte> color;
   std::vector<float> depth;  // empty unless Operator::depth

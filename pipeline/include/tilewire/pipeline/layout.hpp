@@ -34,8 +34,8 @@ inline Rect intersect(const Rect& a, const Rect& b) noexcept {
 // and its stacking height (`layer`: larger is nearer the viewer).
 struct Source {
   std::int32_t rank = 0;
-  Rect rect;                // the image, or only its active bounding box
-  std::int32_t layer = 0;   // the "height" of (x, y, height)
+  Rect rect;               // the image, or only its active bounding box
+  std::int32_t layer = 0;  // the "height" of (x, y, height)
 };
 
 // One display: the rank that owns its framebuffer and the part of the VDS it

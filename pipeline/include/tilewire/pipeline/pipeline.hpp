@@ -42,8 +42,8 @@ struct PipelineConfig {
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
   std::int32_t vds_width = 0, vds_height = 0;
   std::int32_t tile_width = 256, tile_height = 256;
-  std::vector<Display> displays;  // empty: rank 0 shows the whole VDS
-  std::size_t packet_bytes = 0;   // 0: TW_PACKET_BYTES, else kDefaultPacketBytes
+  std::vector<Display> displays;     // empty: rank 0 shows the whole VDS
+  std::size_t packet_bytes = 0;      // 0: TW_PACKET_BYTES, else kDefaultPacketBytes
   std::uint32_t channel_slots = 32;  // per (upstream, downstream) pair; a power of two
   int barrier_fanout = barrier::kDefaultFanout;
   // Declare only the active bounding box of each image (sources drop out of
