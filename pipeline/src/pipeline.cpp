@@ -45,7 +45,7 @@ std::size_t packet_bytes_from_env() {
 }
 
 Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config)
-    : device_(device), boot_(boot), config_(std::move(config)) {
+    : boot_(boot), config_(std::move(config)) {
   if (config_.packet_bytes == 0) config_.packet_bytes = packet_bytes_from_env();
   if (config_.displays.empty())
     config_.displays.push_back(Display{0, Rect{0, 0, config_.vds_width, config_.vds_height}});

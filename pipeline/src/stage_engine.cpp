@@ -64,7 +64,7 @@ std::int32_t rows_per_packet(std::size_t packet_bytes, std::int32_t tile_w, std:
 
 StageEngine::StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::size_t packet_bytes,
                          std::uint32_t slots)
-    : device_(device), boot_(boot), packet_bytes_(packet_bytes) {
+    : boot_(boot), packet_bytes_(packet_bytes) {
   verbs::ChannelConfig cc;
   cc.slots = slots;
   cc.slot_bytes = static_cast<std::uint32_t>(std::bit_ceil(packet_bytes_ + kOverhead));

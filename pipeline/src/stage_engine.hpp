@@ -84,7 +84,6 @@ class StageEngine {
   void clear_unwritten(const FrameWork& w);
   int awaited_peer(const FrameWork& w) const;
 
-  verbs::Device& device_;
   verbs::Bootstrap& boot_;
   std::size_t packet_bytes_;
   int lost_ = -1;

@@ -78,7 +78,6 @@ class Pipeline {
   std::size_t packet_bytes() const noexcept { return config_.packet_bytes; }
 
  private:
-  verbs::Device& device_;
   verbs::Bootstrap& boot_;
   PipelineConfig config_;
   Layout layout_;
