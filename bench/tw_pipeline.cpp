@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
   std::string mode = "blend", op_name = "under";
   int width = 1280, height = 1024, frames = 50, warmup = 5, tile = 256;
   std::size_t packet = 0;
-  std::uint32_t slots = 32;
+  std::uint32_t slots = pipeline::PipelineConfig{}.channel_slots;
   std::vector<int> packets{1, 2, 4, 8, 16, 32, 64};
   bool json = false;
   app.add_option("--mode", mode, "blend or latency")
@@ -80,7 +80,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"under", "over"}))
       ->capture_default_str();
   app.add_option("--tile", tile, "tile size (square)")->capture_default_str();
-  app.add_option("--packet", packet, "packet payload bytes (default TW_PACKET_BYTES or 16384)");
+  app.add_option("--packet", packet, "packet payload bytes (default TW_PACKET_BYTES or 65536)");
   app.add_option("--slots", slots, "channel slots per rank pair (a power of two)")
       ->capture_default_str();
   app.add_option("-p,--packets", packets, "latency: packets per tile to measure")->delimiter(',');

@@ -32,10 +32,14 @@
 
 namespace tw::pipeline {
 
-// Pixel payload per packet: 16 KiB, the Sepia-2 compositor's per-stage unit
-// and the size at which bench/tw-pipeline measured dt ~ per-packet cost
-// rather than per-message overhead on shm. TW_PACKET_BYTES overrides.
-inline constexpr std::size_t kDefaultPacketBytes = 16384;
+// Pixel payload per packet: 64 KiB (64 rows of a 256-pixel RGBA8 tile). On
+// this project's 2-CPU host the N=2 ordered blend of 1280x1024 RGBA8 took a
+// median 571 us with 16 KiB packets, 465 with 32 KiB, 404 with 64 KiB, 381
+// with 128 KiB (bench/tw-pipeline --mode blend, TW_PACKET_BYTES): a packet
+// has a fixed cost of about a microsecond, while the pipeline fill a bigger
+// packet adds, (N - 1) * dt with dt = 4.6 us at 64 KiB, stays small next to
+// a frame. TW_PACKET_BYTES overrides.
+inline constexpr std::size_t kDefaultPacketBytes = 65536;
 
 struct PipelineConfig {
   compositor::Operator op = compositor::Operator::under;
@@ -44,7 +48,10 @@ struct PipelineConfig {
   std::int32_t tile_width = 256, tile_height = 256;
   std::vector<Display> displays;     // empty: rank 0 shows the whole VDS
   std::size_t packet_bytes = 0;      // 0: TW_PACKET_BYTES, else kDefaultPacketBytes
-  std::uint32_t channel_slots = 32;  // per (upstream, downstream) pair; a power of two
+  // Slots per (upstream, downstream) pair, a power of two: 16 slots of 64 KiB
+  // blended as fast as 32 (361-381 us vs 380-402 us, same benchmark) with half
+  // the ring memory.
+  std::uint32_t channel_slots = 16;
   int barrier_fanout = barrier::kDefaultFanout;
   // Declare only the active bounding box of each image (sources drop out of
   // tiles they have no pixels in). Off: declare the whole image.
