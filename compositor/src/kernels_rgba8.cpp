@@ -84,6 +84,15 @@ TW_AVX2 void over_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_
                        std::size_t n) {
   const __m256i ones = _mm256_set1_epi8(static_cast<char>(0xff));
   std::size_t i = 0;
+  // Two independent blocks per step: more loads in flight out of cache.
+  for (; i + 16 <= n; i += 16) {
+    const __m256i vs0 = load256(s + 4 * i), vs1 = load256(s + 4 * i + 32);
+    const __m256i vd0 = load256(d + 4 * i), vd1 = load256(d + 4 * i + 32);
+    const __m256i inv0 = _mm256_xor_si256(alpha_bcast256(vs0), ones);
+    const __m256i inv1 = _mm256_xor_si256(alpha_bcast256(vs1), ones);
+    store256(o + 4 * i, _mm256_adds_epu8(vs0, mul_un8_256(vd0, inv0)));
+    store256(o + 4 * i + 32, _mm256_adds_epu8(vs1, mul_un8_256(vd1, inv1)));
+  }
   for (; i + 8 <= n; i += 8) {
     const __m256i vs = load256(s + 4 * i);
     const __m256i vd = load256(d + 4 * i);
