@@ -210,6 +210,21 @@ TEST(CompositorRgba16, ExactProductsAndSimdEqualsScalar) {
       ASSERT_EQ(mul_un16(x, y),
                 static_cast<std::uint32_t>(std::floor(x * double(y) / 65535.0 + 0.5)))
           << x << " * " << y;
+  // The SIMD product on every multiplier for the same spread: over with a
+  // colourless source of alpha a leaves mul_un16(dst, 65535 - a) in the colour.
+  {
+    const std::uint32_t xs[] = {0U, 1U, 2U, 255U, 256U, 32767U, 32768U, 40000U, 65534U, 65535U};
+    std::vector<std::uint16_t> d(4 * 65536), s(4 * 65536, 0);
+    for (std::uint32_t x : xs) {
+      for (std::uint32_t a = 0; a <= 65535; ++a) {
+        for (int c = 0; c < 4; ++c) d[4 * a + static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(x);
+        s[4 * a + 3] = static_cast<std::uint16_t>(a);
+      }
+      over_rgba16(d.data(), s.data(), 65536);
+      for (std::uint32_t a = 0; a <= 65535; ++a)
+        ASSERT_EQ(d[4 * a], mul_un16(x, 65535U - a)) << x << " * " << (65535U - a);
+    }
+  }
   std::mt19937 rng(3);
   for (int op = 0; op < 2; ++op)
     for (std::size_t n = 0; n < 20; ++n)

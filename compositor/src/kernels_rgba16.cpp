@@ -1,7 +1,7 @@
 // AVX2 kernels for the wide formats: RGBA16 over/under (4 pixels per step),
-// bit-exact with the scalar loop: products in 32-bit lanes, mul_un16 =
-// (t + (t >> 16)) >> 16 with t = x * y + 32768, which 32 bits hold (see
-// kernels.hpp); and depth for RGBA16 and RGBA32F (8 pixels per step).
+// bit-exact with the scalar loop (mul_un16 in 16-bit lanes, derivation
+// below); RGBA32F over/under; depth for RGBA16 and RGBA32F (8 pixels per
+// step).
 #include <immintrin.h>
 
 #include <cstring>
@@ -31,19 +31,21 @@ TW_AVX2 inline __m256i alpha16(__m256i v) {
   return _mm256_shuffle_epi8(v, idx);
 }
 
-// mul_un16 on 8 channels widened to 32 bits.
-TW_AVX2 inline __m256i mul_un16_half(__m128i a, __m128i b) {
-  __m256i t = _mm256_mullo_epi32(_mm256_cvtepu16_epi32(a), _mm256_cvtepu16_epi32(b));
-  t = _mm256_add_epi32(t, _mm256_set1_epi32(32768));
-  return _mm256_srli_epi32(_mm256_add_epi32(t, _mm256_srli_epi32(t, 16)), 16);
-}
-
-// x * y / 65535 exactly rounded on 16 channels.
+// x * y / 65535 exactly rounded on 16 channels, in 16-bit lanes. With the
+// product P = H * 65536 + L (mulhi, mullo) and t = P + 32768:
+//   t = H1 * 65536 + L1, L1 = L + 32768 (mod 2^16), H1 = H + (L >> 15);
+//   (t + (t >> 16)) >> 16 = H1 + carry(L1 + H1).
+// H1 never overflows (P <= 0xFFFE0001), and the carry is "L1 + H1 wrapped
+// below L1", tested with an unsigned max.
 TW_AVX2 inline __m256i mul_un16_256(__m256i x, __m256i y) {
-  const __m256i lo = mul_un16_half(_mm256_castsi256_si128(x), _mm256_castsi256_si128(y));
-  const __m256i hi = mul_un16_half(_mm256_extracti128_si256(x, 1), _mm256_extracti128_si256(y, 1));
-  // packus works per 128-bit lane: restore the channel order afterwards.
-  return _mm256_permute4x64_epi64(_mm256_packus_epi32(lo, hi), 0xD8);
+  const __m256i h = _mm256_mulhi_epu16(x, y);
+  const __m256i l = _mm256_mullo_epi16(x, y);
+  const __m256i l1 = _mm256_add_epi16(l, _mm256_set1_epi16(static_cast<short>(0x8000)));
+  const __m256i h1 = _mm256_add_epi16(h, _mm256_srli_epi16(l, 15));
+  const __m256i sum = _mm256_add_epi16(l1, h1);
+  // all ones where sum < l1 (unsigned): max(sum, l1) != sum
+  const __m256i no_carry = _mm256_cmpeq_epi16(_mm256_max_epu16(sum, l1), sum);
+  return _mm256_sub_epi16(h1, _mm256_xor_si256(no_carry, _mm256_set1_epi16(-1)));
 }
 
 TW_AVX2 void over_avx2(std::uint16_t* d, const std::uint16_t* s, std::size_t n) {
