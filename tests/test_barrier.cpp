@@ -83,6 +83,44 @@ TEST_P(TreeBarrierN, ExchangeTenThousandEpochsWithRandomDelays) {
 }
 INSTANTIATE_TEST_SUITE_P(Ranks, TreeBarrierN, ::testing::Values(1, 2, 3, 4, 5, 7, 8, 12, 16));
 
+// Cut-through down phase: the table travels in 2-record segments (forced by
+// TW_BARRIER_SEGMENT_BYTES), each forwarded as it arrives; every table is
+// still complete and correct every epoch, and no rank leaves early.
+TEST(TreeBarrier, SegmentedTableForwardedAsItArrives) {
+  for (int n : {2, 5, 16}) {
+    const long epochs = tw::testing::scaled(2000);
+    Board* board = make_board();
+    auto body = [&](const verbs::BootstrapConfig& c) {
+      ::setenv("TW_BARRIER_SEGMENT_BYTES", "64", 1);  // this forked rank only
+      tw::testing::RankContext ctx(c, 64);
+      TreeBarrier tb(*ctx.device, ctx.boot, sizeof(RoutingRecord), 2);
+      std::mt19937 rng(static_cast<unsigned>(c.rank) + 17U);
+      long early = 0, wrong = 0;
+      for (long e = 0; e < epochs; ++e) {
+        if (rng() % 4 == 0) delay(rng);
+        board->arrived[c.rank].store(static_cast<std::uint64_t>(e + 1), std::memory_order_release);
+        const RoutingRecord mine = record_of(c.rank, static_cast<std::uint64_t>(e));
+        const auto table = tb.exchange(std::as_bytes(std::span(&mine, 1)),
+                                       Deadline::after(std::chrono::seconds(60)));
+        for (int r = 0; r < n; ++r) {
+          if (board->arrived[r].load(std::memory_order_acquire) < static_cast<std::uint64_t>(e + 1))
+            ++early;
+          RoutingRecord got;
+          std::memcpy(&got, table.data() + static_cast<std::size_t>(r) * sizeof(RoutingRecord),
+                      sizeof(got));
+          const RoutingRecord want = record_of(r, static_cast<std::uint64_t>(e));
+          if (std::memcmp(&got, &want, sizeof(got)) != 0) ++wrong;
+        }
+      }
+      EXPECT_EQ(early, 0) << "left a barrier before every rank had arrived (n=" << n << ")";
+      EXPECT_EQ(wrong, 0) << "wrong records in a segmented table (n=" << n << ")";
+      ctx.boot.barrier();
+    };
+    tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
+    munmap(board, sizeof(Board));
+  }
+}
+
 TEST(TreeShape, AnyNAndKLargerThanN) {
   for (int n : {1, 2, 3, 7, 16, 100, 4097}) {
     for (int k : {1, 2, 3, 4, 8, 200}) {

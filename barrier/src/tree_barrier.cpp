@@ -2,6 +2,7 @@
 #include "tilewire/barrier/tree_barrier.hpp"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 
@@ -33,14 +34,35 @@ verbs::Blob remote_bytes(const verbs::MemoryRegion& mr) {
   return verbs::Blob(b.begin(), b.end());
 }
 
-void post_receives(verbs::Mesh& mesh) {
+void post_receives(verbs::Mesh& mesh, int per_peer = kRecvsPerPeer) {
   for (int p : mesh.peers()) {
-    for (int i = 0; i < kRecvsPerPeer; ++i) {
+    for (int i = 0; i < per_peer; ++i) {
       if (mesh.to(p).post_recv(0, nullptr, 0, 0) != Status::ok) {
         throw Error("barrier: cannot post receives for rank " + std::to_string(p));
       }
     }
   }
+}
+
+// Down-phase segment: 8 KiB. A node forwards each segment of the table as it
+// arrives (cut-through) instead of the whole table once it has it all;
+// bench/tw-barrier-model puts the exchange at 4096 ranks on a 1.5 us, 12 GB/s
+// hop at 276 us store-and-forward and 97 us with 8 KiB segments. Tables up
+// to 8 KiB (256 routing records) travel in one write as before.
+// TW_BARRIER_SEGMENT_BYTES overrides (the tests force small segments).
+constexpr std::size_t kDefaultSegmentBytes = 8192;
+
+std::size_t segment_bytes_from_env(std::size_t record_bytes) {
+  std::size_t seg = kDefaultSegmentBytes;
+  if (const char* v = std::getenv("TW_BARRIER_SEGMENT_BYTES"); v != nullptr && *v != '\0') {
+    char* end = nullptr;
+    const unsigned long long n = std::strtoull(v, &end, 10);
+    if (end == v || *end != '\0' || n == 0)
+      throw Error("TW_BARRIER_SEGMENT_BYTES=" + std::string(v) + ": expected a positive byte count");
+    seg = static_cast<std::size_t>(n);
+  }
+  // Whole records per segment, at least one.
+  return record_bytes == 0 ? seg : std::max(record_bytes, seg / record_bytes * record_bytes);
 }
 
 }  // namespace
@@ -115,11 +137,21 @@ TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::siz
   }
   const std::size_t table =
       std::max<std::size_t>(record_bytes_ * static_cast<std::size_t>(boot.size()), 1);
+  segment_bytes_ = segment_bytes_from_env(record_bytes_);
+  const std::size_t table_bytes = record_bytes_ * static_cast<std::size_t>(boot.size());
+  segments_ = table_bytes == 0
+                  ? 1
+                  : static_cast<int>((table_bytes + segment_bytes_ - 1) / segment_bytes_);
+  // A parent sends `segments_` messages per epoch down each link.
+  const int recvs = kRecvsPerPeer + segments_;
+  const auto sends = static_cast<std::uint32_t>(
+      std::max<std::size_t>(64, static_cast<std::size_t>(segments_) * node_.children.size() + 16));
   cq_ = device.create_completion_queue(
-      static_cast<int>((node_.children.size() + 1) * kRecvsPerPeer * 2 + 64));
-  mesh_ = std::make_unique<verbs::Mesh>(device, *cq_, boot, tree_peers(node_),
-                                        verbs::EndpointOptions{64, kRecvsPerPeer * 2});
-  post_receives(*mesh_);
+      static_cast<int>((node_.children.size() + 1) * static_cast<std::size_t>(recvs) * 2 + 64));
+  mesh_ = std::make_unique<verbs::Mesh>(
+      device, *cq_, boot, tree_peers(node_),
+      verbs::EndpointOptions{sends, static_cast<std::uint32_t>(recvs * 2)});
+  post_receives(*mesh_, recvs);
   for (int p = 0; p < 2; ++p) {
     table_[p] = device.allocate(table);
     const auto all = boot.allgather(remote_bytes(*table_[p]));
@@ -195,7 +227,7 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
 
   // Two ranks: the root sends its record down before waiting, so both
   // directions cross at once and the exchange takes one hop, not two.
-  const bool pair = boot_.size() == 2 && node_.parent < 0;
+  const bool pair = boot_.size() == 2 && node_.parent < 0 && segments_ == 1;
   if (pair) {
     const int c = node_.children.front();
     const Status st = mesh_->to(c).write_with_imm(
@@ -221,17 +253,31 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
                                           peer_table_[par][static_cast<std::size_t>(node_.parent)],
                                           off, kUp | e24, false);
     if (st != Status::ok) abort(node_.parent, std::string(verbs::status_name(st)));
-    while (arrivals_->down[par] == 0)
-      progress(node_.parent, down_deadline);
-    arrivals_->down[par] = 0;
   }
-  // Down: the full table to every child.
-  if (pair) return;
+  // Down: the table to every child, segment by segment; a non-root forwards
+  // each segment as it arrives (RC delivers a link's segments in order, so
+  // the k-th arrival is segment k).
   const std::size_t all = static_cast<std::size_t>(boot_.size()) * rec;
-  for (int c : node_.children) {
-    const Status st = mesh_->to(c).write_with_imm(
-        0, buf, 0, all, peer_table_[par][static_cast<std::size_t>(c)], 0, kDown | e24, false);
-    if (st != Status::ok) abort(c, std::string(verbs::status_name(st)));
+  const auto send_segment = [&](int j) {
+    const std::size_t off = static_cast<std::size_t>(j) * segment_bytes_;
+    const std::size_t len = all == 0 ? 0 : std::min(segment_bytes_, all - off);
+    for (int c : node_.children) {
+      const Status st =
+          mesh_->to(c).write_with_imm(0, buf, off, len, peer_table_[par][static_cast<std::size_t>(c)],
+                                      off, kDown | e24, false);
+      if (st != Status::ok) abort(c, std::string(verbs::status_name(st)));
+    }
+  };
+  if (node_.parent >= 0) {
+    int forwarded = 0;
+    while (forwarded < segments_) {
+      while (arrivals_->down[par] <= forwarded)
+        progress(node_.parent, down_deadline);
+      while (forwarded < arrivals_->down[par]) send_segment(forwarded++);
+    }
+    arrivals_->down[par] = 0;
+  } else if (!pair) {
+    for (int j = 0; j < segments_; ++j) send_segment(j);
   }
 }
 

@@ -9,7 +9,13 @@
 
 namespace tw::compositor {
 
+// Under ThreadSanitizer the clones' ifunc resolvers would run instrumented
+// before the runtime is up (a crash at load): one plain version there.
+#if defined(__SANITIZE_THREAD__)
+#define TW_CLONES
+#else
 #define TW_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
 
 // RGBA16 over/under: these loops are the portable fallback and the tail of
 // the AVX2 kernels in kernels_rgba16.cpp (the compiler's vectorisation of

@@ -73,6 +73,8 @@ class TreeBarrier {
   std::unique_ptr<verbs::MemoryRegion> table_[2];   // by epoch parity: N records each
   std::vector<verbs::RemoteBuffer> peer_table_[2];  // by rank
   std::uint64_t epoch_ = 0;
+  std::size_t segment_bytes_ = 0;  // down-phase cut-through segment
+  int segments_ = 1;               // segments per table
   std::unique_ptr<Arrivals> arrivals_;
 };
 
