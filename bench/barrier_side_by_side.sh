@@ -23,12 +23,18 @@ for n in ${ns[@]}; do
   [ "$n" -gt "$(nproc)" ] && env=(OMPI_MCA_mpi_yield_when_idle=1)
   declare -a tb=() te=() mb=() ma=()
   for r in $(seq 1 "$rounds"); do
-    out=$("$b/tools/tw-run" -n "$n" "$b/bench/tw-barrier" -n "$iters" --warmup 500 -k 4 2>/dev/null)
-    tb+=("$(col tree 4 <<< "$out")"); te+=("$(col tree+exchange 4 <<< "$out")")
-    out=$(env "${env[@]}" mpirun --allow-run-as-root --oversubscribe -np "$n" "$b/bench/mpi_barrier" -n "$iters" --warmup 500 2>/dev/null)
-    mb+=("$(col MPI_Barrier "" <<< "$out")"); ma+=("$(col MPI_Allgather "" <<< "$out")")
+    # A failed launch is reported and the round skipped, not the whole run.
+    if ! tw=$("$b/tools/tw-run" -n "$n" "$b/bench/tw-barrier" -n "$iters" --warmup 500 -k 4 2>&1) ||
+       ! mp=$(env "${env[@]}" mpirun --allow-run-as-root --oversubscribe -np "$n" "$b/bench/mpi_barrier" -n "$iters" --warmup 500 2>&1); then
+      echo "N=$n round $r: a launch failed, round skipped:" >&2
+      printf '%s\n%s\n' "${tw:-}" "${mp:-}" | tail -5 >&2
+      continue
+    fi
+    tb+=("$(col tree 4 <<< "$tw")"); te+=("$(col tree+exchange 4 <<< "$tw")")
+    mb+=("$(col MPI_Barrier "" <<< "$mp")"); ma+=("$(col MPI_Allgather "" <<< "$mp")")
     echo "N=$n round $r: tree ${tb[-1]} us, MPI_Barrier ${mb[-1]} us | exchange ${te[-1]} us, MPI_Allgather ${ma[-1]} us"
   done
+  [ ${#tb[@]} -gt 0 ] || { echo "N=$n: no round succeeded" >&2; continue; }
   T=$(median "${tb[@]}") E=$(median "${te[@]}") M=$(median "${mb[@]}") A=$(median "${ma[@]}")
   printf 'N=%s medians of %s interleaved launches: tree %s / MPI_Barrier %s us = %.2f | exchange %s / MPI_Allgather %s us = %.2f\n' \
     "$n" "$rounds" "$T" "$M" "$(awk -v a="$T" -v b="$M" 'BEGIN{print a/b}')" "$E" "$A" "$(awk -v a="$E" -v b="$A" 'BEGIN{print a/b}')"
