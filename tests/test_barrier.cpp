@@ -9,6 +9,7 @@
 #include <csignal>
 #include <cstring>
 #include <random>
+#include <string>
 
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
@@ -47,6 +48,36 @@ void delay(std::mt19937& rng) {
   }
 }
 
+// `epochs` exchanges of every rank's record on a TreeBarrier of fan-out k,
+// with random per-rank delays; counts the ranks seen leaving early (per the
+// shared board) and the wrong records, and expects both to be zero.
+void exchange_epochs(const verbs::BootstrapConfig& c, int n, int k, long epochs, Board* board,
+                     unsigned seed, const std::string& what) {
+  tw::testing::RankContext ctx(c, 64);
+  TreeBarrier tb(*ctx.device, ctx.boot, sizeof(RoutingRecord), k);
+  std::mt19937 rng(seed);
+  long early = 0, wrong = 0;
+  for (long e = 0; e < epochs; ++e) {
+    if (rng() % 4 == 0) delay(rng);
+    board->arrived[c.rank].store(static_cast<std::uint64_t>(e + 1), std::memory_order_release);
+    const RoutingRecord mine = record_of(c.rank, static_cast<std::uint64_t>(e));
+    const auto table =
+        tb.exchange(std::as_bytes(std::span(&mine, 1)), Deadline::after(std::chrono::seconds(60)));
+    for (int r = 0; r < n; ++r) {
+      if (board->arrived[r].load(std::memory_order_acquire) < static_cast<std::uint64_t>(e + 1))
+        ++early;
+      RoutingRecord got;
+      std::memcpy(&got, table.data() + static_cast<std::size_t>(r) * sizeof(RoutingRecord),
+                  sizeof(got));
+      const RoutingRecord want = record_of(r, static_cast<std::uint64_t>(e));
+      if (std::memcmp(&got, &want, sizeof(got)) != 0) ++wrong;
+    }
+  }
+  EXPECT_EQ(early, 0) << "left a barrier before every rank had arrived" << what;
+  EXPECT_EQ(wrong, 0) << "wrong records in the exchanged table" << what;
+  ctx.boot.barrier();
+}
+
 class TreeBarrierN : public ::testing::TestWithParam<int> {};
 
 TEST_P(TreeBarrierN, ExchangeTenThousandEpochsWithRandomDelays) {
@@ -54,29 +85,7 @@ TEST_P(TreeBarrierN, ExchangeTenThousandEpochsWithRandomDelays) {
   const long epochs = tw::testing::scaled(n <= 8 ? 10000 : 3000);
   Board* board = make_board();
   auto body = [&](const verbs::BootstrapConfig& c) {
-    tw::testing::RankContext ctx(c, 64);
-    TreeBarrier tb(*ctx.device, ctx.boot, sizeof(RoutingRecord), 3);
-    std::mt19937 rng(static_cast<unsigned>(c.rank) * 7919U + 1);
-    long early = 0, wrong = 0;
-    for (long e = 0; e < epochs; ++e) {
-      if (rng() % 4 == 0) delay(rng);
-      board->arrived[c.rank].store(static_cast<std::uint64_t>(e + 1), std::memory_order_release);
-      const RoutingRecord mine = record_of(c.rank, static_cast<std::uint64_t>(e));
-      const auto table = tb.exchange(std::as_bytes(std::span(&mine, 1)),
-                                     Deadline::after(std::chrono::seconds(60)));
-      for (int r = 0; r < n; ++r) {
-        if (board->arrived[r].load(std::memory_order_acquire) < static_cast<std::uint64_t>(e + 1))
-          ++early;
-        RoutingRecord got;
-        std::memcpy(&got, table.data() + static_cast<std::size_t>(r) * sizeof(RoutingRecord),
-                    sizeof(got));
-        const RoutingRecord want = record_of(r, static_cast<std::uint64_t>(e));
-        if (std::memcmp(&got, &want, sizeof(got)) != 0) ++wrong;
-      }
-    }
-    EXPECT_EQ(early, 0) << "left a barrier before every rank had arrived";
-    EXPECT_EQ(wrong, 0) << "wrong records in the exchanged table";
-    ctx.boot.barrier();
+    exchange_epochs(c, n, 3, epochs, board, static_cast<unsigned>(c.rank) * 7919U + 1, "");
   };
   tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
   munmap(board, sizeof(Board));
@@ -92,29 +101,8 @@ TEST(TreeBarrier, SegmentedTableForwardedAsItArrives) {
     Board* board = make_board();
     auto body = [&](const verbs::BootstrapConfig& c) {
       ::setenv("TW_BARRIER_SEGMENT_BYTES", "64", 1);  // this forked rank only
-      tw::testing::RankContext ctx(c, 64);
-      TreeBarrier tb(*ctx.device, ctx.boot, sizeof(RoutingRecord), 2);
-      std::mt19937 rng(static_cast<unsigned>(c.rank) + 17U);
-      long early = 0, wrong = 0;
-      for (long e = 0; e < epochs; ++e) {
-        if (rng() % 4 == 0) delay(rng);
-        board->arrived[c.rank].store(static_cast<std::uint64_t>(e + 1), std::memory_order_release);
-        const RoutingRecord mine = record_of(c.rank, static_cast<std::uint64_t>(e));
-        const auto table = tb.exchange(std::as_bytes(std::span(&mine, 1)),
-                                       Deadline::after(std::chrono::seconds(60)));
-        for (int r = 0; r < n; ++r) {
-          if (board->arrived[r].load(std::memory_order_acquire) < static_cast<std::uint64_t>(e + 1))
-            ++early;
-          RoutingRecord got;
-          std::memcpy(&got, table.data() + static_cast<std::size_t>(r) * sizeof(RoutingRecord),
-                      sizeof(got));
-          const RoutingRecord want = record_of(r, static_cast<std::uint64_t>(e));
-          if (std::memcmp(&got, &want, sizeof(got)) != 0) ++wrong;
-        }
-      }
-      EXPECT_EQ(early, 0) << "left a barrier before every rank had arrived (n=" << n << ")";
-      EXPECT_EQ(wrong, 0) << "wrong records in a segmented table (n=" << n << ")";
-      ctx.boot.barrier();
+      exchange_epochs(c, n, 2, epochs, board, static_cast<unsigned>(c.rank) + 17U,
+                      " (segmented, n=" + std::to_string(n) + ")");
     };
     tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
     munmap(board, sizeof(Board));

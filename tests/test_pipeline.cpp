@@ -14,6 +14,7 @@
 
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
+#include "route_agreement.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 #include "tilewire/pipeline/router.hpp"
@@ -160,33 +161,7 @@ TEST(Router, EachRanksShareAgreesWithTheWholeTable) {
       LocalRoutes mine;
       for (int r = 0; r < ranks; ++r) {
         route_for(l, o, r, mine);
-        std::size_t k = 0;
-        for (std::int32_t t = 0; t < all.tiles; ++t) {
-          const auto st = all.stages(t);
-          for (std::size_t i = 0; i < st.size(); ++i) {
-            if (st[i] != r) continue;
-            ASSERT_LT(k, mine.stages.size());
-            const StageRoute& s = mine.stages[k++];
-            EXPECT_EQ(s.tile, t);
-            EXPECT_EQ(s.position, static_cast<std::int32_t>(i));
-            EXPECT_EQ(s.upstream, i == 0 ? -1 : st[i - 1]);
-            EXPECT_EQ(s.downstream, i + 1 == st.size() ? -1 : st[i + 1]);
-          }
-        }
-        EXPECT_EQ(k, mine.stages.size()) << "rank " << r << " runs stages the table does not list";
-        std::size_t shown = 0;
-        for (std::size_t d = 0; d < l.displays.size(); ++d) {
-          if (l.displays[d].rank != r) continue;
-          for (std::int32_t t = 0; t < all.tiles; ++t) {
-            const auto ds = all.displays(t);
-            if (std::find(ds.begin(), ds.end(), r) == ds.end() || all.stages(t).empty()) continue;
-            ASSERT_LT(shown, mine.display_tiles.size());
-            EXPECT_EQ(mine.display_tiles[shown].tile, t);
-            EXPECT_EQ(mine.display_tiles[shown].tail, all.stages(t).back());
-            ++shown;
-          }
-        }
-        EXPECT_EQ(shown, mine.display_tiles.size());
+        EXPECT_EQ(tw::testing::share_disagreement(l, all, r, mine), "") << "rank " << r;
       }
     }
   }

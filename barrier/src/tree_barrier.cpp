@@ -2,9 +2,10 @@
 #include "tilewire/barrier/tree_barrier.hpp"
 
 #include <algorithm>
-#include <cstdlib>
 #include <cstring>
 #include <string>
+
+#include "tilewire/verbs/env.hpp"
 
 namespace tw::barrier {
 namespace {
@@ -53,14 +54,8 @@ void post_receives(verbs::Mesh& mesh, int per_peer = kRecvsPerPeer) {
 constexpr std::size_t kDefaultSegmentBytes = 8192;
 
 std::size_t segment_bytes_from_env(std::size_t record_bytes) {
-  std::size_t seg = kDefaultSegmentBytes;
-  if (const char* v = std::getenv("TW_BARRIER_SEGMENT_BYTES"); v != nullptr && *v != '\0') {
-    char* end = nullptr;
-    const unsigned long long n = std::strtoull(v, &end, 10);
-    if (end == v || *end != '\0' || n == 0)
-      throw Error("TW_BARRIER_SEGMENT_BYTES=" + std::string(v) + ": expected a positive byte count");
-    seg = static_cast<std::size_t>(n);
-  }
+  const auto seg = static_cast<std::size_t>(verbs::env_count(
+      "TW_BARRIER_SEGMENT_BYTES", kDefaultSegmentBytes, 1, std::uint64_t{1} << 30));
   // Whole records per segment, at least one.
   return record_bytes == 0 ? seg : std::max(record_bytes, seg / record_bytes * record_bytes);
 }
@@ -139,9 +134,8 @@ TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::siz
       std::max<std::size_t>(record_bytes_ * static_cast<std::size_t>(boot.size()), 1);
   segment_bytes_ = segment_bytes_from_env(record_bytes_);
   const std::size_t table_bytes = record_bytes_ * static_cast<std::size_t>(boot.size());
-  segments_ = table_bytes == 0
-                  ? 1
-                  : static_cast<int>((table_bytes + segment_bytes_ - 1) / segment_bytes_);
+  segments_ =
+      table_bytes == 0 ? 1 : static_cast<int>((table_bytes + segment_bytes_ - 1) / segment_bytes_);
   // A parent sends `segments_` messages per epoch down each link.
   const int recvs = kRecvsPerPeer + segments_;
   const auto sends = static_cast<std::uint32_t>(
@@ -262,9 +256,8 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
     const std::size_t off = static_cast<std::size_t>(j) * segment_bytes_;
     const std::size_t len = all == 0 ? 0 : std::min(segment_bytes_, all - off);
     for (int c : node_.children) {
-      const Status st =
-          mesh_->to(c).write_with_imm(0, buf, off, len, peer_table_[par][static_cast<std::size_t>(c)],
-                                      off, kDown | e24, false);
+      const Status st = mesh_->to(c).write_with_imm(
+          0, buf, off, len, peer_table_[par][static_cast<std::size_t>(c)], off, kDown | e24, false);
       if (st != Status::ok) abort(c, std::string(verbs::status_name(st)));
     }
   };
@@ -273,11 +266,13 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
     while (forwarded < segments_) {
       while (arrivals_->down[par] <= forwarded)
         progress(node_.parent, down_deadline);
-      while (forwarded < arrivals_->down[par]) send_segment(forwarded++);
+      while (forwarded < arrivals_->down[par])
+        send_segment(forwarded++);
     }
     arrivals_->down[par] = 0;
   } else if (!pair) {
-    for (int j = 0; j < segments_; ++j) send_segment(j);
+    for (int j = 0; j < segments_; ++j)
+      send_segment(j);
   }
 }
 

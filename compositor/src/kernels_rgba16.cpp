@@ -6,19 +6,10 @@
 
 #include <cstring>
 
+#include "kernels_generic.hpp"
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::compositor {
-
-// The portable loops (kernels_wide.cpp).
-void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
-void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
-void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
-                          std::size_t n) noexcept;
-void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
-                           std::size_t n) noexcept;
-void over_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
-void under_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
 
 namespace {
 
@@ -149,12 +140,10 @@ TW_AVX2 void under32f_avx2(float* d, const float* s, std::size_t n) {
   under_rgba32f_generic(d + 4 * i, s + 4 * i, n - i);
 }
 
+// best_kernel_level() is above scalar only on CPUs with AVX2 (and honours
+// TW_KERNEL_LEVEL=scalar).
 bool has_avx2() {
-  static const bool yes = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0 && best_kernel_level() != KernelLevel::scalar;
-  }();
-  return yes;
+  return best_kernel_level() != KernelLevel::scalar;
 }
 
 }  // namespace

@@ -9,12 +9,10 @@
 #include <cstring>
 #include <string_view>
 
+#include "kernels_generic.hpp"
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::compositor {
-
-void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
-                         std::size_t n) noexcept;
 
 namespace {
 

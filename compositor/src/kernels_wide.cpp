@@ -5,6 +5,7 @@
 // the same bits.
 #include <cmath>
 
+#include "kernels_generic.hpp"
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::compositor {
@@ -17,20 +18,9 @@ namespace tw::compositor {
 #define TW_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #endif
 
-// RGBA16 over/under: these loops are the portable fallback and the tail of
-// the AVX2 kernels in kernels_rgba16.cpp (the compiler's vectorisation of
-// them ran at ~0.4 Gpx/s).
-void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
-void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
-// The portable depth_rgba8 (the AVX2 one is in kernels_rgba8.cpp).
-void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
-                         std::size_t n) noexcept;
-void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
-                          std::size_t n) noexcept;
-void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
-                           std::size_t n) noexcept;
-void over_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
-void under_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
+// RGBA16 and RGBA32F over/under and all depth loops here are the *_generic
+// fallbacks of the AVX2 kernels (kernels_generic.hpp); the compiler's own
+// vectorisation of them ran at ~0.2-0.4 Gpx/s.
 
 TW_CLONES void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s,
                                    std::size_t n) noexcept {

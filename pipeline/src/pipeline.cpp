@@ -1,13 +1,13 @@
 // Pipeline: one frame = bounds, exchange, route, stage engine, display barrier.
 #include "tilewire/pipeline/pipeline.hpp"
 
-#include <cstdlib>
 #include <cstring>
 #include <string>
 
 #include "stage_engine.hpp"
 #include "tilewire/barrier/routing_record.hpp"
 #include "tilewire/compositor/sparse.hpp"
+#include "tilewire/verbs/env.hpp"
 
 namespace tw::pipeline {
 
@@ -34,14 +34,8 @@ Operator op_of(std::uint16_t flags) {
 }  // namespace
 
 std::size_t packet_bytes_from_env() {
-  if (const char* v = std::getenv("TW_PACKET_BYTES"); v != nullptr && *v != '\0') {
-    char* end = nullptr;
-    const unsigned long long n = std::strtoull(v, &end, 10);
-    if (end == v || *end != '\0' || n < 64 || n > (64ULL << 20))
-      throw Error("TW_PACKET_BYTES=" + std::string(v) + ": expected a byte count in 64..67108864");
-    return static_cast<std::size_t>(n);
-  }
-  return kDefaultPacketBytes;
+  return static_cast<std::size_t>(
+      verbs::env_count("TW_PACKET_BYTES", kDefaultPacketBytes, 64, std::uint64_t{64} << 20));
 }
 
 Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config)

@@ -80,9 +80,10 @@ struct Candidate {
 };
 
 // Tile counts over `area` from rectangle increments (a 2-D difference array):
-// O(candidates + tiles), however large the rectangles.
-void coverage(const std::vector<Candidate>& cands, const Layout::TileSpan& area,
-              std::vector<std::int32_t>& count) {
+// O(candidates + tiles), however large the rectangles. count[y * (w + 1) + x]
+// is tile (x, y)'s; returns how many tiles have at least one candidate.
+std::size_t coverage(const std::vector<Candidate>& cands, const Layout::TileSpan& area,
+                     std::vector<std::int32_t>& count) {
   const std::int32_t w = area.tx1 - area.tx0, h = area.ty1 - area.ty0;
   count.assign(static_cast<std::size_t>((w + 1) * (h + 1)), 0);
   const auto at = [&](std::int32_t x, std::int32_t y) -> std::int32_t& {
@@ -101,6 +102,11 @@ void coverage(const std::vector<Candidate>& cands, const Layout::TileSpan& area,
       if (y > 0) v += count[static_cast<std::size_t>((y - 1) * (w + 1) + x)];
       if (x > 0 && y > 0) v -= count[static_cast<std::size_t>((y - 1) * (w + 1) + x - 1)];
     }
+  std::size_t covered = 0;
+  for (std::int32_t y = 0; y < h; ++y)
+    for (std::int32_t x = 0; x < w; ++x)
+      covered += count[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
+  return covered;
 }
 
 // For every tile of `area`, the rank of the covering candidate with the
@@ -208,17 +214,9 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
       const std::uint64_t k = order_key(s, order);
       (k < my_key ? before : after).push_back(Candidate{k, s.rank, o});
     }
-    coverage(before, mine, count_before);
-    coverage(after, mine, count_after);
+    extreme_cover(before, mine, true, coverage(before, mine, count_before), up);
+    extreme_cover(after, mine, false, coverage(after, mine, count_after), down);
     const std::int32_t w = mine.tx1 - mine.tx0, h = mine.ty1 - mine.ty0;
-    std::size_t covered_before = 0, covered_after = 0;
-    for (std::int32_t y = 0; y < h; ++y)
-      for (std::int32_t x = 0; x < w; ++x) {
-        covered_before += count_before[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
-        covered_after += count_after[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
-      }
-    extreme_cover(before, mine, true, covered_before, up);
-    extreme_cover(after, mine, false, covered_after, down);
     for (std::int32_t y = 0; y < h; ++y)
       for (std::int32_t x = 0; x < w; ++x) {
         const auto i = static_cast<std::size_t>(y * w + x);
@@ -239,13 +237,8 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
       const Layout::TileSpan o = overlap(layout.tiles_of(s.rect), shown);
       if (!o.empty()) after.push_back(Candidate{order_key(s, order), s.rank, o});
     }
-    coverage(after, shown, count_after);
+    extreme_cover(after, shown, true, coverage(after, shown, count_after), down);
     const std::int32_t w = shown.tx1 - shown.tx0, h = shown.ty1 - shown.ty0;
-    std::size_t covered = 0;
-    for (std::int32_t y = 0; y < h; ++y)
-      for (std::int32_t x = 0; x < w; ++x)
-        covered += count_after[static_cast<std::size_t>(y * (w + 1) + x)] > 0;
-    extreme_cover(after, shown, true, covered, down);
     for (std::int32_t y = 0; y < h; ++y)
       for (std::int32_t x = 0; x < w; ++x)
         if (const std::int32_t tail = down[static_cast<std::size_t>(y * w + x)]; tail >= 0)

@@ -251,10 +251,8 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
 
 }  // namespace
 
-// Sends packet `packet` of stage `s` from its tile buffer (or as an empty
-// header) when `dest` has credit; false when it must wait.
-bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest,
-                              const std::byte* from, FrameStats& stats) {
+bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
+                              const std::byte* src, FrameStats& stats) {
   Link& l = *links_[static_cast<std::size_t>(dest)];
   if (!l.tx.has_credit()) return false;
   const std::int32_t row0 = packet * s.rows_per_packet;
@@ -264,15 +262,17 @@ bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest
   h.tile = static_cast<std::uint32_t>(s.route.tile);
   h.row0 = static_cast<std::uint16_t>(row0);
   h.rows = static_cast<std::uint16_t>(rows);
-  h.flags = static_cast<std::uint16_t>((from == nullptr ? kPacketEmpty : 0) |
+  h.flags = static_cast<std::uint16_t>((how == Payload::empty ? kPacketEmpty : 0) |
                                        (s.route.downstream < 0 ? kPacketToDisplay : 0));
   const std::size_t bytes =
-      from == nullptr
+      how == Payload::empty
           ? 0
           : static_cast<std::size_t>(rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
   std::byte* slot = l.tx.staging().data();
   std::memcpy(slot, &h, sizeof(h));
-  if (bytes != 0) std::memcpy(slot + sizeof(h), from, bytes);
+  if (how == Payload::copy) std::memcpy(slot + sizeof(h), src, bytes);
+  if (how == Payload::composite)  // straight into the slot: no tile-buffer copy
+    produce(w, s, packet, src, packet_output(w, s, packet, slot + sizeof(h)));
   if (const Status st = l.tx.commit(h.tile, sizeof(h) + bytes); st != Status::ok)
     fail(w,
          std::string("sending a packet of tile ") + std::to_string(h.tile) + ": " +
@@ -280,7 +280,7 @@ bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest
          dest);
   ++stats.packets_sent;
   stats.bytes_sent += sizeof(h) + bytes;
-  if (from == nullptr) ++stats.empty_packets_sent;
+  if (how == Payload::empty) ++stats.empty_packets_sent;
   return true;
 }
 
@@ -292,31 +292,10 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
   const Rect band{s.tile.x, s.tile.y + h.row0, s.tile.w, h.rows};
   const bool empty = pixels == nullptr && intersect(band, w.declared).empty();
   const std::int32_t* dests = dests_.data() + s.dest_begin;
-  if (s.direct) {
-    Link& l = *links_[static_cast<std::size_t>(dests[0])];
-    if (!l.backlog() && l.tx.has_credit()) {
-      if (empty) {
-        send_packet(w, s, packet, dests[0], nullptr, stats);
-        return;
-      }
-      // Composite straight into the downstream slot: no tile-buffer copy.
-      std::byte* slot = l.tx.staging().data();
-      produce(w, s, packet, pixels, packet_output(w, s, packet, slot + sizeof(PacketHeader)));
-      PacketHeader out = h;
-      out.flags = static_cast<std::uint16_t>(s.route.downstream < 0 ? kPacketToDisplay : 0);
-      std::memcpy(slot, &out, sizeof(out));
-      const std::size_t bytes =
-          static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
-      if (const Status st = l.tx.commit(out.tile, sizeof(out) + bytes); st != Status::ok)
-        fail(w,
-             "sending a packet of tile " + std::to_string(out.tile) + ": " +
-                 std::string(status_name(st)),
-             dests[0]);
-      ++stats.packets_sent;
-      stats.bytes_sent += sizeof(out) + bytes;
-      return;
-    }
-  }
+  if (s.direct && !links_[static_cast<std::size_t>(dests[0])]->backlog() &&
+      send_packet(w, s, packet, dests[0], empty ? Payload::empty : Payload::composite, pixels,
+                  stats))
+    return;
   if (s.to_framebuffer) {  // the last stage shows the whole tile itself
     if (empty) return;     // left to clear_unwritten()
     produce(w, s, packet, pixels, framebuffer_output(w, s, packet));
@@ -338,7 +317,8 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
       continue;
     }
     Link& l = *links_[static_cast<std::size_t>(d)];
-    if (l.backlog() || !send_packet(w, s, packet, d, empty ? nullptr : at, stats)) {
+    if (l.backlog() ||
+        !send_packet(w, s, packet, d, empty ? Payload::empty : Payload::copy, at, stats)) {
       l.pending.push_back(Pending{static_cast<std::int32_t>(&s - stages_.data()), packet});
       ++pending_;
       ++stats.deferred_packets;
@@ -436,9 +416,8 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
       const std::size_t region =
           static_cast<std::size_t>(s.rows_per_packet) * static_cast<std::size_t>(s.tile.w) * px;
       const bool empty = empty_[s.packet_base + static_cast<std::size_t>(pd.packet)] != 0;
-      if (!send_packet(w, s, pd.packet, p,
-                       empty ? nullptr : s.buffer + static_cast<std::size_t>(pd.packet) * region,
-                       stats))
+      if (!send_packet(w, s, pd.packet, p, empty ? Payload::empty : Payload::copy,
+                       s.buffer + static_cast<std::size_t>(pd.packet) * region, stats))
         break;
       ++l.head;
       --pending_;
@@ -520,37 +499,30 @@ void StageEngine::clear_unwritten(const FrameWork& w) {
     }
 }
 
-int StageEngine::awaited_peer(const FrameWork& w) const {
-  for (const Stage& s : stages_)
-    if (s.route.upstream >= 0 && s.received < s.packets) return s.route.upstream;
-  for (std::size_t i = 0; i < w.routes->display_tiles.size(); ++i) {
-    const DisplayTile& d = w.routes->display_tiles[i];
-    if (d.tail != boot_.rank() && display_received_[i] < display_packets_[i]) return d.tail;
-  }
-  for (int p : mesh_->peers())
-    if (links_[static_cast<std::size_t>(p)]->backlog()) return p;
-  return -1;
-}
-
-std::string StageEngine::waiting_for(const FrameWork& w) const {
+// What the frame still waits for, and from which rank (-1: nothing), for the
+// deadline's error and the lost rank it names.
+StageEngine::Awaited StageEngine::awaited(const FrameWork& w) const {
   for (const Stage& s : stages_)
     if (s.route.upstream >= 0 && s.received < s.packets)
-      return "tile " + std::to_string(s.route.tile) + ": " + std::to_string(s.received) + " of " +
-             std::to_string(s.packets) + " packets from rank " + std::to_string(s.route.upstream);
+      return {s.route.upstream, "tile " + std::to_string(s.route.tile) + ": " +
+                                    std::to_string(s.received) + " of " +
+                                    std::to_string(s.packets) + " packets from rank " +
+                                    std::to_string(s.route.upstream)};
   for (std::size_t i = 0; i < w.routes->display_tiles.size(); ++i) {
     const DisplayTile& d = w.routes->display_tiles[i];
     if (d.tail != boot_.rank() && display_received_[i] < display_packets_[i])
-      return "display tile " + std::to_string(d.tile) + ": " +
-             std::to_string(display_received_[i]) + " of " + std::to_string(display_packets_[i]) +
-             " packets from rank " + std::to_string(d.tail);
+      return {d.tail, "display tile " + std::to_string(d.tile) + ": " +
+                          std::to_string(display_received_[i]) + " of " +
+                          std::to_string(display_packets_[i]) + " packets from rank " +
+                          std::to_string(d.tail)};
   }
-  for (int p : mesh_->peers())
-    if (links_[static_cast<std::size_t>(p)]->backlog())
-      return "credit from rank " + std::to_string(p) + " for " +
-             std::to_string(links_[static_cast<std::size_t>(p)]->pending.size() -
-                            links_[static_cast<std::size_t>(p)]->head) +
-             " packets";
-  return "nothing";
+  for (int p : mesh_->peers()) {
+    const Link& l = *links_[static_cast<std::size_t>(p)];
+    if (l.backlog())
+      return {p, "credit from rank " + std::to_string(p) + " for " +
+                     std::to_string(l.pending.size() - l.head) + " packets"};
+  }
+  return {-1, "nothing"};
 }
 
 void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) {
@@ -558,13 +530,6 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   const LocalRoutes& routes = *w.routes;
   const int me = boot_.rank();
   const std::size_t px = pixel_bytes(w);
-  if (static_cast<std::size_t>(layout.tile_width) * px > packet_bytes_)
-    throw Error("pipeline: a tile row of " +
-                std::to_string(static_cast<std::size_t>(layout.tile_width) * px) +
-                " bytes (tile width " + std::to_string(layout.tile_width) + ", " +
-                std::string(compositor::format_name(w.format)) +
-                (w.op == Operator::depth ? " + depth" : "") + ") does not fit a packet of " +
-                std::to_string(packet_bytes_) + " bytes: raise packet_bytes or use narrower tiles");
 
   lost_ = -1;
   // Per-frame tables.
@@ -651,8 +616,10 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     const Status st = hub_->wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
     if (st == Status::ok) continue;
     if (st != Status::timeout) fail(w, verbs::describe(hub_->error()), hub_->error().peer);
-    if (deadline.expired())
-      fail(w, "deadline passed waiting for " + waiting_for(w), awaited_peer(w));
+    if (deadline.expired()) {
+      const Awaited a = awaited(w);
+      fail(w, "deadline passed waiting for " + a.what, a.peer);
+    }
     // Nothing for a probe interval: probe every peer; a dead one fails its probe.
     for (int p : mesh_->peers()) {
       const Status ps = hub_->probe(links_[static_cast<std::size_t>(p)]->tx);

@@ -40,7 +40,8 @@ struct FrameWork {
 class StageEngine {
  public:
   // Collective: connects channels to every other rank. `packet_bytes` is the
-  // pixel payload per packet; slots are sized to hold it.
+  // pixel payload per packet (the caller has checked a tile row fits);
+  // slots are sized to hold it.
   StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::size_t packet_bytes,
               std::uint32_t slots);
   ~StageEngine();
@@ -75,14 +76,22 @@ class StageEngine {
                const Output& out) const;
   Output packet_output(const FrameWork& w, const Stage& s, int packet, std::byte* at) const;
   Output framebuffer_output(const FrameWork& w, const Stage& s, int packet) const;
-  bool send_packet(const FrameWork& w, Stage& s, int packet, int dest, const std::byte* from,
-                   FrameStats& stats);
+  // What follows a packet's header: nothing (an empty packet), a copy of
+  // `src` (a buffered packet), or `src` (upstream rows, null: background)
+  // with this rank's pixels composited in, straight into the slot.
+  enum class Payload : std::uint8_t { empty, copy, composite };
+  // Sends one packet of stage `s` to `dest`; false without credit.
+  bool send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
+                   const std::byte* src, FrameStats& stats);
   [[noreturn]] void fail(const FrameWork& w, const std::string& what, int peer);
   void tell_peers_lost(const FrameWork& w, int lost) noexcept;
-  std::string waiting_for(const FrameWork& w) const;
+  struct Awaited {
+    int peer;
+    std::string what;
+  };
+  Awaited awaited(const FrameWork& w) const;
   void mark_written(std::int32_t tile, int packet) noexcept;
   void clear_unwritten(const FrameWork& w);
-  int awaited_peer(const FrameWork& w) const;
 
   verbs::Bootstrap& boot_;
   std::size_t packet_bytes_;

@@ -4,7 +4,7 @@ if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
 endif()
 add_executable(tw_fuzz_router fuzz_router.cpp ${PROJECT_SOURCE_DIR}/pipeline/src/layout.cpp
                               ${PROJECT_SOURCE_DIR}/pipeline/src/router.cpp)
-target_include_directories(tw_fuzz_router PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/include)
+target_include_directories(tw_fuzz_router PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/include ${PROJECT_SOURCE_DIR}/tests)
 target_compile_options(tw_fuzz_router PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all)
 target_link_options(tw_fuzz_router PRIVATE -fsanitize=fuzzer,address,undefined)
 target_link_libraries(tw_fuzz_router PRIVATE tilewire::verbs tilewire::compositor tw_build_flags)

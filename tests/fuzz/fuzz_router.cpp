@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "route_agreement.hpp"
 #include "tilewire/pipeline/router.hpp"
 #include "tilewire/verbs/error.hpp"
 
@@ -66,23 +67,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     LocalRoutes mine;
     for (int r = 0; r < ranks; ++r) {
       route_for(l, o, r, mine);
-      std::size_t k = 0;
-      for (std::int32_t t = 0; t < all.tiles; ++t) {
-        const auto st = all.stages(t);
-        for (std::size_t i = 0; i < st.size(); ++i) {
-          if (st[i] != r) continue;
-          check(k < mine.stages.size());
-          const StageRoute& s = mine.stages[k++];
-          check(s.tile == t && s.position == static_cast<std::int32_t>(i));
-          check(s.upstream == (i == 0 ? -1 : st[i - 1]));
-          check(s.downstream == (i + 1 == st.size() ? -1 : st[i + 1]));
-        }
-      }
-      check(k == mine.stages.size());
-      for (const DisplayTile& d : mine.display_tiles) {
-        check(d.tile >= 0 && d.tile < all.tiles && !all.stages(d.tile).empty());
-        check(d.tail == all.stages(d.tile).back());
-      }
+      check(tw::testing::share_disagreement(l, all, r, mine).empty());
     }
   }
   return 0;

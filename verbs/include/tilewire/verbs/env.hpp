@@ -1,0 +1,15 @@
+// Tunables from the environment: one strict parser, so every TW_* count is
+// read the same way and a bad value is refused with its name.
+#pragma once
+
+#include <cstdint>
+
+namespace tw::verbs {
+
+// The decimal value of environment variable `name` in [lo, hi], or
+// `fallback` when it is unset or empty; throws tw::Error naming the variable
+// and the range otherwise.
+std::uint64_t env_count(const char* name, std::uint64_t fallback, std::uint64_t lo,
+                        std::uint64_t hi);
+
+}  // namespace tw::verbs
