@@ -35,7 +35,15 @@ struct Params {
   double switch_us = 0;      // wake-up cost of an oversubscribed rank (s)
   int cores = 0;             // 0: one core per rank (no oversubscription)
   std::size_t segment = 0;   // down-phase cut-through segment, bytes (0: whole table)
+  int group = -1;            // ranks per flat group; -1: as the barrier picks on one host
 };
+
+// The barrier's own choice on one host: flat when the ranks outnumber the
+// cores (barrier::default_group), else the plain k-ary tree.
+int group_for(int n, const Params& p) {
+  if (p.group > 0) return p.group;
+  return p.cores > 0 && n > p.cores ? n : 1;
+}
 
 struct Result {
   double barrier_us = 0, exchange_us = 0;
@@ -46,7 +54,7 @@ struct Result {
 double simulate(int n, int k, const Params& p, double bytes_per_record) {
   std::vector<tw::barrier::TreeNode> nodes(static_cast<std::size_t>(n));
   for (int r = 0; r < n; ++r)
-    nodes[static_cast<std::size_t>(r)] = tw::barrier::tree_node(r, n, k);
+    nodes[static_cast<std::size_t>(r)] = tw::barrier::tree_node(r, n, k, group_for(n, p));
   const double per_byte_us = 1.0 / (p.bw_gbs * 1e3);  // GB/s -> bytes per us
   const int m = p.cores > 0 ? (n + p.cores - 1) / p.cores : 1;
   const double wake = m > 1 ? p.switch_us * (m - 1) : 0.0;
@@ -113,7 +121,7 @@ double simulate(int n, int k, const Params& p, double bytes_per_record) {
 
 Result predict(int n, int k, const Params& p) {
   Result r;
-  r.depth = tw::barrier::tree_depth(n, k);
+  r.depth = tw::barrier::tree_depth(n, k, group_for(n, p));
   r.barrier_us = simulate(n, k, p, 0);
   r.exchange_us = simulate(n, k, p, p.record_bytes);
   return r;
@@ -141,6 +149,9 @@ int main(int argc, char** argv) {
   app.add_option("--cores", p.cores, "cores the ranks share (0: one each)");
   app.add_option("--segment", p.segment,
                  "cut-through segment of the down phase, bytes (0: store and forward)");
+  app.add_option("--group", p.group,
+                 "ranks per flat group (default: all of them when they outnumber --cores, as "
+                 "the barrier does on one host; else 1)");
   app.add_option("-N,--ranks", ns, "rank counts")->delimiter(',');
   app.add_option("-k,--fanout", ks, "fan-outs")->delimiter(',');
   app.add_option(

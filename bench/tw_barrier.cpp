@@ -33,6 +33,8 @@ int main(int argc, char** argv) {
     const bool report = cfg.rank == 0;
     tools::JsonWriter w;
     const char* b = std::getenv("TW_BINDING");
+    // Rank 0's value is the job's (TreeBarrier agrees on it).
+    const int group = barrier::default_group(cfg.size);
     if (report) {
       if (json) {
         w.begin_object()
@@ -40,12 +42,14 @@ int main(int argc, char** argv) {
             .field("transport", verbs::transport_name(dev->transport()));
         w.field("device", dev->describe())
             .field("ranks", cfg.size)
+            .field("tree_group", group)
             .field("host", bench::host_line());
         w.field("binding_rank0", b != nullptr ? b : tools::current_binding())
             .begin_array("results");
       } else {
-        fmt::print("tw-barrier: {} ranks | {} | rank 0 binding {} | {}\n", cfg.size,
-                   dev->describe(), b != nullptr ? b : tools::current_binding(),
+        fmt::print("tw-barrier: {} ranks | {} | rank 0 binding {} | tree group {}{} | {}\n",
+                   cfg.size, dev->describe(), b != nullptr ? b : tools::current_binding(), group,
+                   group > 1 ? " (flat within a host: oversubscribed or TW_BARRIER_GROUP)" : "",
                    bench::host_line());
         tw::bench::print_barrier_header();
       }

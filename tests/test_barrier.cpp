@@ -52,9 +52,12 @@ void delay(std::mt19937& rng) {
 // with random per-rank delays; counts the ranks seen leaving early (per the
 // shared board) and the wrong records, and expects both to be zero.
 void exchange_epochs(const verbs::BootstrapConfig& c, int n, int k, long epochs, Board* board,
-                     unsigned seed, const std::string& what) {
+                     unsigned seed, const std::string& what, int expect_group = 0) {
   tw::testing::RankContext ctx(c, 64);
   TreeBarrier tb(*ctx.device, ctx.boot, sizeof(RoutingRecord), k);
+  if (expect_group > 0) {
+    EXPECT_EQ(tb.group(), expect_group) << what;
+  }
   std::mt19937 rng(seed);
   long early = 0, wrong = 0;
   for (long e = 0; e < epochs; ++e) {
@@ -103,6 +106,63 @@ TEST(TreeBarrier, SegmentedTableForwardedAsItArrives) {
       ::setenv("TW_BARRIER_SEGMENT_BYTES", "64", 1);  // this forked rank only
       exchange_epochs(c, n, 2, epochs, board, static_cast<unsigned>(c.rank) + 17U,
                       " (segmented, n=" + std::to_string(n) + ")");
+    };
+    tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
+    munmap(board, sizeof(Board));
+  }
+}
+
+// Groups (one flat level per host, then the leaders' k-ary tree): still
+// one tree, and every node's children cover its subtree's ranks in order,
+// which the up phase relies on (a child forwards [lo, hi) in one write).
+TEST(TreeShape, GroupsAreFlatUnderTheirLeader) {
+  for (int n : {1, 2, 3, 7, 16, 100}) {
+    for (int k : {1, 2, 4}) {
+      for (int g : {1, 2, 3, 4, 8, n}) {
+        const std::string what =
+            " n=" + std::to_string(n) + " k=" + std::to_string(k) + " group=" + std::to_string(g);
+        int roots = 0;
+        for (int r = 0; r < n; ++r) {
+          const TreeNode t = tree_node(r, n, k, g);
+          if (t.parent < 0) ++roots;
+          EXPECT_EQ(t.lo, r) << what;
+          if (r % g != 0) {  // a member: a leaf under its group's first rank
+            EXPECT_EQ(t.parent, r / g * g) << what;
+            EXPECT_TRUE(t.children.empty()) << what;
+          }
+          int next = r + 1;
+          for (int c : t.children) {
+            const TreeNode ct = tree_node(c, n, k, g);
+            EXPECT_EQ(ct.parent, r) << what;
+            EXPECT_EQ(ct.lo, next) << what;
+            EXPECT_EQ(ct.depth, t.depth + 1) << what;
+            next = ct.hi;
+          }
+          EXPECT_EQ(next, t.hi) << "children do not cover rank " << r << "'s subtree" << what;
+        }
+        EXPECT_EQ(roots, 1) << what;
+        EXPECT_EQ(tree_node(0, n, k, g).hi, n) << what;
+      }
+    }
+  }
+  // One group holding every rank is the flat tree: depth 1.
+  EXPECT_EQ(tree_depth(16, 4, 16), 1);
+  EXPECT_THROW(tree_node(0, 4, 2, 0), Error);
+}
+
+// Grouped trees carry the same exchange: groups of 3 under a binary tree of
+// leaders, and one flat group. Rank 0's group is the job's: the other ranks
+// ask for a different one here and must follow it.
+TEST(TreeBarrier, GroupedTreeExchangesAndRankZeroDecides) {
+  for (const auto& [n, group] : {std::pair{7, 3}, std::pair{16, 16}, std::pair{5, 2}}) {
+    const long epochs = tw::testing::scaled(2000);
+    Board* board = make_board();
+    auto body = [&, n = n, group = group](const verbs::BootstrapConfig& c) {
+      const int asked = c.rank == 0 ? group : 1 + group % 2;
+      ::setenv("TW_BARRIER_GROUP", std::to_string(asked).c_str(), 1);  // this forked rank only
+      exchange_epochs(c, n, 2, epochs, board, static_cast<unsigned>(c.rank) + 5U,
+                      " (grouped, n=" + std::to_string(n) + " group=" + std::to_string(group) + ")",
+                      group);
     };
     tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
     munmap(board, sizeof(Board));

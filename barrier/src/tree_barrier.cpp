@@ -60,53 +60,99 @@ std::size_t segment_bytes_from_env(std::size_t record_bytes) {
   return record_bytes == 0 ? seg : std::max(record_bytes, seg / record_bytes * record_bytes);
 }
 
-}  // namespace
-
-int tree_depth(int size, int k) {
-  int depth = 0;
-  for (int r = 0; r < size; ++r)
-    depth = std::max(depth, tree_node(r, size, k).depth);
-  return depth;
-}
-
-TreeNode tree_node(int rank, int size, int k) {
-  if (size < 1 || rank < 0 || rank >= size) {
-    throw Error("tree_node: rank " + std::to_string(rank) + " is not in a job of " +
-                std::to_string(size));
-  }
-  if (k < 1) throw Error("tree barrier: fan-out k = " + std::to_string(k) + " must be at least 1");
+// The k-ary tree over [0, size): [lo, hi) is rooted at lo, and the rest
+// splits into up to k contiguous parts, each a subtree.
+TreeNode kary_node(int rank, int size, int k) {
   TreeNode node;
   int lo = 0, hi = size, parent = -1, depth = 0;
   for (;;) {
-    // [lo, hi) is rooted at lo; the rest splits into up to k contiguous parts.
     const int rest = hi - lo - 1;
     const int parts = std::min(k, rest);
-    std::vector<std::pair<int, int>> ranges;
-    int start = lo + 1;
-    for (int i = 0; i < parts; ++i) {
-      const int len = rest / parts + (i < rest % parts ? 1 : 0);
-      ranges.emplace_back(start, start + len);
-      start += len;
-    }
     if (rank == lo) {
       node.parent = parent;
       node.lo = lo;
       node.hi = hi;
       node.depth = depth;
-      for (const auto& r : ranges)
-        node.children.push_back(r.first);
+      for (int i = 0, start = lo + 1; i < parts; ++i) {
+        node.children.push_back(start);
+        start += rest / parts + (i < rest % parts ? 1 : 0);
+      }
       return node;
     }
-    for (const auto& r : ranges) {
-      if (rank >= r.first && rank < r.second) {
+    for (int i = 0, start = lo + 1; i < parts; ++i) {
+      const int len = rest / parts + (i < rest % parts ? 1 : 0);
+      if (rank >= start && rank < start + len) {
         parent = lo;
-        lo = r.first;
-        hi = r.second;
+        lo = start;
+        hi = start + len;
         break;
       }
+      start += len;
     }
     ++depth;
   }
+}
+
+// Every rank must build the same tree: rank 0's group is the job's (hosts
+// may differ in CPUs or in how many ranks they hold).
+int agreed_group(verbs::Bootstrap& boot) {
+  const auto mine = static_cast<std::int32_t>(default_group(boot.size()));
+  const auto all = boot.allgather(std::as_bytes(std::span(&mine, 1)));
+  std::int32_t g = 1;
+  if (all.empty() || all[0].size() != sizeof(g)) {
+    throw Error("tree barrier: rank 0 sent no group size");
+  }
+  std::memcpy(&g, all[0].data(), sizeof(g));
+  return g;
+}
+
+}  // namespace
+
+int tree_depth(int size, int k, int group) {
+  int depth = 0;
+  for (int r = 0; r < size; ++r)
+    depth = std::max(depth, tree_node(r, size, k, group).depth);
+  return depth;
+}
+
+TreeNode tree_node(int rank, int size, int k, int group) {
+  if (size < 1 || rank < 0 || rank >= size) {
+    throw Error("tree_node: rank " + std::to_string(rank) + " is not in a job of " +
+                std::to_string(size));
+  }
+  if (k < 1) throw Error("tree barrier: fan-out k = " + std::to_string(k) + " must be at least 1");
+  if (group < 1) {
+    throw Error("tree barrier: group of " + std::to_string(group) + " ranks must be at least 1");
+  }
+  // The leaders' tree, over group indices, mapped back to ranks.
+  const int groups = (size + group - 1) / group;
+  const int leader = rank / group * group;
+  const TreeNode g = kary_node(rank / group, groups, k);
+  if (rank != leader) {
+    TreeNode node;
+    node.parent = leader;
+    node.lo = rank;
+    node.hi = rank + 1;
+    node.depth = g.depth + 1;
+    return node;
+  }
+  TreeNode node;
+  node.parent = g.parent < 0 ? -1 : g.parent * group;
+  node.lo = rank;
+  node.hi = std::min(size, g.hi * group);
+  node.depth = g.depth;
+  for (int r = rank + 1; r < std::min(size, rank + group); ++r)
+    node.children.push_back(r);
+  for (int c : g.children)
+    node.children.push_back(c * group);
+  return node;
+}
+
+int default_group(int size) {
+  const auto set = static_cast<int>(
+      verbs::env_count("TW_BARRIER_GROUP", 0, 1, static_cast<std::uint64_t>(std::max(size, 1))));
+  if (set > 0) return set;
+  return verbs::oversubscribed() ? std::clamp(verbs::local_ranks(), 1, std::max(size, 1)) : 1;
 }
 
 struct TreeBarrier::Arrivals {
@@ -120,8 +166,9 @@ TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::siz
     : device_(device),
       boot_(boot),
       record_bytes_(record_bytes),
-      node_(tree_node(boot.rank(), boot.size(), k)),
-      max_depth_(tree_depth(boot.size(), k)),
+      group_(agreed_group(boot)),
+      node_(tree_node(boot.rank(), boot.size(), k, group_)),
+      max_depth_(tree_depth(boot.size(), k, group_)),
       arrivals_(std::make_unique<Arrivals>()) {
   for (auto& v : arrivals_->from_child)
     v.assign(node_.children.size(), 0);

@@ -1,29 +1,17 @@
 // Device::open: from a URI to a backend; `auto` takes the first usable RDMA
 // device and falls back to shm.
-#include <unistd.h>
-
 #include <cstdlib>
 
 #include "backends.hpp"
 #include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/env.hpp"
 #include "tilewire/verbs/probe.hpp"
 
 namespace tw::verbs {
 
-namespace {
-// Ranks on this host beyond its CPUs: then spinning only delays the peer we
-// wait for, and a wait should yield at once (measured with tw-barrier, 4
-// ranks on 2 cores: 16 us per tree barrier with no spin, 59 us with 20 us).
-bool oversubscribed() noexcept {
-  for (const char* name :
-       {"TW_LOCAL_SIZE", "OMPI_COMM_WORLD_LOCAL_SIZE", "SLURM_NTASKS_PER_NODE"}) {
-    const char* v = std::getenv(name);
-    if (v != nullptr && *v != '\0') return std::atol(v) > sysconf(_SC_NPROCESSORS_ONLN);
-  }
-  return false;
-}
-}  // namespace
-
+// Oversubscribed, a wait yields at once: spinning only delays the peer it
+// waits for (tw-barrier, 4 ranks on 2 cores: 16 us per tree barrier with no
+// spin, 59 us with 20 us).
 std::int64_t spin_ns_from_env() noexcept {
   const char* v = std::getenv("TW_SPIN_NS");
   if (v == nullptr || *v == '\0') return oversubscribed() ? 0 : kDefaultSpinNs;

@@ -26,16 +26,26 @@ inline constexpr std::size_t kMaxRecordBytes = 64;
 // ranks need 6 levels). tw-barrier measures k = 2..8.
 inline constexpr int kDefaultFanout = 4;
 
-// The tree shape, a pure function of (rank, size, k): the same everywhere.
+// The tree shape, a pure function of (rank, size, k, group): the same
+// everywhere. Ranks fall into contiguous groups of `group` (the ranks of one
+// host); a group's first rank is the parent of the rest of its group, and the
+// group leaders form the k-ary tree. group = 1 is the plain k-ary tree.
 struct TreeNode {
   int parent = -1;            // -1 at the root
   std::vector<int> children;  // in rank order
   int lo = 0, hi = 0;         // this node's subtree: ranks [lo, hi)
   int depth = 0;              // hops from the root
 };
-TreeNode tree_node(int rank, int size, int k);
+TreeNode tree_node(int rank, int size, int k, int group = 1);
 // Depth of the deepest rank.
-int tree_depth(int size, int k);
+int tree_depth(int size, int k, int group = 1);
+
+// The group a TreeBarrier uses: TW_BARRIER_GROUP if set (1..size), else the
+// ranks on this host when they outnumber its CPUs, else 1. Oversubscribed,
+// each level of the tree costs a scheduler hand-off, so one flat level per
+// host wins (tw-barrier on 2 CPUs: 8 ranks 52 vs 97 us at k = 4, 16 ranks
+// 86-155 vs 154-220 us). Not collective: TreeBarrier takes rank 0's value.
+int default_group(int size);
 
 class TreeBarrier {
  public:
@@ -56,6 +66,7 @@ class TreeBarrier {
   [[noreturn]] void report_lost(int lost, const std::string& why) { abort(lost, why); }
 
   std::uint64_t epoch() const noexcept { return epoch_; }
+  int group() const noexcept { return group_; }
   const TreeNode& node() const noexcept { return node_; }
 
  private:
@@ -66,6 +77,7 @@ class TreeBarrier {
   verbs::Device& device_;
   verbs::Bootstrap& boot_;
   std::size_t record_bytes_;
+  int group_ = 1;
   TreeNode node_;
   int max_depth_ = 0;
   std::unique_ptr<verbs::CompletionQueue> cq_;
