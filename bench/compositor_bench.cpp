@@ -168,14 +168,19 @@ void BM_memcpy(benchmark::State& st) {
   counters(st, n, 8);
 }
 
-void BM_triad(benchmark::State& st) {
-  const std::size_t n = pixels_of(st);  // one float per RGBA8 pixel: 12 bytes per pixel
+// The triad over the working set of a kernel that moves `bytes_per_pixel`
+// (12: RGBA8 two reads and a write; 20: depth; 24: RGBA16; 48: RGBA32F), so
+// each kernel is held against the bandwidth of its own footprint in the
+// cache hierarchy (a 1280x1024 RGBA16 frame is 31 MB, twice the RGBA8 one).
+void BM_triad(benchmark::State& st, std::size_t bytes_per_pixel) {
+  const std::size_t px = pixels_of(st);
+  const std::size_t n = px * bytes_per_pixel / 12;  // floats per array
   std::vector<float> a(n), b(n, 1.0F), c(n, 2.0F);
   for (auto _ : st) {
     tw::bench::triad(a.data(), b.data(), c.data(), 0.5F, n);
     benchmark::DoNotOptimize(a.data());
   }
-  counters(st, n, 12);
+  counters(st, px, static_cast<double>(bytes_per_pixel));
 }
 
 #ifdef TW_HAVE_PIXMAN
@@ -219,7 +224,10 @@ BENCHMARK_CAPTURE(BM_over_rgba32f, normal, false)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_over_rgba32f, denormal, true)->Apply(sizes);
 BENCHMARK(BM_autovec_over_rgba8)->Apply(sizes);
 BENCHMARK(BM_memcpy)->Apply(sizes);
-BENCHMARK(BM_triad)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_triad, rgba8_12B, 12)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_triad, depth_20B, 20)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_triad, rgba16_24B, 24)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_triad, rgba32f_48B, 48)->Apply(sizes);
 #ifdef TW_HAVE_PIXMAN
 BENCHMARK(BM_pixman_over)->Apply(sizes);
 #endif

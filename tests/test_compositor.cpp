@@ -3,6 +3,7 @@
 // float64 reference and the derived bounds, invalid premultiplied input,
 // depth ties and NaN/inf, denormals, associativity, format choice.
 #include <gtest/gtest.h>
+#include <xmmintrin.h>
 
 #include <algorithm>
 #include <cmath>
@@ -217,7 +218,8 @@ TEST(CompositorRgba16, ExactProductsAndSimdEqualsScalar) {
     std::vector<std::uint16_t> d(4 * 65536), s(4 * 65536, 0);
     for (std::uint32_t x : xs) {
       for (std::uint32_t a = 0; a <= 65535; ++a) {
-        for (int c = 0; c < 4; ++c) d[4 * a + static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(x);
+        for (int c = 0; c < 4; ++c)
+          d[4 * a + static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(x);
         s[4 * a + 3] = static_cast<std::uint16_t>(a);
       }
       over_rgba16(d.data(), s.data(), 65536);
@@ -434,6 +436,27 @@ TEST(CompositorFloat, DenormalsStayFiniteAndAccurate) {
   for (float v : d)
     ASSERT_TRUE(std::isfinite(v));
   EXPECT_LE(compare(PixelFormat::rgba32f, d.data(), ref.data(), n).max_lsb, 1e-30);
+}
+
+// Documented behaviour: the RGBA32F kernels count denormal inputs as zero and
+// flush denormal results (FTZ and DAZ for the call, so no microcode assists),
+// in the SIMD body and the scalar tail alike, and the caller's MXCSR is back
+// afterwards.
+TEST(CompositorFloat, DenormalsCountAsZeroAndTheCallersModeIsKept) {
+  constexpr std::size_t n = 37;  // SIMD pairs and a scalar tail
+  const float tiny = std::numeric_limits<float>::denorm_min() * 1000.0F;
+  const unsigned before = _mm_getcsr();
+  for (Operator op : {Operator::over, Operator::under, Operator::add}) {
+    std::vector<float> d(4 * n, tiny), s(4 * n, 0.0F);
+    for (std::size_t i = 0; i < n; i += 3)
+      d[4 * i] = 0.25F;  // normal values pass through unchanged
+    composite(op, PixelFormat::rgba32f, d.data(), nullptr, s.data(), nullptr, n);
+    for (std::size_t i = 0; i < 4 * n; ++i) {
+      const float want = (i % 12 == 0) ? 0.25F : 0.0F;
+      ASSERT_EQ(d[i], want) << "op " << static_cast<int>(op) << " value " << i;
+    }
+  }
+  EXPECT_EQ(_mm_getcsr(), before);
 }
 
 // (a over b) over c against a over (b over c): a tree grouping and the

@@ -6,6 +6,7 @@
 
 #include <cstring>
 
+#include "flush_denormals.hpp"
 #include "kernels_generic.hpp"
 #include "tilewire/compositor/kernels.hpp"
 
@@ -170,11 +171,13 @@ void depth_rgba32f(float* d, float* dz, const float* s, const float* sz, std::si
 }
 
 void over_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  const detail::FlushDenormals ftz;
   if (has_avx2()) return over32f_avx2(d, s, n);
   over_rgba32f_generic(d, s, n);
 }
 
 void under_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  const detail::FlushDenormals ftz;
   if (has_avx2()) return under32f_avx2(d, s, n);
   under_rgba32f_generic(d, s, n);
 }

@@ -55,21 +55,25 @@ void add_scalar(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, s
 
 #define TW_AVX2 __attribute__((target("avx2")))
 
-TW_AVX2 inline __m256i alpha_bcast256(__m256i v) {
-  const __m256i idx = _mm256_setr_epi8(3, 3, 3, 3, 7, 7, 7, 7, 11, 11, 11, 11, 15, 15, 15, 15, 3, 3,
-                                       3, 3, 7, 7, 7, 7, 11, 11, 11, 11, 15, 15, 15, 15);
-  return _mm256_shuffle_epi8(v, idx);
+// 255 - alpha of each pixel in the low byte of both its 16-bit words (high
+// bytes zero), for mul_inv_un8_256.
+TW_AVX2 inline __m256i inv_alpha16_256(__m256i v) {
+  const __m256i idx = _mm256_setr_epi8(3, -1, 3, -1, 7, -1, 7, -1, 11, -1, 11, -1, 15, -1, 15, -1,
+                                       3, -1, 3, -1, 7, -1, 7, -1, 11, -1, 11, -1, 15, -1, 15, -1);
+  return _mm256_xor_si256(_mm256_shuffle_epi8(v, idx), _mm256_set1_epi16(0xff));
 }
-// x * y / 255 exactly rounded, per byte.
-TW_AVX2 inline __m256i mul_un8_256(__m256i x, __m256i y) {
-  const __m256i zero = _mm256_setzero_si256();
+// x * a / 255 exactly rounded, per byte, with `a16` from inv_alpha16_256:
+// the even and odd bytes are multiplied in place as 16-bit words, so no
+// unpack or pack (the shuffle port bounds the unpacking version in cache).
+TW_AVX2 inline __m256i mul_inv_un8_256(__m256i x, __m256i a16) {
+  const __m256i lo_bytes = _mm256_set1_epi16(0xff);
   const __m256i c128 = _mm256_set1_epi16(128);
   const __m256i c257 = _mm256_set1_epi16(257);
-  __m256i lo = _mm256_mullo_epi16(_mm256_unpacklo_epi8(x, zero), _mm256_unpacklo_epi8(y, zero));
-  __m256i hi = _mm256_mullo_epi16(_mm256_unpackhi_epi8(x, zero), _mm256_unpackhi_epi8(y, zero));
-  lo = _mm256_mulhi_epu16(_mm256_add_epi16(lo, c128), c257);
-  hi = _mm256_mulhi_epu16(_mm256_add_epi16(hi, c128), c257);
-  return _mm256_packus_epi16(lo, hi);
+  __m256i even = _mm256_mullo_epi16(_mm256_and_si256(x, lo_bytes), a16);
+  __m256i odd = _mm256_mullo_epi16(_mm256_srli_epi16(x, 8), a16);
+  even = _mm256_mulhi_epu16(_mm256_add_epi16(even, c128), c257);
+  odd = _mm256_mulhi_epu16(_mm256_add_epi16(odd, c128), c257);
+  return _mm256_or_si256(even, _mm256_slli_epi16(odd, 8));
 }
 TW_AVX2 inline __m256i load256(const std::uint8_t* p) {
   return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
@@ -80,40 +84,34 @@ TW_AVX2 inline void store256(std::uint8_t* p, __m256i v) {
 
 TW_AVX2 void over_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
                        std::size_t n) {
-  const __m256i ones = _mm256_set1_epi8(static_cast<char>(0xff));
   std::size_t i = 0;
   // Two independent blocks per step: more loads in flight out of cache.
   for (; i + 16 <= n; i += 16) {
     const __m256i vs0 = load256(s + 4 * i), vs1 = load256(s + 4 * i + 32);
     const __m256i vd0 = load256(d + 4 * i), vd1 = load256(d + 4 * i + 32);
-    const __m256i inv0 = _mm256_xor_si256(alpha_bcast256(vs0), ones);
-    const __m256i inv1 = _mm256_xor_si256(alpha_bcast256(vs1), ones);
-    store256(o + 4 * i, _mm256_adds_epu8(vs0, mul_un8_256(vd0, inv0)));
-    store256(o + 4 * i + 32, _mm256_adds_epu8(vs1, mul_un8_256(vd1, inv1)));
+    store256(o + 4 * i, _mm256_adds_epu8(vs0, mul_inv_un8_256(vd0, inv_alpha16_256(vs0))));
+    store256(o + 4 * i + 32, _mm256_adds_epu8(vs1, mul_inv_un8_256(vd1, inv_alpha16_256(vs1))));
   }
   for (; i + 8 <= n; i += 8) {
     const __m256i vs = load256(s + 4 * i);
     const __m256i vd = load256(d + 4 * i);
-    const __m256i inv = _mm256_xor_si256(alpha_bcast256(vs), ones);
-    store256(o + 4 * i, _mm256_adds_epu8(vs, mul_un8_256(vd, inv)));
+    store256(o + 4 * i, _mm256_adds_epu8(vs, mul_inv_un8_256(vd, inv_alpha16_256(vs))));
   }
   over_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
 TW_AVX2 void under_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
                         std::size_t n) {
-  const __m256i ones = _mm256_set1_epi8(static_cast<char>(0xff));
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
     const __m256i vd = load256(d + 4 * i);
-    const __m256i ad = alpha_bcast256(vd);
+    const __m256i inv = inv_alpha16_256(vd);
     // Eight opaque pixels: nothing behind them can show (early termination).
-    if (_mm256_movemask_epi8(_mm256_cmpeq_epi8(ad, ones)) == -1) {
+    if (_mm256_testz_si256(inv, inv)) {
       if (o != d) store256(o + 4 * i, vd);
       continue;
     }
     const __m256i vs = load256(s + 4 * i);
-    const __m256i inv = _mm256_xor_si256(ad, ones);
-    store256(o + 4 * i, _mm256_adds_epu8(vd, mul_un8_256(vs, inv)));
+    store256(o + 4 * i, _mm256_adds_epu8(vd, mul_inv_un8_256(vs, inv)));
   }
   under_scalar(o + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
@@ -158,19 +156,21 @@ TW_AVX2 void depth_avx2(std::uint8_t* d, float* dz, const std::uint8_t* s, const
 
 #define TW_AVX512 __attribute__((target("avx512f,avx512bw")))
 
-TW_AVX512 inline __m512i alpha_bcast512(__m512i v) {
-  const __m512i idx = _mm512_set4_epi32(0x0f0f0f0f, 0x0b0b0b0b, 0x07070707, 0x03030303);
-  return _mm512_shuffle_epi8(v, idx);
+// As inv_alpha16_256 and mul_inv_un8_256, 16 pixels at a time.
+TW_AVX512 inline __m512i inv_alpha16_512(__m512i v) {
+  const __m512i idx = _mm512_set4_epi32(static_cast<int>(0xff0fff0f), static_cast<int>(0xff0bff0b),
+                                        static_cast<int>(0xff07ff07), static_cast<int>(0xff03ff03));
+  return _mm512_xor_si512(_mm512_shuffle_epi8(v, idx), _mm512_set1_epi16(0xff));
 }
-TW_AVX512 inline __m512i mul_un8_512(__m512i x, __m512i y) {
-  const __m512i zero = _mm512_setzero_si512();
+TW_AVX512 inline __m512i mul_inv_un8_512(__m512i x, __m512i a16) {
+  const __m512i lo_bytes = _mm512_set1_epi16(0xff);
   const __m512i c128 = _mm512_set1_epi16(128);
   const __m512i c257 = _mm512_set1_epi16(257);
-  __m512i lo = _mm512_mullo_epi16(_mm512_unpacklo_epi8(x, zero), _mm512_unpacklo_epi8(y, zero));
-  __m512i hi = _mm512_mullo_epi16(_mm512_unpackhi_epi8(x, zero), _mm512_unpackhi_epi8(y, zero));
-  lo = _mm512_mulhi_epu16(_mm512_add_epi16(lo, c128), c257);
-  hi = _mm512_mulhi_epu16(_mm512_add_epi16(hi, c128), c257);
-  return _mm512_packus_epi16(lo, hi);
+  __m512i even = _mm512_mullo_epi16(_mm512_and_si512(x, lo_bytes), a16);
+  __m512i odd = _mm512_mullo_epi16(_mm512_srli_epi16(x, 8), a16);
+  even = _mm512_mulhi_epu16(_mm512_add_epi16(even, c128), c257);
+  odd = _mm512_mulhi_epu16(_mm512_add_epi16(odd, c128), c257);
+  return _mm512_or_si512(even, _mm512_slli_epi16(odd, 8));
 }
 // Mask of the bytes of the first `pixels` (<= 16) pixels.
 TW_AVX512 inline __mmask64 tail_mask(std::size_t pixels) {
@@ -195,48 +195,42 @@ TW_AVX512 inline __mmask64 tail_mask(std::size_t pixels) {
   }
 
 TW_AVX512 void over_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
-                           std::size_t n) {
-  const __m512i ones = _mm512_set1_epi8(static_cast<char>(0xff));
-#define TW_OVER(STORE, M)                                           \
-  {                                                                 \
-    const __m512i inv = _mm512_xor_si512(alpha_bcast512(vs), ones); \
-    const __m512i r = _mm512_adds_epu8(vs, mul_un8_512(vd, inv));   \
-    STORE;                                                          \
+                           std::size_t n){
+#define TW_OVER(STORE, M)                                                             \
+  {                                                                                   \
+    const __m512i r = _mm512_adds_epu8(vs, mul_inv_un8_512(vd, inv_alpha16_512(vs))); \
+    STORE;                                                                            \
   }
-  TW_AVX512_LOOP(TW_OVER)
+    TW_AVX512_LOOP(TW_OVER)
 #undef TW_OVER
-}
-TW_AVX512 void under_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
-                            std::size_t n) {
-  const __m512i ones = _mm512_set1_epi8(static_cast<char>(0xff));
-  // All (masked-in) pixels opaque: early termination, nothing behind shows.
-#define TW_UNDER(STORE, M)                                          \
-  {                                                                 \
-    const __m512i ad = alpha_bcast512(vd);                          \
-    if ((_mm512_cmpeq_epi8_mask(ad, ones) & (M)) == (M)) {          \
-      if (o != d) {                                                 \
-        const __m512i r = vd;                                       \
-        STORE;                                                      \
-      }                                                             \
-    } else {                                                        \
-      const __m512i inv = _mm512_xor_si512(ad, ones);               \
-      const __m512i r = _mm512_adds_epu8(vd, mul_un8_512(vs, inv)); \
-      STORE;                                                        \
-    }                                                               \
+} TW_AVX512
+    void under_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n){
+// All (masked-in) pixels opaque: early termination, nothing behind shows.
+#define TW_UNDER(STORE, M)                                              \
+  {                                                                     \
+    const __m512i inv = inv_alpha16_512(vd);                            \
+    if ((_mm512_test_epi8_mask(inv, inv) & (M)) == 0) {                 \
+      if (o != d) {                                                     \
+        const __m512i r = vd;                                           \
+        STORE;                                                          \
+      }                                                                 \
+    } else {                                                            \
+      const __m512i r = _mm512_adds_epu8(vd, mul_inv_un8_512(vs, inv)); \
+      STORE;                                                            \
+    }                                                                   \
   }
-  TW_AVX512_LOOP(TW_UNDER)
+        TW_AVX512_LOOP(TW_UNDER)
 #undef TW_UNDER
-}
-TW_AVX512 void max_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
-                          std::size_t n){
+    } TW_AVX512
+    void max_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n){
 #define TW_MAX(STORE, M)                       \
   {                                            \
     const __m512i r = _mm512_max_epu8(vd, vs); \
     STORE;                                     \
   }
-    TW_AVX512_LOOP(TW_MAX)
+        TW_AVX512_LOOP(TW_MAX)
 #undef TW_MAX
-} TW_AVX512
+    } TW_AVX512
     void add_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n){
 #define TW_ADD(STORE, M)                        \
   {                                             \

@@ -5,6 +5,7 @@
 // the same bits.
 #include <cmath>
 
+#include "flush_denormals.hpp"
 #include "kernels_generic.hpp"
 #include "tilewire/compositor/kernels.hpp"
 
@@ -88,6 +89,7 @@ TW_CLONES void max_rgba32f(float* d, const float* s, std::size_t n) noexcept {
 }
 
 TW_CLONES void add_rgba32f(float* d, const float* s, std::size_t n) noexcept {
+  const detail::FlushDenormals ftz;
   for (std::size_t i = 0; i < 4 * n; ++i)
     d[i] = sat1(d[i] + s[i]);
 }

@@ -5,7 +5,9 @@
 // scalar reference. Premultiplied pixels with a channel above alpha are not
 // valid input; the kernels still define the result: every channel sum
 // saturates at the format's maximum (so alpha 0 with colour adds the colour,
-// as a "glow" would).
+// as a "glow" would). The RGBA32F over, under and add kernels count denormal
+// inputs as zero and flush denormal results to zero (FTZ and DAZ for the
+// call; the caller's MXCSR is restored), so denormals cost no extra time.
 #pragma once
 
 #include <cstddef>
