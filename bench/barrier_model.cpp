@@ -46,9 +46,26 @@ int group_for(int n, const Params& p) {
 }
 
 struct Result {
-  double barrier_us = 0, exchange_us = 0;
+  double barrier_us = 0, exchange_us = 0;          // the tree
+  double dis_barrier_us = 0, dis_exchange_us = 0;  // dissemination rounds, Bruck all-gather
   int depth = 0;
 };
+
+// Dissemination: every rank runs the same rounds at once; round j sends the
+// min(2^j, N - 2^j) records a rank holds (two writes when the block wraps)
+// and ends when the same from r - 2^j has arrived.
+double simulate_dissemination(int n, const Params& p, double bytes_per_record) {
+  const double per_byte_us = 1.0 / (p.bw_gbs * 1e3);
+  const int m = p.cores > 0 ? (n + p.cores - 1) / p.cores : 1;
+  const double wake = m > 1 ? p.switch_us * (m - 1) : 0.0;
+  double t = 0;
+  for (int step = 1; step < n; step *= 2) {
+    const int records = std::min(step, n - step);
+    const int writes = bytes_per_record > 0 && records > 1 ? 2 : 1;  // a wrap, most ranks
+    t += writes * p.overhead_us + records * bytes_per_record * per_byte_us + p.hop_us + wake;
+  }
+  return t;
+}
 
 // Time the last rank leaves, for one call with `bytes_per_record` (0: plain barrier).
 double simulate(int n, int k, const Params& p, double bytes_per_record) {
@@ -124,6 +141,8 @@ Result predict(int n, int k, const Params& p) {
   r.depth = tw::barrier::tree_depth(n, k, group_for(n, p));
   r.barrier_us = simulate(n, k, p, 0);
   r.exchange_us = simulate(n, k, p, p.record_bytes);
+  r.dis_barrier_us = simulate_dissemination(n, p, 0);
+  r.dis_exchange_us = simulate_dissemination(n, p, p.record_bytes);
   return r;
 }
 
@@ -136,7 +155,7 @@ int main(int argc, char** argv) {
   std::string preset;
   std::vector<int> ns{2, 4, 8, 16, 64, 256, 1024, 4096, 16384, 65536};
   std::vector<int> ks{2, 4, 8, 16};
-  std::vector<std::string> measured;
+  std::vector<std::string> measured, measured_dis;
   app.add_option("--preset", preset,
                  "shm | rxe | ib: this host's measured shm hop, the soft-RoCE guest's, a 1.5 us "
                  "InfiniBand hop")
@@ -154,6 +173,9 @@ int main(int argc, char** argv) {
                  "the barrier does on one host; else 1)");
   app.add_option("-N,--ranks", ns, "rank counts")->delimiter(',');
   app.add_option("-k,--fanout", ks, "fan-outs")->delimiter(',');
+  app.add_option("--measured-dis", measured_dis,
+                 "N:us pairs of the measured dissemination barrier to validate against")
+      ->delimiter(',');
   app.add_option(
          "--measured", measured,
          "N:us pairs of the measured tree barrier (k = the first fan-out) to validate against")
@@ -161,8 +183,10 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   // Presets: the figures measured on this project's host and guest (see the
   // barrier issue's closing note for the commands).
+  // shm: the barriers' messages are write_with_imm, whose half round trip is
+  // 0.46-0.47 us here (tw-run -n 2 tw-pingpong --imm), so post + hop = 0.46.
   if (preset == "shm" && app.count("--hop-us") == 0)
-    p.hop_us = 0.30, p.overhead_us = 0.05, p.bw_gbs = 10;
+    p.hop_us = 0.41, p.overhead_us = 0.05, p.bw_gbs = 10;
   if (preset == "rxe" && app.count("--hop-us") == 0)
     p.hop_us = 20.2, p.overhead_us = 1.0, p.bw_gbs = 0.042;
   if (preset == "ib" && app.count("--hop-us") == 0)
@@ -187,22 +211,36 @@ int main(int argc, char** argv) {
                  r.barrier_us < 1000 ? "ok" : "OVER", r.exchange_us < 166 ? " ok" : " OVER");
     }
     fmt::print("{:>7}   best fan-out for the exchange: k = {}\n", n, best_k);
+    const Result d = predict(n, ks.front(), p);
+    fmt::print(
+        "{:>7} dis {:>6} {:>13.2f} {:>14.2f} {:>10.2f}  {}{}  (dissemination rounds; "
+        "exchange = Bruck all-gather)\n",
+        n, static_cast<int>(std::ceil(std::log2(std::max(n, 1)))), d.dis_barrier_us,
+        d.dis_exchange_us, d.dis_barrier_us + d.dis_exchange_us,
+        d.dis_barrier_us < 1000 ? "ok" : "OVER", d.dis_exchange_us < 166 ? " ok" : " OVER");
   }
-  if (!measured.empty()) {
-    const int k = ks.front();
+  // Model against measured medians, N:us pairs.
+  const auto validate = [&](const std::vector<std::string>& pairs, const std::string& what,
+                            auto model_us) {
+    if (pairs.empty()) return;
     double worst = 0;
-    fmt::print("validation (tree barrier, k = {}):\n{:>7} {:>13} {:>13} {:>8}\n", k, "N",
-               "measured[us]", "model[us]", "error");
-    for (const std::string& m : measured) {
+    fmt::print("validation ({}):\n{:>7} {:>13} {:>13} {:>8}\n", what, "N", "measured[us]",
+               "model[us]", "error");
+    for (const std::string& m : pairs) {
       const auto colon = m.find(':');
       const int n = std::stoi(m.substr(0, colon));
       const double us = std::stod(m.substr(colon + 1));
-      const double model = predict(n, k, p).barrier_us;
+      const double model = model_us(n);
       const double err = (model - us) / us;
       worst = std::max(worst, std::abs(err));
       fmt::print("{:>7} {:>13.2f} {:>13.2f} {:>7.0f}%\n", n, us, model, 100 * err);
     }
     fmt::print("worst error {:.0f}%\n", 100 * worst);
-  }
+  };
+  const int k = ks.front();
+  validate(measured, fmt::format("tree barrier, k = {}", k),
+           [&](int n) { return predict(n, k, p).barrier_us; });
+  validate(measured_dis, "dissemination barrier",
+           [&](int n) { return predict(n, k, p).dis_barrier_us; });
   return 0;
 }

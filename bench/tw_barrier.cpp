@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "report.hpp"
+#include "tilewire/barrier/dissemination_barrier.hpp"
 #include "tilewire/barrier/routing_record.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 #include "topology.hpp"
@@ -81,15 +82,23 @@ int main(int argc, char** argv) {
         boot.barrier();
       }
     }
-    barrier::DisseminationBarrier db(*dev, boot);
-    samples.clear();
-    for (std::size_t i = 0; i < iters + warmup; ++i) {
-      const std::int64_t t0 = now_ns();
-      db.wait(Deadline::after(std::chrono::seconds(30)));
-      samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
+    for (bool exchange : {false, true}) {
+      barrier::DisseminationBarrier db(*dev, boot, exchange ? sizeof(barrier::RoutingRecord) : 0);
+      barrier::RoutingRecord rec;
+      rec.rank = cfg.rank;
+      samples.clear();
+      for (std::size_t i = 0; i < iters + warmup; ++i) {
+        const std::int64_t t0 = now_ns();
+        if (exchange) {
+          db.exchange(std::as_bytes(std::span(&rec, 1)), Deadline::after(std::chrono::seconds(30)));
+        } else {
+          db.wait(Deadline::after(std::chrono::seconds(30)));
+        }
+        samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
+      }
+      emit(exchange ? "dissem+exchange" : "dissemination", 2, samples);
+      boot.barrier();
     }
-    emit("dissemination", 2, samples);
-    boot.barrier();
     if (report && json) {
       w.end_array().end_object();
       fmt::print("{}\n", w.str());

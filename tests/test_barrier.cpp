@@ -13,6 +13,7 @@
 
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
+#include "tilewire/barrier/dissemination_barrier.hpp"
 #include "tilewire/barrier/routing_record.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 
@@ -48,24 +49,20 @@ void delay(std::mt19937& rng) {
   }
 }
 
-// `epochs` exchanges of every rank's record on a TreeBarrier of fan-out k,
-// with random per-rank delays; counts the ranks seen leaving early (per the
-// shared board) and the wrong records, and expects both to be zero.
-void exchange_epochs(const verbs::BootstrapConfig& c, int n, int k, long epochs, Board* board,
-                     unsigned seed, const std::string& what, int expect_group = 0) {
-  tw::testing::RankContext ctx(c, 64);
-  TreeBarrier tb(*ctx.device, ctx.boot, sizeof(RoutingRecord), k);
-  if (expect_group > 0) {
-    EXPECT_EQ(tb.group(), expect_group) << what;
-  }
+// `epochs` exchanges of every rank's record on barrier `b`, with random
+// per-rank delays; counts the ranks seen leaving early (per the shared
+// board) and the wrong records, and expects both to be zero.
+template <class Barrier>
+void check_exchanges(Barrier& b, int rank, int n, long epochs, Board* board, unsigned seed,
+                     const std::string& what) {
   std::mt19937 rng(seed);
   long early = 0, wrong = 0;
   for (long e = 0; e < epochs; ++e) {
     if (rng() % 4 == 0) delay(rng);
-    board->arrived[c.rank].store(static_cast<std::uint64_t>(e + 1), std::memory_order_release);
-    const RoutingRecord mine = record_of(c.rank, static_cast<std::uint64_t>(e));
+    board->arrived[rank].store(static_cast<std::uint64_t>(e + 1), std::memory_order_release);
+    const RoutingRecord mine = record_of(rank, static_cast<std::uint64_t>(e));
     const auto table =
-        tb.exchange(std::as_bytes(std::span(&mine, 1)), Deadline::after(std::chrono::seconds(60)));
+        b.exchange(std::as_bytes(std::span(&mine, 1)), Deadline::after(std::chrono::seconds(60)));
     for (int r = 0; r < n; ++r) {
       if (board->arrived[r].load(std::memory_order_acquire) < static_cast<std::uint64_t>(e + 1))
         ++early;
@@ -78,6 +75,17 @@ void exchange_epochs(const verbs::BootstrapConfig& c, int n, int k, long epochs,
   }
   EXPECT_EQ(early, 0) << "left a barrier before every rank had arrived" << what;
   EXPECT_EQ(wrong, 0) << "wrong records in the exchanged table" << what;
+}
+
+// check_exchanges on a TreeBarrier of fan-out k.
+void exchange_epochs(const verbs::BootstrapConfig& c, int n, int k, long epochs, Board* board,
+                     unsigned seed, const std::string& what, int expect_group = 0) {
+  tw::testing::RankContext ctx(c, 64);
+  TreeBarrier tb(*ctx.device, ctx.boot, sizeof(RoutingRecord), k);
+  if (expect_group > 0) {
+    EXPECT_EQ(tb.group(), expect_group) << what;
+  }
+  check_exchanges(tb, c.rank, n, epochs, board, seed, what);
   ctx.boot.barrier();
 }
 
@@ -237,6 +245,39 @@ TEST(DisseminationBarrier, NoRankLeavesEarly) {
     tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
     munmap(board, sizeof(Board));
   }
+}
+
+// The Bruck all-gather in the dissemination rounds: every table complete
+// and in rank order every epoch, for powers of two and not (blocks that wrap
+// past rank N - 1 travel as two writes), and N = 1.
+TEST(DisseminationBarrier, ExchangeGivesEveryRankTheWholeTable) {
+  for (int n : {1, 2, 3, 5, 8, 13, 16}) {
+    Board* board = make_board();
+    const long epochs = tw::testing::scaled(n <= 8 ? 3000 : 1000);
+    auto body = [&](const verbs::BootstrapConfig& c) {
+      tw::testing::RankContext ctx(c, 64);
+      DisseminationBarrier db(*ctx.device, ctx.boot, sizeof(RoutingRecord));
+      check_exchanges(db, c.rank, n, epochs, board, static_cast<unsigned>(c.rank) + 11U,
+                      " (dissemination, n=" + std::to_string(n) + ")");
+      ctx.boot.barrier();
+    };
+    tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
+    munmap(board, sizeof(Board));
+  }
+}
+
+TEST(DisseminationBarrier, RecordLargerThanTheSlotIsRefused) {
+  auto body = [](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c);
+    try {
+      DisseminationBarrier db(*ctx.device, ctx.boot, kMaxRecordBytes + 1);
+      ADD_FAILURE() << "accepted a record larger than the slot";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("larger than the 64-byte slot"), std::string::npos)
+          << e.what();
+    }
+  };
+  tw::testing::expect_all_ok(run_ranks(1, body));
 }
 
 // Rank 3 dies at epoch 50: every other rank gets an error naming it.

@@ -1,10 +1,11 @@
-// The combining tree barrier with record exchange, and the dissemination barrier.
+// The combining tree barrier with record exchange.
 #include "tilewire/barrier/tree_barrier.hpp"
 
 #include <algorithm>
 #include <cstring>
 #include <string>
 
+#include "barrier_setup.hpp"
 #include "tilewire/verbs/env.hpp"
 
 namespace tw::barrier {
@@ -20,29 +21,10 @@ constexpr std::uint32_t kDown = 2U << 24;
 constexpr std::uint32_t kAbort = 3U << 24;
 constexpr std::uint32_t kTypeMask = 3U << 24;
 constexpr std::uint32_t kLowMask = (1U << 24) - 1;
-// Receives kept posted per neighbour: one message per epoch and direction
-// is in flight at most, plus an abort; 8 leaves room.
-constexpr int kRecvsPerPeer = 8;
-
 std::vector<int> tree_peers(const TreeNode& n) {
   std::vector<int> p = n.children;
   if (n.parent >= 0) p.push_back(n.parent);
   return p;
-}
-
-verbs::Blob remote_bytes(const verbs::MemoryRegion& mr) {
-  const auto b = mr.remote().to_bytes();
-  return verbs::Blob(b.begin(), b.end());
-}
-
-void post_receives(verbs::Mesh& mesh, int per_peer = kRecvsPerPeer) {
-  for (int p : mesh.peers()) {
-    for (int i = 0; i < per_peer; ++i) {
-      if (mesh.to(p).post_recv(0, nullptr, 0, 0) != Status::ok) {
-        throw Error("barrier: cannot post receives for rank " + std::to_string(p));
-      }
-    }
-  }
 }
 
 // Down-phase segment: 8 KiB. A node forwards each segment of the table as it
@@ -184,7 +166,7 @@ TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::siz
   segments_ =
       table_bytes == 0 ? 1 : static_cast<int>((table_bytes + segment_bytes_ - 1) / segment_bytes_);
   // A parent sends `segments_` messages per epoch down each link.
-  const int recvs = kRecvsPerPeer + segments_;
+  const int recvs = detail::kRecvsPerPeer + segments_;
   const auto sends = static_cast<std::uint32_t>(
       std::max<std::size_t>(64, static_cast<std::size_t>(segments_) * node_.children.size() + 16));
   cq_ = device.create_completion_queue(
@@ -192,12 +174,10 @@ TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::siz
   mesh_ = std::make_unique<verbs::Mesh>(
       device, *cq_, boot, tree_peers(node_),
       verbs::EndpointOptions{sends, static_cast<std::uint32_t>(recvs * 2)});
-  post_receives(*mesh_, recvs);
+  detail::post_receives(*mesh_, recvs);
   for (int p = 0; p < 2; ++p) {
     table_[p] = device.allocate(table);
-    const auto all = boot.allgather(remote_bytes(*table_[p]));
-    for (const auto& b : all)
-      peer_table_[p].push_back(verbs::RemoteBuffer::from_bytes(b));
+    peer_table_[p] = detail::all_remote(boot, *table_[p]);
   }
   boot.barrier();  // every rank's receives are posted before the first epoch
 }
@@ -336,71 +316,6 @@ std::span<const std::byte> TreeBarrier::exchange(std::span<const std::byte> mine
   run(mine, deadline);
   const verbs::MemoryRegion& buf = *table_[(epoch_ - 1) & 1];
   return {buf.data(), record_bytes_ * static_cast<std::size_t>(boot_.size())};
-}
-
-// ---- dissemination ---------------------------------------------------------
-
-DisseminationBarrier::DisseminationBarrier(verbs::Device& device, verbs::Bootstrap& boot)
-    : boot_(boot), arrived_(64, 0) {
-  const int n = boot.size();
-  while ((1 << rounds_) < n)
-    ++rounds_;
-  std::vector<int> peers;
-  for (int j = 0; j < rounds_; ++j) {
-    peers.push_back((boot.rank() + (1 << j)) % n);
-    peers.push_back(((boot.rank() - (1 << j)) % n + n) % n);
-  }
-  std::sort(peers.begin(), peers.end());
-  peers.erase(std::unique(peers.begin(), peers.end()), peers.end());
-  peers.erase(std::remove(peers.begin(), peers.end(), boot.rank()), peers.end());
-  cq_ = device.create_completion_queue(static_cast<int>(peers.size() * kRecvsPerPeer * 2 + 64));
-  mesh_ = std::make_unique<verbs::Mesh>(device, *cq_, boot, peers,
-                                        verbs::EndpointOptions{64, kRecvsPerPeer * 2});
-  post_receives(*mesh_);
-  dummy_ = device.allocate(64);
-  for (const auto& b : boot.allgather(remote_bytes(*dummy_)))
-    peer_dummy_.push_back(verbs::RemoteBuffer::from_bytes(b));
-  boot.barrier();
-}
-
-DisseminationBarrier::~DisseminationBarrier() = default;
-
-void DisseminationBarrier::wait(Deadline deadline) {
-  const std::uint64_t e = epoch_++;
-  const int par = static_cast<int>(e & 1);
-  const int n = boot_.size();
-  for (int j = 0; j < rounds_; ++j) {
-    const int to = (boot_.rank() + (1 << j)) % n;
-    const int from = ((boot_.rank() - (1 << j)) % n + n) % n;
-    const Status st =
-        mesh_->to(to).write_with_imm(0, *dummy_, 0, 0, peer_dummy_[static_cast<std::size_t>(to)], 0,
-                                     kUp | static_cast<std::uint32_t>(j | par << 5), false);
-    if (st != Status::ok) {
-      throw Error("dissemination barrier: signal to rank " + std::to_string(to) +
-                  " failed: " + std::string(verbs::status_name(st)));
-    }
-    int& slot = arrived_[static_cast<std::size_t>(par * 32 + j)];
-    while (slot == 0) {
-      Completion batch[16];
-      const int got = cq_->wait(batch, deadline);
-      if (got == 0) {
-        throw Error("dissemination barrier, epoch " + std::to_string(e) + " on rank " +
-                    std::to_string(boot_.rank()) + ": no signal from rank " + std::to_string(from) +
-                    " by the deadline");
-      }
-      for (int i = 0; i < got; ++i) {
-        const Completion& c = batch[i];
-        if (!c.ok()) {
-          throw Error("dissemination barrier on rank " + std::to_string(boot_.rank()) + ": rank " +
-                      std::to_string(c.peer) + " was lost (" + describe(c) + ")");
-        }
-        if (c.opcode != Opcode::recv_rdma_with_imm) continue;
-        mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
-        ++arrived_[static_cast<std::size_t>(((c.imm >> 5) & 1) * 32 + (c.imm & 31))];
-      }
-    }
-    --slot;
-  }
 }
 
 }  // namespace tw::barrier

@@ -159,7 +159,7 @@ void emit_bandwidth_row(tools::JsonWriter& w, bool json, std::size_t bytes, std:
 }
 
 void print_barrier_header() {
-  std::printf(" %-14s %3s %6s %11s %12s %14s %12s %12s\n", "algorithm", "k", "ranks", "iterations",
+  std::printf(" %-15s %3s %6s %11s %12s %14s %12s %12s\n", "algorithm", "k", "ranks", "iterations",
               "t_min[usec]", "t_median[usec]", "t_avg[usec]", "t_p99[usec]");
 }
 
@@ -177,7 +177,7 @@ void emit_barrier_row(tools::JsonWriter& w, bool json, const std::string& algori
         .field("t_p99_us", s.p99);
     w.end_object();
   } else {
-    std::printf(" %-14s %3s %6d %11zu %12.2f %14.2f %12.2f %12.2f\n", algorithm.c_str(), k.c_str(),
+    std::printf(" %-15s %3s %6d %11zu %12.2f %14.2f %12.2f %12.2f\n", algorithm.c_str(), k.c_str(),
                 ranks, s.count, s.min, s.median, s.mean, s.p99);
     std::fflush(stdout);
   }

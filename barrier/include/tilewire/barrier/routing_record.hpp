@@ -2,10 +2,15 @@
 // the tree barrier (wire format: plain, fixed-width, checked).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <type_traits>
 
 namespace tw::barrier {
+
+// Largest record a rank may contribute to an exchange (the routing record
+// fits twice).
+inline constexpr std::size_t kMaxRecordBytes = 64;
 
 struct RoutingRecord {
   std::uint16_t version = 1;  // layout version of this record

@@ -14,14 +14,13 @@
 #include <string>
 #include <vector>
 
+#include "tilewire/barrier/routing_record.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/mesh.hpp"
 
 namespace tw::barrier {
 
-// Largest record a rank may contribute (the routing record fits twice).
-inline constexpr std::size_t kMaxRecordBytes = 64;
 // Fan-out default: 4 (a node then waits for at most 4 children, and 4096
 // ranks need 6 levels). tw-barrier measures k = 2..8.
 inline constexpr int kDefaultFanout = 4;
@@ -88,26 +87,6 @@ class TreeBarrier {
   std::size_t segment_bytes_ = 0;  // down-phase cut-through segment
   int segments_ = 1;               // segments per table
   std::unique_ptr<Arrivals> arrivals_;
-};
-
-// DisseminationBarrier: ceil(log2 N) rounds; in round j rank r signals
-// r + 2^j and waits for r - 2^j. Kept beside the tree for comparison.
-class DisseminationBarrier {
- public:
-  DisseminationBarrier(verbs::Device& device, verbs::Bootstrap& boot);
-  ~DisseminationBarrier();
-  void wait(Deadline deadline);
-  int rounds() const noexcept { return rounds_; }
-
- private:
-  verbs::Bootstrap& boot_;
-  int rounds_ = 0;
-  std::unique_ptr<verbs::CompletionQueue> cq_;
-  std::unique_ptr<verbs::Mesh> mesh_;
-  std::unique_ptr<verbs::MemoryRegion> dummy_;   // target of the zero-byte signals
-  std::vector<verbs::RemoteBuffer> peer_dummy_;  // by rank
-  std::uint64_t epoch_ = 0;
-  std::vector<int> arrived_;  // [parity * 32 + round]
 };
 
 }  // namespace tw::barrier

@@ -1,0 +1,63 @@
+// DisseminationBarrier: ceil(log2 N) rounds, and with records, the
+// all-gather of Bruck et al. in the same rounds (DESIGN.md, barrier/).
+//
+// In round j rank r writes to r + 2^j and waits for r - 2^j. With records,
+// what it writes is every record it holds: after round j a rank has the
+// min(2^(j+1), N) records that end at its own (mod N), so the last round
+// leaves every rank with the whole table, and the table is the barrier. A
+// record lands at its rank's place in the receiver's table (a block that
+// wraps past rank N - 1 is two writes), so the table needs no rotation.
+//
+// Beside the tree: every rank's inbound link carries the table once and the
+// rounds are log2 N hops one way, where the tree goes up and down and a
+// parent sends the table to each child: bench/tw-barrier-model puts 4096
+// ranks on a 1.5 us, 12 GB/s hop at about 30 us against 97 us for the tree.
+// The tree stays the default on one host: it needs fewer scheduler hand-offs
+// when ranks outnumber cores.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/mesh.hpp"
+
+namespace tw::barrier {
+
+class DisseminationBarrier {
+ public:
+  // Collective: every rank of `boot` constructs it with the same
+  // record_bytes (0: barrier only; at most kMaxRecordBytes).
+  DisseminationBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::size_t record_bytes = 0);
+  ~DisseminationBarrier();
+
+  // Returns once every rank has arrived (throws tw::Error naming a lost
+  // rank, or the rank that did not signal by the deadline).
+  void wait(Deadline deadline);
+  // Barrier with exchange: contributes `mine` (record_bytes) and returns the
+  // table of all records in rank order, valid until the next call returns.
+  std::span<const std::byte> exchange(std::span<const std::byte> mine, Deadline deadline);
+
+  int rounds() const noexcept { return rounds_; }
+  std::uint64_t epoch() const noexcept { return epoch_; }
+
+ private:
+  void run(std::span<const std::byte> mine, Deadline deadline);
+
+  verbs::Bootstrap& boot_;
+  std::size_t record_bytes_;
+  int rounds_ = 0;
+  std::unique_ptr<verbs::CompletionQueue> cq_;
+  std::unique_ptr<verbs::Mesh> mesh_;
+  std::unique_ptr<verbs::MemoryRegion> table_[2];   // by epoch parity: N records (or 64 B)
+  std::vector<verbs::RemoteBuffer> peer_table_[2];  // by rank
+  std::uint64_t epoch_ = 0;
+  std::vector<int> arrived_;  // [parity * 32 + round]
+};
+
+}  // namespace tw::barrier

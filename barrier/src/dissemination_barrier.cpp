@@ -1,0 +1,140 @@
+// The dissemination barrier and its Bruck all-gather of records.
+#include "tilewire/barrier/dissemination_barrier.hpp"
+
+#include <algorithm>
+#include <cstring>
+#include <string>
+
+#include "barrier_setup.hpp"
+
+namespace tw::barrier {
+namespace {
+
+using verbs::Completion;
+using verbs::Opcode;
+using verbs::Status;
+
+// Immediate: round in bits 0-4, epoch parity in bit 5.
+constexpr std::uint32_t kRoundMask = 31;
+constexpr int kParityShift = 5;
+
+}  // namespace
+
+DisseminationBarrier::DisseminationBarrier(verbs::Device& device, verbs::Bootstrap& boot,
+                                           std::size_t record_bytes)
+    : boot_(boot), record_bytes_(record_bytes), arrived_(64, 0) {
+  if (record_bytes > kMaxRecordBytes) {
+    throw Error("dissemination barrier: a record of " + std::to_string(record_bytes) +
+                " bytes is larger than the " + std::to_string(kMaxRecordBytes) +
+                "-byte slot each rank has");
+  }
+  const int n = boot.size();
+  while ((1 << rounds_) < n)
+    ++rounds_;
+  std::vector<int> peers;
+  for (int j = 0; j < rounds_; ++j) {
+    peers.push_back((boot.rank() + (1 << j)) % n);
+    peers.push_back(((boot.rank() - (1 << j)) % n + n) % n);
+  }
+  std::sort(peers.begin(), peers.end());
+  peers.erase(std::unique(peers.begin(), peers.end()), peers.end());
+  peers.erase(std::remove(peers.begin(), peers.end(), boot.rank()), peers.end());
+  // A round sends at most two writes to its peer (a block that wraps); one
+  // carries the immediate.
+  const int recvs = detail::kRecvsPerPeer;
+  cq_ = device.create_completion_queue(static_cast<int>(peers.size()) * recvs * 2 + 64);
+  mesh_ = std::make_unique<verbs::Mesh>(
+      device, *cq_, boot, peers,
+      verbs::EndpointOptions{static_cast<std::uint32_t>(4 * rounds_ + 64),
+                             static_cast<std::uint32_t>(recvs * 2)});
+  detail::post_receives(*mesh_, recvs);
+  const std::size_t table = std::max<std::size_t>(record_bytes_ * static_cast<std::size_t>(n), 64);
+  for (int p = 0; p < 2; ++p) {
+    table_[p] = device.allocate(table);
+    peer_table_[p] = detail::all_remote(boot, *table_[p]);
+  }
+  boot.barrier();  // every rank's receives are posted before the first epoch
+}
+
+DisseminationBarrier::~DisseminationBarrier() = default;
+
+void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
+  const std::uint64_t e = epoch_++;
+  const int par = static_cast<int>(e & 1);
+  const int n = boot_.size();
+  const int me = boot_.rank();
+  const std::size_t rec = record_bytes_;
+  verbs::MemoryRegion& buf = *table_[par];
+  if (rec > 0 && !mine.empty())
+    std::memcpy(buf.data() + static_cast<std::size_t>(me) * rec, mine.data(), rec);
+  for (int j = 0; j < rounds_; ++j) {
+    const int step = 1 << j;
+    const int to = (me + step) % n;
+    const int from = ((me - step) % n + n) % n;
+    const auto imm = static_cast<std::uint32_t>(j) | static_cast<std::uint32_t>(par)
+                                                         << kParityShift;
+    const verbs::RemoteBuffer& dst = peer_table_[par][static_cast<std::size_t>(to)];
+    verbs::Endpoint& ep = mesh_->to(to);
+    Status st = Status::ok;
+    if (rec == 0) {
+      st = ep.write_with_imm(0, buf, 0, 0, dst, 0, imm, false);
+    } else {
+      // The records ending at ours: ranks (me - m, me] mod N, each at its
+      // own place; the part that wraps below rank 0 goes first, so the
+      // write that carries the immediate is the last on the link (RC
+      // places a link's writes in order).
+      const int m = std::min(step, n - step);
+      const int first = me - m + 1;
+      if (first < 0) {
+        const auto off = static_cast<std::size_t>(n + first) * rec;
+        st = ep.write(0, buf, off, static_cast<std::size_t>(-first) * rec, dst, off, false);
+      }
+      const auto lo = static_cast<std::size_t>(std::max(first, 0)) * rec;
+      const std::size_t len = static_cast<std::size_t>(me + 1) * rec - lo;
+      if (st == Status::ok) st = ep.write_with_imm(0, buf, lo, len, dst, lo, imm, false);
+    }
+    if (st != Status::ok) {
+      throw Error("dissemination barrier: round " + std::to_string(j) + " to rank " +
+                  std::to_string(to) + " failed: " + std::string(verbs::status_name(st)));
+    }
+    int& slot = arrived_[static_cast<std::size_t>(par * 32 + j)];
+    while (slot == 0) {
+      Completion batch[16];
+      const int got = cq_->wait(batch, deadline);
+      if (got == 0) {
+        throw Error("dissemination barrier, epoch " + std::to_string(e) + " on rank " +
+                    std::to_string(me) + ": no signal from rank " + std::to_string(from) +
+                    " by the deadline");
+      }
+      for (int i = 0; i < got; ++i) {
+        const Completion& c = batch[i];
+        if (!c.ok()) {
+          throw Error("dissemination barrier on rank " + std::to_string(me) + ": rank " +
+                      std::to_string(c.peer) + " was lost (" + describe(c) + ")");
+        }
+        if (c.opcode != Opcode::recv_rdma_with_imm) continue;
+        mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+        ++arrived_[static_cast<std::size_t>(((c.imm >> kParityShift) & 1) * 32 +
+                                            (c.imm & kRoundMask))];
+      }
+    }
+    --slot;
+  }
+}
+
+void DisseminationBarrier::wait(Deadline deadline) {
+  run({}, deadline);
+}
+
+std::span<const std::byte> DisseminationBarrier::exchange(std::span<const std::byte> mine,
+                                                          Deadline deadline) {
+  if (mine.size() != record_bytes_) {
+    throw Error("dissemination barrier exchange: record of " + std::to_string(mine.size()) +
+                " bytes, the barrier was built for " + std::to_string(record_bytes_));
+  }
+  run(mine, deadline);
+  const verbs::MemoryRegion& buf = *table_[(epoch_ - 1) & 1];
+  return {buf.data(), record_bytes_ * static_cast<std::size_t>(boot_.size())};
+}
+
+}  // namespace tw::barrier
