@@ -248,23 +248,25 @@ TEST(DisseminationBarrier, NoRankLeavesEarly) {
 }
 
 // The Bruck all-gather in the dissemination rounds: every table complete
-// and in rank order every epoch, for powers of two and not (blocks that wrap
-// past rank N - 1 travel as two writes), and N = 1.
-TEST(DisseminationBarrier, ExchangeGivesEveryRankTheWholeTable) {
-  for (int n : {1, 2, 3, 5, 8, 13, 16}) {
-    Board* board = make_board();
-    const long epochs = tw::testing::scaled(n <= 8 ? 3000 : 1000);
-    auto body = [&](const verbs::BootstrapConfig& c) {
-      tw::testing::RankContext ctx(c, 64);
-      DisseminationBarrier db(*ctx.device, ctx.boot, sizeof(RoutingRecord));
-      check_exchanges(db, c.rank, n, epochs, board, static_cast<unsigned>(c.rank) + 11U,
-                      " (dissemination, n=" + std::to_string(n) + ")");
-      ctx.boot.barrier();
-    };
-    tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
-    munmap(board, sizeof(Board));
-  }
+// and in rank order every epoch, for powers of two and not (from N = 5 on,
+// blocks that wrap past rank N - 1 travel as two writes), and N = 1.
+class DisseminationExchangeN : public ::testing::TestWithParam<int> {};
+
+TEST_P(DisseminationExchangeN, EveryRankGetsTheWholeTableEveryEpoch) {
+  const int n = GetParam();
+  Board* board = make_board();
+  const long epochs = tw::testing::scaled(n <= 8 ? 3000 : 1000);
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    DisseminationBarrier db(*ctx.device, ctx.boot, sizeof(RoutingRecord));
+    check_exchanges(db, c.rank, n, epochs, board, static_cast<unsigned>(c.rank) + 11U,
+                    " (dissemination, n=" + std::to_string(n) + ")");
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(run_ranks(n, body, {std::chrono::seconds(300), {}}));
+  munmap(board, sizeof(Board));
 }
+INSTANTIATE_TEST_SUITE_P(Ranks, DisseminationExchangeN, ::testing::Values(1, 2, 3, 5, 8, 13, 16));
 
 TEST(DisseminationBarrier, RecordLargerThanTheSlotIsRefused) {
   auto body = [](const verbs::BootstrapConfig& c) {

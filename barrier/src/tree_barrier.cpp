@@ -21,11 +21,6 @@ constexpr std::uint32_t kDown = 2U << 24;
 constexpr std::uint32_t kAbort = 3U << 24;
 constexpr std::uint32_t kTypeMask = 3U << 24;
 constexpr std::uint32_t kLowMask = (1U << 24) - 1;
-std::vector<int> tree_peers(const TreeNode& n) {
-  std::vector<int> p = n.children;
-  if (n.parent >= 0) p.push_back(n.parent);
-  return p;
-}
 
 // Down-phase segment: 8 KiB. A node forwards each segment of the table as it
 // arrives (cut-through) instead of the whole table once it has it all;
@@ -137,12 +132,6 @@ int default_group(int size) {
   return verbs::oversubscribed() ? std::clamp(verbs::local_ranks(), 1, std::max(size, 1)) : 1;
 }
 
-struct TreeBarrier::Arrivals {
-  int up[2] = {0, 0};               // children's subtrees arrived, by epoch parity
-  std::vector<char> from_child[2];  // which child arrived, by epoch parity
-  int down[2] = {0, 0};             // the table from the parent arrived, by epoch parity
-};
-
 TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::size_t record_bytes,
                          int k)
     : device_(device),
@@ -150,15 +139,15 @@ TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::siz
       record_bytes_(record_bytes),
       group_(agreed_group(boot)),
       node_(tree_node(boot.rank(), boot.size(), k, group_)),
-      max_depth_(tree_depth(boot.size(), k, group_)),
-      arrivals_(std::make_unique<Arrivals>()) {
-  for (auto& v : arrivals_->from_child)
-    v.assign(node_.children.size(), 0);
+      max_depth_(tree_depth(boot.size(), k, group_)) {
   if (record_bytes > kMaxRecordBytes) {
     throw Error("tree barrier: a record of " + std::to_string(record_bytes) +
                 " bytes is larger than the " + std::to_string(kMaxRecordBytes) +
                 "-byte slot each rank has");
   }
+  neighbours_ = node_.children;
+  if (node_.parent >= 0) neighbours_.push_back(node_.parent);
+  counted_.assign(neighbours_.size(), 0);
   const std::size_t table =
       std::max<std::size_t>(record_bytes_ * static_cast<std::size_t>(boot.size()), 1);
   segment_bytes_ = segment_bytes_from_env(record_bytes_);
@@ -172,7 +161,7 @@ TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::siz
   cq_ = device.create_completion_queue(
       static_cast<int>((node_.children.size() + 1) * static_cast<std::size_t>(recvs) * 2 + 64));
   mesh_ = std::make_unique<verbs::Mesh>(
-      device, *cq_, boot, tree_peers(node_),
+      device, *cq_, boot, neighbours_,
       verbs::EndpointOptions{sends, static_cast<std::uint32_t>(recvs * 2)});
   detail::post_receives(*mesh_, recvs);
   for (int p = 0; p < 2; ++p) {
@@ -183,6 +172,11 @@ TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::siz
 }
 
 TreeBarrier::~TreeBarrier() = default;
+
+int TreeBarrier::neighbour_index(int rank) const noexcept {
+  const auto it = std::find(neighbours_.begin(), neighbours_.end(), rank);
+  return it == neighbours_.end() ? -1 : static_cast<int>(it - neighbours_.begin());
+}
 
 void TreeBarrier::abort(int lost, const std::string& why) {
   // Tell the neighbours, so ranks that are not next to the lost one learn
@@ -197,6 +191,47 @@ void TreeBarrier::abort(int lost, const std::string& why) {
               why + ")");
 }
 
+std::uint64_t TreeBarrier::arrived(int k) const noexcept {
+  return counted_[static_cast<std::size_t>(k)];
+}
+
+void TreeBarrier::take(std::span<const Completion> batch) {
+  for (const Completion& c : batch) {
+    if (!c.ok()) abort(c.peer, describe(c));
+    if (c.opcode != Opcode::recv_rdma_with_imm) continue;
+    mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+    const std::uint32_t type = c.imm & kTypeMask;
+    if (type == kAbort) {
+      abort(static_cast<int>(c.imm & kLowMask), "reported by rank " + std::to_string(c.peer));
+    }
+    const int k = neighbour_index(c.peer);
+    if (k >= 0) ++counted_[static_cast<std::size_t>(k)];  // kUp from a child, kDown from the parent
+  }
+}
+
+void TreeBarrier::progress(int awaited, Deadline expire) {
+  Completion batch[16];
+  const int n = cq_->wait(batch, expire);
+  if (n == 0)
+    abort(awaited, "no message from rank " + std::to_string(awaited) + " by the deadline");
+  take({batch, static_cast<std::size_t>(n)});
+}
+
+void TreeBarrier::send(int k, const verbs::MemoryRegion& buf, std::size_t off, std::size_t len,
+                       std::uint32_t type) {
+  const int peer = neighbours_[static_cast<std::size_t>(k)];
+  const std::uint64_t e = epoch_ - 1;  // run() has moved on to the next epoch
+  const auto imm = type | (static_cast<std::uint32_t>(e) & kLowMask);
+  const Status st = mesh_->to(peer).write_with_imm(
+      0, buf, off, len, peer_table_[e & 1][static_cast<std::size_t>(peer)], off, imm, false);
+  if (st != Status::ok) abort(peer, std::string(verbs::status_name(st)));
+}
+
+void TreeBarrier::await(int k, std::uint64_t target, Deadline expire) {
+  while (arrived(k) < target)
+    progress(neighbours_[static_cast<std::size_t>(k)], expire);
+}
+
 void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
   const std::uint64_t e = epoch_++;
   const int par = static_cast<int>(e & 1);
@@ -204,7 +239,6 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
   const std::size_t rec = record_bytes_;
   if (rec > 0 && !mine.empty())  // wait(): a plain barrier carries no record
     std::memcpy(buf.data() + static_cast<std::size_t>(boot_.rank()) * rec, mine.data(), rec);
-  const auto e24 = static_cast<std::uint32_t>(e) & kLowMask;
 
   // When a rank dies and the transport does not say so (RC on some devices
   // only times out), every rank would hit the same deadline and name its own
@@ -221,82 +255,38 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
   const Deadline up_deadline = Deadline::at(base + (max_depth_ - node_.depth) * step);
   const Deadline down_deadline = Deadline::at(base + (max_depth_ + 1 + node_.depth) * step);
 
-  auto progress = [&](int awaited, Deadline expire) {
-    Completion batch[16];
-    const int n = cq_->wait(batch, expire);
-    if (n == 0)
-      abort(awaited, "no message from rank " + std::to_string(awaited) + " by the deadline");
-    for (int i = 0; i < n; ++i) {
-      const Completion& c = batch[i];
-      if (!c.ok()) abort(c.peer, describe(c));
-      if (c.opcode != Opcode::recv_rdma_with_imm) continue;
-      mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
-      const std::uint32_t type = c.imm & kTypeMask;
-      if (type == kAbort) {
-        abort(static_cast<int>(c.imm & kLowMask), "reported by rank " + std::to_string(c.peer));
-      }
-      const int p = static_cast<int>(c.imm & 1);
-      if (type == kUp) {
-        ++arrivals_->up[p];
-        const auto it = std::find(node_.children.begin(), node_.children.end(), c.peer);
-        if (it != node_.children.end())
-          arrivals_->from_child[p][static_cast<std::size_t>(it - node_.children.begin())] = 1;
-      }
-      if (type == kDown) ++arrivals_->down[p];
-    }
-  };
-
-  // Two ranks: the root sends its record down before waiting, so both
-  // directions cross at once and the exchange takes one hop, not two.
-  const bool pair = boot_.size() == 2 && node_.parent < 0 && segments_ == 1;
-  if (pair) {
-    const int c = node_.children.front();
-    const Status st = mesh_->to(c).write_with_imm(
-        0, buf, 0, rec, peer_table_[par][static_cast<std::size_t>(c)], 0, kDown | e24, false);
-    if (st != Status::ok) abort(c, std::string(verbs::status_name(st)));
-  }
-  // Up: wait for every child's subtree, then forward ours in one write.
-  while (arrivals_->up[par] < static_cast<int>(node_.children.size())) {
-    const auto& seen = arrivals_->from_child[par];
-    const auto missing = std::find(seen.begin(), seen.end(), 0);
-    progress(missing == seen.end()
-                 ? node_.children.front()
-                 : node_.children[static_cast<std::size_t>(missing - seen.begin())],
-             up_deadline);
-  }
-  arrivals_->up[par] = 0;
-  std::fill(arrivals_->from_child[par].begin(), arrivals_->from_child[par].end(), 0);
-  if (node_.parent >= 0) {
-    const std::size_t off = static_cast<std::size_t>(node_.lo) * rec;
-    const std::size_t len = static_cast<std::size_t>(node_.hi - node_.lo) * rec;
-    const Status st = mesh_->to(node_.parent)
-                          .write_with_imm(0, buf, off, len,
-                                          peer_table_[par][static_cast<std::size_t>(node_.parent)],
-                                          off, kUp | e24, false);
-    if (st != Status::ok) abort(node_.parent, std::string(verbs::status_name(st)));
-  }
-  // Down: the table to every child, segment by segment; a non-root forwards
-  // each segment as it arrives (RC delivers a link's segments in order, so
-  // the k-th arrival is segment k).
+  const int children = static_cast<int>(node_.children.size());
+  const int parent = node_.parent >= 0 ? children : -1;  // the parent's neighbour index
+  const auto segs = static_cast<std::uint64_t>(segments_);
   const std::size_t all = static_cast<std::size_t>(boot_.size()) * rec;
   const auto send_segment = [&](int j) {
     const std::size_t off = static_cast<std::size_t>(j) * segment_bytes_;
     const std::size_t len = all == 0 ? 0 : std::min(segment_bytes_, all - off);
-    for (int c : node_.children) {
-      const Status st = mesh_->to(c).write_with_imm(
-          0, buf, off, len, peer_table_[par][static_cast<std::size_t>(c)], off, kDown | e24, false);
-      if (st != Status::ok) abort(c, std::string(verbs::status_name(st)));
-    }
+    for (int c = 0; c < children; ++c)
+      send(c, buf, off, len, kDown);
   };
-  if (node_.parent >= 0) {
-    int forwarded = 0;
-    while (forwarded < segments_) {
-      while (arrivals_->down[par] <= forwarded)
-        progress(node_.parent, down_deadline);
-      while (forwarded < arrivals_->down[par])
-        send_segment(forwarded++);
+
+  // Two ranks: the root sends its own record down before waiting (only that:
+  // the child's place holds the child's record), so both directions cross
+  // at once and the exchange takes one hop, not two.
+  const bool pair = boot_.size() == 2 && parent < 0 && segments_ == 1;
+  if (pair) send(0, buf, 0, rec, kDown);
+  // Up: every child's subtree (once per epoch), then ours in one write.
+  for (int c = 0; c < children; ++c)
+    await(c, e + 1, up_deadline);
+  if (parent >= 0) {
+    const std::size_t off = static_cast<std::size_t>(node_.lo) * rec;
+    const std::size_t len = static_cast<std::size_t>(node_.hi - node_.lo) * rec;
+    send(parent, buf, off, len, kUp);
+  }
+  // Down: the table to every child, segment by segment; a non-root forwards
+  // each segment as it arrives (a link's writes land in order, so the j-th
+  // count announces segment j).
+  if (parent >= 0) {
+    for (int j = 0; j < segments_; ++j) {
+      await(parent, e * segs + static_cast<std::uint64_t>(j) + 1, down_deadline);
+      send_segment(j);
     }
-    arrivals_->down[par] = 0;
   } else if (!pair) {
     for (int j = 0; j < segments_; ++j)
       send_segment(j);

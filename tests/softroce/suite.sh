@@ -16,7 +16,7 @@ export TW_TEST_SCALE=0.01 GTEST_COLOR=no
 # The device-facing tests: probe, every transport and channel test.
 "$build/tests/tw_tests_verbs" --gtest_filter='Probe.*:Device.*:Transport.*:Channel.*'
 # The barriers on ibverbs, small N.
-"$build/tests/tw_tests_barrier" --gtest_filter='Ranks/TreeBarrierN.*/1:Ranks/TreeBarrierN.*/2:DisseminationBarrier.*:TreeBarrier.*:TreeShape.*-TreeBarrier.SegmentedTableForwardedAsItArrives'
+"$build/tests/tw_tests_barrier" --gtest_filter='Ranks/TreeBarrierN.*/1:Ranks/TreeBarrierN.*/2:Ranks/DisseminationExchangeN.*/3:DisseminationBarrier.*:TreeBarrier.*:TreeShape.*-TreeBarrier.SegmentedTableForwardedAsItArrives:TreeBarrier.GroupedTreeExchangesAndRankZeroDecides'
 # The pipeline end to end on ibverbs, small: two and three ranks, the
 # integer formats, every operator at N = 3 in rgba8, and a mismatched format.
 "$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.MismatchedFormatIsNamed'

@@ -13,6 +13,7 @@
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <unistd.h>
+#include <xmmintrin.h>
 
 #include <algorithm>
 #include <atomic>
@@ -57,6 +58,9 @@ std::uint64_t arena_bytes_from_env() {
   }
   return round_up(n, kPage);
 }
+
+// Copies from this size up are fenced (see post_one).
+constexpr std::size_t kOrderedCopyBytes = 64 * 1024;
 
 inline void cpu_relax() noexcept {
   __builtin_ia32_pause();
@@ -771,6 +775,10 @@ Status ShmEndpoint::post_one(const WorkRequest& wr) noexcept {
     if (st != Status::ok) return st;
     if (wr.length > 0) std::memcpy(dst, src, wr.length);
   }
+  // Large copies may use non-temporal stores, which x86 does not order with
+  // later stores: fence them, or the completion below (a plain store) could
+  // be seen before the data it announces.
+  if (wr.length >= kOrderedCopyBytes) _mm_sfence();
   if (needs_recv) {
     Completion c;
     c.wr_id = peer_endpoint_;  // the receiver swaps in the receive's own wr_id

@@ -69,8 +69,22 @@ class TreeBarrier {
   const TreeNode& node() const noexcept { return node_; }
 
  private:
-  struct Arrivals;
+  // Neighbours are indexed children first (0..C-1), then the parent (C).
+  int neighbour_index(int rank) const noexcept;
   void run(std::span<const std::byte> mine, Deadline deadline);
+  // Messages from neighbour k since construction (absolute counts, so no
+  // epoch parity): a child's subtree once per epoch, the parent's table
+  // `segments_` times per epoch.
+  std::uint64_t arrived(int k) const noexcept;
+  // Data (maybe none) to neighbour k in one write_with_imm of `type`.
+  void send(int k, const verbs::MemoryRegion& buf, std::size_t off, std::size_t len,
+            std::uint32_t type);
+  // Returns once arrived(k) >= target; throws naming the peer at `expire`.
+  void await(int k, std::uint64_t target, Deadline expire);
+  // Waits for a batch of completions (none by `expire`: the awaited peer is
+  // named) and takes them: counts, aborts, lost peers.
+  void progress(int awaited, Deadline expire);
+  void take(std::span<const verbs::Completion> batch);
   [[noreturn]] void abort(int lost, const std::string& why);
 
   verbs::Device& device_;
@@ -79,14 +93,15 @@ class TreeBarrier {
   int group_ = 1;
   TreeNode node_;
   int max_depth_ = 0;
+  std::vector<int> neighbours_;  // ranks, by neighbour index
   std::unique_ptr<verbs::CompletionQueue> cq_;
   std::unique_ptr<verbs::Mesh> mesh_;
   std::unique_ptr<verbs::MemoryRegion> table_[2];   // by epoch parity: N records each
   std::vector<verbs::RemoteBuffer> peer_table_[2];  // by rank
   std::uint64_t epoch_ = 0;
-  std::size_t segment_bytes_ = 0;  // down-phase cut-through segment
-  int segments_ = 1;               // segments per table
-  std::unique_ptr<Arrivals> arrivals_;
+  std::size_t segment_bytes_ = 0;       // down-phase cut-through segment
+  int segments_ = 1;                    // segments per table
+  std::vector<std::uint64_t> counted_;  // messages received, by neighbour index
 };
 
 }  // namespace tw::barrier
