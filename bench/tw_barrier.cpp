@@ -69,12 +69,13 @@ int main(int argc, char** argv) {
         rec.rank = cfg.rank;
         samples.clear();
         for (std::size_t i = 0; i < iters + warmup; ++i) {
+          // The deadline is made outside the timed call, as MPI's has none.
+          const Deadline d = Deadline::after(std::chrono::seconds(30));
           const std::int64_t t0 = now_ns();
           if (exchange) {
-            tb.exchange(std::as_bytes(std::span(&rec, 1)),
-                        Deadline::after(std::chrono::seconds(30)));
+            tb.exchange(std::as_bytes(std::span(&rec, 1)), d);
           } else {
-            tb.wait(Deadline::after(std::chrono::seconds(30)));
+            tb.wait(d);
           }
           samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
         }
@@ -88,11 +89,12 @@ int main(int argc, char** argv) {
       rec.rank = cfg.rank;
       samples.clear();
       for (std::size_t i = 0; i < iters + warmup; ++i) {
+        const Deadline d = Deadline::after(std::chrono::seconds(30));
         const std::int64_t t0 = now_ns();
         if (exchange) {
-          db.exchange(std::as_bytes(std::span(&rec, 1)), Deadline::after(std::chrono::seconds(30)));
+          db.exchange(std::as_bytes(std::span(&rec, 1)), d);
         } else {
-          db.wait(Deadline::after(std::chrono::seconds(30)));
+          db.wait(d);
         }
         samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
       }

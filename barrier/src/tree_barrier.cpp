@@ -227,9 +227,46 @@ void TreeBarrier::send(int k, const verbs::MemoryRegion& buf, std::size_t off, s
   if (st != Status::ok) abort(peer, std::string(verbs::status_name(st)));
 }
 
-void TreeBarrier::await(int k, std::uint64_t target, Deadline expire) {
+// When a rank dies and the transport does not say so (RC on some devices
+// only times out), every rank would hit the same deadline and name its own
+// neighbour. Staggered expiry makes the nearest rank give up first: waits for
+// children expire deepest first, all before any wait for the parent, which
+// expire shallowest first; the first to expire tells the others. Worked out
+// only when a wait has to sleep: a clock read costs tens of ns in a VM, a
+// fair share of a shared-memory barrier.
+struct TreeBarrier::Stagger {
+  Deadline deadline;
+  int max_depth, depth;
+  mutable bool known = false;
+  mutable Deadline up = Deadline::never(), down = Deadline::never();
+
+  Deadline get(bool for_up) const {
+    if (!known) {
+      const std::int64_t now = now_ns();
+      const std::int64_t levels = 2 * std::int64_t{max_depth} + 2;
+      const std::int64_t left = deadline.at_ns() == INT64_MAX
+                                    ? 60'000'000'000
+                                    : std::max<std::int64_t>(deadline.at_ns() - now, 0);
+      const std::int64_t step = std::min<std::int64_t>(100'000'000, left / levels);
+      const std::int64_t base = now + left - (levels - 1) * step;
+      up = Deadline::at(base + (max_depth - depth) * step);
+      down = Deadline::at(base + (max_depth + 1 + depth) * step);
+      known = true;
+    }
+    return for_up ? up : down;
+  }
+};
+
+void TreeBarrier::await(int k, std::uint64_t target, const Stagger& stagger, bool up) {
+  const int peer = neighbours_[static_cast<std::size_t>(k)];
+  // A brief poll first: most messages are on their way.
+  for (int i = 0; i < 64 && arrived(k) < target; ++i) {
+    Completion batch[16];
+    const int n = cq_->poll(batch);
+    if (n > 0) take({batch, static_cast<std::size_t>(n)});
+  }
   while (arrived(k) < target)
-    progress(neighbours_[static_cast<std::size_t>(k)], expire);
+    progress(peer, stagger.get(up));
 }
 
 void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
@@ -240,21 +277,7 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
   if (rec > 0 && !mine.empty())  // wait(): a plain barrier carries no record
     std::memcpy(buf.data() + static_cast<std::size_t>(boot_.rank()) * rec, mine.data(), rec);
 
-  // When a rank dies and the transport does not say so (RC on some devices
-  // only times out), every rank would hit the same deadline and name its own
-  // neighbour. Staggered expiry makes the nearest rank give up first: waits
-  // for children expire deepest first, all before any wait for the parent,
-  // which expire shallowest first; the first to expire tells the others.
-  const std::int64_t now = now_ns();
-  const std::int64_t levels = 2 * std::int64_t{max_depth_} + 2;
-  const std::int64_t left = deadline.at_ns() == INT64_MAX
-                                ? 60'000'000'000
-                                : std::max<std::int64_t>(deadline.at_ns() - now, 0);
-  const std::int64_t step = std::min<std::int64_t>(100'000'000, left / levels);
-  const std::int64_t base = now + left - (levels - 1) * step;
-  const Deadline up_deadline = Deadline::at(base + (max_depth_ - node_.depth) * step);
-  const Deadline down_deadline = Deadline::at(base + (max_depth_ + 1 + node_.depth) * step);
-
+  const Stagger stagger{deadline, max_depth_, node_.depth};
   const int children = static_cast<int>(node_.children.size());
   const int parent = node_.parent >= 0 ? children : -1;  // the parent's neighbour index
   const auto segs = static_cast<std::uint64_t>(segments_);
@@ -273,7 +296,7 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
   if (pair) send(0, buf, 0, rec, kDown);
   // Up: every child's subtree (once per epoch), then ours in one write.
   for (int c = 0; c < children; ++c)
-    await(c, e + 1, up_deadline);
+    await(c, e + 1, stagger, true);
   if (parent >= 0) {
     const std::size_t off = static_cast<std::size_t>(node_.lo) * rec;
     const std::size_t len = static_cast<std::size_t>(node_.hi - node_.lo) * rec;
@@ -284,7 +307,7 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
   // count announces segment j).
   if (parent >= 0) {
     for (int j = 0; j < segments_; ++j) {
-      await(parent, e * segs + static_cast<std::uint64_t>(j) + 1, down_deadline);
+      await(parent, e * segs + static_cast<std::uint64_t>(j) + 1, stagger, false);
       send_segment(j);
     }
   } else if (!pair) {

@@ -446,10 +446,15 @@ void IbvCompletionQueue::drain_async_events() noexcept {
 }
 
 int IbvCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexcept {
-  if (const int n = poll(out); n > 0) return n;
-  const std::int64_t spin_until = now_ns() + spin_ns();
-  while (now_ns() < spin_until) {
+  // The clock (tens of ns in a VM) is first read after 64 empty polls, so a
+  // completion that is on its way costs no clock read at all.
+  std::int64_t spin_until = 0;
+  for (unsigned i = 0;; ++i) {
     if (const int n = poll(out); n > 0) return n;
+    if ((i & 63) != 63) continue;
+    const std::int64_t t = now_ns();
+    if (spin_until == 0) spin_until = t + spin_ns();
+    if (t >= spin_until) break;
   }
   for (;;) {
     // Arm first, then poll once more: a completion that slipped in between
