@@ -141,6 +141,46 @@ TEST(Transport, ImmediateIsNeverSeenBeforeItsData) {
   tw::testing::expect_all_ok(run_ranks(2, body));
 }
 
+// The sleep handshake (armed flag, eventfd; on shm an asymmetric fence):
+// with no spinning and no yielding every wait goes to sleep at once, and the
+// peer's message must wake it, ping after ping, with the sender's timing
+// jittered around the moment the receiver arms. A lost wake-up shows as a
+// wait that reaches its deadline.
+TEST(Transport, SleepingWaiterIsWokenByEveryMessage) {
+  const long rounds = tw::testing::scaled(3000);
+  auto body = [&](const BootstrapConfig& c) {
+    ::setenv("TW_SPIN_NS", "0", 1);  // this forked rank only
+    ::setenv("TW_YIELD_NS", "0", 1);
+    RankContext ctx(c);
+    Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot), EndpointOptions{64, 64});
+    Endpoint& ep = mesh.to(1 - c.rank);
+    auto mr = ctx.device->allocate(64);
+    for (int i = 0; i < 16; ++i)
+      ASSERT_EQ(ep.post_recv(0, nullptr, 0, 0), Status::ok);
+    const auto blobs = ctx.boot.allgather(remote_blob(*mr));
+    const RemoteBuffer peer = RemoteBuffer::from_bytes(blobs[static_cast<std::size_t>(1 - c.rank)]);
+    ctx.boot.barrier();
+    std::mt19937 rng(static_cast<unsigned>(c.rank) + 7);
+    for (long r = 0; r < rounds; ++r) {
+      const bool sends_first = (r % 2 == 0) == (c.rank == 0);
+      if (sends_first) {
+        const std::int64_t until = now_ns() + static_cast<std::int64_t>(rng() % 20000);
+        while (now_ns() < until) {
+        }
+        ASSERT_EQ(ep.write_with_imm(0, *mr, 0, 0, peer, 0, static_cast<std::uint32_t>(r), false),
+                  Status::ok);
+      } else {
+        const Completion got = wait_one(*ctx.cq, std::chrono::seconds(10));
+        ASSERT_TRUE(got.ok()) << describe(got);
+        ASSERT_EQ(got.imm, static_cast<std::uint32_t>(r)) << "round " << r;
+        ASSERT_EQ(ep.post_recv(0, nullptr, 0, 0), Status::ok);
+      }
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(run_ranks(2, body));
+}
+
 TEST(Transport, SendLandsInThePostedReceive) {
   auto body = [&](const BootstrapConfig& c) {
     RankContext ctx(c);

@@ -6,11 +6,13 @@
 // never seen before the data. A sleeping receiver is woken through its
 // eventfd; a peer that dies is seen as a hang-up on the endpoint's socket.
 #include <fcntl.h>
+#include <linux/membarrier.h>
 #include <poll.h>
 #include <sched.h>
 #include <sys/eventfd.h>
 #include <sys/mman.h>
 #include <sys/socket.h>
+#include <sys/syscall.h>
 #include <sys/un.h>
 #include <unistd.h>
 #include <xmmintrin.h>
@@ -77,10 +79,37 @@ std::int64_t yield_ns_from_env() noexcept {
   return end != v && n >= 0 ? n : kDefaultYieldNs;
 }
 
-// Wakes a consumer that armed its eventfd. The fence pairs with the one in
-// wait(): either the consumer sees our record, or we see its armed flag.
-void notify(RingHeader* ring, int eventfd) noexcept {
+// The sleep handshake is Dekker's: the producer stores the completion then
+// loads `armed`, the consumer stores `armed` then loads the ring, and each
+// needs a full fence between its store and its load, or both can miss. The
+// producer runs per message, the consumer only on its way to sleep, so the
+// fence is asymmetric (as liburcu's and folly's): the consumer's side is
+// membarrier(GLOBAL_EXPEDITED), a full barrier on every CPU that runs a
+// registered process, and the producer's side is then only a compiler
+// barrier. The mfence it replaces waited for the completion's cache line
+// to be taken from the spinning consumer: 60% of post() at N = 2 (perf).
+bool asymmetric_fence_ready() noexcept {
+  static const bool ready = [] {
+    const long q = syscall(__NR_membarrier, MEMBARRIER_CMD_QUERY, 0, 0);
+    return q >= 0 && (q & MEMBARRIER_CMD_GLOBAL_EXPEDITED) != 0 &&
+           syscall(__NR_membarrier, MEMBARRIER_CMD_REGISTER_GLOBAL_EXPEDITED, 0, 0) == 0;
+  }();
+  return ready;
+}
+
+// The consumer's side; false if the heavy barrier failed (a plain fence then).
+bool heavy_fence() noexcept {
+  if (syscall(__NR_membarrier, MEMBARRIER_CMD_GLOBAL_EXPEDITED, 0, 0) == 0) return true;
   std::atomic_thread_fence(std::memory_order_seq_cst);
+  return false;
+}
+
+// Wakes a consumer that armed its eventfd.
+void notify(RingHeader* ring, int eventfd) noexcept {
+  if (ring->producers_fence.load(std::memory_order_relaxed) != 0 || !asymmetric_fence_ready())
+    std::atomic_thread_fence(std::memory_order_seq_cst);
+  else
+    std::atomic_signal_fence(std::memory_order_seq_cst);
   if (ring->armed.load(std::memory_order_relaxed) != 0) {
     const std::uint64_t one = 1;
     [[maybe_unused]] const ssize_t n = ::write(eventfd, &one, sizeof(one));
@@ -260,7 +289,7 @@ class ShmCompletionQueue final : public CompletionQueue {
       : capacity_(std::bit_ceil(static_cast<std::uint32_t>(std::max(depth, 16)))),
         block_(arena, ring_bytes(capacity_)),
         ring_(reinterpret_cast<RingHeader*>(block_.data())) {
-    ring_init(ring_, capacity_);
+    ring_init(ring_, capacity_, !asymmetric_fence_ready());
     eventfd_.reset(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
     if (!eventfd_) throw_errno("eventfd", errno, "(shm completion queue)");
     pollfds_.push_back({eventfd_.get(), POLLIN, 0});
@@ -492,6 +521,9 @@ bool recv_hello(int sock, ShmHello& h, UniqueFd fds[2], Deadline deadline, int p
 // ---- implementations -------------------------------------------------------
 
 ShmDevice::ShmDevice(DeviceOptions opts) : Device(std::move(opts)) {
+  // Register for the asymmetric fence before any peer can connect: a peer
+  // that waits on our completions must be able to reach our CPUs with it.
+  asymmetric_fence_ready();
   job_key_ = options().job_key;
   if (job_key_.empty()) {
     // A process on its own: any key unique to it will do.
@@ -917,14 +949,23 @@ int ShmCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexc
     sched_yield();
     if (const int n = poll(out); n > 0) return n;
   }
+  bool short_sleep = false;
   for (;;) {
     ring_->armed.store(1, std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_seq_cst);
+    if (ring_->producers_fence.load(std::memory_order_relaxed) != 0) {
+      std::atomic_thread_fence(std::memory_order_seq_cst);
+    } else if (!heavy_fence()) {
+      // From now on producers fence too. One that skipped its fence just
+      // before may have missed `armed`: sleep 1 ms at most this time.
+      ring_->producers_fence.store(1, std::memory_order_relaxed);
+      short_sleep = true;
+    }
     if (const int n = poll(out); n > 0) {
       ring_->armed.store(0, std::memory_order_relaxed);
       return n;
     }
-    const int timeout = deadline.poll_timeout_ms();
+    int timeout = deadline.poll_timeout_ms();
+    if (short_sleep && (timeout < 0 || timeout > 1)) timeout = 1;
     int r = 0;
     {
       std::lock_guard lock(attach_mu_);

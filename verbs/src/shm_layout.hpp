@@ -14,7 +14,7 @@
 namespace tw::verbs::detail {
 
 inline constexpr std::uint32_t kArenaMagic = 0x54574152;  // "TWAR"
-inline constexpr std::uint32_t kLayoutVersion = 1;
+inline constexpr std::uint32_t kLayoutVersion = 2;
 // Region ids: low 12 bits index the table, the rest is a generation so a
 // stale key of a freed region is refused.
 inline constexpr std::uint32_t kMaxRegions = 4096;
@@ -58,6 +58,9 @@ struct RingHeader {
   alignas(64) std::atomic<std::uint64_t> head;   // next position the consumer reads
   alignas(64) std::atomic<std::uint32_t> armed;  // 1: the consumer sleeps on the eventfd
   std::uint32_t capacity;                        // power of two
+  // 1: producers fence before reading `armed` (the consumer cannot issue the
+  // heavy side of the asymmetric fence, see shm_device.cpp notify()).
+  std::atomic<std::uint32_t> producers_fence;
   // RingCell cells[capacity] follow, 64-byte aligned.
 };
 static_assert(sizeof(RingHeader) % 64 == 0);
@@ -97,11 +100,12 @@ inline bool ring_pop(RingHeader* h, Completion& out) noexcept {
   return true;
 }
 
-inline void ring_init(RingHeader* h, std::uint32_t capacity) noexcept {
+inline void ring_init(RingHeader* h, std::uint32_t capacity, bool producers_fence) noexcept {
   h->tail.store(0, std::memory_order_relaxed);
   h->head.store(0, std::memory_order_relaxed);
   h->armed.store(0, std::memory_order_relaxed);
   h->capacity = capacity;
+  h->producers_fence.store(producers_fence ? 1 : 0, std::memory_order_relaxed);
   RingCell* cells = ring_cells(h);
   for (std::uint32_t i = 0; i < capacity; ++i)
     cells[i].seq.store(~std::uint64_t{0}, std::memory_order_relaxed);
