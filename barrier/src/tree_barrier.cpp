@@ -259,8 +259,10 @@ struct TreeBarrier::Stagger {
 
 void TreeBarrier::await(int k, std::uint64_t target, const Stagger& stagger, bool up) {
   const int peer = neighbours_[static_cast<std::size_t>(k)];
-  // A brief poll first: most messages are on their way.
-  for (int i = 0; i < 64 && arrived(k) < target; ++i) {
+  // A brief poll first: most messages are on their way (not when ranks
+  // outnumber cores: then spinning only delays the peer we wait for).
+  const int polls = cq_->spin_ns() > 0 ? 64 : 0;
+  for (int i = 0; i < polls && arrived(k) < target; ++i) {
     Completion batch[16];
     const int n = cq_->poll(batch);
     if (n > 0) take({batch, static_cast<std::size_t>(n)});

@@ -932,7 +932,7 @@ int ShmCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexc
   // on this project's VM) is first read after 64 empty polls and then once
   // per 64, so a completion that is on its way costs no clock read.
   std::int64_t spin_until = 0;
-  for (unsigned i = 1;; ++i) {
+  for (unsigned i = 1; spin_ns() > 0; ++i) {  // none at all when oversubscribed
     if (const int n = poll(out); n > 0) return n;
     cpu_relax();
     if ((i & 63) != 0) continue;
