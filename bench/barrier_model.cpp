@@ -10,7 +10,8 @@
 // add a delay per hop, w = s * (m - 1) with m ranks per core: a message lands
 // on a core where the other m - 1 ranks are runnable, and waits take turns by
 // yielding, so the receiver runs after each of them had its slice (fitted on
-// this host: s = 6.5 us from N = 3 and 4; see the barrier issue's note).
+// this host: s = 5.0 us from N = 3 and 4 once waits stopped spinning when
+// oversubscribed, 6.5 us before; see the barrier issue's note).
 //
 //   tw-barrier-model --hop-us 1.5 --bw-gbs 12 -N 1024,4096        # an IB cluster
 //   tw-barrier-model --preset shm --measured 2:0.67,4:14.1 ...    # validate
