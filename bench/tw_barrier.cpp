@@ -62,29 +62,10 @@ int main(int argc, char** argv) {
     };
     std::vector<double> samples;
     samples.reserve(iters + warmup);
-    for (int k : ks) {
-      for (bool exchange : {false, true}) {
-        barrier::TreeBarrier tb(*dev, boot, exchange ? sizeof(barrier::RoutingRecord) : 0, k);
-        barrier::RoutingRecord rec;
-        rec.rank = cfg.rank;
-        samples.clear();
-        for (std::size_t i = 0; i < iters + warmup; ++i) {
-          // The deadline is made outside the timed call, as MPI's has none.
-          const Deadline d = Deadline::after(std::chrono::seconds(30));
-          const std::int64_t t0 = now_ns();
-          if (exchange) {
-            tb.exchange(std::as_bytes(std::span(&rec, 1)), d);
-          } else {
-            tb.wait(d);
-          }
-          samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
-        }
-        emit(exchange ? "tree+exchange" : "tree", k, samples);
-        boot.barrier();
-      }
-    }
-    for (bool exchange : {false, true}) {
-      barrier::DisseminationBarrier db(*dev, boot, exchange ? sizeof(barrier::RoutingRecord) : 0);
+    // Times every call of `barrier_under_test`: an exchange of one routing record, or a
+    // plain barrier. The deadline is made outside the timed call, as MPI's
+    // has none.
+    const auto measure = [&](auto& barrier_under_test, bool exchange) {
       barrier::RoutingRecord rec;
       rec.rank = cfg.rank;
       samples.clear();
@@ -92,12 +73,25 @@ int main(int argc, char** argv) {
         const Deadline d = Deadline::after(std::chrono::seconds(30));
         const std::int64_t t0 = now_ns();
         if (exchange) {
-          db.exchange(std::as_bytes(std::span(&rec, 1)), d);
+          barrier_under_test.exchange(std::as_bytes(std::span(&rec, 1)), d);
         } else {
-          db.wait(d);
+          barrier_under_test.wait(d);
         }
         samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
       }
+    };
+    const std::size_t record = sizeof(barrier::RoutingRecord);
+    for (int k : ks) {
+      for (bool exchange : {false, true}) {
+        barrier::TreeBarrier tb(*dev, boot, exchange ? record : 0, k);
+        measure(tb, exchange);
+        emit(exchange ? "tree+exchange" : "tree", k, samples);
+        boot.barrier();
+      }
+    }
+    for (bool exchange : {false, true}) {
+      barrier::DisseminationBarrier db(*dev, boot, exchange ? record : 0);
+      measure(db, exchange);
       emit(exchange ? "dissem+exchange" : "dissemination", 2, samples);
       boot.barrier();
     }
