@@ -102,10 +102,26 @@ TW_AVX2 void over_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_
 TW_AVX2 void under_avx2(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
                         std::size_t n) {
   std::size_t i = 0;
+  // Two blocks per step, as over. Sixteen opaque pixels: nothing behind them
+  // can show (early termination: the source is not even read). A block with
+  // some opaque pixels needs no test: 255 - alpha = 0 there keeps them.
+  for (; i + 16 <= n; i += 16) {
+    const __m256i vd0 = load256(d + 4 * i), vd1 = load256(d + 4 * i + 32);
+    const __m256i inv0 = inv_alpha16_256(vd0), inv1 = inv_alpha16_256(vd1);
+    if (_mm256_testz_si256(_mm256_or_si256(inv0, inv1), _mm256_or_si256(inv0, inv1))) {
+      if (o != d) {
+        store256(o + 4 * i, vd0);
+        store256(o + 4 * i + 32, vd1);
+      }
+      continue;
+    }
+    const __m256i vs0 = load256(s + 4 * i), vs1 = load256(s + 4 * i + 32);
+    store256(o + 4 * i, _mm256_adds_epu8(vd0, mul_inv_un8_256(vs0, inv0)));
+    store256(o + 4 * i + 32, _mm256_adds_epu8(vd1, mul_inv_un8_256(vs1, inv1)));
+  }
   for (; i + 8 <= n; i += 8) {
     const __m256i vd = load256(d + 4 * i);
     const __m256i inv = inv_alpha16_256(vd);
-    // Eight opaque pixels: nothing behind them can show (early termination).
     if (_mm256_testz_si256(inv, inv)) {
       if (o != d) store256(o + 4 * i, vd);
       continue;
