@@ -18,6 +18,11 @@ using verbs::Status;
 constexpr std::uint32_t kRoundMask = 31;
 constexpr int kParityShift = 5;
 
+// arrived_ index of a round's signal in an epoch of `parity`.
+constexpr std::size_t slot_of(std::uint32_t parity, std::uint32_t round) {
+  return std::size_t{parity} * 32 + std::size_t{round};
+}
+
 }  // namespace
 
 DisseminationBarrier::DisseminationBarrier(verbs::Device& device, verbs::Bootstrap& boot,
@@ -97,7 +102,7 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
       throw Error("dissemination barrier: round " + std::to_string(j) + " to rank " +
                   std::to_string(to) + " failed: " + std::string(verbs::status_name(st)));
     }
-    int& slot = arrived_[static_cast<std::size_t>(par * 32 + j)];
+    int& slot = arrived_[slot_of(static_cast<std::uint32_t>(par), static_cast<std::uint32_t>(j))];
     while (slot == 0) {
       Completion batch[16];
       const int got = cq_->wait(batch, deadline);
@@ -114,8 +119,7 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
         }
         if (c.opcode != Opcode::recv_rdma_with_imm) continue;
         mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
-        ++arrived_[static_cast<std::size_t>(((c.imm >> kParityShift) & 1) * 32 +
-                                            (c.imm & kRoundMask))];
+        ++arrived_[slot_of((c.imm >> kParityShift) & 1, c.imm & kRoundMask)];
       }
     }
     --slot;

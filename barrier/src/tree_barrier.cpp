@@ -134,8 +134,7 @@ int default_group(int size) {
 
 TreeBarrier::TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::size_t record_bytes,
                          int k)
-    : device_(device),
-      boot_(boot),
+    : boot_(boot),
       record_bytes_(record_bytes),
       group_(agreed_group(boot)),
       node_(tree_node(boot.rank(), boot.size(), k, group_)),

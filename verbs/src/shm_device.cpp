@@ -62,7 +62,7 @@ std::uint64_t arena_bytes_from_env() {
 }
 
 // Copies from this size up are fenced (see post_one).
-constexpr std::size_t kOrderedCopyBytes = 64 * 1024;
+constexpr std::size_t kOrderedCopyBytes = std::size_t{64} * 1024;
 
 inline void cpu_relax() noexcept {
   __builtin_ia32_pause();

@@ -88,7 +88,6 @@ class TreeBarrier {
   void take(std::span<const verbs::Completion> batch);
   [[noreturn]] void abort(int lost, const std::string& why);
 
-  verbs::Device& device_;
   verbs::Bootstrap& boot_;
   std::size_t record_bytes_;
   int group_ = 1;
