@@ -47,8 +47,7 @@ int group_for(int n, const Params& p) {
 }
 
 struct Result {
-  double barrier_us = 0, exchange_us = 0;          // the tree
-  double dis_barrier_us = 0, dis_exchange_us = 0;  // dissemination rounds, Bruck all-gather
+  double barrier_us = 0, exchange_us = 0;
   int depth = 0;
 };
 
@@ -142,8 +141,6 @@ Result predict(int n, int k, const Params& p) {
   r.depth = tw::barrier::tree_depth(n, k, group_for(n, p));
   r.barrier_us = simulate(n, k, p, 0);
   r.exchange_us = simulate(n, k, p, p.record_bytes);
-  r.dis_barrier_us = simulate_dissemination(n, p, 0);
-  r.dis_exchange_us = simulate_dissemination(n, p, p.record_bytes);
   return r;
 }
 
@@ -212,13 +209,15 @@ int main(int argc, char** argv) {
                  r.barrier_us < 1000 ? "ok" : "OVER", r.exchange_us < 166 ? " ok" : " OVER");
     }
     fmt::print("{:>7}   best fan-out for the exchange: k = {}\n", n, best_k);
-    const Result d = predict(n, ks.front(), p);
+    // Dissemination does not depend on k.
+    const double dis_barrier = simulate_dissemination(n, p, 0);
+    const double dis_exchange = simulate_dissemination(n, p, p.record_bytes);
     fmt::print(
         "{:>7} dis {:>6} {:>13.2f} {:>14.2f} {:>10.2f}  {}{}  (dissemination rounds; "
         "exchange = Bruck all-gather)\n",
-        n, static_cast<int>(std::ceil(std::log2(std::max(n, 1)))), d.dis_barrier_us,
-        d.dis_exchange_us, d.dis_barrier_us + d.dis_exchange_us,
-        d.dis_barrier_us < 1000 ? "ok" : "OVER", d.dis_exchange_us < 166 ? " ok" : " OVER");
+        n, static_cast<int>(std::ceil(std::log2(std::max(n, 1)))), dis_barrier, dis_exchange,
+        dis_barrier + dis_exchange, dis_barrier < 1000 ? "ok" : "OVER",
+        dis_exchange < 166 ? " ok" : " OVER");
   }
   // Model against measured medians, N:us pairs.
   const auto validate = [&](const std::vector<std::string>& pairs, const std::string& what,
@@ -242,6 +241,6 @@ int main(int argc, char** argv) {
   validate(measured, fmt::format("tree barrier, k = {}", k),
            [&](int n) { return predict(n, k, p).barrier_us; });
   validate(measured_dis, "dissemination barrier",
-           [&](int n) { return predict(n, k, p).dis_barrier_us; });
+           [&](int n) { return simulate_dissemination(n, p, 0); });
   return 0;
 }

@@ -236,10 +236,10 @@ void TreeBarrier::send(int k, const verbs::MemoryRegion& buf, std::size_t off, s
 struct TreeBarrier::Stagger {
   Deadline deadline;
   int max_depth, depth;
-  mutable bool known = false;
-  mutable Deadline up = Deadline::never(), down = Deadline::never();
+  bool known = false;
+  Deadline up = Deadline::never(), down = Deadline::never();
 
-  Deadline get(bool for_up) const {
+  Deadline get(bool for_up) {
     if (!known) {
       const std::int64_t now = now_ns();
       const std::int64_t levels = 2 * std::int64_t{max_depth} + 2;
@@ -256,7 +256,7 @@ struct TreeBarrier::Stagger {
   }
 };
 
-void TreeBarrier::await(int k, std::uint64_t target, const Stagger& stagger, bool up) {
+void TreeBarrier::await(int k, std::uint64_t target, Stagger& stagger, bool up) {
   const int peer = neighbours_[static_cast<std::size_t>(k)];
   // A brief poll first: most messages are on their way (not when ranks
   // outnumber cores: then spinning only delays the peer we wait for).
@@ -278,7 +278,7 @@ void TreeBarrier::run(std::span<const std::byte> mine, Deadline deadline) {
   if (rec > 0 && !mine.empty())  // wait(): a plain barrier carries no record
     std::memcpy(buf.data() + static_cast<std::size_t>(boot_.rank()) * rec, mine.data(), rec);
 
-  const Stagger stagger{deadline, max_depth_, node_.depth};
+  Stagger stagger{deadline, max_depth_, node_.depth};
   const int children = static_cast<int>(node_.children.size());
   const int parent = node_.parent >= 0 ? children : -1;  // the parent's neighbour index
   const auto segs = static_cast<std::uint64_t>(segments_);

@@ -116,27 +116,29 @@ TW_AVX2 inline __m256 alpha32f(__m256 v) {
   return _mm256_shuffle_ps(v, v, 0xFF);
 }
 
-TW_AVX2 void over32f_avx2(float* d, const float* s, std::size_t n) {
+// front + back * (1 - front alpha), saturated at 1.0: `over` puts the
+// source in front, `under` the destination.
+TW_AVX2 inline __m256 front_over_back32f(__m256 front, __m256 back) {
   const __m256 one = _mm256_set1_ps(1.0F);
+  const __m256 r = _mm256_add_ps(front, _mm256_mul_ps(back, _mm256_sub_ps(one, alpha32f(front))));
+  // sat1(v) = v > 1 ? 1 : v, NaN kept: blend on the ordered compare.
+  return _mm256_blendv_ps(r, one, _mm256_cmp_ps(r, one, _CMP_GT_OQ));
+}
+
+TW_AVX2 void over32f_avx2(float* d, const float* s, std::size_t n) {
   std::size_t i = 0;
   for (; i + 2 <= n; i += 2) {
     const __m256 vs = _mm256_loadu_ps(s + 4 * i), vd = _mm256_loadu_ps(d + 4 * i);
-    const __m256 inv = _mm256_sub_ps(one, alpha32f(vs));
-    const __m256 r = _mm256_add_ps(vs, _mm256_mul_ps(vd, inv));
-    // sat1(v) = v > 1 ? 1 : v, NaN kept: blend on the ordered compare.
-    _mm256_storeu_ps(d + 4 * i, _mm256_blendv_ps(r, one, _mm256_cmp_ps(r, one, _CMP_GT_OQ)));
+    _mm256_storeu_ps(d + 4 * i, front_over_back32f(vs, vd));
   }
   over_rgba32f_generic(d + 4 * i, s + 4 * i, n - i);
 }
 
 TW_AVX2 void under32f_avx2(float* d, const float* s, std::size_t n) {
-  const __m256 one = _mm256_set1_ps(1.0F);
   std::size_t i = 0;
   for (; i + 2 <= n; i += 2) {
     const __m256 vs = _mm256_loadu_ps(s + 4 * i), vd = _mm256_loadu_ps(d + 4 * i);
-    const __m256 inv = _mm256_sub_ps(one, alpha32f(vd));
-    const __m256 r = _mm256_add_ps(vd, _mm256_mul_ps(vs, inv));
-    _mm256_storeu_ps(d + 4 * i, _mm256_blendv_ps(r, one, _mm256_cmp_ps(r, one, _CMP_GT_OQ)));
+    _mm256_storeu_ps(d + 4 * i, front_over_back32f(vd, vs));
   }
   under_rgba32f_generic(d + 4 * i, s + 4 * i, n - i);
 }

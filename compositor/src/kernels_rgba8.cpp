@@ -211,16 +211,17 @@ TW_AVX512 inline __mmask64 tail_mask(std::size_t pixels) {
   }
 
 TW_AVX512 void over_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s,
-                           std::size_t n){
+                           std::size_t n) {
 #define TW_OVER(STORE, M)                                                             \
   {                                                                                   \
     const __m512i r = _mm512_adds_epu8(vs, mul_inv_un8_512(vd, inv_alpha16_512(vs))); \
     STORE;                                                                            \
   }
-    TW_AVX512_LOOP(TW_OVER)
+  TW_AVX512_LOOP(TW_OVER);
 #undef TW_OVER
-} TW_AVX512
-    void under_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n){
+}
+TW_AVX512
+void under_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
 // All (masked-in) pixels opaque: early termination, nothing behind shows.
 #define TW_UNDER(STORE, M)                                              \
   {                                                                     \
@@ -235,27 +236,29 @@ TW_AVX512 void over_avx512(std::uint8_t* o, const std::uint8_t* d, const std::ui
       STORE;                                                            \
     }                                                                   \
   }
-        TW_AVX512_LOOP(TW_UNDER)
+  TW_AVX512_LOOP(TW_UNDER);
 #undef TW_UNDER
-    } TW_AVX512
-    void max_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n){
+}
+TW_AVX512
+void max_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
 #define TW_MAX(STORE, M)                       \
   {                                            \
     const __m512i r = _mm512_max_epu8(vd, vs); \
     STORE;                                     \
   }
-        TW_AVX512_LOOP(TW_MAX)
+  TW_AVX512_LOOP(TW_MAX);
 #undef TW_MAX
-    } TW_AVX512
-    void add_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n){
+}
+TW_AVX512
+void add_avx512(std::uint8_t* o, const std::uint8_t* d, const std::uint8_t* s, std::size_t n) {
 #define TW_ADD(STORE, M)                        \
   {                                             \
     const __m512i r = _mm512_adds_epu8(vd, vs); \
     STORE;                                      \
   }
-        TW_AVX512_LOOP(TW_ADD)
+  TW_AVX512_LOOP(TW_ADD);
 #undef TW_ADD
-    }
+}
 #undef TW_AVX512_LOOP
 
 KernelLevel resolve(KernelLevel l) noexcept {

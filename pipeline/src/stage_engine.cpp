@@ -251,23 +251,27 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
 
 }  // namespace
 
-bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
-                              const std::byte* src, FrameStats& stats) {
-  Link& l = *links_[static_cast<std::size_t>(dest)];
-  if (!l.tx.has_credit()) return false;
+PacketHeader StageEngine::header_of(const FrameWork& w, const Stage& s, int packet) noexcept {
   const std::int32_t row0 = packet * s.rows_per_packet;
-  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
   PacketHeader h;
   h.frame = w.frame;
   h.tile = static_cast<std::uint32_t>(s.route.tile);
   h.row0 = static_cast<std::uint16_t>(row0);
-  h.rows = static_cast<std::uint16_t>(rows);
+  h.rows = static_cast<std::uint16_t>(std::min(s.rows_per_packet, s.tile.h - row0));
+  return h;
+}
+
+bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
+                              const std::byte* src, FrameStats& stats) {
+  Link& l = *links_[static_cast<std::size_t>(dest)];
+  if (!l.tx.has_credit()) return false;
+  PacketHeader h = header_of(w, s, packet);
   h.flags = static_cast<std::uint16_t>((how == Payload::empty ? kPacketEmpty : 0) |
                                        (s.route.downstream < 0 ? kPacketToDisplay : 0));
   const std::size_t bytes =
       how == Payload::empty
           ? 0
-          : static_cast<std::size_t>(rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
+          : static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
   std::byte* slot = l.tx.staging().data();
   std::memcpy(slot, &h, sizeof(h));
   if (how == Payload::copy) std::memcpy(slot + sizeof(h), src, bytes);
@@ -429,13 +433,7 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
   for (std::size_t i = 0; i < heads_.size();) {
     Stage& s = stages_[static_cast<std::size_t>(heads_[i])];
     while (s.produced < s.packets) {
-      const std::int32_t row0 = s.produced * s.rows_per_packet;
-      const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
-      PacketHeader h;
-      h.frame = w.frame;
-      h.tile = static_cast<std::uint32_t>(s.route.tile);
-      h.row0 = static_cast<std::uint16_t>(row0);
-      h.rows = static_cast<std::uint16_t>(rows);
+      const PacketHeader h = header_of(w, s, s.produced);
       if (s.direct) {
         Link& l = *links_[static_cast<std::size_t>(dests_[s.dest_begin])];
         if (l.backlog() || !l.tx.has_credit()) break;

@@ -65,6 +65,8 @@ class StageEngine {
   void forward(const FrameWork& w, Stage& s, const PacketHeader& h, const std::byte* pixels,
                FrameStats& stats);
   void on_display_packet(const FrameWork& w, const PacketHeader& h, const std::byte* pixels);
+  // Frame, tile and rows of packet `packet` of stage `s` (no flags).
+  static PacketHeader header_of(const FrameWork& w, const Stage& s, int packet) noexcept;
   // Where produce() writes a packet's rows: wire layout, or the framebuffer.
   struct Output {
     std::byte* color = nullptr;

@@ -64,10 +64,6 @@ std::uint64_t arena_bytes_from_env() {
 // Copies from this size up are fenced (see post_one).
 constexpr std::size_t kOrderedCopyBytes = std::size_t{64} * 1024;
 
-inline void cpu_relax() noexcept {
-  __builtin_ia32_pause();
-}
-
 // How long a wait yields its core between polls before it blocks: 1 ms is
 // about ten scheduler wakeups on this class of VM. TW_YIELD_NS; 0 disables.
 constexpr std::int64_t kDefaultYieldNs = 1'000'000;
@@ -927,19 +923,8 @@ void ShmCompletionQueue::check_peers() noexcept {
 }
 
 int ShmCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexcept {
-  // Poll after every pause: a completion is one cache-line transfer away, and
-  // a pause costs tens of cycles on current cores. The clock (28 ns a read
-  // on this project's VM) is first read after 64 empty polls and then once
-  // per 64, so a completion that is on its way costs no clock read.
-  std::int64_t spin_until = 0;
-  for (unsigned i = 1; spin_ns() > 0; ++i) {  // none at all when oversubscribed
-    if (const int n = poll(out); n > 0) return n;
-    cpu_relax();
-    if ((i & 63) != 0) continue;
-    const std::int64_t t = now_ns();
-    if (spin_until == 0) spin_until = t + spin_ns();
-    if (t >= spin_until) break;
-  }
+  // Poll after every pause: a completion is one cache-line transfer away.
+  if (const int n = spin(out); n > 0) return n;
   // Then yield between polls for a while: when ranks outnumber cores the
   // peer we wait for needs this core, and a yielding rank stays runnable, so
   // it answers without a wakeup (which costs tens of microseconds in a VM).

@@ -81,7 +81,7 @@ class TreeBarrier {
             std::uint32_t type);
   // Returns once arrived(k) >= target; throws naming the peer at `expire`.
   struct Stagger;  // the per-call deadlines of the up and down waits
-  void await(int k, std::uint64_t target, const Stagger& stagger, bool up);
+  void await(int k, std::uint64_t target, Stagger& stagger, bool up);
   // Waits for a batch of completions (none by `expire`: the awaited peer is
   // named) and takes them: counts, aborts, lost peers.
   void progress(int awaited, Deadline expire);

@@ -40,6 +40,13 @@ class CompletionQueue {
  protected:
   CompletionQueue() noexcept : spin_ns_(spin_ns_from_env()) {}
 
+  // The spin phase of wait(), the same for every backend: poll() until a
+  // completion comes (returns how many) or spin_ns has passed (returns 0);
+  // a single poll when spin_ns is 0 (oversubscribed: spinning only delays
+  // the peer). The clock (tens of ns a read in a VM) is first read
+  // after 64 empty polls, so a completion on its way costs no clock read.
+  int spin(std::span<Completion> out) noexcept;
+
  private:
   std::int64_t spin_ns_;
 };
