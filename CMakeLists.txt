@@ -20,7 +20,9 @@ include(TilewireWarnings)
 
 include(GNUInstallDirs)
 
+add_subdirectory(core)
 add_subdirectory(compositor)
+add_subdirectory(routing)
 add_subdirectory(verbs)
 add_subdirectory(barrier)
 add_subdirectory(pipeline)

@@ -29,7 +29,7 @@ if(PIXMAN_FOUND)
 endif()
 
 add_executable(tw-barrier tw_barrier.cpp)
-target_link_libraries(tw-barrier PRIVATE tw_bench_common tw_tools_common tilewire::barrier CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-barrier PRIVATE tw_bench_common tw_tools_common tilewire::barrier tilewire::routing CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-barrier)
 if(TW_WITH_MPI)
   add_executable(mpi_barrier mpi_barrier.cpp)
@@ -38,7 +38,7 @@ if(TW_WITH_MPI)
 endif()
 
 add_executable(router_bench router_bench.cpp)
-target_link_libraries(router_bench PRIVATE tw_pipeline_routing benchmark::benchmark tw_build_flags)
+target_link_libraries(router_bench PRIVATE tilewire::routing benchmark::benchmark tw_build_flags)
 
 add_executable(tw-pipeline tw_pipeline.cpp)
 target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_tools_common tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)

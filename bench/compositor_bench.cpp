@@ -237,7 +237,7 @@ BENCHMARK(BM_pixman_over)->Apply(sizes);
 int main(int argc, char** argv) {
   benchmark::AddCustomContext("tilewire.kernel_level",
                               std::string(kernel_level_name(best_kernel_level())));
-  benchmark::AddCustomContext("tilewire.simd_level", simd_level());
+  benchmark::AddCustomContext("tilewire.cpu_simd", cpu_simd_level());
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "report.hpp"
-#include "tilewire/verbs/clock.hpp"
+#include "tilewire/core/clock.hpp"
 
 int main(int argc, char** argv) {
   MPI_Init(&argc, &argv);

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "report.hpp"
-#include "tilewire/verbs/clock.hpp"
+#include "tilewire/core/clock.hpp"
 #include "topology.hpp"
 
 int main(int argc, char** argv) {

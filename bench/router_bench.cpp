@@ -7,11 +7,11 @@
 
 #include <random>
 
-#include "tilewire/pipeline/router.hpp"
+#include "tilewire/routing/router.hpp"
 
 namespace {
 
-using namespace tw::pipeline;
+using namespace tw::routing;
 
 Layout scene(int sources, int wall = 1) {
   Layout l;

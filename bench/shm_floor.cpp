@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "report.hpp"
-#include "tilewire/verbs/clock.hpp"
+#include "tilewire/core/clock.hpp"
 #include "topology.hpp"
 
 namespace {

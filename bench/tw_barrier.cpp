@@ -9,8 +9,9 @@
 #include <vector>
 
 #include "report.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "tilewire/barrier/dissemination_barrier.hpp"
-#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/routing/routing_record.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 #include "topology.hpp"
 
@@ -33,7 +34,7 @@ int main(int argc, char** argv) {
     auto dev = verbs::Device::open(uri, verbs::DeviceOptions{cfg.rank, cfg.job_key});
     const bool report = cfg.rank == 0;
     tools::JsonWriter w;
-    const char* b = std::getenv("TW_BINDING");
+    const auto b = tw::core::knob_text("TW_BINDING");
     // Rank 0's value is the job's (TreeBarrier agrees on it).
     const int group = barrier::default_group(cfg.size);
     if (report) {
@@ -45,11 +46,11 @@ int main(int argc, char** argv) {
             .field("ranks", cfg.size)
             .field("tree_group", group)
             .field("host", bench::host_line());
-        w.field("binding_rank0", b != nullptr ? b : tools::current_binding())
+        w.field("binding_rank0", b ? *b : tools::current_binding())
             .begin_array("results");
       } else {
         fmt::print("tw-barrier: {} ranks | {} | rank 0 binding {} | tree group {}{} | {}\n",
-                   cfg.size, dev->describe(), b != nullptr ? b : tools::current_binding(), group,
+                   cfg.size, dev->describe(), b ? *b : tools::current_binding(), group,
                    group > 1 ? " (flat within a host: oversubscribed or TW_BARRIER_GROUP)" : "",
                    bench::host_line());
         tw::bench::print_barrier_header();
@@ -66,7 +67,7 @@ int main(int argc, char** argv) {
     // plain barrier. The deadline is made outside the timed call, as MPI's
     // has none.
     const auto measure = [&](auto& barrier_under_test, bool exchange) {
-      barrier::RoutingRecord rec;
+      routing::RoutingRecord rec;
       rec.rank = cfg.rank;
       samples.clear();
       for (std::size_t i = 0; i < iters + warmup; ++i) {
@@ -80,7 +81,7 @@ int main(int argc, char** argv) {
         samples.push_back(static_cast<double>(now_ns() - t0) / 1000.0);
       }
     };
-    const std::size_t record = sizeof(barrier::RoutingRecord);
+    const std::size_t record = sizeof(routing::RoutingRecord);
     for (int k : ks) {
       for (bool exchange : {false, true}) {
         barrier::TreeBarrier tb(*dev, boot, exchange ? record : 0, k);

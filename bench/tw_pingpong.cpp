@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "report.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/mesh.hpp"
@@ -108,7 +109,7 @@ int main(int argc, char** argv) {
     // runs should pass --spin-us to give the core back.
     if (spin_us >= 0) {
       cq->set_spin_ns(static_cast<std::int64_t>(spin_us * 1000));
-    } else if (std::getenv("TW_SPIN_NS") == nullptr && !(bw && cfg.rank == 1)) {
+    } else if (!tw::core::knob_count("TW_SPIN_NS") && !(bw && cfg.rank == 1)) {
       // The passive side of a bandwidth run only waits for the final
       // immediate: it keeps the default (spin briefly, then block), so it
       // does not take a core from the device (rxe runs on the host's CPUs).
@@ -131,8 +132,8 @@ int main(int argc, char** argv) {
     const RemoteBuffer peer =
         RemoteBuffer::from_bytes(blobs[static_cast<std::size_t>(1 - cfg.rank)]);
 
-    const char* b = std::getenv("TW_BINDING");
-    const std::string mine = b != nullptr ? b : tw::tools::current_binding();
+    const auto b = tw::core::knob_text("TW_BINDING");
+    const std::string mine = b ? *b : tw::tools::current_binding();
     const auto bindings =
         boot.allgather({reinterpret_cast<const std::byte*>(mine.data()), mine.size()});
     auto text = [](const Blob& x) {

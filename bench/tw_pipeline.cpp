@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "report.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 #include "topology.hpp"
 
@@ -93,8 +94,8 @@ int main(int argc, char** argv) {
     verbs::Bootstrap boot(bc);
     auto dev = verbs::Device::open("", verbs::DeviceOptions{bc.rank, bc.job_key});
     const int n = bc.size, me = bc.rank;
-    const char* b = std::getenv("TW_BINDING");
-    const std::string binding = b != nullptr ? b : tools::current_binding();
+    const auto b = tw::core::knob_text("TW_BINDING");
+    const std::string binding = b ? *b : tools::current_binding();
     const Operator op = op_name == "over" ? Operator::over : Operator::under;
     if (packet == 0) packet = pipeline::packet_bytes_from_env();
     tools::JsonWriter w;

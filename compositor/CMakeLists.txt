@@ -1,8 +1,8 @@
 # compositor/: pixel formats, operators, SIMD kernels, float64 reference
-# (tilewire::compositor). Depends on nothing in tilewire.
+# (tilewire::compositor). Depends only on core/ (errors, the knob table).
 tw_add_layer(compositor
   SOURCES src/simd.cpp src/kernels_rgba8.cpp src/kernels_rgba16.cpp src/kernels_wide.cpp src/reference.cpp src/precision.cpp src/dispatch.cpp src/sparse.cpp
-  PRIVATE_DEPS hwy::hwy)
+  PUBLIC_DEPS tilewire::core)
 # The kernels are the hot path: build them at -O3 whatever the preset says.
 # No fused multiply-add contraction: GCC contracts by default even in ISO C++
 # mode, and a vectorised body (fused) beside a scalar tail (or another clone)

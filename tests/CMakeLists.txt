@@ -5,6 +5,10 @@ add_library(tw_test_support STATIC multiprocess.cpp)
 target_include_directories(tw_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tw_test_support PUBLIC tilewire::verbs GTest::gtest PRIVATE tw_build_flags)
 
+add_executable(tw_tests_core test_core.cpp)
+target_link_libraries(tw_tests_core PRIVATE tilewire::core tilewire::verbs GTest::gtest_main tw_build_flags)
+gtest_discover_tests(tw_tests_core DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "core;host")
+
 add_executable(tw_tests_verbs test_uri_probe.cpp test_bootstrap.cpp test_transport.cpp test_channel.cpp)
 target_link_libraries(tw_tests_verbs PRIVATE tw_test_support tilewire::verbs tilewire::compositor GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_verbs DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "verbs;host")
@@ -35,8 +39,13 @@ add_test(NAME example.tile_stream COMMAND $<TARGET_FILE:tw-run> -n 2 --timeout 6
 set_tests_properties(example.tile_stream PROPERTIES LABELS "host" PASS_REGULAR_EXPRESSION "composited 200 tiles")
 
 add_executable(tw_tests_barrier test_barrier.cpp)
-target_link_libraries(tw_tests_barrier PRIVATE tw_test_support tilewire::barrier GTest::gtest_main tw_build_flags)
+target_link_libraries(tw_tests_barrier PRIVATE tw_test_support tilewire::barrier tilewire::routing GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_barrier DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "barrier;host")
+
+add_executable(tw_tests_routing test_routing.cpp)
+target_link_libraries(tw_tests_routing PRIVATE tilewire::routing GTest::gtest_main tw_build_flags)
+target_include_directories(tw_tests_routing PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+gtest_discover_tests(tw_tests_routing DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "routing;host")
 
 add_executable(tw_tests_pipeline test_pipeline.cpp)
 target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)

@@ -15,7 +15,8 @@
 #include <exception>
 #include <random>
 
-#include "tilewire/verbs/clock.hpp"
+#include "tilewire/core/knobs.hpp"
+#include "tilewire/core/clock.hpp"
 
 namespace tw::testing {
 namespace {
@@ -42,8 +43,8 @@ std::string RankResult::describe() const {
 }
 
 std::string test_transport(int rank) {
-  const char* v = std::getenv("TW_TEST_TRANSPORT");
-  if (v == nullptr || *v == '\0') return "shm";
+  const std::string text = core::knob_text_or("TW_TEST_TRANSPORT", "shm");
+  const char* v = text.c_str();
   std::vector<std::string> parts;
   std::string cur;
   for (const char* p = v;; ++p) {

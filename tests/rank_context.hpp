@@ -6,6 +6,7 @@
 #include <string>
 
 #include "multiprocess.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 
@@ -25,8 +26,7 @@ struct RankContext {
 // Scales iteration counts down where the suite runs slowly (the soft-RoCE
 // guest sets TW_TEST_SCALE=0.01).
 inline long scaled(long n) {
-  const char* v = std::getenv("TW_TEST_SCALE");
-  const double s = v != nullptr ? std::atof(v) : 1.0;
+  const double s = core::knob_real("TW_TEST_SCALE").value_or(1.0);
   const long m = static_cast<long>(static_cast<double>(n) * (s > 0 ? s : 1.0));
   return m < 1 ? 1 : m;
 }

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <string>
 
-#include "tilewire/pipeline/router.hpp"
+#include "tilewire/routing/router.hpp"
 
 namespace tw::testing {
 
@@ -13,8 +13,8 @@ namespace tw::testing {
 // position, neighbours, in tile order) and exactly the tiles its display
 // shows that have a source, each with the tile's last stage as tail;
 // otherwise what differs first.
-inline std::string share_disagreement(const pipeline::Layout& l, const pipeline::Routes& all,
-                                      std::int32_t rank, const pipeline::LocalRoutes& mine) {
+inline std::string share_disagreement(const routing::Layout& l, const routing::Routes& all,
+                                      std::int32_t rank, const routing::LocalRoutes& mine) {
   const auto at = [](std::int32_t t) { return "tile " + std::to_string(t) + ": "; };
   std::size_t k = 0;
   for (std::int32_t t = 0; t < all.tiles; ++t) {
@@ -22,7 +22,7 @@ inline std::string share_disagreement(const pipeline::Layout& l, const pipeline:
     for (std::size_t i = 0; i < st.size(); ++i) {
       if (st[i] != rank) continue;
       if (k == mine.stages.size()) return at(t) + "stage missing from the share";
-      const pipeline::StageRoute& s = mine.stages[k++];
+      const routing::StageRoute& s = mine.stages[k++];
       if (s.tile != t) return at(t) + "share lists tile " + std::to_string(s.tile);
       if (s.position != static_cast<std::int32_t>(i)) return at(t) + "wrong position";
       if (s.upstream != (i == 0 ? -1 : st[i - 1])) return at(t) + "wrong upstream";
@@ -31,13 +31,13 @@ inline std::string share_disagreement(const pipeline::Layout& l, const pipeline:
   }
   if (k != mine.stages.size()) return "the share runs stages the table does not list";
   std::size_t shown = 0;
-  for (const pipeline::Display& d : l.displays) {
+  for (const routing::Display& d : l.displays) {
     if (d.rank != rank) continue;
     for (std::int32_t t = 0; t < all.tiles; ++t) {
       const auto ds = all.displays(t);
       if (std::find(ds.begin(), ds.end(), rank) == ds.end() || all.stages(t).empty()) continue;
       if (shown == mine.display_tiles.size()) return at(t) + "display tile missing from the share";
-      const pipeline::DisplayTile& dt = mine.display_tiles[shown++];
+      const routing::DisplayTile& dt = mine.display_tiles[shown++];
       if (dt.tile != t) return at(t) + "share shows tile " + std::to_string(dt.tile);
       if (dt.tail != all.stages(t).back()) return at(t) + "wrong tail";
     }

@@ -14,12 +14,13 @@
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
 #include "tilewire/barrier/dissemination_barrier.hpp"
-#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/routing/routing_record.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 
 namespace tw::barrier {
 namespace {
 
+using routing::RoutingRecord;
 using tw::testing::run_ranks;
 
 // Arrival board shared by the forked ranks (created before the fork).

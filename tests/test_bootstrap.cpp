@@ -5,7 +5,7 @@
 
 #include "multiprocess.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/core/error.hpp"
 
 namespace tw::verbs {
 namespace {

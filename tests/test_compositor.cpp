@@ -15,6 +15,7 @@
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/compositor/reference.hpp"
+#include "tilewire/compositor/simd.hpp"
 #include "tilewire/compositor/sparse.hpp"
 
 namespace tw::compositor {
@@ -24,12 +25,7 @@ using Rgba8Kernel = void (*)(std::uint8_t*, const std::uint8_t*, std::size_t, Ke
 
 // Every level this CPU can run (not only the one best_kernel_level picks).
 std::vector<KernelLevel> levels_here() {
-  __builtin_cpu_init();
-  std::vector<KernelLevel> v{KernelLevel::scalar};
-  if (__builtin_cpu_supports("avx2")) v.push_back(KernelLevel::avx2);
-  if (__builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512f"))
-    v.push_back(KernelLevel::avx512bw);
-  return v;
+  return runnable_kernel_levels();
 }
 
 // Every (source channel, alpha, destination) triple: the result is the

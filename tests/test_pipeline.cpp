@@ -1,7 +1,7 @@
-// The pipeline layer: layout validation, the router (order, ties, drops, one
-// rank's share against the whole table), and end to end with real processes:
-// random layouts, every operator and format, 1..4 displays, against a serial
-// reference composite of the same inputs; a rank that dies mid-frame.
+// The pipeline layer end to end with real processes: random layouts, every
+// operator and format, 1..4 displays, against a serial reference composite of
+// the same inputs; a rank that dies mid-frame. (The router alone:
+// test_routing.cpp.)
 #include <gtest/gtest.h>
 #include <sys/mman.h>
 
@@ -14,171 +14,15 @@
 
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
-#include "route_agreement.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
-#include "tilewire/pipeline/router.hpp"
+#include "tilewire/routing/router.hpp"
 
 namespace tw::pipeline {
 namespace {
 
 using compositor::Operator;
 using compositor::PixelFormat;
-
-// ---- layout ----------------------------------------------------------------
-
-Layout small_layout() {
-  Layout l;
-  l.vds_width = 1000;
-  l.vds_height = 600;
-  l.tile_width = 256;
-  l.tile_height = 128;
-  l.sources = {{0, {0, 0, 300, 300}, 1}, {1, {-50, 500, 400, 400}, 2}};
-  l.displays = {{0, {0, 0, 1000, 600}}};
-  return l;
-}
-
-void expect_invalid(const Layout& l, const std::string& needle, int ranks = 0) {
-  try {
-    l.validate(ranks);
-    ADD_FAILURE() << "accepted a layout that should fail with: " << needle;
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-  }
-}
-
-TEST(Layout, ValidLayoutPassesAndSourcesOffTheVdsAreClipped) {
-  Layout l = small_layout();
-  l.sources.push_back({2, {5000, 5000, 10, 10}, 0});  // wholly off: fine, overlaps nothing
-  EXPECT_NO_THROW(l.validate(3));
-  EXPECT_EQ(l.tiles_x(), 4);  // 1000 / 256: the last column is 232 wide
-  EXPECT_EQ(l.tiles_y(), 5);
-  EXPECT_EQ(l.tile_rect(3), (Rect{768, 0, 232, 128}));
-  EXPECT_EQ(l.tile_rect(19), (Rect{768, 512, 232, 88}));
-  const auto sp = l.tiles_of(l.sources[1].rect);  // clipped to x 0..350, y 500..600
-  EXPECT_EQ(sp.tx0, 0);
-  EXPECT_EQ(sp.tx1, 2);
-  EXPECT_EQ(sp.ty0, 3);
-  EXPECT_EQ(sp.ty1, 5);
-  EXPECT_TRUE(l.tiles_of(l.sources[2].rect).empty());
-}
-
-TEST(Layout, MalformedLayoutsAreRefusedNamingTheProblem) {
-  Layout l = small_layout();
-  l.vds_width = 0;
-  expect_invalid(l, "VDS size 0x600 must be positive");
-  l = small_layout();
-  l.tile_height = -4;
-  expect_invalid(l, "tile size 256x-4 must be positive");
-  l = small_layout();
-  l.tile_width = 2000;
-  expect_invalid(l, "larger than the VDS");
-  l = small_layout();
-  l.vds_width = 1 << 20, l.vds_height = 1 << 20, l.tile_width = 1, l.tile_height = 1;
-  expect_invalid(l, "tiles, more than");
-  l = small_layout();
-  l.displays[0].rect = {900, 0, 200, 100};
-  expect_invalid(l, "display 0 (rank 0): rectangle 200x100+900+0 is not inside the VDS");
-  l = small_layout();
-  l.displays[0].rect.w = 0;
-  expect_invalid(l, "has no pixels");
-  l = small_layout();
-  l.sources[1].rank = 0;
-  expect_invalid(l, "rank 0 has two sources");
-  l = small_layout();
-  l.displays.push_back({0, {0, 0, 10, 10}});
-  expect_invalid(l, "rank 0 has two displays");
-  l = small_layout();
-  l.sources[1].rect.w = -1;
-  expect_invalid(l, "negative size");
-  l = small_layout();
-  expect_invalid(l, "rank outside 0..0", 1);
-}
-
-// ---- router ----------------------------------------------------------------
-
-TEST(Router, OrdersByLayerThenRankAndReversesForOver) {
-  Layout l;
-  l.vds_width = l.vds_height = 256;
-  l.tile_width = l.tile_height = 256;
-  // Layers: rank 3 on top, ranks 0 and 2 tie below it, rank 1 at the bottom.
-  l.sources = {{0, {0, 0, 10, 10}, 5},
-               {1, {0, 0, 10, 10}, 1},
-               {2, {0, 0, 10, 10}, 5},
-               {3, {0, 0, 10, 10}, 9}};
-  l.displays = {{1, {0, 0, 256, 256}}};
-  const Routes f2b = route(l, Order::front_to_back);
-  const std::vector<std::int32_t> want{3, 0, 2, 1};
-  EXPECT_EQ(std::vector<std::int32_t>(f2b.stages(0).begin(), f2b.stages(0).end()), want);
-  const Routes b2f = route(l, Order::back_to_front);
-  const std::vector<std::int32_t> rev{1, 2, 0, 3};
-  EXPECT_EQ(std::vector<std::int32_t>(b2f.stages(0).begin(), b2f.stages(0).end()), rev);
-  EXPECT_EQ(f2b.displays(0).size(), 1U);
-  LocalRoutes mine;
-  route_for(l, Order::front_to_back, 0, mine);
-  ASSERT_EQ(mine.stages.size(), 1U);
-  EXPECT_EQ(mine.stages[0].upstream, 3);
-  EXPECT_EQ(mine.stages[0].downstream, 2);
-  EXPECT_EQ(mine.stages[0].position, 1);
-  route_for(l, Order::front_to_back, 1, mine);
-  ASSERT_EQ(mine.display_tiles.size(), 1U);
-  EXPECT_EQ(mine.display_tiles[0].tail, 1);  // rank 1 is last and shows the tile itself
-  EXPECT_EQ(mine.stages[0].downstream, -1);
-}
-
-Layout random_layout(std::mt19937& rng, int ranks, int displays) {
-  Layout l;
-  l.vds_width = 200 + static_cast<int>(rng() % 800);
-  l.vds_height = 200 + static_cast<int>(rng() % 600);
-  l.tile_width = 16 + static_cast<int>(rng() % 180);
-  l.tile_height = 16 + static_cast<int>(rng() % 180);
-  for (int r = 0; r < ranks; ++r) {
-    if (rng() % 8 == 0) continue;  // a rank without pixels this frame
-    const int w = static_cast<int>(rng() % 500), h = static_cast<int>(rng() % 400);
-    l.sources.push_back(
-        {r,
-         {static_cast<int>(rng() % 1000) - 200, static_cast<int>(rng() % 800) - 200, w, h},
-         static_cast<int>(rng() % 4)});  // few layers: many ties
-  }
-  // A wall: `displays` columns side by side (any rank may own one).
-  const int cols = displays;
-  for (int d = 0; d < cols; ++d) {
-    const int x0 = l.vds_width * d / cols, x1 = l.vds_width * (d + 1) / cols;
-    l.displays.push_back({d, {x0, 0, x1 - x0, l.vds_height}});  // displays <= ranks
-  }
-  return l;
-}
-
-TEST(Router, EachRanksShareAgreesWithTheWholeTable) {
-  std::mt19937 rng(7);
-  for (int iter = 0; iter < 300; ++iter) {
-    const int ranks = 1 + static_cast<int>(rng() % 16);
-    const int displays = 1 + static_cast<int>(rng() % std::min(4, ranks));
-    const Layout l = random_layout(rng, ranks, displays);
-    l.validate(ranks);
-    for (Order o : {Order::front_to_back, Order::back_to_front}) {
-      const Routes all = route(l, o);
-      LocalRoutes mine;
-      for (int r = 0; r < ranks; ++r) {
-        route_for(l, o, r, mine);
-        EXPECT_EQ(tw::testing::share_disagreement(l, all, r, mine), "") << "rank " << r;
-      }
-    }
-  }
-}
-
-TEST(Router, SourcesWithoutPixelsCostNothing) {
-  Layout l = small_layout();
-  l.sources[1].rect.w = 0;  // declared an empty bounding box
-  const Routes r = route(l, Order::front_to_back);
-  std::size_t stages = 0;
-  for (std::int32_t t = 0; t < r.tiles; ++t)
-    for (std::int32_t s : r.stages(t)) {
-      EXPECT_EQ(s, 0);
-      ++stages;
-    }
-  EXPECT_EQ(stages, 6U);  // 300x300 at the origin touches 2 x 3 tiles of 256x128
-}
 
 // ---- end to end ------------------------------------------------------------
 
@@ -253,7 +97,7 @@ Framebuffer reference(std::uint32_t seed, int ranks, int frame, const PipelineCo
     const SourceImage& v = imgs[static_cast<std::size_t>(r)].view;
     order.push_back({r, {v.x, v.y, v.width, v.height}, v.layer});
   }
-  const Order o = order_for(cfg.op);
+  const routing::Order o = routing::order_for(cfg.op);
   std::sort(order.begin(), order.end(),
             [&](const Source& a, const Source& b) { return order_key(a, o) < order_key(b, o); });
   Framebuffer fb;

@@ -107,20 +107,18 @@ TEST(Device, AutoFallsBackToShmWithoutRdma) {
   EXPECT_FALSE(d->describe().empty());
 }
 
-TEST(Simd, ReportMatchesTheCpu) {
-  const std::string level = compositor::simd_level();
+// The level the kernels run is one the CPU can run, and follows what the CPU
+// reports: AVX2 or wider wherever the CPU has AVX2.
+TEST(Simd, KernelLevelMatchesTheCpu) {
   const std::string cpu = compositor::cpu_simd_level();
-  // Highway's AVX3 target needs AVX-512 F/BW/DQ/VL; AVX2 needs AVX2+BMI2+FMA.
-  if (cpu == "avx512bw") {
-    EXPECT_TRUE(level.rfind("AVX3", 0) == 0) << level;
-  } else if (cpu == "avx2") {
-    EXPECT_EQ(level, "AVX2");
+  const auto runnable = compositor::runnable_kernel_levels();
+  const compositor::KernelLevel level = compositor::best_kernel_level();
+  EXPECT_NE(std::find(runnable.begin(), runnable.end(), level), runnable.end());
+  if (cpu == "avx2" || cpu == "avx512bw") {
+    EXPECT_NE(level, compositor::KernelLevel::scalar);
   } else {
-    EXPECT_TRUE(level == "SSE4" || level == "SSSE3" || level == "EMU128" || level == "SCALAR")
-        << level;
+    EXPECT_EQ(level, compositor::KernelLevel::scalar);
   }
-  const auto compiled = compositor::simd_targets_compiled();
-  EXPECT_NE(std::find(compiled.begin(), compiled.end(), level), compiled.end());
 }
 
 }  // namespace

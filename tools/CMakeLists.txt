@@ -5,7 +5,7 @@ target_link_libraries(tw_tools_common PUBLIC tilewire::verbs PkgConfig::HWLOC PR
 
 add_executable(tw-info tw-info/main.cpp)
 target_compile_definitions(tw-info PRIVATE TW_VERSION="${PROJECT_VERSION}")
-target_link_libraries(tw-info PRIVATE tilewire::verbs tilewire::compositor tw_tools_common CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-info PRIVATE tilewire::verbs tilewire::compositor tw_tools_common CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json tw_build_flags)
 
 add_executable(tw-run tw-run/main.cpp)
 target_link_libraries(tw-run PRIVATE tw_tools_common CLI11::CLI11 fmt::fmt tw_build_flags)

@@ -6,7 +6,8 @@
 #include <string>
 
 #include "barrier_setup.hpp"
-#include "tilewire/verbs/env.hpp"
+#include "tilewire/core/knobs.hpp"
+#include "tilewire/verbs/host.hpp"
 
 namespace tw::barrier {
 namespace {
@@ -31,8 +32,7 @@ constexpr std::uint32_t kLowMask = (1U << 24) - 1;
 constexpr std::size_t kDefaultSegmentBytes = 8192;
 
 std::size_t segment_bytes_from_env(std::size_t record_bytes) {
-  const auto seg = static_cast<std::size_t>(verbs::env_count(
-      "TW_BARRIER_SEGMENT_BYTES", kDefaultSegmentBytes, 1, std::uint64_t{1} << 30));
+  const auto seg = static_cast<std::size_t>(core::knob_count_or("TW_BARRIER_SEGMENT_BYTES", kDefaultSegmentBytes));
   // Whole records per segment, at least one.
   return record_bytes == 0 ? seg : std::max(record_bytes, seg / record_bytes * record_bytes);
 }
@@ -126,9 +126,13 @@ TreeNode tree_node(int rank, int size, int k, int group) {
 }
 
 int default_group(int size) {
-  const auto set = static_cast<int>(
-      verbs::env_count("TW_BARRIER_GROUP", 0, 1, static_cast<std::uint64_t>(std::max(size, 1))));
-  if (set > 0) return set;
+  if (const auto set = core::knob_count("TW_BARRIER_GROUP")) {
+    if (*set > static_cast<std::uint64_t>(std::max(size, 1)))
+      throw Error("TW_BARRIER_GROUP=" + std::to_string(*set) + ": expected a count in 1.." +
+                  std::to_string(std::max(size, 1)) + " (the job has " + std::to_string(size) +
+                  " ranks)");
+    return static_cast<int>(*set);
+  }
   return verbs::oversubscribed() ? std::clamp(verbs::local_ranks(), 1, std::max(size, 1)) : 1;
 }
 

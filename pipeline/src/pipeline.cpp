@@ -5,42 +5,25 @@
 #include <string>
 
 #include "stage_engine.hpp"
-#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/routing/routing_record.hpp"
+#include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/sparse.hpp"
-#include "tilewire/verbs/env.hpp"
+#include "tilewire/core/knobs.hpp"
 
 namespace tw::pipeline {
 
 using compositor::format_name;
 using compositor::Operator;
-using compositor::operator_name;
-using compositor::PixelFormat;
-
-namespace {
-constexpr std::uint16_t kFlagNoPixels = 1U << 0;
-// Format and operator ride in the record's flags, so a rank configured
-// differently is named before any pixel moves.
-std::uint16_t flags_of(PixelFormat f, Operator op, bool no_pixels) {
-  return static_cast<std::uint16_t>((no_pixels ? kFlagNoPixels : 0) |
-                                    (static_cast<unsigned>(f) << 8) |
-                                    (static_cast<unsigned>(op) << 12));
-}
-PixelFormat format_of(std::uint16_t flags) {
-  return static_cast<PixelFormat>((flags >> 8) & 0xF);
-}
-Operator op_of(std::uint16_t flags) {
-  return static_cast<Operator>((flags >> 12) & 0xF);
-}
-}  // namespace
 
 std::size_t packet_bytes_from_env() {
   return static_cast<std::size_t>(
-      verbs::env_count("TW_PACKET_BYTES", kDefaultPacketBytes, 64, std::uint64_t{64} << 20));
+      core::knob_count_or("TW_PACKET_BYTES", kDefaultPacketBytes));
 }
 
 Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config)
     : boot_(boot), config_(std::move(config)) {
   if (config_.packet_bytes == 0) config_.packet_bytes = packet_bytes_from_env();
+  (void)compositor::configured_kernel_level();  // a bad TW_KERNEL_LEVEL fails here, not in a kernel
   if (config_.displays.empty())
     config_.displays.push_back(Display{0, Rect{0, 0, config_.vds_width, config_.vds_height}});
   layout_.vds_width = config_.vds_width;
@@ -59,7 +42,7 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
                 (config_.op == Operator::depth ? " + depth" : "") +
                 ") is larger than a packet of " + std::to_string(config_.packet_bytes) +
                 " bytes: raise packet_bytes (TW_PACKET_BYTES) or use narrower tiles");
-  barrier_ = std::make_unique<barrier::TreeBarrier>(device, boot, sizeof(barrier::RoutingRecord),
+  barrier_ = std::make_unique<barrier::TreeBarrier>(device, boot, sizeof(routing::RoutingRecord),
                                                     config_.barrier_fanout);
   engine_ =
       std::make_unique<StageEngine>(device, boot, config_.packet_bytes, config_.channel_slots);
@@ -73,12 +56,14 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
 
 Pipeline::~Pipeline() = default;
 
-const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadline) {
-  const std::int64_t t0 = now_ns();
-  const int me = boot_.rank();
-  const auto who = [&] {
-    return "pipeline frame " + std::to_string(frame_) + " on rank " + std::to_string(me) + ": ";
-  };
+std::string Pipeline::who() const {
+  return "pipeline frame " + std::to_string(frame_) + " on rank " + std::to_string(boot_.rank()) +
+         ": ";
+}
+
+// The image's active bounding box on the VDS (or the whole image), after
+// checking the image against the config.
+Rect Pipeline::declare(const SourceImage& image) const {
   if (image.format != config_.format)
     throw Error(who() + "the image is " + std::string(format_name(image.format)) +
                 " but the pipeline composites " + std::string(format_name(config_.format)));
@@ -92,60 +77,39 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
   if (image.stride != 0 && image.stride < static_cast<std::size_t>(image.width) *
                                               compositor::bytes_per_pixel(image.format))
     throw Error(who() + "image stride " + std::to_string(image.stride) + " is shorter than a row");
+  const Rect whole{image.x, image.y, image.width, image.height};
+  if (!has_pixels || !config_.trim_to_active) return whole;
+  const compositor::Bounds b =
+      compositor::active_bounds(config_.op, image.format, image.color, image.depth, image.width,
+                                image.height, image.row_bytes());
+  return b.empty() ? Rect{image.x, image.y, 0, 0}
+                   : Rect{image.x + b.x0, image.y + b.y0, b.width(), b.height()};
+}
 
-  // Declare the active bounding box (or the whole image).
-  Rect declared{image.x, image.y, image.width, image.height};
-  if (has_pixels && config_.trim_to_active) {
-    const compositor::Bounds b =
-        compositor::active_bounds(config_.op, image.format, image.color, image.depth, image.width,
-                                  image.height, image.row_bytes());
-    declared = b.empty() ? Rect{image.x, image.y, 0, 0}
-                         : Rect{image.x + b.x0, image.y + b.y0, b.width(), b.height()};
-  }
-  const std::int64_t t1 = now_ns();
+// Every rank's routing record, in rank order, through the tree barrier.
+std::span<const std::byte> Pipeline::exchange(const SourceImage& image, const Rect& declared,
+                                              Deadline deadline) {
+  const routing::RoutingRecord mine = routing::make_record(
+      boot_.rank(), frame_, declared, image.layer, config_.format, config_.op);
+  return barrier_->exchange(std::as_bytes(std::span(&mine, 1)), deadline);
+}
 
-  barrier::RoutingRecord mine;
-  mine.flags = flags_of(config_.format, config_.op, declared.empty());
-  mine.rank = me;
-  mine.x = declared.x;
-  mine.y = declared.y;
-  mine.width = static_cast<std::uint32_t>(declared.w);
-  mine.height = static_cast<std::uint32_t>(declared.h);
-  mine.layer = image.layer;
-  mine.frame = frame_;
-  const auto table = barrier_->exchange(std::as_bytes(std::span(&mine, 1)), deadline);
-  const std::int64_t t2 = now_ns();
-
+// The frame's layout from the records, then this rank's share of the routes.
+void Pipeline::solve_routes(std::span<const std::byte> table) {
   layout_.sources.clear();
   for (int r = 0; r < boot_.size(); ++r) {
-    barrier::RoutingRecord rec;
+    routing::RoutingRecord rec;
     std::memcpy(&rec, table.data() + static_cast<std::size_t>(r) * sizeof(rec), sizeof(rec));
-    if (rec.version != mine.version || rec.rank != r)
-      throw Error(who() + "rank " + std::to_string(r) + " sent a routing record of version " +
-                  std::to_string(rec.version) + " for rank " + std::to_string(rec.rank));
-    if (format_of(rec.flags) != config_.format || op_of(rec.flags) != config_.op)
-      throw Error(who() + "rank " + std::to_string(r) + " composites " +
-                  std::string(format_name(format_of(rec.flags))) + " with " +
-                  std::string(operator_name(op_of(rec.flags))) + ", this rank " +
-                  std::string(format_name(config_.format)) + " with " +
-                  std::string(operator_name(config_.op)) +
-                  " (every rank must use the same config)");
-    if (rec.frame != frame_)
-      throw Error(who() + "rank " + std::to_string(r) + " is at frame " +
-                  std::to_string(rec.frame));
-    if ((rec.flags & kFlagNoPixels) != 0) continue;
-    layout_.sources.push_back(Source{r,
-                                     Rect{rec.x, rec.y, static_cast<std::int32_t>(rec.width),
-                                          static_cast<std::int32_t>(rec.height)},
-                                     rec.layer});
+    if (const std::string bad = routing::check_record(rec, r, frame_, config_.format, config_.op);
+        !bad.empty())
+      throw Error(who() + bad);
+    if (routing::record_has_pixels(rec)) layout_.sources.push_back(routing::source_of(rec));
   }
-  route_for(layout_, order_for(config_.op), me, routes_);
-  const std::int64_t t3 = now_ns();
+  routing::route_for(layout_, routing::order_for(config_.op), boot_.rank(), routes_);
+}
 
-  FrameStats st;
-  st.frame = frame_;
-  st.format = config_.format;
-  st.op = config_.op;
+void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
+                          Deadline deadline) {
   FrameWork work;
   work.frame = frame_;
   work.op = config_.op;
@@ -162,6 +126,21 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
     if (engine_->lost_rank() >= 0) barrier_->report_lost(engine_->lost_rank(), e.what());
     throw;
   }
+}
+
+const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadline) {
+  FrameStats st;
+  st.frame = frame_;
+  st.format = config_.format;
+  st.op = config_.op;
+  const std::int64_t t0 = now_ns();
+  const Rect declared = declare(image);
+  const std::int64_t t1 = now_ns();
+  const std::span<const std::byte> table = exchange(image, declared, deadline);
+  const std::int64_t t2 = now_ns();
+  solve_routes(table);
+  const std::int64_t t3 = now_ns();
+  run_stages(image, declared, st, deadline);
   const std::int64_t t4 = now_ns();
   barrier_->wait(deadline);  // the display barrier ends the frame
   const std::int64_t t5 = now_ns();

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "tilewire/pipeline/display_sink.hpp"
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/core/error.hpp"
 
 namespace tw::pipeline {
 

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "tilewire/compositor/kernels.hpp"
-#include "tilewire/pipeline/packet.hpp"
+#include "tilewire/routing/packet.hpp"
 
 namespace tw::pipeline {
 

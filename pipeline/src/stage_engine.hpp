@@ -1,5 +1,6 @@
 // StageEngine: one progress loop per rank that serves all of its stages and
-// display tiles for one frame (DESIGN.md, pipeline/). Internal to the layer.
+// display tiles for one frame (docs/ARCHITECTURE.md, "Stage engine"). Internal to
+// the layer.
 //
 // Every ordered pair of ranks has one Channel; it carries the packets of all
 // pipelines between the two. A stage never holds a channel slot while it
@@ -16,15 +17,24 @@
 #include "tilewire/compositor/pixel.hpp"
 #include "tilewire/pipeline/frame_stats.hpp"
 #include "tilewire/pipeline/image.hpp"
-#include "tilewire/pipeline/layout.hpp"
-#include "tilewire/pipeline/packet.hpp"
-#include "tilewire/pipeline/router.hpp"
+#include "tilewire/routing/layout.hpp"
+#include "tilewire/routing/packet.hpp"
+#include "tilewire/routing/router.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/channel.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/mesh.hpp"
 
 namespace tw::pipeline {
+
+using routing::DisplayTile;
+using routing::kPacketAbort;
+using routing::kPacketEmpty;
+using routing::kPacketToDisplay;
+using routing::kPacketVersion;
+using routing::LocalRoutes;
+using routing::PacketHeader;
+using routing::StageRoute;
 
 struct FrameWork {
   std::uint32_t frame = 0;

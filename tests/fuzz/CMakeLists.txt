@@ -2,12 +2,11 @@
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "TW_BUILD_FUZZ needs clang (libFuzzer): use the fuzz preset (CXX=clang++)")
 endif()
-add_executable(tw_fuzz_router fuzz_router.cpp ${PROJECT_SOURCE_DIR}/pipeline/src/layout.cpp
-                              ${PROJECT_SOURCE_DIR}/pipeline/src/router.cpp)
-target_include_directories(tw_fuzz_router PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/include ${PROJECT_SOURCE_DIR}/tests)
+add_executable(tw_fuzz_router fuzz_router.cpp)
+target_include_directories(tw_fuzz_router PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_compile_options(tw_fuzz_router PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all)
 target_link_options(tw_fuzz_router PRIVATE -fsanitize=fuzzer,address,undefined)
-target_link_libraries(tw_fuzz_router PRIVATE tilewire::verbs tilewire::compositor tw_build_flags)
+target_link_libraries(tw_fuzz_router PRIVATE tilewire::routing tw_build_flags)
 set(TW_FUZZ_SECONDS 30 CACHE STRING "How long the fuzz.router test fuzzes")
 # Run briefly in CI: a fixed seed and time budget, the seed corpus read-only
 # (new inputs go to a scratch directory).

@@ -8,8 +8,8 @@
 #include <cstring>
 
 #include "route_agreement.hpp"
-#include "tilewire/pipeline/router.hpp"
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/routing/router.hpp"
+#include "tilewire/core/error.hpp"
 
 namespace {
 
@@ -35,7 +35,7 @@ void check(bool ok) {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  using namespace tw::pipeline;
+  using namespace tw::routing;
   Reader in{data, size};
   Layout l;
   l.vds_width = in.next(-2, 2048);

@@ -6,7 +6,7 @@
 #include <memory>
 #include <string>
 
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/core/error.hpp"
 
 namespace tw::tools {
 namespace {

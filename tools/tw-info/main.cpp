@@ -1,14 +1,15 @@
 // tw-info: what tilewire can use on this host (like ibv_devinfo + ucx_info -d):
-// transports, RDMA devices and their RoCE v2 GIDs, the compositor's SIMD
-// level and the hwloc topology.
+// transports, RDMA devices and their RoCE v2 GIDs, the compositor's kernel
+// level, the hwloc topology and every TW_* knob with its value and source.
 #include <fmt/core.h>
+
 #include <CLI/CLI.hpp>
-
 #include <exception>
+#include <nlohmann/json.hpp>
 
-#include "../common/json.hpp"
-#include "../common/topology.hpp"
+#include "topology.hpp"
 #include "tilewire/compositor/simd.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/probe.hpp"
 
@@ -29,71 +30,78 @@ std::string auto_choice() {
   }
 }
 
+// The level the kernels run: TW_KERNEL_LEVEL's error, if any, is shown too.
+std::string kernel_level() {
+  using namespace tw::compositor;
+  try {
+    return std::string(kernel_level_name(configured_kernel_level()));
+  } catch (const std::exception& e) {
+    return std::string(kernel_level_name(best_kernel_level())) + " (" + e.what() + ")";
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"tw-info: transports, RDMA devices, SIMD level and topology tilewire sees here"};
+  CLI::App app{"tw-info: transports, RDMA devices, kernel level, topology and knobs tilewire sees here"};
   bool json = false;
   app.add_flag("--json", json, "machine-readable output");
   CLI11_PARSE(app, argc, argv);
 
   const auto transports = tw::verbs::transports_built();
   const auto probe = tw::verbs::probe_ibverbs();
-  const std::string simd = tw::compositor::simd_level();
+  const std::string level = kernel_level();
   const std::string cpu = tw::compositor::cpu_simd_level();
-  const auto compiled = tw::compositor::simd_targets_compiled();
+  std::vector<std::string> runnable;
+  for (const auto l : tw::compositor::runnable_kernel_levels())
+    runnable.emplace_back(tw::compositor::kernel_level_name(l));
   const auto topo = tw::tools::topology_summary();
   const std::string chosen = auto_choice();
+  const auto knobs = tw::core::knob_states();
+  const auto unknown = tw::core::unknown_knobs();
 
   if (json) {
-    tw::tools::JsonWriter w;
-    w.begin_object();
-    w.field("version", TW_VERSION);
-    w.begin_array("transports");
-    for (const auto& t : transports)
-      w.value(t);
-    w.end_array();
-    w.begin_object("ibverbs");
-    w.field("available", probe.available);
+    using nlohmann::ordered_json;
+    ordered_json j;
+    j["version"] = TW_VERSION;
+    j["transports"] = transports;
+    ordered_json ib;
+    ib["available"] = probe.available;
     if (!probe.available) {
-      w.field("reason", probe.reason);
-      w.field("errno", probe.error);
+      ib["reason"] = probe.reason;
+      ib["errno"] = probe.error;
     }
-    w.begin_array("devices");
+    ib["devices"] = ordered_json::array();
     for (const auto& d : probe.devices) {
-      w.begin_object()
-          .field("name", d.name)
-          .field("node_guid", d.node_guid)
-          .field("max_qp", d.max_qp);
-      w.begin_array("ports");
+      ordered_json dev{{"name", d.name}, {"node_guid", d.node_guid}, {"max_qp", d.max_qp}};
+      dev["ports"] = ordered_json::array();
       for (const auto& p : d.ports) {
-        w.begin_object()
-            .field("port", p.port)
-            .field("state", p.state)
-            .field("active_mtu", p.active_mtu);
-        w.field("link_layer", p.link_layer).field("lid", p.lid);
-        w.begin_array("gids");
+        ordered_json port{{"port", p.port},         {"state", p.state},
+                          {"active_mtu", p.active_mtu}, {"link_layer", p.link_layer},
+                          {"lid", p.lid}};
+        port["gids"] = ordered_json::array();
         for (const auto& g : p.gids)
-          w.begin_object()
-              .field("index", g.index)
-              .field("gid", g.gid)
-              .field("type", g.type)
-              .end_object();
-        w.end_array().end_object();
+          port["gids"].push_back({{"index", g.index}, {"gid", g.gid}, {"type", g.type}});
+        dev["ports"].push_back(std::move(port));
       }
-      w.end_array().end_object();
+      ib["devices"].push_back(std::move(dev));
     }
-    w.end_array().end_object();
-    w.field("auto", chosen);
-    w.begin_object("simd").field("dispatch", simd).field("cpu", cpu);
-    w.begin_array("compiled");
-    for (const auto& t : compiled)
-      w.value(t);
-    w.end_array().end_object();
-    w.begin_object("topology").field("packages", topo.packages).field("cores", topo.cores);
-    w.field("pus", topo.pus).field("numa_nodes", topo.numa_nodes).end_object();
-    w.end_object();
-    fmt::print("{}\n", w.str());
+    j["ibverbs"] = std::move(ib);
+    j["auto"] = chosen;
+    j["kernels"] = {{"level", level}, {"cpu", cpu}, {"runnable", runnable}};
+    j["topology"] = {{"packages", topo.packages},
+                     {"cores", topo.cores},
+                     {"pus", topo.pus},
+                     {"numa_nodes", topo.numa_nodes}};
+    j["knobs"] = ordered_json::array();
+    for (const auto& k : knobs)
+      j["knobs"].push_back({{"name", k.knob->name},
+                            {"value", k.value},
+                            {"source", k.source},
+                            {"reader", k.knob->reader},
+                            {"help", k.knob->help}});
+    j["unknown_knobs"] = unknown;
+    fmt::print("{}\n", j.dump(2));
     return 0;
   }
 
@@ -114,8 +122,13 @@ int main(int argc, char** argv) {
     }
   }
   fmt::print("auto transport: {}\n", chosen);
-  fmt::print("compositor SIMD: {} (CPU reports {}; compiled targets: {})\n", simd, cpu,
-             join(compiled));
+  fmt::print("compositor kernels: {} (CPU reports {}; runnable here: {})\n", level, cpu,
+             join(runnable));
   fmt::print("topology: {}\n", topo.line());
+  fmt::print("knobs:\n");
+  for (const auto& k : knobs)
+    fmt::print("  {} = {} [{}]: {}\n", k.knob->name, k.value, k.source, k.knob->help);
+  for (const auto& u : unknown)
+    fmt::print("  {} is set, but tilewire has no such knob (a typo?)\n", u);
   return 0;
 }

@@ -21,7 +21,7 @@
 #include <vector>
 
 #include "../common/topology.hpp"
-#include "tilewire/verbs/clock.hpp"
+#include "tilewire/core/clock.hpp"
 
 namespace {
 

@@ -17,7 +17,8 @@
 
 #include "backends.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/core/knobs.hpp"
+#include "tilewire/verbs/status.hpp"
 
 namespace tw::verbs {
 namespace {
@@ -122,15 +123,21 @@ BootstrapConfig BootstrapConfig::from_environment() {
       throw Error(std::string("bootstrap: ") + (r != nullptr ? p.rank : p.size) + " is set but " +
                   (r != nullptr ? p.size : p.rank) + " is not");
     }
-    c.rank = env_int(p.rank, r);
-    c.size = env_int(p.size, s);
+    if (p.rank[0] == 'T') {  // ours: the knob table's strict parser and ranges
+      c.rank = static_cast<int>(*core::knob_count(p.rank));
+      c.size = static_cast<int>(*core::knob_count(p.size));
+    } else {
+      c.rank = env_int(p.rank, r);
+      c.size = env_int(p.size, s);
+    }
     if (c.size < 1 || c.rank >= c.size) {
       throw Error(std::string("bootstrap: ") + p.rank + "=" + r + " is not below " + p.size + "=" +
                   s);
     }
     break;
   }
-  if (const char* root = env("TW_ROOT")) {
+  if (const auto root_text = core::knob_text("TW_ROOT")) {
+    const char* root = root_text->c_str();
     const std::string_view v(root);
     const auto colon = v.rfind(':');
     if (colon == std::string_view::npos || colon == 0) {
@@ -146,11 +153,10 @@ BootstrapConfig BootstrapConfig::from_environment() {
                 " ranks but no TW_ROOT=host:port for the rendezvous (tw-run sets it; with mpirun "
                 "pass -x TW_ROOT=<host of rank 0>:<free port>)");
   }
-  if (const char* key = env("TW_JOB_KEY")) c.job_key = key;
+  if (auto key = core::knob_text("TW_JOB_KEY")) c.job_key = std::move(*key);
   if (c.job_key.empty() && c.size > 1) c.job_key = "port-" + std::to_string(c.root_port);
-  if (const char* t = env("TW_BOOTSTRAP_TIMEOUT_MS")) {
-    c.timeout = std::chrono::milliseconds(env_int("TW_BOOTSTRAP_TIMEOUT_MS", t));
-  }
+  if (const auto ms = core::knob_count("TW_BOOTSTRAP_TIMEOUT_MS"))
+    c.timeout = std::chrono::milliseconds(*ms);
   return c;
 }
 

@@ -3,7 +3,8 @@
 #include <cstdlib>
 #include <string>
 
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/core/knobs.hpp"
+#include "tilewire/verbs/status.hpp"
 #include "tilewire/verbs/uri.hpp"
 
 namespace tw::verbs {
@@ -78,8 +79,7 @@ std::string Uri::to_string() const {
 }
 
 std::string default_transport_uri() {
-  const char* env = std::getenv("TW_TRANSPORT");
-  return env != nullptr && *env != '\0' ? std::string(env) : std::string("auto");
+  return core::knob_text_or("TW_TRANSPORT", "auto");
 }
 
 }  // namespace tw::verbs

@@ -22,7 +22,7 @@
 #include <span>
 #include <vector>
 
-#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/barrier/record_size.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/mesh.hpp"

@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "tilewire/barrier/routing_record.hpp"
+#include "tilewire/barrier/record_size.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/mesh.hpp"

@@ -20,6 +20,11 @@ namespace tw::compositor {
 
 // Which implementation runs: `best` picks by CPU at first use.
 enum class KernelLevel : std::uint8_t { scalar, avx2, avx512bw, best };
+// The level for this CPU and TW_KERNEL_LEVEL; throws tw::Error naming the
+// variable when it is not a level. Setup paths call it, so a typo fails there.
+KernelLevel configured_kernel_level();
+// The same, cached, for the kernels (which cannot throw): a bad
+// TW_KERNEL_LEVEL is reported once on stderr and the CPU's level is used.
 KernelLevel best_kernel_level() noexcept;
 std::string_view kernel_level_name(KernelLevel l) noexcept;
 

@@ -1,17 +1,17 @@
-// Which SIMD level the compositing kernels dispatch to on this CPU.
+// What SIMD the compositing kernels can use here: the CPU's own flags and the
+// kernel levels that run on it (the level chosen is best_kernel_level()).
 #pragma once
 
 #include <string>
 #include <vector>
 
+#include "tilewire/compositor/kernels.hpp"
+
 namespace tw::compositor {
 
-// Highway target the run-time dispatch picks ("AVX3" = AVX-512BW/DQ/VL,
-// "AVX2", "SSE4", "EMU128" = scalar), and every target the binary carries.
-std::string simd_level();
-std::vector<std::string> simd_targets_compiled();
-// What the CPU itself reports (cpuid), independent of Highway: "avx512bw",
-// "avx2", "sse4.2" or "none". Used to check simd_level() against the truth.
+// What the CPU reports (cpuid): "avx512bw", "avx2", "sse4.2" or "none".
 std::string cpu_simd_level();
+// Every kernel level this CPU can run, scalar first (tests cover each).
+std::vector<KernelLevel> runnable_kernel_levels();
 
 }  // namespace tw::compositor

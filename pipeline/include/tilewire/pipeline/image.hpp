@@ -7,9 +7,16 @@
 #include <vector>
 
 #include "tilewire/compositor/pixel.hpp"
-#include "tilewire/pipeline/layout.hpp"
+#include "tilewire/routing/layout.hpp"
 
 namespace tw::pipeline {
+
+// The frame API speaks in the routing layer's nouns (a display's rectangle,
+// a layout); they are the same types, named here for the renderer's ease.
+using routing::Display;
+using routing::Layout;
+using routing::Rect;
+using routing::Source;
 
 // A rendered, premultiplied image placed on the VDS at (x, y, layer). Not
 // owned: it must stay valid during the composite call.

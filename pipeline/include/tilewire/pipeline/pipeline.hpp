@@ -12,12 +12,14 @@
 // One frame: the rank's active bounding box becomes its routing record, the
 // tree barrier exchanges all records, every rank solves the routes itself,
 // the stage engine runs this rank's stages and display tiles, and a display
-// barrier ends the frame (DESIGN.md, "Data flow of one frame").
+// barrier ends the frame (docs/ARCHITECTURE.md, "One frame").
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <span>
+#include <string>
 #include <vector>
 
 #include "tilewire/barrier/tree_barrier.hpp"
@@ -25,20 +27,16 @@
 #include "tilewire/pipeline/display_sink.hpp"
 #include "tilewire/pipeline/frame_stats.hpp"
 #include "tilewire/pipeline/image.hpp"
-#include "tilewire/pipeline/layout.hpp"
-#include "tilewire/pipeline/router.hpp"
+#include "tilewire/routing/layout.hpp"
+#include "tilewire/routing/router.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 
 namespace tw::pipeline {
 
-// Pixel payload per packet: 64 KiB (64 rows of a 256-pixel RGBA8 tile). On
-// this project's 2-CPU host the N=2 ordered blend of 1280x1024 RGBA8 took a
-// median 571 us with 16 KiB packets, 465 with 32 KiB, 404 with 64 KiB, 381
-// with 128 KiB (bench/tw-pipeline --mode blend, TW_PACKET_BYTES): a packet
-// has a fixed cost of about a microsecond, while the pipeline fill a bigger
-// packet adds, (N - 1) * dt with dt = 4.6 us at 64 KiB, stays small next to
-// a frame. TW_PACKET_BYTES overrides.
+// Pixel payload per packet: 64 KiB (64 rows of a 256-pixel RGBA8 tile): a
+// packet's fixed cost shrinks with its size faster than the pipeline fill
+// (N - 1) dt grows (docs/PERFORMANCE.md, "Packet size"). TW_PACKET_BYTES.
 inline constexpr std::size_t kDefaultPacketBytes = 65536;
 
 struct PipelineConfig {
@@ -48,9 +46,8 @@ struct PipelineConfig {
   std::int32_t tile_width = 256, tile_height = 256;
   std::vector<Display> displays;     // empty: rank 0 shows the whole VDS
   std::size_t packet_bytes = 0;      // 0: TW_PACKET_BYTES, else kDefaultPacketBytes
-  // Slots per (upstream, downstream) pair, a power of two: 16 slots of 64 KiB
-  // blended as fast as 32 (361-381 us vs 380-402 us, same benchmark) with half
-  // the ring memory.
+  // Slots per (upstream, downstream) pair, a power of two: 16 blend as fast
+  // as 32 with half the ring memory (docs/PERFORMANCE.md, "Slots").
   std::uint32_t channel_slots = 16;
   int barrier_fanout = barrier::kDefaultFanout;
   // Declare only the active bounding box of each image (sources drop out of
@@ -88,7 +85,16 @@ class Pipeline {
   verbs::Bootstrap& boot_;
   PipelineConfig config_;
   Layout layout_;
-  LocalRoutes routes_;
+  // The steps of composite(), in order.
+  Rect declare(const SourceImage& image) const;
+  std::span<const std::byte> exchange(const SourceImage& image, const Rect& declared,
+                                      Deadline deadline);
+  void solve_routes(std::span<const std::byte> table);
+  void run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
+                  Deadline deadline);
+  std::string who() const;
+
+  routing::LocalRoutes routes_;
   std::unique_ptr<barrier::TreeBarrier> barrier_;
   std::unique_ptr<StageEngine> engine_;
   std::unique_ptr<Framebuffer> framebuffer_;

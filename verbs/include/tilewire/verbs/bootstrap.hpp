@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "tilewire/verbs/clock.hpp"
+#include "tilewire/core/clock.hpp"
 
 namespace tw::verbs {
 

@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <string>
 
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/verbs/status.hpp"
 
 namespace tw::verbs {
 

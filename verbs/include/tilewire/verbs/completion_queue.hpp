@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <span>
 
-#include "tilewire/verbs/clock.hpp"
+#include "tilewire/core/clock.hpp"
 #include "tilewire/verbs/completion.hpp"
 
 namespace tw::verbs {
@@ -18,7 +18,7 @@ namespace tw::verbs {
 // Override with TW_SPIN_NS. After spinning, a shm wait yields its core
 // between polls for TW_YIELD_NS (1 ms), then blocks.
 inline constexpr std::int64_t kDefaultSpinNs = 20'000;
-std::int64_t spin_ns_from_env() noexcept;
+std::int64_t spin_ns_from_env();  // throws tw::Error for a bad TW_SPIN_NS
 
 class CompletionQueue {
  public:
@@ -38,7 +38,7 @@ class CompletionQueue {
   std::int64_t spin_ns() const noexcept { return spin_ns_; }
 
  protected:
-  CompletionQueue() noexcept : spin_ns_(spin_ns_from_env()) {}
+  CompletionQueue() : spin_ns_(spin_ns_from_env()) {}
 
   // The spin phase of wait(), the same for every backend: poll() until a
   // completion comes (returns how many) or spin_ns has passed (returns 0);

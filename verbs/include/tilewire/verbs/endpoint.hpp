@@ -6,7 +6,7 @@
 #include <span>
 #include <vector>
 
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/verbs/status.hpp"
 #include "tilewire/verbs/memory_region.hpp"
 #include "tilewire/verbs/remote_buffer.hpp"
 
@@ -42,7 +42,9 @@ class Endpoint {
   virtual void connect(std::span<const std::byte> peer_address) = 0;
 
   // Data path: checks ranges locally (Status::out_of_range, nothing posted),
-  // posts every request in one call, never allocates or throws.
+  // posts every request in one call, never allocates or throws. A batch is
+  // posted whole or not at all: busy means nothing was taken (retry it);
+  // error after a partial post means the connection is no longer usable.
   virtual Status post(std::span<const WorkRequest> requests) noexcept = 0;
   // A receive for the peer's next send or write_with_imm. `buffer` may be
   // null (length 0) for write_with_imm, which carries no receive payload.

@@ -1,24 +1,11 @@
-// Errors of the transport: tw::Error for setup paths (throws), Status for data paths (returned).
+// Status: the result of a transport data-path call (returned, never thrown);
+// setup paths throw tw::Error (tilewire/core/error.hpp) instead.
 #pragma once
 
 #include <cstdint>
-#include <stdexcept>
-#include <string>
 #include <string_view>
 
-namespace tw {
-
-// Thrown by setup calls. The message names the failed call, the errno or
-// verbs status text, the device and the peer rank where those are known.
-class Error : public std::runtime_error {
- public:
-  explicit Error(const std::string& what) : std::runtime_error(what) {}
-};
-
-// "<call> failed: <strerror(err)>" (the errno-taking setup helper).
-[[noreturn]] void throw_errno(std::string_view call, int err, std::string_view context = {});
-
-}  // namespace tw
+#include "tilewire/core/error.hpp"
 
 namespace tw::verbs {
 

@@ -1,12 +1,12 @@
 // Router: both the whole table (counting sort by tile after one sort of the
 // sources) and one rank's share (a neighbour search limited to its tiles).
-#include "tilewire/pipeline/router.hpp"
+#include "tilewire/routing/router.hpp"
 
 #include <algorithm>
 #include <limits>
 #include <numeric>
 
-namespace tw::pipeline {
+namespace tw::routing {
 
 std::uint64_t order_key(const Source& s, Order o) noexcept {
   // Front to back: larger layer first, then smaller rank. Flipping the sign
@@ -247,4 +247,4 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
   }
 }
 
-}  // namespace tw::pipeline
+}  // namespace tw::routing

@@ -1,6 +1,6 @@
 // Router: from a layout to routes, a pure and deterministic function that
 // every rank evaluates itself on the same exchanged records, so no route
-// messages travel (DESIGN.md, pipeline/).
+// messages travel (docs/ARCHITECTURE.md, "Routing").
 //
 // A tile's pipeline lists the sources that overlap it in pipeline order.
 // Front to back (under, depth, max, add): larger layer first, equal layers by
@@ -14,9 +14,9 @@
 #include <vector>
 
 #include "tilewire/compositor/pixel.hpp"
-#include "tilewire/pipeline/layout.hpp"
+#include "tilewire/routing/layout.hpp"
 
-namespace tw::pipeline {
+namespace tw::routing {
 
 enum class Order : std::uint8_t { front_to_back, back_to_front };
 // `over` composites back to front; every other operator front to back (for
@@ -71,4 +71,4 @@ struct LocalRoutes {
 // its displays' tiles). Reuses the capacity of `out`.
 void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes& out);
 
-}  // namespace tw::pipeline
+}  // namespace tw::routing

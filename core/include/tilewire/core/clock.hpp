@@ -1,4 +1,5 @@
-// Monotonic time and deadlines: every wait in tilewire takes a Deadline.
+// Monotonic time and deadlines (tilewire::core): every wait in tilewire takes a
+// Deadline, so a peer that never answers is an error, never a hang.
 #pragma once
 
 #include <chrono>

@@ -1,13 +1,13 @@
 // Layout: the Virtual Display Surface (VDS), its tiles, the image sources
 // placed on it at (x, y, height) and the displays that show parts of it
-// (DESIGN.md, pipeline/). Plain data, validated once, identical on every rank.
+// (docs/ARCHITECTURE.md, "Routing"). Plain data, validated once, identical on every rank.
 #pragma once
 
 #include <algorithm>
 #include <cstdint>
 #include <vector>
 
-namespace tw::pipeline {
+namespace tw::routing {
 
 // A rectangle on the VDS, in pixels: upper-left corner (x, y), size w x h.
 struct Rect {
@@ -81,4 +81,4 @@ struct Layout {
 // Largest tile grid the pipeline addresses: tile ids travel in 24 bits.
 inline constexpr std::int32_t kMaxTiles = 1 << 24;
 
-}  // namespace tw::pipeline
+}  // namespace tw::routing

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <type_traits>
 
-namespace tw::pipeline {
+namespace tw::routing {
 
 inline constexpr std::uint16_t kPacketVersion = 1;
 inline constexpr std::uint16_t kPacketEmpty = 1U << 0;      // no pixels follow: all background
@@ -26,4 +26,4 @@ struct PacketHeader {
 static_assert(sizeof(PacketHeader) == 16 && alignof(PacketHeader) == 4);
 static_assert(std::is_trivially_copyable_v<PacketHeader>);
 
-}  // namespace tw::pipeline
+}  // namespace tw::routing

@@ -1,12 +1,12 @@
 // Layout validation and tile-grid arithmetic.
-#include "tilewire/pipeline/layout.hpp"
+#include "tilewire/routing/layout.hpp"
 
 #include <string>
 #include <unordered_set>
 
-#include "tilewire/verbs/error.hpp"
+#include "tilewire/core/error.hpp"
 
-namespace tw::pipeline {
+namespace tw::routing {
 
 namespace {
 std::string str(const Rect& r) {
@@ -69,4 +69,4 @@ Rect Layout::tile_rect(std::int32_t tile) const noexcept {
   return Rect{x, y, std::min(tile_width, vds_width - x), std::min(tile_height, vds_height - y)};
 }
 
-}  // namespace tw::pipeline
+}  // namespace tw::routing

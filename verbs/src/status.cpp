@@ -1,28 +1,12 @@
-// tw::Error helpers and the names of data-path statuses.
+// The names of data-path statuses and of failed completions, for the errors
+// that callers build from them.
 #include <infiniband/verbs.h>
 
 #include <cstring>
 #include <string>
 
 #include "tilewire/verbs/completion.hpp"
-#include "tilewire/verbs/error.hpp"
-#include "tilewire/verbs/remote_buffer.hpp"
-
-namespace tw {
-
-void throw_errno(std::string_view call, int err, std::string_view context) {
-  std::string msg(call);
-  msg += " failed";
-  if (!context.empty()) {
-    msg += " ";
-    msg += context;
-  }
-  msg += ": ";
-  msg += std::strerror(err);
-  throw Error(msg);
-}
-
-}  // namespace tw
+#include "tilewire/verbs/status.hpp"
 
 namespace tw::verbs {
 
@@ -97,15 +81,6 @@ std::string describe(const Completion& c) {
       break;
   }
   return s;
-}
-
-RemoteBuffer RemoteBuffer::from_bytes(std::span<const std::byte> in) {
-  if (in.size() != sizeof(RemoteBuffer)) {
-    throw Error("RemoteBuffer::from_bytes: expected 24 bytes, got " + std::to_string(in.size()));
-  }
-  RemoteBuffer b;
-  std::memcpy(&b, in.data(), sizeof(b));
-  return b;
 }
 
 }  // namespace tw::verbs

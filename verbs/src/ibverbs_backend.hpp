@@ -1,0 +1,279 @@
+// The ibverbs backend's classes: rdma-core RC queue pairs (internal to
+// verbs/). Every verbs step is visible in the implementations, in the order
+// rc_pingpong takes them: open, PD, CQ with a completion channel, QP, INIT,
+// exchange addresses, RTR, RTS, post, poll (ibverbs_device.cpp,
+// ibverbs_completion_queue.cpp, ibverbs_endpoint.cpp).
+#pragma once
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "ibverbs_handles.hpp"
+#include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/probe.hpp"
+
+namespace tw::verbs::detail {
+
+inline constexpr std::uint32_t kAddressMagic = 0x54574942;  // "TWIB"
+// Marks completions of work requests we signaled only to free send-queue
+// slots (selective signaling); the caller never sees them.
+inline constexpr std::uint64_t kInternalWrId = ~std::uint64_t{0};
+// Requested inline size: enough for credits, barrier flags and routing
+// records (64 B); rxe and mlx5 give at least this, others are asked for less.
+inline constexpr std::uint32_t kInlineRequest = 256;
+// Local ACK timeout 4.096 us * 2^14 = 67 ms, 7 retries: a dead peer shows up
+// as IBV_WC_RETRY_EXC_ERR after about half a second, well inside any deadline.
+inline constexpr std::uint8_t kAckTimeout = 14;
+inline constexpr std::uint8_t kRetryCount = 7;
+inline constexpr std::uint8_t kRnrRetryInfinite = 7;
+// 12 = 0.64 ms RNR NAK delay: receives are pre-posted, so RNR is rare.
+inline constexpr std::uint8_t kMinRnrTimer = 12;
+
+inline std::uint32_t mtu_bytes(ibv_mtu m) {
+  switch (m) {
+    case IBV_MTU_256:
+      return 256;
+    case IBV_MTU_512:
+      return 512;
+    case IBV_MTU_1024:
+      return 1024;
+    case IBV_MTU_2048:
+      return 2048;
+    case IBV_MTU_4096:
+      return 4096;
+  }
+  return 0;
+}
+
+inline Status status_from_wc(ibv_wc_status s) {
+  switch (s) {
+    case IBV_WC_SUCCESS:
+      return Status::ok;
+    case IBV_WC_REM_ACCESS_ERR:
+      return Status::bad_key;
+    case IBV_WC_RETRY_EXC_ERR:
+    case IBV_WC_RNR_RETRY_EXC_ERR:
+      return Status::peer_lost;
+    case IBV_WC_WR_FLUSH_ERR:
+      return Status::flushed;
+    case IBV_WC_LOC_LEN_ERR:
+    case IBV_WC_REM_INV_REQ_ERR:
+      return Status::too_large;
+    case IBV_WC_REM_OP_ERR:
+      return Status::remote_error;
+    default:
+      return Status::error;
+  }
+}
+
+inline Opcode opcode_from_wc(ibv_wc_opcode op) {
+  switch (op) {
+    case IBV_WC_RDMA_WRITE:
+      return Opcode::write;
+    case IBV_WC_SEND:
+      return Opcode::send;
+    case IBV_WC_RECV:
+      return Opcode::recv;
+    case IBV_WC_RECV_RDMA_WITH_IMM:
+      return Opcode::recv_rdma_with_imm;
+    default:
+      return Opcode::error;
+  }
+}
+
+inline std::string gid_text(const ibv_gid& g) {
+  char buf[INET6_ADDRSTRLEN] = {};
+  inet_ntop(AF_INET6, g.raw, buf, sizeof(buf));
+  return buf;
+}
+
+inline bool is_ipv4_mapped(const ibv_gid& g) {
+  static constexpr std::uint8_t kPrefix[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0xff, 0xff};
+  return std::memcmp(g.raw, kPrefix, sizeof(kPrefix)) == 0;
+}
+
+// Wire format of an endpoint address (exchanged through the bootstrap).
+struct IbvAddress {
+  std::uint32_t magic;
+  std::uint32_t qpn;
+  std::uint32_t psn;  // 24 bits used
+  std::uint16_t lid;
+  std::uint8_t mtu;        // ibv_mtu enum of the sender's port
+  std::uint8_t is_global;  // 1: use the GID (RoCE), 0: LID routing (InfiniBand)
+  std::uint8_t gid[16];
+  std::int32_t rank;
+  std::uint32_t pad;
+};
+static_assert(sizeof(IbvAddress) == 40);
+
+class IbvDevice;
+class IbvEndpoint;
+
+class IbvMemoryRegion final : public MemoryRegion {
+ public:
+  IbvMemoryRegion(std::byte* data, std::size_t size, MrHandle mr, bool owns_pages, int owner)
+      : MemoryRegion(data, size, mr->lkey), mr_(std::move(mr)), owns_(owns_pages), owner_(owner) {}
+  ~IbvMemoryRegion() override {
+    mr_.reset();  // deregister before the pages go away
+    if (owns_) munmap(data(), std::max<std::size_t>(size(), 1));
+  }
+  RemoteBuffer remote() const override {
+    return RemoteBuffer{reinterpret_cast<std::uint64_t>(data()), size(), mr_->rkey, owner_};
+  }
+
+ private:
+  MrHandle mr_;
+  bool owns_;
+  int owner_;
+};
+
+class IbvCompletionQueue final : public CompletionQueue {
+ public:
+  IbvCompletionQueue(IbvDevice& dev, int depth);
+  // ibv_destroy_cq blocks until every event taken from the channel has been
+  // acknowledged, and acks are batched: flush them first.
+  ~IbvCompletionQueue() override {
+    if (unacked_events_ > 0) ibv_ack_cq_events(cq_.get(), unacked_events_);
+  }
+  IbvCompletionQueue(const IbvCompletionQueue&) = delete;
+  IbvCompletionQueue& operator=(const IbvCompletionQueue&) = delete;
+  int poll(std::span<Completion> out) noexcept override;
+  int wait(std::span<Completion> out, Deadline deadline) noexcept override;
+  ibv_cq* cq() const noexcept { return cq_.get(); }
+  void attach(std::uint32_t qpn, IbvEndpoint* ep) { endpoints_[qpn] = ep; }
+  void detach(std::uint32_t qpn) noexcept { endpoints_.erase(qpn); }
+
+ private:
+  void drain_async_events() noexcept;
+
+  IbvDevice& dev_;
+  CompChannelHandle channel_;
+  CqHandle cq_;
+  std::unordered_map<std::uint32_t, IbvEndpoint*> endpoints_;
+  std::vector<Completion> pending_;  // connection errors from async events; capacity reserved
+  unsigned unacked_events_ = 0;
+};
+
+class IbvDevice final : public Device {
+ public:
+  IbvDevice(const Uri& uri, DeviceOptions opts);
+  Transport transport() const noexcept override { return Transport::ibverbs; }
+  std::string name() const override {
+    return "ibverbs:" + std::string(ibv_get_device_name(context_->device)) + ":" +
+           std::to_string(port_) + ":" + std::to_string(gid_index_);
+  }
+  std::string describe() const override {
+    return name() + " (" +
+           (is_ethernet() ? "RoCE v2, GID " + gid_text(gid_)
+                          : "InfiniBand, LID " + std::to_string(port_attr_.lid)) +
+           ", active MTU " + std::to_string(mtu_bytes(port_attr_.active_mtu)) + ")";
+  }
+  DeviceLimits limits() const noexcept override {
+    return DeviceLimits{port_attr_.max_msg_sz, kInlineRequest, mtu_bytes(port_attr_.active_mtu)};
+  }
+  std::unique_ptr<MemoryRegion> allocate(std::size_t bytes) override {
+    const std::size_t len = std::max<std::size_t>(bytes, 1);
+    void* p = mmap(nullptr, len, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED)
+      throw_errno("mmap", errno, "(" + std::to_string(bytes) + " bytes for a memory region)");
+    try {
+      return std::make_unique<IbvMemoryRegion>(static_cast<std::byte*>(p), bytes, reg(p, len), true,
+                                               rank());
+    } catch (...) {
+      munmap(p, len);
+      throw;
+    }
+  }
+  std::unique_ptr<MemoryRegion> register_memory(void* data, std::size_t bytes) override {
+    return std::make_unique<IbvMemoryRegion>(static_cast<std::byte*>(data), bytes,
+                                             reg(data, std::max<std::size_t>(bytes, 1)), false,
+                                             rank());
+  }
+  std::unique_ptr<CompletionQueue> create_completion_queue(int depth) override {
+    return std::make_unique<IbvCompletionQueue>(*this, depth);
+  }
+  std::unique_ptr<Endpoint> create_endpoint(CompletionQueue& cq, int peer,
+                                            const EndpointOptions& opts) override;
+
+  ibv_context* context() const noexcept { return context_.get(); }
+  ibv_pd* pd() const noexcept { return pd_.get(); }
+  const ibv_port_attr& port_attr() const noexcept { return port_attr_; }
+  std::uint8_t port() const noexcept { return port_; }
+  int gid_index() const noexcept { return gid_index_; }
+  const ibv_gid& gid() const noexcept { return gid_; }
+  bool is_ethernet() const noexcept { return port_attr_.link_layer == IBV_LINK_LAYER_ETHERNET; }
+
+ private:
+  MrHandle reg(void* p, std::size_t len) {
+    MrHandle mr(
+        ibv_reg_mr(pd_.get(), p, len,
+                   IBV_ACCESS_LOCAL_WRITE | IBV_ACCESS_REMOTE_WRITE | IBV_ACCESS_REMOTE_READ));
+    if (!mr)
+      throw_errno("ibv_reg_mr", errno, "on " + name() + " (" + std::to_string(len) + " bytes)");
+    return mr;
+  }
+  void choose_gid(const Uri& uri);
+
+  ContextHandle context_;
+  PdHandle pd_;
+  ibv_device_attr device_attr_{};
+  ibv_port_attr port_attr_{};
+  std::uint8_t port_ = 1;
+  int gid_index_ = 0;
+  ibv_gid gid_{};
+};
+
+class IbvEndpoint final : public Endpoint {
+ public:
+  IbvEndpoint(IbvDevice& dev, IbvCompletionQueue& cq, int peer, const EndpointOptions& opts);
+  ~IbvEndpoint() override { cq_.detach(qp_->qp_num); }
+  std::vector<std::byte> address() const override;
+  void connect(std::span<const std::byte> peer_address) override;
+  Status post(std::span<const WorkRequest> requests) noexcept override;
+  Status post_recv(std::uint64_t wr_id, const MemoryRegion* buffer, std::size_t offset,
+                   std::size_t length) noexcept override;
+  // A send-side completion (ours or internal) retired its batch of slots.
+  void on_send_completion() noexcept {
+    if (signaled_head_ == signaled_tail_) return;
+    outstanding_ -= batches_[signaled_head_++ % batches_.size()];
+  }
+
+ private:
+  std::string where() const {
+    return "on " + dev_.name() + " for peer rank " + std::to_string(peer());
+  }
+  void modify(ibv_qp_attr& attr, int mask, const char* step, const char* hint = "");
+
+  IbvDevice& dev_;
+  IbvCompletionQueue& cq_;
+  QpHandle qp_;
+  std::uint32_t psn_;
+  std::uint32_t send_depth_;
+  std::uint32_t max_inline_ = 0;
+  std::size_t max_message_;
+  // Selective signaling: each signaled work request retires the slots of the
+  // unsignaled ones posted before it; batches_ remembers how many.
+  std::uint32_t outstanding_ = 0;
+  std::uint32_t since_signaled_ = 0;
+  std::vector<std::uint32_t> batches_;
+  std::uint64_t signaled_head_ = 0;
+  std::uint64_t signaled_tail_ = 0;
+  // One chain for a whole post() (send_depth_ entries, sized at setup), so a
+  // batch reaches ibv_post_send in one call.
+  std::vector<ibv_send_wr> chain_;
+  std::vector<ibv_sge> sges_;
+};
+
+}  // namespace tw::verbs::detail

@@ -1,0 +1,202 @@
+// The shm endpoint: a write is a copy into the peer's mapping, then a
+// completion record in the peer's ring (release order: the immediate is never
+// seen before the data), then a wake-up if the peer sleeps.
+#include <fcntl.h>
+#include <poll.h>
+#include <sched.h>
+#include <sys/eventfd.h>
+#include <sys/mman.h>
+#include <sys/socket.h>
+#include <unistd.h>
+#include <xmmintrin.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <random>
+#include <string>
+
+#include "backends.hpp"
+#include "shm_backend.hpp"
+#include "shm_fence.hpp"
+
+namespace tw::verbs::detail {
+
+ShmEndpoint::~ShmEndpoint() {
+  cq_.detach(this);
+  dev_.forget(this);
+}
+
+std::vector<std::byte> ShmEndpoint::address() const {
+  const ShmAddress a{kHelloMagic, dev_.rank(), id_, dev_.job_hash()};
+  std::vector<std::byte> out(sizeof(a));
+  std::memcpy(out.data(), &a, sizeof(a));
+  return out;
+}
+
+ShmHello ShmEndpoint::hello(std::uint64_t to_endpoint) const noexcept {
+  ShmHello h{};
+  h.magic = kHelloMagic;
+  h.version = kLayoutVersion;
+  h.job_hash = dev_.job_hash();
+  h.from_rank = dev_.rank();
+  h.from_endpoint = id_;
+  h.to_endpoint = to_endpoint;
+  h.arena_base = reinterpret_cast<std::uint64_t>(dev_.arena().base());
+  h.arena_capacity = dev_.arena().capacity();
+  h.cq_ring_offset = cq_.ring_offset();
+  h.recv_ring_offset = recv_block_.offset();
+  return h;
+}
+
+void ShmEndpoint::connect(std::span<const std::byte> peer_address) {
+  if (peer_address.size() != sizeof(ShmAddress)) {
+    throw Error("shm connect to rank " + std::to_string(peer()) + ": address of " +
+                std::to_string(peer_address.size()) + " bytes is not a shm endpoint address");
+  }
+  ShmAddress a{};
+  std::memcpy(&a, peer_address.data(), sizeof(a));
+  dev_.connect(*this, a);
+  if (peer_endpoint_ != a.endpoint_id) {
+    throw Error("shm connect to rank " + std::to_string(peer()) +
+                ": connected by another endpoint of that rank than the address names");
+  }
+}
+
+void ShmEndpoint::complete(const ShmHello& peer_hello, std::shared_ptr<PeerArena> arena,
+                           UniqueFd peer_eventfd, UniqueFd socket) {
+  if (!peer_eventfd) {
+    // The second descriptor is the eventfd of the peer's completion queue:
+    // without it we could not wake a peer that sleeps.
+    throw Error("shm handshake with rank " + std::to_string(peer()) + ": no eventfd received");
+  }
+  peer_arena_ = std::move(arena);
+  peer_cq_ = reinterpret_cast<RingHeader*>(peer_arena_->base + peer_hello.cq_ring_offset);
+  peer_recv_ = reinterpret_cast<RecvRing*>(peer_arena_->base + peer_hello.recv_ring_offset);
+  peer_eventfd_ = std::move(peer_eventfd);
+  peer_endpoint_ = peer_hello.from_endpoint;
+  socket_ = std::move(socket);
+  cq_.attach(this);
+}
+
+std::byte* ShmEndpoint::translate(const RemoteBuffer& dst, std::uint64_t offset, std::size_t len,
+                                  Status& st) const noexcept {
+  const RegionEntry& e = peer_arena_->header()->regions[dst.rkey & kRegionIndexMask];
+  if (dst.rkey == 0 || e.rkey.load(std::memory_order_acquire) != dst.rkey) {
+    st = Status::bad_key;
+    return nullptr;
+  }
+  const std::uint64_t at = dst.addr + offset - peer_arena_->owner_base;
+  const std::uint64_t lo = e.offset.load(std::memory_order_relaxed);
+  const std::uint64_t hi = lo + e.length.load(std::memory_order_relaxed);
+  if (dst.addr < peer_arena_->owner_base || at < lo || at > hi || len > hi - at) {
+    st = Status::out_of_range;
+    return nullptr;
+  }
+  st = Status::ok;
+  return peer_arena_->base + at;
+}
+
+Status ShmEndpoint::deliver(const Completion& c) noexcept {
+  if (!ring_push(peer_cq_, c, peer_cq_head_seen_)) return Status::error;
+  notify(peer_cq_, peer_eventfd_.get());
+  return Status::ok;
+}
+
+Status ShmEndpoint::post_one(const WorkRequest& wr) noexcept {
+  if (const Status st = check_bounds(wr); st != Status::ok) return st;
+  const std::byte* src = wr.length > 0 ? wr.src->data() + wr.src_offset : nullptr;
+  RecvEntry recv{};
+  const bool needs_recv = wr.op != WorkOp::write;
+  std::uint64_t consumed = 0;
+  if (needs_recv) {
+    // Only this endpoint advances `consumed`; `posted` is re-read only when
+    // the receives we already know of are used up, so the peer's counter
+    // line does not bounce on every message.
+    consumed = peer_consumed_;
+    if (peer_posted_ == consumed) {
+      peer_posted_ = peer_recv_->posted.load(std::memory_order_acquire);
+      if (peer_posted_ == consumed) return Status::no_receive;
+    }
+    if (wr.op == WorkOp::send)
+      recv = recv_entries(peer_recv_)[consumed & (peer_recv_->capacity - 1)];
+  }
+  if (wr.op == WorkOp::send) {
+    if (wr.length > recv.length) return Status::too_large;
+    if (wr.length > 0) {
+      std::memcpy(peer_arena_->base + (recv.addr - peer_arena_->owner_base), src, wr.length);
+    }
+  } else {
+    Status st = Status::ok;
+    std::byte* dst = translate(wr.dst, wr.dst_offset, wr.length, st);
+    if (st != Status::ok) return st;
+    if (wr.length > 0) std::memcpy(dst, src, wr.length);
+  }
+  // Large copies may use non-temporal stores, which x86 does not order with
+  // later stores: fence them, or the completion below (a plain store) could
+  // be seen before the data it announces.
+  if (wr.length >= kOrderedCopyBytes) _mm_sfence();
+  if (needs_recv) {
+    Completion c;
+    c.wr_id = peer_endpoint_;  // the receiver swaps in the receive's own wr_id
+    c.byte_len = static_cast<std::uint32_t>(wr.length);
+    c.peer = dev_.rank();
+    c.opcode = wr.op == WorkOp::send ? Opcode::recv : Opcode::recv_rdma_with_imm;
+    c.imm = wr.imm;
+    c.has_imm = wr.op == WorkOp::write_with_imm;
+    // Release the receive before the completion is visible: the owner may
+    // repost the moment it sees the completion. A full completion ring is an
+    // overrun of the peer's queue (fatal on verbs too).
+    peer_consumed_ = consumed + 1;
+    peer_recv_->consumed.store(consumed + 1, std::memory_order_release);
+    if (const Status st = deliver(c); st != Status::ok) return Status::error;
+  }
+  if (wr.signaled) {
+    Completion c;
+    c.wr_id = wr.wr_id;
+    c.peer = peer();
+    c.opcode = wr.op == WorkOp::write  ? Opcode::write
+               : wr.op == WorkOp::send ? Opcode::send
+                                       : Opcode::write_with_imm;
+    if (!cq_.push_local(c)) return Status::error;  // our own ring overran: size the queue up
+  }
+  return Status::ok;
+}
+
+Status ShmEndpoint::post(std::span<const WorkRequest> requests) noexcept {
+  if (!connected()) return Status::error;
+  if (lost_.load(std::memory_order_relaxed)) return Status::peer_lost;
+  for (const WorkRequest& wr : requests) {
+    if (const Status st = post_one(wr); st != Status::ok) return st;
+  }
+  return Status::ok;
+}
+
+Status ShmEndpoint::post_recv(std::uint64_t wr_id, const MemoryRegion* buffer, std::size_t offset,
+                              std::size_t length) noexcept {
+  RecvEntry e{0, 0, 0};
+  if (length > 0) {
+    if (buffer == nullptr || offset > buffer->size() || length > buffer->size() - offset) {
+      return Status::out_of_range;
+    }
+    if (buffer->data() < dev_.arena().base() ||
+        buffer->data() + buffer->size() > dev_.arena().base() + dev_.arena().capacity()) {
+      return Status::out_of_range;  // a receive buffer must be Device::allocate() memory
+    }
+    e.addr = reinterpret_cast<std::uint64_t>(buffer->data() + offset);
+    e.length = length;
+  }
+  // `consumed_seen_` lags the peer's counter; re-read it only when the ring
+  // looks full by the old value.
+  const std::uint64_t posted = recv_ring_->posted.load(std::memory_order_relaxed);
+  if (posted - consumed_seen_ >= recv_capacity_) {
+    consumed_seen_ = recv_ring_->consumed.load(std::memory_order_acquire);
+    if (posted - consumed_seen_ >= recv_capacity_) return Status::busy;
+  }
+  recv_entries(recv_ring_)[posted & (recv_capacity_ - 1)] = e;
+  wr_ids_[posted & (recv_capacity_ - 1)] = wr_id;
+  recv_ring_->posted.store(posted + 1, std::memory_order_release);
+  return Status::ok;
+}
+
+}  // namespace tw::verbs::detail
