@@ -47,6 +47,12 @@ target_link_libraries(tw_tests_routing PRIVATE tilewire::routing GTest::gtest_ma
 target_include_directories(tw_tests_routing PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(tw_tests_routing DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "routing;host")
 
+# The stage engine's frame plan, a pure function (internal to pipeline/).
+add_executable(tw_tests_frame_plan test_frame_plan.cpp ${PROJECT_SOURCE_DIR}/pipeline/src/frame_plan.cpp)
+target_include_directories(tw_tests_frame_plan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/pipeline/src)
+target_link_libraries(tw_tests_frame_plan PRIVATE tilewire::routing GTest::gtest_main tw_build_flags)
+gtest_discover_tests(tw_tests_frame_plan DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
+
 add_executable(tw_tests_pipeline test_pipeline.cpp)
 target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_pipeline DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")

@@ -5,6 +5,7 @@
 #include <random>
 #include <string>
 
+#include "random_layout.hpp"
 #include "route_agreement.hpp"
 #include "tilewire/core/error.hpp"
 #include "tilewire/routing/layout.hpp"
@@ -16,6 +17,7 @@ namespace {
 
 using compositor::Operator;
 using compositor::PixelFormat;
+using testing::random_layout;
 
 // ---- layout ----------------------------------------------------------------
 
@@ -118,28 +120,6 @@ TEST(Router, OrdersByLayerThenRankAndReversesForOver) {
   EXPECT_EQ(mine.stages[0].downstream, -1);
 }
 
-Layout random_layout(std::mt19937& rng, int ranks, int displays) {
-  Layout l;
-  l.vds_width = 200 + static_cast<int>(rng() % 800);
-  l.vds_height = 200 + static_cast<int>(rng() % 600);
-  l.tile_width = 16 + static_cast<int>(rng() % 180);
-  l.tile_height = 16 + static_cast<int>(rng() % 180);
-  for (int r = 0; r < ranks; ++r) {
-    if (rng() % 8 == 0) continue;  // a rank without pixels this frame
-    const int w = static_cast<int>(rng() % 500), h = static_cast<int>(rng() % 400);
-    l.sources.push_back(
-        {r,
-         {static_cast<int>(rng() % 1000) - 200, static_cast<int>(rng() % 800) - 200, w, h},
-         static_cast<int>(rng() % 4)});  // few layers: many ties
-  }
-  // A wall: `displays` columns side by side (any rank may own one).
-  const int cols = displays;
-  for (int d = 0; d < cols; ++d) {
-    const int x0 = l.vds_width * d / cols, x1 = l.vds_width * (d + 1) / cols;
-    l.displays.push_back({d, {x0, 0, x1 - x0, l.vds_height}});  // displays <= ranks
-  }
-  return l;
-}
 
 TEST(Router, EachRanksShareAgreesWithTheWholeTable) {
   std::mt19937 rng(7);

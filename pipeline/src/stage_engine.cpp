@@ -32,18 +32,11 @@ struct StageEngine::Link {
   bool backlog() const noexcept { return head < pending.size(); }
 };
 
-struct StageEngine::Stage {
-  StageRoute route;
-  Rect tile;
-  std::int32_t rows_per_packet = 1;
-  std::int32_t packets = 0;
+// A stage of this frame: its plan, and how far it has got.
+struct StageEngine::Stage : StagePlan {
   std::int32_t produced = 0;  // head stages: packets produced so far
   std::int32_t received = 0;  // other stages: packets received so far
-  std::uint32_t dest_begin = 0, dest_count = 0;
-  std::size_t packet_base = 0;  // index of packet 0 in empty_
   std::byte* buffer = nullptr;  // packets back to back, each in wire layout
-  bool direct = false;          // one remote destination: produce straight into its slot
-  bool to_framebuffer = false;  // only destination is this rank's display, which holds the tile
 };
 
 namespace {
@@ -54,11 +47,6 @@ std::size_t pixel_bytes(const FrameWork& w) {
   return bytes_per_pixel(w.format) + (w.op == Operator::depth ? sizeof(float) : 0);
 }
 
-// Rows per packet of a tile `tile_w` wide: as many whole rows as fit.
-std::int32_t rows_per_packet(std::size_t packet_bytes, std::int32_t tile_w, std::size_t px) {
-  const std::size_t row = static_cast<std::size_t>(tile_w) * px;
-  return static_cast<std::int32_t>(std::max<std::size_t>(1, packet_bytes / row));
-}
 
 }  // namespace
 
@@ -295,7 +283,7 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
   const int packet = h.row0 / s.rows_per_packet;
   const Rect band{s.tile.x, s.tile.y + h.row0, s.tile.w, h.rows};
   const bool empty = pixels == nullptr && intersect(band, w.declared).empty();
-  const std::int32_t* dests = dests_.data() + s.dest_begin;
+  const std::int32_t* dests = plan_.dests.data() + s.dest_begin;
   if (s.direct && !links_[static_cast<std::size_t>(dests[0])]->backlog() &&
       send_packet(w, s, packet, dests[0], empty ? Payload::empty : Payload::composite, pixels,
                   stats))
@@ -332,7 +320,7 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
 
 void StageEngine::on_display_packet(const FrameWork& w, const PacketHeader& h,
                                     const std::byte* pixels) {
-  ++display_received_[static_cast<std::size_t>(display_of_tile_[h.tile])];
+  ++display_received_[static_cast<std::size_t>(plan_.display_of_tile[h.tile])];
   --expected_;
   const Rect tile = w.layout->tile_rect(static_cast<std::int32_t>(h.tile));
   deliver(w, tile, h.row0, h.rows, pixels);
@@ -382,12 +370,12 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
              p);
       const std::byte* pixels = empty ? nullptr : m->payload.data() + sizeof(h);
       if ((h.flags & kPacketToDisplay) != 0) {
-        const std::int32_t di = display_of_tile_[h.tile];
+        const std::int32_t di = plan_.display_of_tile[h.tile];
         if (di < 0 || w.routes->display_tiles[static_cast<std::size_t>(di)].tail != p)
           fail(w, "an unexpected display packet for tile " + std::to_string(h.tile), p);
         on_display_packet(w, h, pixels);
       } else {
-        const std::int32_t si = stage_of_tile_[h.tile];
+        const std::int32_t si = plan_.stage_of_tile[h.tile];
         if (si < 0 || stages_[static_cast<std::size_t>(si)].route.upstream != p)
           fail(w,
                "an unexpected packet for tile " + std::to_string(h.tile) +
@@ -435,7 +423,7 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
     while (s.produced < s.packets) {
       const PacketHeader h = header_of(w, s, s.produced);
       if (s.direct) {
-        Link& l = *links_[static_cast<std::size_t>(dests_[s.dest_begin])];
+        Link& l = *links_[static_cast<std::size_t>(plan_.dests[s.dest_begin])];
         if (l.backlog() || !l.tx.has_credit()) break;
       }
       // A head's packets are its own pixels over background: produced like a
@@ -456,9 +444,9 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
 }
 
 void StageEngine::mark_written(std::int32_t tile, int packet) noexcept {
-  const std::int32_t di = display_of_tile_[static_cast<std::size_t>(tile)];
+  const std::int32_t di = plan_.display_of_tile[static_cast<std::size_t>(tile)];
   if (di >= 0)
-    written_[display_packet_base_[static_cast<std::size_t>(di)] +
+    written_[plan_.display_packet_base[static_cast<std::size_t>(di)] +
              static_cast<std::size_t>(packet)] = 1;
 }
 
@@ -484,14 +472,14 @@ void StageEngine::clear_unwritten(const FrameWork& w) {
     for (std::int32_t tx = sp.tx0; tx < sp.tx1; ++tx) {
       const std::int32_t t = ty * layout.tiles_x() + tx;
       const Rect tile = layout.tile_rect(t);
-      const std::int32_t di = display_of_tile_[static_cast<std::size_t>(t)];
+      const std::int32_t di = plan_.display_of_tile[static_cast<std::size_t>(t)];
       if (di < 0) {
         clear_rows(tile);
         continue;
       }
       const std::int32_t rpp = rows_per_packet(packet_bytes_, tile.w, px);
-      for (std::uint32_t k = 0; k < display_packets_[static_cast<std::size_t>(di)]; ++k)
-        if (written_[display_packet_base_[static_cast<std::size_t>(di)] + k] == 0)
+      for (std::uint32_t k = 0; k < plan_.display_packets[static_cast<std::size_t>(di)]; ++k)
+        if (written_[plan_.display_packet_base[static_cast<std::size_t>(di)] + k] == 0)
           clear_rows(Rect{tile.x, tile.y + static_cast<std::int32_t>(k) * rpp, tile.w,
                           std::min(rpp, tile.h - static_cast<std::int32_t>(k) * rpp)});
     }
@@ -508,10 +496,10 @@ StageEngine::Awaited StageEngine::awaited(const FrameWork& w) const {
                                     std::to_string(s.route.upstream)};
   for (std::size_t i = 0; i < w.routes->display_tiles.size(); ++i) {
     const DisplayTile& d = w.routes->display_tiles[i];
-    if (d.tail != boot_.rank() && display_received_[i] < display_packets_[i])
+    if (d.tail != boot_.rank() && display_received_[i] < plan_.display_packets[i])
       return {d.tail, "display tile " + std::to_string(d.tile) + ": " +
                           std::to_string(display_received_[i]) + " of " +
-                          std::to_string(display_packets_[i]) + " packets from rank " +
+                          std::to_string(plan_.display_packets[i]) + " packets from rank " +
                           std::to_string(d.tail)};
   }
   for (int p : mesh_->peers()) {
@@ -530,76 +518,27 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   const std::size_t px = pixel_bytes(w);
 
   lost_ = -1;
-  // Per-frame tables.
-  stage_of_tile_.assign(static_cast<std::size_t>(layout.tile_count()), -1);
-  display_of_tile_.assign(static_cast<std::size_t>(layout.tile_count()), -1);
+  plan_frame(layout, routes, me, packet_bytes_, px,
+             w.framebuffer != nullptr ? &w.framebuffer->rect : nullptr, plan_);
   stages_.clear();
-  dests_.clear();
-  heads_.clear();
-  empty_.clear();
-  expected_ = 0;
-  to_produce_ = 0;
-  pending_ = 0;
-  std::size_t buffer_bytes = 0;
-  const std::int32_t tx = layout.tiles_x();
-  for (const StageRoute& r : routes.stages) {
+  for (const StagePlan& p : plan_.stages) {
     Stage s;
-    s.route = r;
-    s.tile = layout.tile_rect(r.tile);
-    s.rows_per_packet = rows_per_packet(packet_bytes_, s.tile.w, px);
-    s.packets = (s.tile.h + s.rows_per_packet - 1) / s.rows_per_packet;
-    s.dest_begin = static_cast<std::uint32_t>(dests_.size());
-    if (r.downstream >= 0) {
-      dests_.push_back(r.downstream);
-    } else {
-      for (const Display& d : layout.displays) {
-        const Layout::TileSpan sp = layout.tiles_of(d.rect);
-        const std::int32_t x = r.tile % tx, y = r.tile / tx;
-        if (x >= sp.tx0 && x < sp.tx1 && y >= sp.ty0 && y < sp.ty1) dests_.push_back(d.rank);
-      }
-    }
-    s.dest_count = static_cast<std::uint32_t>(dests_.size()) - s.dest_begin;
-    s.direct = s.dest_count == 1 && dests_[s.dest_begin] != me;
-    s.to_framebuffer = s.dest_count == 1 && dests_[s.dest_begin] == me &&
-                       w.framebuffer != nullptr && intersect(s.tile, w.framebuffer->rect) == s.tile;
-    s.packet_base = empty_.size();
-    empty_.resize(empty_.size() + static_cast<std::size_t>(s.packets), 0);
-    buffer_bytes += static_cast<std::size_t>(s.packets) *
-                    static_cast<std::size_t>(s.rows_per_packet) *
-                    static_cast<std::size_t>(s.tile.w) * px;
-    stage_of_tile_[static_cast<std::size_t>(r.tile)] = static_cast<std::int32_t>(stages_.size());
-    if (r.upstream < 0) {
-      heads_.push_back(static_cast<std::int32_t>(stages_.size()));
-      to_produce_ += static_cast<std::size_t>(s.packets);
-    } else {
-      expected_ += static_cast<std::size_t>(s.packets);
-    }
+    static_cast<StagePlan&>(s) = p;
     stages_.push_back(s);
   }
-  if (buffer_bytes > buffers_bytes_) {
-    buffers_ = std::make_unique_for_overwrite<std::byte[]>(buffer_bytes);
-    buffers_bytes_ = buffer_bytes;
+  heads_.assign(plan_.heads.begin(), plan_.heads.end());
+  expected_ = plan_.expected;
+  to_produce_ = plan_.to_produce;
+  pending_ = 0;
+  empty_.assign(plan_.stage_packets, 0);
+  if (plan_.buffer_bytes > buffers_bytes_) {
+    buffers_ = std::make_unique_for_overwrite<std::byte[]>(plan_.buffer_bytes);
+    buffers_bytes_ = plan_.buffer_bytes;
   }
-  std::size_t offset = 0;
-  for (Stage& s : stages_) {
-    s.buffer = buffers_.get() + offset;
-    offset += static_cast<std::size_t>(s.packets) * static_cast<std::size_t>(s.rows_per_packet) *
-              static_cast<std::size_t>(s.tile.w) * px;
-  }
+  for (Stage& s : stages_)
+    s.buffer = buffers_.get() + s.buffer_offset;
   display_received_.assign(routes.display_tiles.size(), 0);
-  display_packets_.assign(routes.display_tiles.size(), 0);
-  display_packet_base_.assign(routes.display_tiles.size(), 0);
-  written_.clear();
-  for (std::size_t i = 0; i < routes.display_tiles.size(); ++i) {
-    const DisplayTile& d = routes.display_tiles[i];
-    display_of_tile_[static_cast<std::size_t>(d.tile)] = static_cast<std::int32_t>(i);
-    const Rect t = layout.tile_rect(d.tile);
-    const std::int32_t rpp = rows_per_packet(packet_bytes_, t.w, px);
-    display_packets_[i] = static_cast<std::uint32_t>((t.h + rpp - 1) / rpp);
-    display_packet_base_[i] = written_.size();
-    written_.resize(written_.size() + display_packets_[i], 0);
-    if (d.tail != me) expected_ += display_packets_[i];
-  }
+  written_.assign(plan_.display_total, 0);
   stats.stages = static_cast<std::uint32_t>(stages_.size());
   stats.display_tiles = static_cast<std::uint32_t>(routes.display_tiles.size());
 

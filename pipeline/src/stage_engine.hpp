@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "tilewire/compositor/pixel.hpp"
+#include "frame_plan.hpp"
 #include "tilewire/pipeline/frame_stats.hpp"
 #include "tilewire/pipeline/image.hpp"
 #include "tilewire/routing/layout.hpp"
@@ -114,13 +115,9 @@ class StageEngine {
   std::vector<std::unique_ptr<Link>> links_;  // by peer rank (null for self)
 
   // Per-frame state, capacity reused from frame to frame.
+  FramePlan plan_;
   std::vector<Stage> stages_;
-  std::vector<std::int32_t> stage_of_tile_;      // -1: not ours
-  std::vector<std::int32_t> display_of_tile_;    // index into routes->display_tiles, -1: not shown
-  std::vector<std::int32_t> dests_;              // destinations of each stage (ranks)
   std::vector<std::uint32_t> display_received_;  // by routes->display_tiles index
-  std::vector<std::uint32_t> display_packets_;
-  std::vector<std::size_t> display_packet_base_;  // index of packet 0 in written_
   std::vector<std::uint8_t> written_;             // per display packet: pixels arrived
   std::vector<std::int32_t> heads_;               // head stages with packets left to produce
   std::vector<std::uint8_t> empty_;               // per stage packet: buffered as empty

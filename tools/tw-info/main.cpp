@@ -101,7 +101,7 @@ int main(int argc, char** argv) {
                             {"reader", k.knob->reader},
                             {"help", k.knob->help}});
     j["unknown_knobs"] = unknown;
-    fmt::print("{}\n", j.dump(2));
+    fmt::print("{}\n", j.dump());
     return 0;
   }
 

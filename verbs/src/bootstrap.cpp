@@ -50,6 +50,10 @@ int env_int(const char* name, const char* value) {
   return v;
 }
 
+Hello hello_of(const BootstrapConfig& c) {
+  return Hello{kMagic, kVersion, c.rank, c.size, detail::job_key_hash(c.job_key)};
+}
+
 std::string peer_name(int rank) {
   return rank == 0 ? "root (rank 0)" : "rank " + std::to_string(rank);
 }
@@ -163,8 +167,6 @@ BootstrapConfig BootstrapConfig::from_environment() {
 Bootstrap::Bootstrap(BootstrapConfig config) : config_(std::move(config)) {
   if (config_.size <= 1) return;
   const Deadline d = Deadline::after(config_.timeout);
-  const Hello mine{kMagic, kVersion, config_.rank, config_.size,
-                   detail::job_key_hash(config_.job_key)};
   addrinfo hints{};
   hints.ai_family = AF_INET;
   hints.ai_socktype = SOCK_STREAM;
@@ -178,89 +180,88 @@ Bootstrap::Bootstrap(BootstrapConfig config) : config_(std::move(config)) {
   std::memcpy(&addr, res->ai_addr, res->ai_addrlen);
   const socklen_t addr_len = res->ai_addrlen;
   freeaddrinfo(res);
+  if (config_.rank == 0)
+    accept_ranks(addr, addr_len, d);
+  else
+    join_root(addr, addr_len, d);
+}
 
-  if (config_.rank == 0) {
-    const int ls = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (ls < 0) throw_errno("socket", errno, "(bootstrap root)");
-    const int one = 1;
-    setsockopt(ls, SOL_SOCKET, SO_REUSEADDR, &one, sizeof(one));
-    if (bind(ls, reinterpret_cast<sockaddr*>(&addr), addr_len) != 0 || listen(ls, 1024) != 0) {
-      const int err = errno;
-      ::close(ls);
-      throw_errno("bind/listen", err, "(bootstrap root on " + config_.root_host + ":" + port + ")");
+// The root: listen, then take one hello per rank until all have joined.
+// Connections that are not of this job, or repeat a rank, are refused and
+// the root keeps waiting; the deadline names the ranks still missing.
+void Bootstrap::accept_ranks(const sockaddr_storage& addr, socklen_t addr_len, Deadline d) {
+  const std::string where = config_.root_host + ":" + std::to_string(config_.root_port);
+  UniqueFd ls(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  if (!ls) throw_errno("socket", errno, "(bootstrap root)");
+  const int one = 1;
+  setsockopt(ls.get(), SOL_SOCKET, SO_REUSEADDR, &one, sizeof(one));
+  if (bind(ls.get(), reinterpret_cast<const sockaddr*>(&addr), addr_len) != 0 ||
+      listen(ls.get(), 1024) != 0)
+    throw_errno("bind/listen", errno, "(bootstrap root on " + where + ")");
+  const Hello mine = hello_of(config_);
+  sockets_.clear();
+  sockets_.resize(static_cast<std::size_t>(config_.size));
+  int joined = 1;
+  try {
+    while (joined < config_.size) {
+      wait_fd(ls.get(), POLLIN, d, -1, "waiting for ranks to join; still missing some, e.g.");
+      UniqueFd s(accept4(ls.get(), nullptr, nullptr, SOCK_CLOEXEC));
+      if (!s) continue;
+      set_nodelay(s.get());
+      Hello h{};
+      try {
+        recv_all(s.get(), &h, sizeof(h), Deadline::after(std::chrono::seconds(5)), -1);
+      } catch (const Error&) {
+        continue;  // a stray connection that said nothing: drop it
+      }
+      std::uint32_t verdict = 0;
+      if (h.magic != kMagic || h.version != kVersion)
+        verdict = 1;
+      else if (h.job_hash != mine.job_hash)
+        verdict = 2;
+      else if (h.size != config_.size || h.rank <= 0 || h.rank >= config_.size)
+        verdict = 3;
+      else if (sockets_[static_cast<std::size_t>(h.rank)])
+        verdict = 4;
+      try {
+        send_all(s.get(), &verdict, sizeof(verdict), d, h.rank);
+      } catch (const Error&) {
+        verdict = 5;
+      }
+      if (verdict != 0) continue;  // a stray or mistaken connection: refused, keep waiting
+      sockets_[static_cast<std::size_t>(h.rank)] = std::move(s);
+      ++joined;
     }
-    sockets_.assign(static_cast<std::size_t>(config_.size), -1);
-    int joined = 1;
-    try {
-      while (joined < config_.size) {
-        wait_fd(ls, POLLIN, d, -1, "waiting for ranks to join; still missing some, e.g.");
-        const int s = accept4(ls, nullptr, nullptr, SOCK_CLOEXEC);
-        if (s < 0) continue;
-        set_nodelay(s);
-        Hello h{};
-        try {
-          recv_all(s, &h, sizeof(h), Deadline::after(std::chrono::seconds(5)), -1);
-        } catch (const Error&) {
-          ::close(s);
-          continue;
-        }
-        std::uint32_t verdict = 0;
-        if (h.magic != kMagic || h.version != kVersion)
-          verdict = 1;
-        else if (h.job_hash != mine.job_hash)
-          verdict = 2;
-        else if (h.size != config_.size || h.rank <= 0 || h.rank >= config_.size)
-          verdict = 3;
-        else if (sockets_[static_cast<std::size_t>(h.rank)] >= 0)
-          verdict = 4;
-        try {
-          send_all(s, &verdict, sizeof(verdict), d, h.rank);
-        } catch (const Error&) {
-          verdict = 5;
-        }
-        if (verdict != 0) {
-          ::close(s);  // a stray or mistaken connection: refuse it and keep waiting
-          continue;
-        }
-        sockets_[static_cast<std::size_t>(h.rank)] = s;
-        ++joined;
-      }
-    } catch (const Error&) {
-      ::close(ls);
-      std::string missing;
-      for (int r = 1; r < config_.size; ++r) {
-        if (sockets_[static_cast<std::size_t>(r)] < 0) missing += " " + std::to_string(r);
-      }
-      for (int s : sockets_) {
-        if (s >= 0) ::close(s);
-      }
-      sockets_.clear();
-      throw Error("bootstrap: timed out waiting for ranks to join; missing:" + missing);
-    }
-    ::close(ls);
-    return;
+  } catch (const Error&) {
+    std::string missing;
+    for (int r = 1; r < config_.size; ++r)
+      if (!sockets_[static_cast<std::size_t>(r)]) missing += " " + std::to_string(r);
+    sockets_.clear();
+    throw Error("bootstrap: timed out waiting for ranks to join; missing:" + missing);
   }
+}
 
-  // Non-root: the root may not be listening yet, so retry until the deadline.
-  int s = -1;
+// Any other rank: the root may not be listening yet, so retry until the
+// deadline, then say who we are and hear the root's verdict.
+void Bootstrap::join_root(const sockaddr_storage& addr, socklen_t addr_len, Deadline d) {
+  UniqueFd s;
   for (;;) {
-    s = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (s < 0) throw_errno("socket", errno, "(bootstrap)");
-    if (::connect(s, reinterpret_cast<sockaddr*>(&addr), addr_len) == 0) break;
+    s.reset(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
+    if (!s) throw_errno("socket", errno, "(bootstrap)");
+    if (::connect(s.get(), reinterpret_cast<const sockaddr*>(&addr), addr_len) == 0) break;
     const int err = errno;
-    ::close(s);
     if (d.expired()) {
       throw Error("bootstrap: rank " + std::to_string(config_.rank) +
-                  " could not reach the root at " + config_.root_host + ":" + port + ": " +
-                  std::strerror(err));
+                  " could not reach the root at " + config_.root_host + ":" +
+                  std::to_string(config_.root_port) + ": " + std::strerror(err));
     }
-    usleep(10'000);
+    usleep(10'000);  // the root is not listening yet: try again shortly
   }
-  set_nodelay(s);
-  sockets_.push_back(s);
-  send_all(s, &mine, sizeof(mine), d, 0);
+  set_nodelay(s.get());
+  const Hello mine = hello_of(config_);
+  send_all(s.get(), &mine, sizeof(mine), d, 0);
   std::uint32_t verdict = 0;
-  recv_all(s, &verdict, sizeof(verdict), d, 0);
+  recv_all(s.get(), &verdict, sizeof(verdict), d, 0);
   static constexpr const char* kWhy[] = {"",
                                          "protocol version differs",
                                          "wrong job key (TW_JOB_KEY differs)",
@@ -271,13 +272,11 @@ Bootstrap::Bootstrap(BootstrapConfig config) : config_(std::move(config)) {
     throw Error(std::string("bootstrap: the root refused rank ") + std::to_string(config_.rank) +
                 ": " + kWhy[verdict < 6 ? verdict : 5]);
   }
+  sockets_.clear();
+  sockets_.push_back(std::move(s));
 }
 
-Bootstrap::~Bootstrap() {
-  for (int s : sockets_) {
-    if (s >= 0) ::close(s);
-  }
-}
+Bootstrap::~Bootstrap() = default;
 
 void Bootstrap::send_frame(int sock, std::span<const std::byte> data, int peer, Deadline d) {
   const std::uint64_t len = data.size();
@@ -305,16 +304,16 @@ std::vector<Blob> Bootstrap::allgather(std::span<const std::byte> mine) {
   if (config_.rank == 0) {
     all[0].assign(mine.begin(), mine.end());
     for (std::size_t r = 1; r < n; ++r)
-      all[r] = recv_frame(sockets_[r], static_cast<int>(r), d);
+      all[r] = recv_frame(sockets_[r].get(), static_cast<int>(r), d);
     for (std::size_t r = 1; r < n; ++r) {
       for (const Blob& b : all)
-        send_frame(sockets_[r], b, static_cast<int>(r), d);
+        send_frame(sockets_[r].get(), b, static_cast<int>(r), d);
     }
     return all;
   }
-  send_frame(sockets_[0], mine, 0, d);
+  send_frame(sockets_[0].get(), mine, 0, d);
   for (std::size_t r = 0; r < n; ++r)
-    all[r] = recv_frame(sockets_[0], 0, d);
+    all[r] = recv_frame(sockets_[0].get(), 0, d);
   return all;
 }
 
@@ -330,11 +329,11 @@ std::vector<Blob> Bootstrap::alltoall(const std::vector<Blob>& to_peer) {
     for (std::size_t i = 1; i < n; ++i) {
       matrix[i].resize(n);
       for (std::size_t j = 0; j < n; ++j)
-        matrix[i][j] = recv_frame(sockets_[i], static_cast<int>(i), d);
+        matrix[i][j] = recv_frame(sockets_[i].get(), static_cast<int>(i), d);
     }
     for (std::size_t j = 1; j < n; ++j) {
       for (std::size_t i = 0; i < n; ++i)
-        send_frame(sockets_[j], matrix[i][j], static_cast<int>(j), d);
+        send_frame(sockets_[j].get(), matrix[i][j], static_cast<int>(j), d);
     }
     std::vector<Blob> mine(n);
     for (std::size_t i = 0; i < n; ++i)
@@ -342,10 +341,10 @@ std::vector<Blob> Bootstrap::alltoall(const std::vector<Blob>& to_peer) {
     return mine;
   }
   for (const Blob& b : to_peer)
-    send_frame(sockets_[0], b, 0, d);
+    send_frame(sockets_[0].get(), b, 0, d);
   std::vector<Blob> mine(n);
   for (std::size_t i = 0; i < n; ++i)
-    mine[i] = recv_frame(sockets_[0], 0, d);
+    mine[i] = recv_frame(sockets_[0].get(), 0, d);
   return mine;
 }
 

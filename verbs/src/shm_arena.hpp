@@ -18,7 +18,7 @@
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/memory_region.hpp"
 #include "tilewire/verbs/status.hpp"
-#include "unique_fd.hpp"
+#include "tilewire/core/unique_fd.hpp"
 
 namespace tw::verbs::detail {
 

@@ -10,7 +10,7 @@
 #include <string>
 
 #include "tilewire/core/clock.hpp"
-#include "unique_fd.hpp"
+#include "tilewire/core/unique_fd.hpp"
 
 namespace tw::verbs::detail {
 

@@ -9,7 +9,10 @@
 #include <string>
 #include <vector>
 
+#include <sys/socket.h>
+
 #include "tilewire/core/clock.hpp"
+#include "tilewire/core/unique_fd.hpp"
 
 namespace tw::verbs {
 
@@ -49,7 +52,9 @@ class Bootstrap {
 
  private:
   BootstrapConfig config_;
-  std::vector<int> sockets_;  // root: one per rank (index = rank); others: [0] = root
+  std::vector<UniqueFd> sockets_;  // root: one per rank (index = rank); others: [0] = root
+  void accept_ranks(const sockaddr_storage& addr, socklen_t addr_len, Deadline d);
+  void join_root(const sockaddr_storage& addr, socklen_t addr_len, Deadline d);
   void send_frame(int sock, std::span<const std::byte> data, int peer, Deadline d);
   Blob recv_frame(int sock, int peer, Deadline d);
 };

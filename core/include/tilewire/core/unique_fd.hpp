@@ -1,11 +1,12 @@
-// UniqueFd: one file descriptor, one owner.
+// UniqueFd (tilewire::core): one file descriptor, one owner; closed when the
+// owner goes, so no error path leaks a socket, eventfd or memfd.
 #pragma once
 
 #include <unistd.h>
 
 #include <utility>
 
-namespace tw::verbs::detail {
+namespace tw {
 
 class UniqueFd {
  public:
@@ -32,4 +33,4 @@ class UniqueFd {
   int fd_ = -1;
 };
 
-}  // namespace tw::verbs::detail
+}  // namespace tw
