@@ -1,10 +1,11 @@
 # compositor/: pixel formats, operators, SIMD kernels, float64 reference
 # (tilewire::compositor). Depends only on core/ (errors, the knob table).
 tw_add_layer(compositor
-  SOURCES src/simd.cpp src/kernels_rgba8.cpp src/kernels_rgba16.cpp src/kernels_wide.cpp src/reference.cpp src/precision.cpp src/dispatch.cpp src/sparse.cpp
+  SOURCES src/pixel.cpp src/simd.cpp src/kernel_level.cpp src/kernels_rgba8.cpp src/kernels_wide_avx2.cpp
+          src/kernels_generic.cpp src/reference.cpp src/precision.cpp src/dispatch.cpp src/sparse.cpp
   PUBLIC_DEPS tilewire::core)
 # The kernels are the hot path: build them at -O3 whatever the preset says.
 # No fused multiply-add contraction: GCC contracts by default even in ISO C++
 # mode, and a vectorised body (fused) beside a scalar tail (or another clone)
 # would give a pixel different bits depending on where a row starts.
-set_source_files_properties(src/kernels_rgba8.cpp src/kernels_rgba16.cpp src/kernels_wide.cpp PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
+set_source_files_properties(src/kernels_rgba8.cpp src/kernels_wide_avx2.cpp src/kernels_generic.cpp PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")

@@ -1,5 +1,5 @@
-// The portable kernel loops (kernels_wide.cpp): the fallback of the AVX2
-// kernels in kernels_rgba8.cpp and kernels_rgba16.cpp and the tail of their
+// The portable kernel loops (kernels_generic.cpp): the fallback of the AVX2
+// kernels in kernels_rgba8.cpp and kernels_wide_avx2.cpp and the tail of their
 // vector loops. Internal to the compositor library.
 #pragma once
 

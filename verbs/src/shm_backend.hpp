@@ -4,7 +4,7 @@
 // handshake). Internal to verbs/; the implementations are in shm_*.cpp.
 #pragma once
 
-#include <poll.h>
+#include <sys/epoll.h>
 
 #include <atomic>
 #include <chrono>
@@ -48,7 +48,13 @@ class ShmCompletionQueue final : public CompletionQueue {
     ring_init(ring_, capacity_, !asymmetric_fence_ready());
     eventfd_.reset(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
     if (!eventfd_) throw_errno("eventfd", errno, "(shm completion queue)");
-    pollfds_.push_back({eventfd_.get(), POLLIN, 0});
+    epoll_.reset(::epoll_create1(EPOLL_CLOEXEC));
+    if (!epoll_) throw_errno("epoll_create1", errno, "(shm completion queue)");
+    epoll_event ev{};
+    ev.events = EPOLLIN;
+    ev.data.u64 = 0;  // 0: the eventfd; endpoint id + 1 otherwise
+    if (::epoll_ctl(epoll_.get(), EPOLL_CTL_ADD, eventfd_.get(), &ev) != 0)
+      throw_errno("epoll_ctl", errno, "(shm completion queue)");
   }
 
   int poll(std::span<Completion> out) noexcept override;
@@ -66,15 +72,19 @@ class ShmCompletionQueue final : public CompletionQueue {
   void detach(ShmEndpoint* ep) noexcept;
 
  private:
-  void check_peers() noexcept;
+  // The endpoint `id`'s socket polled readable or hung up: the peer closed
+  // it (the protocol sends nothing after the handshake), so it died.
+  void peer_closed(std::uint64_t id) noexcept;
 
   std::uint32_t capacity_;
   ArenaBlock block_;
   RingHeader* ring_;
   UniqueFd eventfd_;
-  std::mutex attach_mu_;  // setup path: endpoints attach while the owner may not wait
-  std::vector<ShmEndpoint*> endpoints_;
-  std::vector<pollfd> pollfds_;      // [0] eventfd, then one socket per connected endpoint
+  // Endpoints attach and detach (setup) while the owner may be waiting: the
+  // wait sleeps in epoll_wait, which needs no lock, on the eventfd and every
+  // endpoint's socket; the lock only guards by_id_ for the moment it takes.
+  std::mutex attach_mu_;
+  UniqueFd epoll_;
   std::vector<ShmEndpoint*> by_id_;  // endpoint id -> endpoint, for receive wr_ids
   std::uint64_t local_head_seen_ = 0;
   std::int64_t yield_ns_ = yield_ns_from_env();

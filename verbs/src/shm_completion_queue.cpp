@@ -40,38 +40,33 @@ void ShmCompletionQueue::attach(ShmEndpoint* ep) {
   std::lock_guard lock(attach_mu_);
   if (by_id_.size() <= ep->id()) by_id_.resize(ep->id() + 1, nullptr);
   by_id_[ep->id()] = ep;
-  endpoints_.push_back(ep);
-  pollfds_.push_back({ep->socket(), POLLIN, 0});
+  epoll_event ev{};
+  ev.events = EPOLLIN;
+  ev.data.u64 = ep->id() + 1;
+  if (::epoll_ctl(epoll_.get(), EPOLL_CTL_ADD, ep->socket(), &ev) != 0)
+    throw_errno("epoll_ctl", errno, "(shm endpoint to rank " + std::to_string(ep->peer()) + ")");
 }
 
 void ShmCompletionQueue::detach(ShmEndpoint* ep) noexcept {
   std::lock_guard lock(attach_mu_);
   if (ep->id() < by_id_.size()) by_id_[ep->id()] = nullptr;
-  for (std::size_t i = 0; i < endpoints_.size(); ++i) {
-    if (endpoints_[i] == ep) {
-      endpoints_.erase(endpoints_.begin() + static_cast<std::ptrdiff_t>(i));
-      pollfds_.erase(pollfds_.begin() + static_cast<std::ptrdiff_t>(i) + 1);
-      return;
-    }
-  }
+  // Gone already if its peer was reported lost; ENOENT is fine then.
+  if (ep->socket() >= 0) ::epoll_ctl(epoll_.get(), EPOLL_CTL_DEL, ep->socket(), nullptr);
 }
 
-// A socket that polls readable or hung up means the peer closed it: its
-// process exited or died (the protocol sends nothing after the handshake).
-void ShmCompletionQueue::check_peers() noexcept {
-  for (std::size_t i = 1; i < pollfds_.size(); ++i) {
-    if ((pollfds_[i].revents & (POLLIN | POLLHUP | POLLERR)) == 0) continue;
-    pollfds_[i].fd = -1;  // poll(2) skips negative descriptors: report once
-    ShmEndpoint* ep = endpoints_[i - 1];
-    if (!ep->mark_lost()) continue;
-    Completion c;
-    c.peer = ep->peer();
-    c.opcode = Opcode::error;
-    c.status = Status::peer_lost;
-    c.detail = EPIPE;
-    c.detail_kind = DetailKind::errno_value;
-    push_local(c);
-  }
+void ShmCompletionQueue::peer_closed(std::uint64_t id) noexcept {
+  std::lock_guard lock(attach_mu_);
+  ShmEndpoint* ep = id < by_id_.size() ? by_id_[id] : nullptr;
+  if (ep == nullptr) return;
+  ::epoll_ctl(epoll_.get(), EPOLL_CTL_DEL, ep->socket(), nullptr);  // report once
+  if (!ep->mark_lost()) return;
+  Completion c;
+  c.peer = ep->peer();
+  c.opcode = Opcode::error;
+  c.status = Status::peer_lost;
+  c.detail = EPIPE;
+  c.detail_kind = DetailKind::errno_value;
+  push_local(c);
 }
 
 int ShmCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexcept {
@@ -103,14 +98,14 @@ int ShmCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexc
     }
     int timeout = deadline.poll_timeout_ms();
     if (short_sleep && (timeout < 0 || timeout > 1)) timeout = 1;
-    int r = 0;
-    {
-      std::lock_guard lock(attach_mu_);
-      r = ::poll(pollfds_.data(), pollfds_.size(), timeout);
-      if (r > 0) {
+    epoll_event events[16];
+    const int r = ::epoll_wait(epoll_.get(), events, 16, timeout);
+    for (int i = 0; i < r; ++i) {
+      if (events[i].data.u64 == 0) {
         std::uint64_t v = 0;
         [[maybe_unused]] const ssize_t got = ::read(eventfd_.get(), &v, sizeof(v));
-        check_peers();
+      } else {
+        peer_closed(events[i].data.u64 - 1);
       }
     }
     ring_->armed.store(0, std::memory_order_relaxed);

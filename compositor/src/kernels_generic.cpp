@@ -1,4 +1,5 @@
-// RGBA16, RGBA32F and depth kernels: plain loops the compiler vectorises,
+// The portable kernels (kernels_generic.hpp): RGBA16, RGBA32F and depth as
+// plain loops the compiler vectorises,
 // cloned per target (AVX-512, AVX2, baseline) and picked at load time.
 // Built with -ffp-contract=off (GCC would fuse multiply-adds in the vector
 // body but not always in the tail), so every clone and every tail computes
@@ -122,34 +123,6 @@ TW_CLONES void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint
 TW_CLONES void depth_rgba32f_generic(float* d, float* dz, const float* s, const float* sz,
                                      std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);
-}
-
-std::string_view format_name(PixelFormat f) noexcept {
-  switch (f) {
-    case PixelFormat::rgba8:
-      return "rgba8";
-    case PixelFormat::rgba16:
-      return "rgba16";
-    case PixelFormat::rgba32f:
-      return "rgba32f";
-  }
-  return "?";
-}
-
-std::string_view operator_name(Operator op) noexcept {
-  switch (op) {
-    case Operator::over:
-      return "over";
-    case Operator::under:
-      return "under";
-    case Operator::depth:
-      return "depth";
-    case Operator::max:
-      return "max";
-    case Operator::add:
-      return "add";
-  }
-  return "?";
 }
 
 }  // namespace tw::compositor
