@@ -1,20 +1,20 @@
 # bench/: benchmarks. Every program prints what it ran on and, with --json,
 # the same figures with named fields.
 add_library(tw_bench_common STATIC common/report.cpp)
-target_include_directories(tw_bench_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common ${PROJECT_SOURCE_DIR}/tools/common)
-target_link_libraries(tw_bench_common PRIVATE tw_build_flags)
+target_include_directories(tw_bench_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
+target_link_libraries(tw_bench_common PUBLIC tw_support nlohmann_json::nlohmann_json CLI11::CLI11 PRIVATE tw_build_flags)
 
 add_executable(tw-pingpong tw_pingpong.cpp)
-target_link_libraries(tw-pingpong PRIVATE tw_bench_common tw_tools_common tilewire::verbs CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-pingpong PRIVATE tw_bench_common tw_support tilewire::verbs CLI11::CLI11 fmt::fmt tw_build_flags)
 
 add_executable(shm_floor shm_floor.cpp)
-target_link_libraries(shm_floor PRIVATE tw_bench_common tw_tools_common CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(shm_floor PRIVATE tw_bench_common tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
 
 if(TW_WITH_MPI)
   add_executable(mpi_pingpong mpi_pingpong.cpp)
   # OMPI_SKIP_MPICXX: the C API is all we use; the deprecated C++ bindings need another library.
   target_compile_definitions(mpi_pingpong PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
-  target_link_libraries(mpi_pingpong PRIVATE tw_bench_common tw_tools_common MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
+  target_link_libraries(mpi_pingpong PRIVATE tw_bench_common tw_support MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
 endif()
 install(TARGETS tw-pingpong)
 
@@ -29,19 +29,19 @@ if(PIXMAN_FOUND)
 endif()
 
 add_executable(tw-barrier tw_barrier.cpp)
-target_link_libraries(tw-barrier PRIVATE tw_bench_common tw_tools_common tilewire::barrier tilewire::routing CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-barrier PRIVATE tw_bench_common tw_support tilewire::barrier tilewire::routing CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-barrier)
 if(TW_WITH_MPI)
   add_executable(mpi_barrier mpi_barrier.cpp)
   target_compile_definitions(mpi_barrier PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
-  target_link_libraries(mpi_barrier PRIVATE tw_bench_common tw_tools_common MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
+  target_link_libraries(mpi_barrier PRIVATE tw_bench_common tw_support MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
 endif()
 
 add_executable(router_bench router_bench.cpp)
 target_link_libraries(router_bench PRIVATE tilewire::routing benchmark::benchmark tw_build_flags)
 
 add_executable(tw-pipeline tw_pipeline.cpp)
-target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_tools_common tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_support tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-pipeline)
 
 add_executable(tw-barrier-model barrier_model.cpp)

@@ -7,17 +7,17 @@
 
 #include <vector>
 
+#include "options.hpp"
 #include "report.hpp"
 #include "tilewire/core/clock.hpp"
 
 int main(int argc, char** argv) {
   MPI_Init(&argc, &argv);
   CLI::App app{"mpi_barrier: MPI_Barrier and MPI_Allgather latency"};
-  std::size_t iters = 10000, warmup = 1000;
-  bool json = false;
-  app.add_option("-n,--iters", iters, "measured calls per operation");
-  app.add_option("--warmup", warmup, "calls run first and dropped");
-  app.add_flag("--json", json, "print the report as JSON");
+  tw::bench::BenchOptions opt;
+  opt.iters = 10000;
+  opt.warmup = 1000;
+  tw::bench::add_bench_options(app, opt, tw::bench::kIterations, "calls per operation");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -25,20 +25,21 @@ int main(int argc, char** argv) {
     MPI_Finalize();
     return rc;
   }
+  const std::size_t iters = opt.iters, warmup = opt.warmup;
+  const bool json = opt.json;
   int rank = 0, size = 0;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
   MPI_Comm_size(MPI_COMM_WORLD, &size);
-  constexpr int kRecord = 32;  // sizeof(tw::barrier::RoutingRecord)
+  constexpr int kRecord = 32;  // sizeof(tw::routing::RoutingRecord)
   std::vector<char> mine(kRecord, static_cast<char>(rank)),
       table(static_cast<std::size_t>(kRecord * size));
-  tw::tools::JsonWriter w;
+  tw::bench::Json w;
   if (rank == 0) {
     if (json) {
-      w.begin_object()
-          .field("program", "mpi_barrier")
-          .field("ranks", size)
-          .field("host", tw::bench::host_line());
-      w.begin_array("results");
+      w = {{"program", "mpi_barrier"},
+           {"ranks", size},
+           {"host", tw::bench::host_line()},
+           {"results", tw::bench::Json::array()}};
     } else {
       fmt::print("mpi_barrier: {} ranks | {}\n", size, tw::bench::host_line());
       tw::bench::print_barrier_header();
@@ -62,8 +63,7 @@ int main(int argc, char** argv) {
     tw::bench::emit_barrier_row(w, json, name, "-", size, s);
   }
   if (rank == 0 && json) {
-    w.end_array().end_object();
-    fmt::print("{}\n", w.str());
+    fmt::print("{}\n", w.dump());
   }
   MPI_Finalize();
   return 0;

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <vector>
 
+#include "options.hpp"
 #include "report.hpp"
 #include "tilewire/core/clock.hpp"
 #include "topology.hpp"
@@ -16,16 +17,8 @@
 int main(int argc, char** argv) {
   MPI_Init(&argc, &argv);
   CLI::App app{"mpi_pingpong: MPI latency and bandwidth between two ranks"};
-  std::size_t size = 2, iters = 1000, warmup = 100;
-  int window = 128;
-  bool all = false, bw = false, json = false;
-  app.add_option("-s,--size", size, "message size in bytes");
-  app.add_option("-n,--iters", iters, "measured iterations per size");
-  app.add_option("--warmup", warmup, "iterations run first and dropped");
-  app.add_option("--window", window, "bandwidth: outstanding MPI_Isend");
-  app.add_flag("-a,--all", all, "all sizes 2 B .. 8 MiB");
-  app.add_flag("--bw", bw, "unidirectional bandwidth instead of latency");
-  app.add_flag("--json", json, "print the report as JSON");
+  tw::bench::BenchOptions opt;
+  tw::bench::add_bench_options(app, opt, tw::bench::kSizes | tw::bench::kBandwidth | tw::bench::kWindow);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -33,6 +26,7 @@ int main(int argc, char** argv) {
     MPI_Finalize();
     return rc;
   }
+  const auto [size, iters, warmup, window, all, bw, json] = opt;
   int rank = 0, nranks = 0;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
   MPI_Comm_size(MPI_COMM_WORLD, &nranks);
@@ -69,12 +63,10 @@ int main(int argc, char** argv) {
   info.binding = "rank 0: " + mine + ", rank 1: " + std::string(other.data());
   info.extra = fmt::format("iterations {} (+{} warm-up dropped){}", iters, warmup,
                            bw ? fmt::format(", window {}", window) : std::string());
-  tw::tools::JsonWriter w;
+  tw::bench::Json w;
   if (rank == 0) {
     if (json) {
-      w.begin_object();
-      tw::bench::json_run_info(w, info);
-      w.begin_array("results");
+      w = tw::bench::json_report(info);
     } else {
       tw::bench::print_header(info, bw);
     }
@@ -142,8 +134,7 @@ int main(int argc, char** argv) {
   }
   if (rank == 0) {
     if (json) {
-      w.end_array().end_object();
-      fmt::print("{}\n", w.str());
+      fmt::print("{}\n", w.dump());
     } else {
       tw::bench::print_footer();
     }

@@ -13,6 +13,7 @@
 #include <cstring>
 #include <vector>
 
+#include "options.hpp"
 #include "report.hpp"
 #include "tilewire/core/clock.hpp"
 #include "topology.hpp"
@@ -38,15 +39,11 @@ inline void spin_until(const std::atomic<std::uint64_t>& v, std::uint64_t want) 
 int main(int argc, char** argv) {
   CLI::App app{
       "shm_floor: raw shared-memory latency and copy bandwidth between two pinned processes"};
-  std::size_t size = 8, iters = 1000, warmup = 100;
-  bool all = false, bw = false, json = false;
-  app.add_option("-s,--size", size, "message size in bytes");
-  app.add_option("-n,--iters", iters, "measured iterations per size");
-  app.add_option("--warmup", warmup, "iterations run first and dropped");
-  app.add_flag("-a,--all", all, "all sizes 2 B .. 8 MiB");
-  app.add_flag("--bw", bw, "copy bandwidth instead of latency");
-  app.add_flag("--json", json, "print the report as JSON");
+  tw::bench::BenchOptions opt;
+  opt.size = 8;
+  tw::bench::add_bench_options(app, opt, tw::bench::kSizes | tw::bench::kBandwidth);
   CLI11_PARSE(app, argc, argv);
+  const auto [size, iters, warmup, window, all, bw, json] = opt;
 
   const std::vector<std::size_t> sizes =
       all ? tw::bench::all_sizes() : std::vector<std::size_t>{size};
@@ -82,7 +79,7 @@ int main(int argc, char** argv) {
   info.transport = "raw shared memory (no library)";
   info.device = "MAP_SHARED anonymous mapping";
   info.mtu = "-";
-  tw::tools::JsonWriter w;
+  tw::bench::Json w;
 
   std::uint64_t seq = 0;
   for (std::size_t s : sizes) {
@@ -111,9 +108,7 @@ int main(int argc, char** argv) {
       info.binding = "rank 0: " + binding + ", rank 1: core 1";
       info.extra = fmt::format("iterations {} (+{} warm-up dropped)", iters, warmup);
       if (json) {
-        w.begin_object();
-        tw::bench::json_run_info(w, info);
-        w.begin_array("results");
+        w = tw::bench::json_report(info);
       } else {
         tw::bench::print_header(info, bw);
       }
@@ -128,8 +123,7 @@ int main(int argc, char** argv) {
   int status = 0;
   waitpid(child, &status, 0);
   if (json) {
-    w.end_array().end_object();
-    fmt::print("{}\n", w.str());
+    fmt::print("{}\n", w.dump());
   } else {
     tw::bench::print_footer();
   }

@@ -18,7 +18,7 @@
 #include <string>
 #include <vector>
 
-#include "json.hpp"
+#include <nlohmann/json.hpp>
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/reference.hpp"
 #include "tilewire/pipeline/display_sink.hpp"
@@ -321,32 +321,27 @@ int main(int argc, char** argv) {
         rows.push_back(r);
       }
     if (json) {
-      tw::tools::JsonWriter w;
-      w.begin_object()
-          .field("program", "tw-accuracy")
-          .field("kernel_level", kernel_level_name(KernelLevel::best));
-      w.field("frame_pixels", static_cast<double>(kFrame))
-          .field("accuracy_pixels", static_cast<double>(kAccuracyPixels));
-      w.begin_array("results");
+      using Json = nlohmann::ordered_json;
+      Json j{{"program", "tw-accuracy"},
+             {"kernel_level", kernel_level_name(KernelLevel::best)},
+             {"frame_pixels", kFrame},
+             {"accuracy_pixels", kAccuracyPixels},
+             {"results", Json::array()}};
       for (const Row& r : rows) {
-        w.begin_object()
-            .field("format", format_name(r.format))
-            .field("operator", operator_name(r.op));
-        w.field("mpx_per_s", r.mpx)
-            .field("gb_per_s", r.gbs)
-            .field("wire_bytes_per_pixel", static_cast<double>(r.wire_bytes));
-        w.begin_array("errors");
+        Json row{{"format", format_name(r.format)},
+                 {"operator", operator_name(r.op)},
+                 {"mpx_per_s", r.mpx},
+                 {"gb_per_s", r.gbs},
+                 {"wire_bytes_per_pixel", r.wire_bytes},
+                 {"errors", Json::array()}};
         for (const auto& [name, e] : r.errors)
-          w.begin_object()
-              .field("case", name)
-              .field("max_lsb", e.max_lsb)
-              .field("mean_lsb", e.mean_lsb)
-              .field("psnr_db", e.psnr_db)
-              .end_object();
-        w.end_array().end_object();
+          row["errors"].push_back({{"case", name},
+                                   {"max_lsb", e.max_lsb},
+                                   {"mean_lsb", e.mean_lsb},
+                                   {"psnr_db", e.psnr_db}});
+        j["results"].push_back(std::move(row));
       }
-      w.end_array().end_object();
-      fmt::print("{}\n", w.str());
+      fmt::print("{}\n", j.dump());
     } else {
       fmt::print(
           "tw-accuracy: kernel level {}, throughput on a {}-pixel frame (median of {}), error on "

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <vector>
 
+#include "options.hpp"
 #include "report.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/barrier/dissemination_barrier.hpp"
@@ -17,37 +18,37 @@
 
 int main(int argc, char** argv) {
   CLI::App app{"tw-barrier: tree and dissemination barrier latency (run under tw-run -n N)"};
-  std::size_t iters = 10000, warmup = 1000;
+  tw::bench::BenchOptions opt;
+  opt.iters = 10000;
+  opt.warmup = 1000;
   std::vector<int> ks{2, 4, 8};
   std::string uri;
-  bool json = false;
-  app.add_option("-n,--iters", iters, "measured barriers per configuration");
-  app.add_option("--warmup", warmup, "barriers run first and dropped");
+  tw::bench::add_bench_options(app, opt, tw::bench::kIterations, "barriers per configuration");
   app.add_option("-k,--fanout", ks, "tree fan-outs to measure")->delimiter(',');
   app.add_option("-d,--device", uri, "transport URI (default: TW_TRANSPORT, else auto)");
-  app.add_flag("--json", json, "print the report as JSON");
   CLI11_PARSE(app, argc, argv);
+  const std::size_t iters = opt.iters, warmup = opt.warmup;
+  const bool json = opt.json;
   try {
     using namespace tw;
     const verbs::BootstrapConfig cfg = verbs::BootstrapConfig::from_environment();
     verbs::Bootstrap boot(cfg);
     auto dev = verbs::Device::open(uri, verbs::DeviceOptions{cfg.rank, cfg.job_key});
     const bool report = cfg.rank == 0;
-    tools::JsonWriter w;
+    bench::Json w;
     const auto b = tw::core::knob_text("TW_BINDING");
     // Rank 0's value is the job's (TreeBarrier agrees on it).
     const int group = barrier::default_group(cfg.size);
     if (report) {
       if (json) {
-        w.begin_object()
-            .field("program", "tw-barrier")
-            .field("transport", verbs::transport_name(dev->transport()));
-        w.field("device", dev->describe())
-            .field("ranks", cfg.size)
-            .field("tree_group", group)
-            .field("host", bench::host_line());
-        w.field("binding_rank0", b ? *b : tools::current_binding())
-            .begin_array("results");
+        w = {{"program", "tw-barrier"},
+             {"transport", verbs::transport_name(dev->transport())},
+             {"device", dev->describe()},
+             {"ranks", cfg.size},
+             {"tree_group", group},
+             {"host", bench::host_line()},
+             {"binding_rank0", b ? *b : tools::current_binding()},
+             {"results", bench::Json::array()}};
       } else {
         fmt::print("tw-barrier: {} ranks | {} | rank 0 binding {} | tree group {}{} | {}\n",
                    cfg.size, dev->describe(), b ? *b : tools::current_binding(), group,
@@ -97,8 +98,7 @@ int main(int argc, char** argv) {
       boot.barrier();
     }
     if (report && json) {
-      w.end_array().end_object();
-      fmt::print("{}\n", w.str());
+      fmt::print("{}\n", w.dump());
     }
   } catch (const std::exception& e) {
     fmt::print(stderr, "tw-barrier: {}\n", e.what());

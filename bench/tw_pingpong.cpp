@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "options.hpp"
 #include "report.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
@@ -64,32 +65,23 @@ void post_write(CompletionQueue& cq, Endpoint& ep, const MemoryRegion& mr, std::
 int main(int argc, char** argv) {
   CLI::App app{
       "tw-pingpong: tilewire latency and bandwidth between two ranks (run under tw-run -n 2)"};
-  std::size_t size = 2;
-  std::size_t iters = 1000;
-  std::size_t warmup = 100;
-  std::uint32_t window = 128;
-  bool all = false, bw = false, json = false, imm = false;
+  tw::bench::BenchOptions opt;
+  bool imm = false;
   std::string uri;
   double spin_us = -1;
-  app.add_option("-s,--size", size, "message size in bytes (default 2, as ib_write_lat)");
-  app.add_option("-n,--iters", iters, "measured iterations per size");
-  app.add_option("--warmup", warmup, "iterations run first and dropped");
-  app.add_flag("-a,--all", all, "all sizes 2 B .. 8 MiB");
+  tw::bench::add_bench_options(app, opt, tw::bench::kSizes | tw::bench::kBandwidth | tw::bench::kWindow);
   app.add_option("-d,--device", uri,
                  "transport URI (default: TW_TRANSPORT, else auto); a comma-separated list gives "
                  "rank r the r-th, "
                  "e.g. ibverbs:rxe0,ibverbs:rxe1");
-  app.add_flag("--bw", bw, "unidirectional bandwidth instead of latency");
   app.add_flag("--imm", imm,
                "latency with write_with_imm and a receive completion per message (default: plain "
                "writes, the "
                "receiver polls the last byte, as ib_write_lat does)");
-  app.add_option("--window", window,
-                 "bandwidth: outstanding writes (send queue depth, as perftest -t)");
   app.add_option("--spin-us", spin_us,
                  "busy-poll this long before blocking (default: spin throughout; TW_SPIN_NS)");
-  app.add_flag("--json", json, "print the report as JSON");
   CLI11_PARSE(app, argc, argv);
+  const auto [size, iters, warmup, window, all, bw, json] = opt;
 
   try {
     const BootstrapConfig cfg = BootstrapConfig::from_environment();
@@ -154,11 +146,9 @@ int main(int argc, char** argv) {
                     bw ? fmt::format("window {}", window) : std::string("spin then block"),
                     dev->limits().max_inline);
     const bool report = cfg.rank == 0;
-    tw::tools::JsonWriter w;
+    tw::bench::Json w;
     if (report && json) {
-      w.begin_object();
-      tw::bench::json_run_info(w, info);
-      w.begin_array("results");
+      w = tw::bench::json_report(info);
     }
     if (report && !json) tw::bench::print_header(info, bw);
 
@@ -257,8 +247,7 @@ int main(int argc, char** argv) {
     }
     boot.barrier();
     if (report && json) {
-      w.end_array().end_object();
-      fmt::print("{}\n", w.str());
+      fmt::print("{}\n", w.dump());
     }
     if (report && !json) tw::bench::print_footer();
   } catch (const std::exception& e) {

@@ -98,7 +98,6 @@ int main(int argc, char** argv) {
     const std::string binding = b ? *b : tools::current_binding();
     const Operator op = op_name == "over" ? Operator::over : Operator::under;
     if (packet == 0) packet = pipeline::packet_bytes_from_env();
-    tools::JsonWriter w;
     if (mode == "blend") {
       pipeline::PipelineConfig cfg;
       cfg.op = op;
@@ -121,23 +120,29 @@ int main(int argc, char** argv) {
         const bench::Stats t = stats_of(samples, &Sample::total_us);
         const double mb = static_cast<double>(width) * height * 4 / 1e6;
         if (json) {
-          w.begin_object().field("program", "tw-pipeline").field("mode", "blend").field("ranks", n);
-          w.field("transport", verbs::transport_name(dev->transport()))
-              .field("device", dev->describe());
-          w.field("binding", binding).field("host", bench::host_line()).field("op", op_name);
-          w.field("width", width).field("height", height).field("tile", cfg.tile_width);
-          w.field("packet_bytes", static_cast<double>(packet))
-              .field("slots", static_cast<double>(slots))
-              .field("frames", frames);
-          w.field("frame_us_min", t.min)
-              .field("frame_us_median", t.median)
-              .field("frame_us_p99", t.p99);
-          w.field("exchange_us_median", stats_of(samples, &Sample::exchange_us).median);
-          w.field("route_us_median", stats_of(samples, &Sample::route_us).median);
-          w.field("composite_us_median", stats_of(samples, &Sample::composite_us).median);
-          w.field("display_us_median", stats_of(samples, &Sample::display_us).median);
-          w.end_object();
-          fmt::print("{}\n", w.str());
+          const bench::Json j{
+              {"program", "tw-pipeline"},
+              {"mode", "blend"},
+              {"ranks", n},
+              {"transport", verbs::transport_name(dev->transport())},
+              {"device", dev->describe()},
+              {"binding", binding},
+              {"host", bench::host_line()},
+              {"op", op_name},
+              {"width", width},
+              {"height", height},
+              {"tile", cfg.tile_width},
+              {"packet_bytes", packet},
+              {"slots", slots},
+              {"frames", frames},
+              {"frame_us_min", t.min},
+              {"frame_us_median", t.median},
+              {"frame_us_p99", t.p99},
+              {"exchange_us_median", stats_of(samples, &Sample::exchange_us).median},
+              {"route_us_median", stats_of(samples, &Sample::route_us).median},
+              {"composite_us_median", stats_of(samples, &Sample::composite_us).median},
+              {"display_us_median", stats_of(samples, &Sample::display_us).median}};
+          fmt::print("{}\n", j.dump());
         } else {
           fmt::print("tw-pipeline blend: {} ranks | {} | binding {} | {}\n", n, dev->describe(),
                      binding, bench::host_line());
@@ -217,26 +222,24 @@ int main(int argc, char** argv) {
         worst = std::max(worst, std::abs(dt * (ps[i] + n - 1) - ls[i]) / ls[i]);
       if (me == 0) {
         if (json) {
-          w.begin_object()
-              .field("program", "tw-pipeline")
-              .field("mode", "latency")
-              .field("stages", n);
-          w.field("transport", verbs::transport_name(dev->transport()))
-              .field("device", dev->describe());
-          w.field("binding", binding).field("host", bench::host_line());
-          w.field("packet_bytes",
-                  static_cast<double>(row * static_cast<std::size_t>(rows_per_packet)));
-          w.field("dt_us", dt).field("model_worst_error", worst).begin_array("results");
+          bench::Json j{{"program", "tw-pipeline"},
+                        {"mode", "latency"},
+                        {"stages", n},
+                        {"transport", verbs::transport_name(dev->transport())},
+                        {"device", dev->describe()},
+                        {"binding", binding},
+                        {"host", bench::host_line()},
+                        {"packet_bytes", row * static_cast<std::size_t>(rows_per_packet)},
+                        {"dt_us", dt},
+                        {"model_worst_error", worst},
+                        {"results", bench::Json::array()}};
           for (std::size_t i = 0; i < ps.size(); ++i)
-            w.begin_object()
-                .field("packets", ps[i])
-                .field("latency_us_min", rows[i].min)
-                .field("latency_us_median", rows[i].median)
-                .field("latency_us_p99", rows[i].p99)
-                .field("model_us", dt * (ps[i] + n - 1))
-                .end_object();
-          w.end_array().end_object();
-          fmt::print("{}\n", w.str());
+            j["results"].push_back({{"packets", ps[i]},
+                                    {"latency_us_min", rows[i].min},
+                                    {"latency_us_median", rows[i].median},
+                                    {"latency_us_p99", rows[i].p99},
+                                    {"model_us", dt * (ps[i] + n - 1)}});
+          fmt::print("{}\n", j.dump());
         } else {
           for (std::size_t i = 0; i < ps.size(); ++i)
             fmt::print("  {:>8} {:>12.1f} {:>12.1f} {:>12.1f} {:>12.1f}\n", ps[i], rows[i].min,

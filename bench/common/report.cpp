@@ -99,60 +99,44 @@ void print_footer() {
   std::printf("%s\n", kRule);
 }
 
-void json_latency_row(tools::JsonWriter& w, std::size_t bytes, std::size_t iterations,
-                      const Stats& s) {
-  w.begin_object()
-      .field("bytes", bytes)
-      .field("iterations", iterations)
-      .field("t_min_us", s.min)
-      .field("t_max_us", s.max)
-      .field("t_typical_us", s.median)
-      .field("t_avg_us", s.mean)
-      .field("t_stdev_us", s.stdev)
-      .field("t_p99_us", s.p99)
-      .field("t_p999_us", s.p999)
-      .end_object();
+Json json_latency_row(std::size_t bytes, std::size_t iterations, const Stats& s) {
+  return Json{{"bytes", bytes},         {"iterations", iterations}, {"t_min_us", s.min},
+              {"t_max_us", s.max},      {"t_typical_us", s.median}, {"t_avg_us", s.mean},
+              {"t_stdev_us", s.stdev},  {"t_p99_us", s.p99},        {"t_p999_us", s.p999}};
 }
 
-void json_bandwidth_row(tools::JsonWriter& w, std::size_t bytes, std::size_t iterations,
-                        double seconds, const Stats& s) {
+Json json_bandwidth_row(std::size_t bytes, std::size_t iterations, double seconds,
+                        const Stats& s) {
   const double bps = static_cast<double>(bytes) * static_cast<double>(iterations) / seconds;
-  w.begin_object()
-      .field("bytes", bytes)
-      .field("iterations", iterations)
-      .field("seconds", seconds)
-      .field("bw_avg_MBps", bps / 1e6)
-      .field("bw_avg_GBps", bps / 1e9)
-      .field("msg_rate_Mpps", static_cast<double>(iterations) / seconds / 1e6)
-      .field("t_msg_typical_us", s.median)
-      .field("t_msg_p99_us", s.p99)
-      .end_object();
+  return Json{{"bytes", bytes},
+              {"iterations", iterations},
+              {"seconds", seconds},
+              {"bw_avg_MBps", bps / 1e6},
+              {"bw_avg_GBps", bps / 1e9},
+              {"msg_rate_Mpps", static_cast<double>(iterations) / seconds / 1e6},
+              {"t_msg_typical_us", s.median},
+              {"t_msg_p99_us", s.p99}};
 }
 
-void json_run_info(tools::JsonWriter& w, const RunInfo& info) {
-  w.field("program", info.program)
-      .field("test", info.test)
-      .field("transport", info.transport)
-      .field("device", info.device)
-      .field("mtu", info.mtu)
-      .field("binding", info.binding)
-      .field("host", host_line())
-      .field("settings", info.extra);
+Json json_report(const RunInfo& info) {
+  return Json{{"program", info.program},     {"test", info.test},   {"transport", info.transport},
+              {"device", info.device},       {"mtu", info.mtu},     {"binding", info.binding},
+              {"host", host_line()},         {"settings", info.extra}, {"results", Json::array()}};
 }
 
-void emit_latency_row(tools::JsonWriter& w, bool json, std::size_t bytes, std::size_t iterations,
+void emit_latency_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,
                       const Stats& s) {
   if (json) {
-    json_latency_row(w, bytes, iterations, s);
+    doc["results"].push_back(json_latency_row(bytes, iterations, s));
   } else {
     print_latency_row(bytes, iterations, s);
   }
 }
 
-void emit_bandwidth_row(tools::JsonWriter& w, bool json, std::size_t bytes, std::size_t iterations,
+void emit_bandwidth_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,
                         double seconds, const Stats& s) {
   if (json) {
-    json_bandwidth_row(w, bytes, iterations, seconds, s);
+    doc["results"].push_back(json_bandwidth_row(bytes, iterations, seconds, s));
   } else {
     print_bandwidth_row(bytes, iterations, seconds, s);
   }
@@ -163,19 +147,17 @@ void print_barrier_header() {
               "t_min[usec]", "t_median[usec]", "t_avg[usec]", "t_p99[usec]");
 }
 
-void emit_barrier_row(tools::JsonWriter& w, bool json, const std::string& algorithm,
-                      const std::string& k, int ranks, const Stats& s) {
+void emit_barrier_row(Json& doc, bool json, const std::string& algorithm, const std::string& k,
+                      int ranks, const Stats& s) {
   if (json) {
-    w.begin_object()
-        .field("algorithm", algorithm)
-        .field("k", k)
-        .field("ranks", ranks)
-        .field("iterations", s.count);
-    w.field("t_min_us", s.min)
-        .field("t_median_us", s.median)
-        .field("t_avg_us", s.mean)
-        .field("t_p99_us", s.p99);
-    w.end_object();
+    doc["results"].push_back(Json{{"algorithm", algorithm},
+                                  {"k", k},
+                                  {"ranks", ranks},
+                                  {"iterations", s.count},
+                                  {"t_min_us", s.min},
+                                  {"t_median_us", s.median},
+                                  {"t_avg_us", s.mean},
+                                  {"t_p99_us", s.p99}});
   } else {
     std::printf(" %-15s %3s %6d %11zu %12.2f %14.2f %12.2f %12.2f\n", algorithm.c_str(), k.c_str(),
                 ranks, s.count, s.min, s.median, s.mean, s.p99);

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "json.hpp"
+#include <nlohmann/json.hpp>
 
 namespace tw::bench {
 
@@ -37,22 +37,26 @@ void print_bandwidth_row(std::size_t bytes, std::size_t iterations, double secon
                          const Stats& per_msg_us);
 void print_footer();
 
-// JSON rows with named fields (units in the names).
-void json_latency_row(tools::JsonWriter& w, std::size_t bytes, std::size_t iterations,
-                      const Stats& half_rtt_us);
-void json_bandwidth_row(tools::JsonWriter& w, std::size_t bytes, std::size_t iterations,
-                        double seconds, const Stats& per_msg_us);
-void json_run_info(tools::JsonWriter& w, const RunInfo& info);
+// JSON keeps the fields in the order written, so a report reads like its text.
+using Json = nlohmann::ordered_json;
 
-// One row, as text or (json) into w.
-void emit_latency_row(tools::JsonWriter& w, bool json, std::size_t bytes, std::size_t iterations,
+// A report document: what it ran on (program, test, transport, device, MTU,
+// binding, host, settings), then "results": one row per size (units in the
+// field names).
+Json json_report(const RunInfo& info);
+Json json_latency_row(std::size_t bytes, std::size_t iterations, const Stats& half_rtt_us);
+Json json_bandwidth_row(std::size_t bytes, std::size_t iterations, double seconds,
+                        const Stats& per_msg_us);
+
+// One row, as text or (json) appended to doc["results"].
+void emit_latency_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,
                       const Stats& s);
-void emit_bandwidth_row(tools::JsonWriter& w, bool json, std::size_t bytes, std::size_t iterations,
+void emit_bandwidth_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,
                         double seconds, const Stats& s);
 // Barrier rows (tw-barrier, mpi_barrier): header, then one row per algorithm.
 void print_barrier_header();
-void emit_barrier_row(tools::JsonWriter& w, bool json, const std::string& algorithm,
-                      const std::string& k, int ranks, const Stats& s);
+void emit_barrier_row(Json& doc, bool json, const std::string& algorithm, const std::string& k,
+                      int ranks, const Stats& s);
 
 // Sizes of --all: 2 B .. 8 MiB, powers of two (perftest's -a).
 std::vector<std::size_t> all_sizes();

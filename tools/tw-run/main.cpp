@@ -20,7 +20,7 @@
 #include <string>
 #include <vector>
 
-#include "../common/topology.hpp"
+#include "topology.hpp"
 #include "tilewire/core/clock.hpp"
 
 namespace {

@@ -1,0 +1,5 @@
+# support/: what the tools and the benchmarks share and the library does not
+# need: the hwloc topology and core binding (tw_support, not installed).
+add_library(tw_support STATIC topology.cpp)
+target_include_directories(tw_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tw_support PUBLIC tilewire::core PkgConfig::HWLOC PRIVATE tw_build_flags)
