@@ -19,7 +19,6 @@
 #include "tilewire/core/clock.hpp"
 
 namespace tw::testing {
-namespace {
 
 int free_port() {
   const int s = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
@@ -32,8 +31,6 @@ int free_port() {
   ::close(s);
   return ntohs(a.sin_port);
 }
-
-}  // namespace
 
 std::string RankResult::describe() const {
   if (exited)

@@ -43,4 +43,7 @@ void expect_all_ok(const std::vector<RankResult>& results);
 // commas gives rank r the r-th URI (one rxe device per rank).
 std::string test_transport(int rank);
 
+// A TCP port on 127.0.0.1 that was free a moment ago (for a bootstrap root).
+int free_port();
+
 }  // namespace tw::testing

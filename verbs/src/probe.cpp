@@ -104,6 +104,6 @@ IbverbsProbe probe_ibverbs() {
 
 namespace tw::verbs {
 std::vector<std::string> transports_built() {
-  return {"ibverbs", "shm"};
+  return {"ibverbs", "shm", "loop"};
 }
 }  // namespace tw::verbs

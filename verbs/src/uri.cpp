@@ -15,6 +15,8 @@ std::string_view transport_name(Transport t) noexcept {
       return "ibverbs";
     case Transport::shm:
       return "shm";
+    case Transport::loopback:
+      return "loop";
     case Transport::automatic:
       return "auto";
   }
@@ -42,12 +44,16 @@ Uri Uri::parse(std::string_view text) {
     u.transport = Transport::shm;
     return u;
   }
+  if (text == "loop") {
+    u.transport = Transport::loopback;
+    return u;
+  }
   if (text == "auto") return u;
   constexpr std::string_view kPrefix = "ibverbs";
   if (text.substr(0, kPrefix.size()) != kPrefix ||
       (text.size() > kPrefix.size() && text[kPrefix.size()] != ':')) {
     throw Error("bad transport URI '" + std::string(text) +
-                "': expected 'shm', 'auto' or 'ibverbs:<device>[:<port>[:<gid-index>]]'");
+                "': expected 'shm', 'loop', 'auto' or 'ibverbs:<device>[:<port>[:<gid-index>]]'");
   }
   u.transport = Transport::ibverbs;
   std::string_view rest = text.size() > kPrefix.size() ? text.substr(kPrefix.size() + 1) : "";

@@ -1,4 +1,5 @@
-// Transport URIs: "ibverbs:<device>[:<port>[:<gid-index>]]", "shm", "auto".
+// Transport URIs: "ibverbs:<device>[:<port>[:<gid-index>]]", "shm", "loop"
+// (in-process, for tests: tilewire/verbs/loopback.hpp), "auto".
 #pragma once
 
 #include <cstdint>
@@ -8,7 +9,7 @@
 
 namespace tw::verbs {
 
-enum class Transport : std::uint8_t { ibverbs, shm, automatic };
+enum class Transport : std::uint8_t { ibverbs, shm, loopback, automatic };
 
 std::string_view transport_name(Transport t) noexcept;
 

@@ -1,0 +1,70 @@
+// run_threads: ranks as threads over the loopback fabric.
+#include "thread_ranks.hpp"
+
+#include <condition_variable>
+#include <exception>
+#include <mutex>
+#include <random>
+#include <thread>
+
+#include "multiprocess.hpp"
+#include "tilewire/core/clock.hpp"
+#include "tilewire/verbs/loopback.hpp"
+
+namespace tw::testing {
+
+std::string fresh_job_key() {
+  static std::mutex mu;
+  static std::uint64_t n = 0;
+  std::lock_guard lock(mu);
+  std::random_device rd;
+  return "loop-test-" + std::to_string(rd()) + "-" + std::to_string(++n);
+}
+
+std::vector<ThreadResult> run_threads(int n, const std::string& job_key,
+                                      const std::function<void(const verbs::BootstrapConfig&)>& body,
+                                      std::chrono::seconds timeout) {
+  const int port = free_port();
+  std::vector<ThreadResult> results(static_cast<std::size_t>(n));
+  std::mutex mu;
+  std::condition_variable cv;
+  int running = n;
+  std::vector<std::thread> threads;
+  for (int r = 0; r < n; ++r) {
+    threads.emplace_back([&, r] {
+      verbs::BootstrapConfig c;
+      c.rank = r;
+      c.size = n;
+      c.root_host = "127.0.0.1";
+      c.root_port = static_cast<std::uint16_t>(port);
+      c.job_key = job_key;
+      c.timeout = std::chrono::seconds(10);
+      ThreadResult& res = results[static_cast<std::size_t>(r)];
+      res.rank = r;
+      try {
+        body(c);
+      } catch (const std::exception& e) {
+        res.error = e.what();
+        if (res.error.empty()) res.error = "(exception without a message)";
+      }
+      res.ended_ns = now_ns();
+      std::lock_guard lock(mu);
+      --running;
+      cv.notify_all();
+    });
+  }
+  {
+    std::unique_lock lock(mu);
+    if (!cv.wait_for(lock, timeout, [&] { return running == 0; })) {
+      ADD_FAILURE() << "in-process job did not finish within " << timeout.count()
+                    << " s; killing every rank on its fabric";
+      for (int r = 0; r < n; ++r)
+        verbs::loopback::kill(job_key, r);
+    }
+  }
+  for (std::thread& t : threads)
+    t.join();
+  return results;
+}
+
+}  // namespace tw::testing
