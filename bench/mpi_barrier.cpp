@@ -18,12 +18,9 @@ int main(int argc, char** argv) {
   opt.iters = 10000;
   opt.warmup = 1000;
   tw::bench::add_bench_options(app, opt, tw::bench::kIterations, "calls per operation");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
+  if (const auto rc = tw::bench::parse_command_line(app, argc, argv)) {
     MPI_Finalize();
-    return rc;
+    return *rc;
   }
   const std::size_t iters = opt.iters, warmup = opt.warmup;
   const bool json = opt.json;

@@ -18,13 +18,11 @@ int main(int argc, char** argv) {
   MPI_Init(&argc, &argv);
   CLI::App app{"mpi_pingpong: MPI latency and bandwidth between two ranks"};
   tw::bench::BenchOptions opt;
-  tw::bench::add_bench_options(app, opt, tw::bench::kSizes | tw::bench::kBandwidth | tw::bench::kWindow);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
+  tw::bench::add_bench_options(app, opt,
+                               tw::bench::kSizes | tw::bench::kBandwidth | tw::bench::kWindow);
+  if (const auto rc = tw::bench::parse_command_line(app, argc, argv)) {
     MPI_Finalize();
-    return rc;
+    return *rc;
   }
   const auto [size, iters, warmup, window, all, bw, json] = opt;
   int rank = 0, nranks = 0;

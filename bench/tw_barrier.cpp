@@ -10,10 +10,10 @@
 
 #include "options.hpp"
 #include "report.hpp"
-#include "tilewire/core/knobs.hpp"
 #include "tilewire/barrier/dissemination_barrier.hpp"
-#include "tilewire/routing/routing_record.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
+#include "tilewire/core/knobs.hpp"
+#include "tilewire/routing/routing_record.hpp"
 #include "topology.hpp"
 
 int main(int argc, char** argv) {

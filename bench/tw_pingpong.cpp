@@ -69,7 +69,8 @@ int main(int argc, char** argv) {
   bool imm = false;
   std::string uri;
   double spin_us = -1;
-  tw::bench::add_bench_options(app, opt, tw::bench::kSizes | tw::bench::kBandwidth | tw::bench::kWindow);
+  tw::bench::add_bench_options(app, opt,
+                               tw::bench::kSizes | tw::bench::kBandwidth | tw::bench::kWindow);
   app.add_option("-d,--device", uri,
                  "transport URI (default: TW_TRANSPORT, else auto); a comma-separated list gives "
                  "rank r the r-th, "

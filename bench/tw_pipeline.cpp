@@ -98,6 +98,15 @@ int main(int argc, char** argv) {
     const std::string binding = b ? *b : tools::current_binding();
     const Operator op = op_name == "over" ? Operator::over : Operator::under;
     if (packet == 0) packet = pipeline::packet_bytes_from_env();
+    // What every JSON report of this program starts with.
+    const auto run_fields = [&](const char* which) {
+      return bench::Json{{"program", "tw-pipeline"},
+                         {"mode", which},
+                         {"transport", verbs::transport_name(dev->transport())},
+                         {"device", dev->describe()},
+                         {"binding", binding},
+                         {"host", bench::host_line()}};
+    };
     if (mode == "blend") {
       pipeline::PipelineConfig cfg;
       cfg.op = op;
@@ -120,28 +129,23 @@ int main(int argc, char** argv) {
         const bench::Stats t = stats_of(samples, &Sample::total_us);
         const double mb = static_cast<double>(width) * height * 4 / 1e6;
         if (json) {
-          const bench::Json j{
-              {"program", "tw-pipeline"},
-              {"mode", "blend"},
-              {"ranks", n},
-              {"transport", verbs::transport_name(dev->transport())},
-              {"device", dev->describe()},
-              {"binding", binding},
-              {"host", bench::host_line()},
-              {"op", op_name},
-              {"width", width},
-              {"height", height},
-              {"tile", cfg.tile_width},
-              {"packet_bytes", packet},
-              {"slots", slots},
-              {"frames", frames},
-              {"frame_us_min", t.min},
-              {"frame_us_median", t.median},
-              {"frame_us_p99", t.p99},
-              {"exchange_us_median", stats_of(samples, &Sample::exchange_us).median},
-              {"route_us_median", stats_of(samples, &Sample::route_us).median},
-              {"composite_us_median", stats_of(samples, &Sample::composite_us).median},
-              {"display_us_median", stats_of(samples, &Sample::display_us).median}};
+          bench::Json j = run_fields("blend");
+          j.update(
+              bench::Json{{"ranks", n},
+                          {"op", op_name},
+                          {"width", width},
+                          {"height", height},
+                          {"tile", cfg.tile_width},
+                          {"packet_bytes", packet},
+                          {"slots", slots},
+                          {"frames", frames},
+                          {"frame_us_min", t.min},
+                          {"frame_us_median", t.median},
+                          {"frame_us_p99", t.p99},
+                          {"exchange_us_median", stats_of(samples, &Sample::exchange_us).median},
+                          {"route_us_median", stats_of(samples, &Sample::route_us).median},
+                          {"composite_us_median", stats_of(samples, &Sample::composite_us).median},
+                          {"display_us_median", stats_of(samples, &Sample::display_us).median}});
           fmt::print("{}\n", j.dump());
         } else {
           fmt::print("tw-pipeline blend: {} ranks | {} | binding {} | {}\n", n, dev->describe(),
@@ -222,17 +226,12 @@ int main(int argc, char** argv) {
         worst = std::max(worst, std::abs(dt * (ps[i] + n - 1) - ls[i]) / ls[i]);
       if (me == 0) {
         if (json) {
-          bench::Json j{{"program", "tw-pipeline"},
-                        {"mode", "latency"},
-                        {"stages", n},
-                        {"transport", verbs::transport_name(dev->transport())},
-                        {"device", dev->describe()},
-                        {"binding", binding},
-                        {"host", bench::host_line()},
-                        {"packet_bytes", row * static_cast<std::size_t>(rows_per_packet)},
-                        {"dt_us", dt},
-                        {"model_worst_error", worst},
-                        {"results", bench::Json::array()}};
+          bench::Json j = run_fields("latency");
+          j.update(bench::Json{{"stages", n},
+                               {"packet_bytes", row * static_cast<std::size_t>(rows_per_packet)},
+                               {"dt_us", dt},
+                               {"model_worst_error", worst},
+                               {"results", bench::Json::array()}});
           for (std::size_t i = 0; i < ps.size(); ++i)
             j["results"].push_back({{"packets", ps[i]},
                                     {"latency_us_min", rows[i].min},

@@ -1,5 +1,6 @@
 # support/: what the tools and the benchmarks share and the library does not
-# need: the hwloc topology and core binding (tw_support, not installed).
-add_library(tw_support STATIC topology.cpp)
+# need: the hwloc topology, core binding and a free loopback port
+# (tw_support, not installed).
+add_library(tw_support STATIC topology.cpp loopback_port.cpp)
 target_include_directories(tw_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tw_support PUBLIC tilewire::core PkgConfig::HWLOC PRIVATE tw_build_flags)

@@ -15,21 +15,26 @@
 #include <exception>
 #include <random>
 
-#include "tilewire/core/knobs.hpp"
+#include "loopback_port.hpp"
 #include "tilewire/core/clock.hpp"
+#include "tilewire/core/knobs.hpp"
 
 namespace tw::testing {
 
 int free_port() {
-  const int s = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof(a);
-  bind(s, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(s);
-  return ntohs(a.sin_port);
+  return tools::free_loopback_port();
+}
+
+verbs::BootstrapConfig job_config(int r, int n, int port, const std::string& job_key,
+                                  std::chrono::seconds timeout) {
+  verbs::BootstrapConfig c;
+  c.rank = r;
+  c.size = n;
+  c.root_host = "127.0.0.1";
+  c.root_port = static_cast<std::uint16_t>(port);
+  c.job_key = job_key;
+  c.timeout = timeout;
+  return c;
 }
 
 std::string RankResult::describe() const {
@@ -72,13 +77,7 @@ std::vector<RankResult> run_ranks(int n, const RankBody& body, const RunOptions&
       break;
     }
     if (pid == 0) {
-      verbs::BootstrapConfig c;
-      c.rank = r;
-      c.size = n;
-      c.root_host = "127.0.0.1";
-      c.root_port = static_cast<std::uint16_t>(port);
-      c.job_key = key;
-      c.timeout = std::chrono::seconds(60);
+      const verbs::BootstrapConfig c = job_config(r, n, port, key, std::chrono::seconds(60));
       int status = 0;
       try {
         body(c);

@@ -46,4 +46,8 @@ std::string test_transport(int rank);
 // A TCP port on 127.0.0.1 that was free a moment ago (for a bootstrap root).
 int free_port();
 
+// Rank r of an n-rank job whose root listens on 127.0.0.1:port.
+verbs::BootstrapConfig job_config(int r, int n, int port, const std::string& job_key,
+                                  std::chrono::seconds timeout);
+
 }  // namespace tw::testing

@@ -14,8 +14,8 @@
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
 #include "tilewire/barrier/dissemination_barrier.hpp"
-#include "tilewire/routing/routing_record.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
+#include "tilewire/routing/routing_record.hpp"
 
 namespace tw::barrier {
 namespace {

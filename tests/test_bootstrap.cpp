@@ -4,8 +4,8 @@
 #include <cstdlib>
 
 #include "multiprocess.hpp"
-#include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/core/error.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
 
 namespace tw::verbs {
 namespace {

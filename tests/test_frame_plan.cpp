@@ -37,10 +37,10 @@ TEST(FramePlan, PacketGridIsWholeRowsOfEachTile) {
   FramePlan p;
   plan_frame(l, r, 0, 16384, 4, nullptr, p);
   ASSERT_EQ(p.stages.size(), 2U);
-  EXPECT_EQ(p.stages[0].rows_per_packet, 16);   // 256 px * 4 B = 1 KiB a row
-  EXPECT_EQ(p.stages[0].packets, 7);            // 100 rows in 16-row packets
+  EXPECT_EQ(p.stages[0].rows_per_packet, 16);  // 256 px * 4 B = 1 KiB a row
+  EXPECT_EQ(p.stages[0].packets, 7);           // 100 rows in 16-row packets
   EXPECT_EQ(p.stages[1].tile.w, 44);
-  EXPECT_EQ(p.stages[1].rows_per_packet, 93);   // narrow edge tile: more rows fit
+  EXPECT_EQ(p.stages[1].rows_per_packet, 93);  // narrow edge tile: more rows fit
   EXPECT_EQ(p.stages[1].packets, 2);
   EXPECT_EQ(p.stage_packets, 9U);
   EXPECT_EQ(p.stages[1].packet_base, 7U);

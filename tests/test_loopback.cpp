@@ -7,8 +7,8 @@
 
 #include <algorithm>
 #include <condition_variable>
-#include <mutex>
 #include <cstring>
+#include <mutex>
 #include <random>
 #include <vector>
 
@@ -212,11 +212,14 @@ TEST(Loopback, TreeBarrierExchangeGivesEveryRankEveryRecordEachEpoch) {
       barrier::TreeBarrier tb(*ctx.device, ctx.boot, sizeof(Record), 2);
       for (std::uint32_t e = 0; e < 300; ++e) {
         const Record mine{c.rank, e, word_of(e, static_cast<std::size_t>(c.rank))};
-        const auto table = tb.exchange(std::as_bytes(std::span(&mine, 1)), Deadline::after(kDeadline));
+        const auto table =
+            tb.exchange(std::as_bytes(std::span(&mine, 1)), Deadline::after(kDeadline));
         for (int r = 0; r < n; ++r) {
           Record got;
-          std::memcpy(&got, table.data() + static_cast<std::size_t>(r) * sizeof(Record), sizeof(got));
-          if (got.rank != r || got.epoch != e || got.check != word_of(e, static_cast<std::size_t>(r)))
+          std::memcpy(&got, table.data() + static_cast<std::size_t>(r) * sizeof(Record),
+                      sizeof(got));
+          if (got.rank != r || got.epoch != e ||
+              got.check != word_of(e, static_cast<std::size_t>(r)))
             throw Error("epoch " + std::to_string(e) + ": record of rank " + std::to_string(r) +
                         " is wrong");
         }
@@ -255,11 +258,28 @@ TEST(Loopback, ARankKilledInTheBarrierIsNamedByEverySurvivor) {
 
 // ---- stage engine ---------------------------------------------------------------
 
-// Rank r's image: a 96x64 block at (20 r, 10 r), every pixel (r + 1) * 8 in
-// each channel, so `add` of the overlapping ones is exact and easy to predict.
-std::vector<std::uint8_t> block_of(int r) {
-  return std::vector<std::uint8_t>(96 * 64 * 4, static_cast<std::uint8_t>((r + 1) * 8));
-}
+// The scene of the stage-engine tests: rank r's image is a 96x64 block at
+// (20 r, 10 r) with every channel (r + 1) * 8, so `add` of the overlapping
+// ones is exact and easy to predict; a 200x120 VDS in 64x64 tiles (narrow
+// edge tiles), 8 rows a packet (several packets per tile).
+struct AddScene {
+  explicit AddScene(int r) : pixels(96 * 64 * 4, static_cast<std::uint8_t>((r + 1) * 8)) {
+    config.op = compositor::Operator::add;
+    config.vds_width = 200;
+    config.vds_height = 120;
+    config.tile_width = config.tile_height = 64;
+    config.packet_bytes = 64 * 4 * 8;
+    image.width = 96;
+    image.height = 64;
+    image.color = pixels.data();
+    image.x = 20 * r;
+    image.y = 10 * r;
+    image.layer = r;
+  }
+  std::vector<std::uint8_t> pixels;
+  pipeline::PipelineConfig config;
+  pipeline::SourceImage image;
+};
 
 TEST(Loopback, StageEngineAddsOverlappingImagesExactly) {
   constexpr int kRanks = 4;
@@ -267,25 +287,11 @@ TEST(Loopback, StageEngineAddsOverlappingImagesExactly) {
   std::vector<std::uint8_t> shown;
   expect_ok(run_threads(kRanks, job, [&](const verbs::BootstrapConfig& c) {
     LoopRank ctx(c);
-    pipeline::PipelineConfig cfg;
-    cfg.op = compositor::Operator::add;
-    cfg.vds_width = 200;
-    cfg.vds_height = 120;
-    cfg.tile_width = 64;  // 4 x 2 tiles, with narrow edge tiles
-    cfg.tile_height = 64;
-    cfg.packet_bytes = 64 * 4 * 8;  // 8 rows a packet: several packets per tile
-    cfg.channel_slots = 4;          // credit stalls happen
-    pipeline::Pipeline p(*ctx.device, ctx.boot, cfg);
-    const auto pixels = block_of(c.rank);
-    pipeline::SourceImage img;
-    img.width = 96;
-    img.height = 64;
-    img.color = pixels.data();
-    img.x = 20 * c.rank;
-    img.y = 10 * c.rank;
-    img.layer = c.rank;
+    AddScene scene(c.rank);
+    scene.config.channel_slots = 4;  // credit stalls happen
+    pipeline::Pipeline p(*ctx.device, ctx.boot, scene.config);
     for (int frame = 0; frame < 3; ++frame) {
-      const pipeline::Framebuffer* fb = p.composite(img, Deadline::after(kDeadline));
+      const pipeline::Framebuffer* fb = p.composite(scene.image, Deadline::after(kDeadline));
       if (c.rank == 0) {
         if (fb == nullptr) throw Error("rank 0 shows the VDS but got no framebuffer");
         shown.assign(reinterpret_cast<const std::uint8_t*>(fb->color.data()),
@@ -313,31 +319,19 @@ TEST(Loopback, ARankKilledInAFrameIsNamedByEverySurvivor) {
   FailLatch latch(kRanks);
   const auto results = run_threads(kRanks, job, [&](const verbs::BootstrapConfig& c) {
     LoopRank ctx(c);
-    pipeline::PipelineConfig cfg;
-    cfg.op = compositor::Operator::add;
-    cfg.vds_width = 200;
-    cfg.vds_height = 120;
-    cfg.tile_width = cfg.tile_height = 64;
-    cfg.packet_bytes = 64 * 4 * 8;
-    pipeline::Pipeline p(*ctx.device, ctx.boot, cfg);
-    const auto pixels = block_of(c.rank);
-    pipeline::SourceImage img;
-    img.width = 96;
-    img.height = 64;
-    img.color = pixels.data();
-    img.x = 20 * c.rank;
-    img.y = 10 * c.rank;
-    img.layer = c.rank;
-    (void)p.composite(img, Deadline::after(kDeadline));  // one good frame
+    AddScene scene(c.rank);
+    pipeline::Pipeline p(*ctx.device, ctx.boot, scene.config);
+    (void)p.composite(scene.image, Deadline::after(kDeadline));  // one good frame
     // Rank 2 dies at the next message it sends (its record, or a packet).
     if (c.rank == 2)
       verbs::loopback::inject(c.job_key, Fault{FaultKind::kill_sender, 2, -1, 0, ~0ULL});
     ctx.boot.barrier();
-    latch.run([&] { (void)p.composite(img, Deadline::after(kDeadline)); });
+    latch.run([&] { (void)p.composite(scene.image, Deadline::after(kDeadline)); });
   });
   for (const ThreadResult& r : results) {
     EXPECT_FALSE(r.ok()) << "rank " << r.rank << " finished the frame with rank 2 dead";
-    EXPECT_LT(r.ended_ns - t0, std::chrono::nanoseconds(kDeadline).count() * 2) << "rank " << r.rank;
+    EXPECT_LT(r.ended_ns - t0, std::chrono::nanoseconds(kDeadline).count() * 2)
+        << "rank " << r.rank;
     if (r.rank == 2) continue;
     EXPECT_NE(r.error.find("rank 2"), std::string::npos) << "rank " << r.rank << ": " << r.error;
     EXPECT_EQ(r.error.find("deadline"), std::string::npos) << "rank " << r.rank << ": " << r.error;

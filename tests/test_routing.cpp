@@ -120,7 +120,6 @@ TEST(Router, OrdersByLayerThenRankAndReversesForOver) {
   EXPECT_EQ(mine.stages[0].downstream, -1);
 }
 
-
 TEST(Router, EachRanksShareAgreesWithTheWholeTable) {
   std::mt19937 rng(7);
   for (int iter = 0; iter < 300; ++iter) {
@@ -156,8 +155,8 @@ TEST(Router, SourcesWithoutPixelsCostNothing) {
 
 TEST(RoutingRecord, FlagsCarryFormatOperatorAndEmptiness) {
   for (const auto f : {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f})
-    for (const auto op : {Operator::over, Operator::under, Operator::depth, Operator::max,
-                          Operator::add}) {
+    for (const auto op :
+         {Operator::over, Operator::under, Operator::depth, Operator::max, Operator::add}) {
       const RoutingRecord r = make_record(3, 7, Rect{1, 2, 30, 40}, -5, f, op);
       EXPECT_EQ(record_format(r), f);
       EXPECT_EQ(record_operator(r), op);
@@ -172,8 +171,9 @@ TEST(RoutingRecord, FlagsCarryFormatOperatorAndEmptiness) {
 TEST(RoutingRecord, MismatchesAreNamed) {
   const RoutingRecord r =
       make_record(2, 4, Rect{0, 0, 8, 8}, 0, PixelFormat::rgba8, Operator::under);
-  EXPECT_NE(check_record(r, 2, 4, PixelFormat::rgba16, Operator::under).find("rank 2 composites rgba8"),
-            std::string::npos);
+  EXPECT_NE(
+      check_record(r, 2, 4, PixelFormat::rgba16, Operator::under).find("rank 2 composites rgba8"),
+      std::string::npos);
   EXPECT_NE(check_record(r, 2, 5, PixelFormat::rgba8, Operator::under).find("rank 2 is at frame 4"),
             std::string::npos);
   EXPECT_NE(check_record(r, 1, 4, PixelFormat::rgba8, Operator::under).find("for rank 2"),

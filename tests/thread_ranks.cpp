@@ -21,9 +21,9 @@ std::string fresh_job_key() {
   return "loop-test-" + std::to_string(rd()) + "-" + std::to_string(++n);
 }
 
-std::vector<ThreadResult> run_threads(int n, const std::string& job_key,
-                                      const std::function<void(const verbs::BootstrapConfig&)>& body,
-                                      std::chrono::seconds timeout) {
+std::vector<ThreadResult> run_threads(
+    int n, const std::string& job_key,
+    const std::function<void(const verbs::BootstrapConfig&)>& body, std::chrono::seconds timeout) {
   const int port = free_port();
   std::vector<ThreadResult> results(static_cast<std::size_t>(n));
   std::mutex mu;
@@ -32,13 +32,7 @@ std::vector<ThreadResult> run_threads(int n, const std::string& job_key,
   std::vector<std::thread> threads;
   for (int r = 0; r < n; ++r) {
     threads.emplace_back([&, r] {
-      verbs::BootstrapConfig c;
-      c.rank = r;
-      c.size = n;
-      c.root_host = "127.0.0.1";
-      c.root_port = static_cast<std::uint16_t>(port);
-      c.job_key = job_key;
-      c.timeout = std::chrono::seconds(10);
+      const verbs::BootstrapConfig c = job_config(r, n, port, job_key, std::chrono::seconds(10));
       ThreadResult& res = results[static_cast<std::size_t>(r)];
       res.rank = r;
       try {

@@ -29,8 +29,9 @@ std::string fresh_job_key();
 // each wait ends with an error; the join then waits for the bootstrap's own
 // deadline (10 s) at most. The fabric stays (its fault counters can be
 // read after); loopback::reset(job_key) forgets it.
-std::vector<ThreadResult> run_threads(int n, const std::string& job_key,
-                                      const std::function<void(const verbs::BootstrapConfig&)>& body,
-                                      std::chrono::seconds timeout = std::chrono::seconds(60));
+std::vector<ThreadResult> run_threads(
+    int n, const std::string& job_key,
+    const std::function<void(const verbs::BootstrapConfig&)>& body,
+    std::chrono::seconds timeout = std::chrono::seconds(60));
 
 }  // namespace tw::testing

@@ -23,16 +23,15 @@ constexpr std::uint32_t kAbort = 3U << 24;
 constexpr std::uint32_t kTypeMask = 3U << 24;
 constexpr std::uint32_t kLowMask = (1U << 24) - 1;
 
-// Down-phase segment: 8 KiB. A node forwards each segment of the table as it
-// arrives (cut-through) instead of the whole table once it has it all;
-// bench/tw-barrier-model puts the exchange at 4096 ranks on a 1.5 us, 12 GB/s
-// hop at 276 us store-and-forward and 97 us with 8 KiB segments. Tables up
-// to 8 KiB (256 routing records) travel in one write as before.
+// Down-phase segment: 8 KiB, forwarded as it arrives (cut-through), which
+// cuts the modelled 4096-rank exchange by about 3x (docs/PERFORMANCE.md,
+// "Barrier at scale"); tables up to 8 KiB travel in one write.
 // TW_BARRIER_SEGMENT_BYTES overrides (the tests force small segments).
 constexpr std::size_t kDefaultSegmentBytes = 8192;
 
 std::size_t segment_bytes_from_env(std::size_t record_bytes) {
-  const auto seg = static_cast<std::size_t>(core::knob_count_or("TW_BARRIER_SEGMENT_BYTES", kDefaultSegmentBytes));
+  const auto seg = static_cast<std::size_t>(
+      core::knob_count_or("TW_BARRIER_SEGMENT_BYTES", kDefaultSegmentBytes));
   // Whole records per segment, at least one.
   return record_bytes == 0 ? seg : std::max(record_bytes, seg / record_bytes * record_bytes);
 }

@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,10 +30,10 @@ struct BenchOptions {
 
 // Which groups of flags a program takes.
 enum BenchFlags : unsigned {
-  kIterations = 0,     // -n, --warmup, --json: always
-  kSizes = 1U << 0,    // -s, -a
+  kIterations = 0,       // -n, --warmup, --json: always
+  kSizes = 1U << 0,      // -s, -a
   kBandwidth = 1U << 1,  // --bw
-  kWindow = 1U << 2,   // --window
+  kWindow = 1U << 2,     // --window
 };
 
 // Adds the flags to `app`, bound to `o` (whose values are the defaults).
@@ -50,6 +51,17 @@ inline void add_bench_options(CLI::App& app, BenchOptions& o, unsigned flags,
     app.add_option("--window", o.window, "bandwidth: outstanding messages (as perftest -t)")
         ->capture_default_str();
   app.add_flag("--json", o.json, "print the report as JSON");
+}
+
+// Parses the command line; the exit status when the program should stop
+// (--help, a bad flag), else nothing. MPI programs finalize before they go.
+inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  return std::nullopt;
 }
 
 }  // namespace tw::bench

@@ -100,13 +100,12 @@ void print_footer() {
 }
 
 Json json_latency_row(std::size_t bytes, std::size_t iterations, const Stats& s) {
-  return Json{{"bytes", bytes},         {"iterations", iterations}, {"t_min_us", s.min},
-              {"t_max_us", s.max},      {"t_typical_us", s.median}, {"t_avg_us", s.mean},
-              {"t_stdev_us", s.stdev},  {"t_p99_us", s.p99},        {"t_p999_us", s.p999}};
+  return Json{{"bytes", bytes},        {"iterations", iterations}, {"t_min_us", s.min},
+              {"t_max_us", s.max},     {"t_typical_us", s.median}, {"t_avg_us", s.mean},
+              {"t_stdev_us", s.stdev}, {"t_p99_us", s.p99},        {"t_p999_us", s.p999}};
 }
 
-Json json_bandwidth_row(std::size_t bytes, std::size_t iterations, double seconds,
-                        const Stats& s) {
+Json json_bandwidth_row(std::size_t bytes, std::size_t iterations, double seconds, const Stats& s) {
   const double bps = static_cast<double>(bytes) * static_cast<double>(iterations) / seconds;
   return Json{{"bytes", bytes},
               {"iterations", iterations},
@@ -119,9 +118,9 @@ Json json_bandwidth_row(std::size_t bytes, std::size_t iterations, double second
 }
 
 Json json_report(const RunInfo& info) {
-  return Json{{"program", info.program},     {"test", info.test},   {"transport", info.transport},
-              {"device", info.device},       {"mtu", info.mtu},     {"binding", info.binding},
-              {"host", host_line()},         {"settings", info.extra}, {"results", Json::array()}};
+  return Json{{"program", info.program}, {"test", info.test},      {"transport", info.transport},
+              {"device", info.device},   {"mtu", info.mtu},        {"binding", info.binding},
+              {"host", host_line()},     {"settings", info.extra}, {"results", Json::array()}};
 }
 
 void emit_latency_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,

@@ -70,8 +70,8 @@ const char* raw(std::string_view name) {
 }
 
 [[noreturn]] void refuse(const Knob& k, const char* value, std::string_view expected) {
-  throw Error(std::string(k.name) + "='" + value + "': expected " + std::string(expected) +
-              " (" + std::string(k.help) + ")");
+  throw Error(std::string(k.name) + "='" + value + "': expected " + std::string(expected) + " (" +
+              std::string(k.help) + ")");
 }
 
 std::string range_text(const Knob& k, std::string_view what) {
@@ -80,18 +80,28 @@ std::string range_text(const Knob& k, std::string_view what) {
 
 std::uint64_t parse_count(const Knob& k, const char* v) {
   const char* end = v + std::strlen(v);
-  const std::string_view what = k.kind == KnobKind::bytes ? "a byte count (digits, then k, m or g)"
-                                                          : "a decimal count";
+  const std::string_view what =
+      k.kind == KnobKind::bytes ? "a byte count (digits, then k, m or g)" : "a decimal count";
   std::uint64_t n = 0;
   auto [p, ec] = std::from_chars(v, end, n);
   if (ec != std::errc{} || p == v) refuse(k, v, range_text(k, what));
   if (k.kind == KnobKind::bytes && p != end && p + 1 == end) {
     int shift = 0;
     switch (*p) {
-      case 'k': case 'K': shift = 10; break;
-      case 'm': case 'M': shift = 20; break;
-      case 'g': case 'G': shift = 30; break;
-      default: refuse(k, v, range_text(k, what));
+      case 'k':
+      case 'K':
+        shift = 10;
+        break;
+      case 'm':
+      case 'M':
+        shift = 20;
+        break;
+      case 'g':
+      case 'G':
+        shift = 30;
+        break;
+      default:
+        refuse(k, v, range_text(k, what));
     }
     if (n > (UINT64_MAX >> shift)) refuse(k, v, range_text(k, what));
     n <<= shift;
@@ -133,7 +143,8 @@ std::string check(const Knob& k, const char* v) {
     std::string_view m(e.what());
     const auto from = m.find("expected");
     const auto to = m.rfind(" (");
-    return std::string(m.substr(from, to == std::string_view::npos || to < from ? m.npos : to - from));
+    return std::string(
+        m.substr(from, to == std::string_view::npos || to < from ? m.npos : to - from));
   }
   return {};
 }
@@ -147,21 +158,29 @@ std::span<const Knob> knobs() noexcept {
 const Knob& knob(std::string_view name) {
   for (const Knob& k : kKnobs)
     if (k.name == name) return k;
-  throw Error("knob " + std::string(name) + " is not in tilewire's knob table (core/src/knobs.cpp)");
+  throw Error("knob " + std::string(name) +
+              " is not in tilewire's knob table (core/src/knobs.cpp)");
 }
 
-std::optional<std::uint64_t> knob_count(std::string_view name) {
+namespace {
+// The entry of `name`, which must be of kind `a` or `b` (a reader asking
+// for the wrong kind is a programming error).
+const Knob& knob_of_kind(std::string_view name, KnobKind a, KnobKind b, const char* what) {
   const Knob& k = knob(name);
-  if (k.kind != KnobKind::count && k.kind != KnobKind::bytes)
-    throw Error("knob " + std::string(name) + " is not a count");
+  if (k.kind != a && k.kind != b) throw Error("knob " + std::string(name) + " is not " + what);
+  return k;
+}
+}  // namespace
+
+std::optional<std::uint64_t> knob_count(std::string_view name) {
+  const Knob& k = knob_of_kind(name, KnobKind::count, KnobKind::bytes, "a count");
   const char* v = raw(name);
   if (v == nullptr) return std::nullopt;
   return parse_count(k, v);
 }
 
 std::optional<double> knob_real(std::string_view name) {
-  const Knob& k = knob(name);
-  if (k.kind != KnobKind::real) throw Error("knob " + std::string(name) + " is not a number");
+  const Knob& k = knob_of_kind(name, KnobKind::real, KnobKind::real, "a number");
   const char* v = raw(name);
   if (v == nullptr) return std::nullopt;
   char* end = nullptr;
@@ -173,9 +192,7 @@ std::optional<double> knob_real(std::string_view name) {
 }
 
 std::optional<std::string> knob_text(std::string_view name) {
-  const Knob& k = knob(name);
-  if (k.kind != KnobKind::choice && k.kind != KnobKind::text)
-    throw Error("knob " + std::string(name) + " is not text");
+  const Knob& k = knob_of_kind(name, KnobKind::choice, KnobKind::text, "text");
   const char* v = raw(name);
   if (v == nullptr) return std::nullopt;
   if (k.kind == KnobKind::choice && !is_choice(k, v))

@@ -5,10 +5,10 @@
 #include <string>
 
 #include "stage_engine.hpp"
-#include "tilewire/routing/routing_record.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/sparse.hpp"
 #include "tilewire/core/knobs.hpp"
+#include "tilewire/routing/routing_record.hpp"
 
 namespace tw::pipeline {
 
@@ -16,8 +16,7 @@ using compositor::format_name;
 using compositor::Operator;
 
 std::size_t packet_bytes_from_env() {
-  return static_cast<std::size_t>(
-      core::knob_count_or("TW_PACKET_BYTES", kDefaultPacketBytes));
+  return static_cast<std::size_t>(core::knob_count_or("TW_PACKET_BYTES", kDefaultPacketBytes));
 }
 
 Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config)
@@ -89,8 +88,8 @@ Rect Pipeline::declare(const SourceImage& image) const {
 // Every rank's routing record, in rank order, through the tree barrier.
 std::span<const std::byte> Pipeline::exchange(const SourceImage& image, const Rect& declared,
                                               Deadline deadline) {
-  const routing::RoutingRecord mine = routing::make_record(
-      boot_.rank(), frame_, declared, image.layer, config_.format, config_.op);
+  const routing::RoutingRecord mine =
+      routing::make_record(boot_.rank(), frame_, declared, image.layer, config_.format, config_.op);
   return barrier_->exchange(std::as_bytes(std::span(&mine, 1)), deadline);
 }
 

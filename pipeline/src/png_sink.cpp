@@ -7,8 +7,8 @@
 #include <memory>
 #include <vector>
 
-#include "tilewire/pipeline/display_sink.hpp"
 #include "tilewire/core/error.hpp"
+#include "tilewire/pipeline/display_sink.hpp"
 
 namespace tw::pipeline {
 

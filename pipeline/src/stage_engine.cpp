@@ -34,8 +34,8 @@ struct StageEngine::Link {
 
 // A stage of this frame: its plan, and how far it has got.
 struct StageEngine::Stage : StagePlan {
-  std::int32_t produced = 0;  // head stages: packets produced so far
-  std::int32_t received = 0;  // other stages: packets received so far
+  std::int32_t produced = 0;    // head stages: packets produced so far
+  std::int32_t received = 0;    // other stages: packets received so far
   std::byte* buffer = nullptr;  // packets back to back, each in wire layout
 };
 
@@ -46,7 +46,6 @@ constexpr std::size_t kOverhead = sizeof(verbs::SlotHeader) + sizeof(PacketHeade
 std::size_t pixel_bytes(const FrameWork& w) {
   return bytes_per_pixel(w.format) + (w.op == Operator::depth ? sizeof(float) : 0);
 }
-
 
 }  // namespace
 

@@ -14,8 +14,8 @@
 #include <memory>
 #include <vector>
 
-#include "tilewire/compositor/pixel.hpp"
 #include "frame_plan.hpp"
+#include "tilewire/compositor/pixel.hpp"
 #include "tilewire/pipeline/frame_stats.hpp"
 #include "tilewire/pipeline/image.hpp"
 #include "tilewire/routing/layout.hpp"
@@ -118,10 +118,10 @@ class StageEngine {
   FramePlan plan_;
   std::vector<Stage> stages_;
   std::vector<std::uint32_t> display_received_;  // by routes->display_tiles index
-  std::vector<std::uint8_t> written_;             // per display packet: pixels arrived
-  std::vector<std::int32_t> heads_;               // head stages with packets left to produce
-  std::vector<std::uint8_t> empty_;               // per stage packet: buffered as empty
-  std::unique_ptr<std::byte[]> buffers_;          // tile buffers of the stages
+  std::vector<std::uint8_t> written_;            // per display packet: pixels arrived
+  std::vector<std::int32_t> heads_;              // head stages with packets left to produce
+  std::vector<std::uint8_t> empty_;              // per stage packet: buffered as empty
+  std::unique_ptr<std::byte[]> buffers_;         // tile buffers of the stages
   std::size_t buffers_bytes_ = 0;
   std::size_t expected_ = 0;    // packets still to receive this frame
   std::size_t to_produce_ = 0;  // head packets still to produce

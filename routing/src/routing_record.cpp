@@ -25,8 +25,8 @@ std::string check_record(const RoutingRecord& rec, std::int32_t r, std::uint32_t
                          compositor::PixelFormat format, compositor::Operator op) {
   const std::string who = "rank " + std::to_string(r);
   if (rec.version != kRecordVersion || rec.rank != r)
-    return who + " sent a routing record of version " + std::to_string(rec.version) +
-           " for rank " + std::to_string(rec.rank);
+    return who + " sent a routing record of version " + std::to_string(rec.version) + " for rank " +
+           std::to_string(rec.rank);
   if (record_format(rec) != format || record_operator(rec) != op)
     return who + " composites " + std::string(format_name(record_format(rec))) + " with " +
            std::string(operator_name(record_operator(rec))) + ", this rank " +

@@ -8,8 +8,8 @@
 #include <cstring>
 
 #include "route_agreement.hpp"
-#include "tilewire/routing/router.hpp"
 #include "tilewire/core/error.hpp"
+#include "tilewire/routing/router.hpp"
 
 namespace {
 

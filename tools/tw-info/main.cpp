@@ -7,11 +7,11 @@
 #include <exception>
 #include <nlohmann/json.hpp>
 
-#include "topology.hpp"
 #include "tilewire/compositor/simd.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/probe.hpp"
+#include "topology.hpp"
 
 namespace {
 
@@ -43,7 +43,8 @@ std::string kernel_level() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"tw-info: transports, RDMA devices, kernel level, topology and knobs tilewire sees here"};
+  CLI::App app{
+      "tw-info: transports, RDMA devices, kernel level, topology and knobs tilewire sees here"};
   bool json = false;
   app.add_flag("--json", json, "machine-readable output");
   CLI11_PARSE(app, argc, argv);
@@ -76,8 +77,10 @@ int main(int argc, char** argv) {
       ordered_json dev{{"name", d.name}, {"node_guid", d.node_guid}, {"max_qp", d.max_qp}};
       dev["ports"] = ordered_json::array();
       for (const auto& p : d.ports) {
-        ordered_json port{{"port", p.port},         {"state", p.state},
-                          {"active_mtu", p.active_mtu}, {"link_layer", p.link_layer},
+        ordered_json port{{"port", p.port},
+                          {"state", p.state},
+                          {"active_mtu", p.active_mtu},
+                          {"link_layer", p.link_layer},
                           {"lid", p.lid}};
         port["gids"] = ordered_json::array();
         for (const auto& g : p.gids)

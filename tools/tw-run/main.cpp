@@ -20,30 +20,15 @@
 #include <string>
 #include <vector>
 
-#include "topology.hpp"
+#include "loopback_port.hpp"
 #include "tilewire/core/clock.hpp"
+#include "topology.hpp"
 
 namespace {
 
 volatile std::sig_atomic_t g_stop_signal = 0;
 void on_signal(int sig) {
   g_stop_signal = sig;
-}
-
-// A free TCP port on loopback for rank 0's rendezvous.
-int free_port() {
-  const int s = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof(a);
-  if (s < 0 || bind(s, reinterpret_cast<sockaddr*>(&a), sizeof(a)) != 0 ||
-      getsockname(s, reinterpret_cast<sockaddr*>(&a), &len) != 0) {
-    std::perror("tw-run: cannot find a free port");
-    std::exit(2);
-  }
-  ::close(s);
-  return ntohs(a.sin_port);
 }
 
 std::string job_key() {
@@ -137,7 +122,7 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  const int port = free_port();
+  const int port = tw::tools::free_loopback_port();
   const std::string key = job_key();
   const auto topo = tw::tools::topology_summary();
   std::vector<Rank> ranks(static_cast<std::size_t>(n));

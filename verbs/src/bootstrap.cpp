@@ -16,8 +16,8 @@
 #include <string>
 
 #include "backends.hpp"
-#include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/core/knobs.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/status.hpp"
 
 namespace tw::verbs {

@@ -7,8 +7,7 @@
 namespace tw::verbs {
 
 // Oversubscribed, a wait yields at once: spinning only delays the peer it
-// waits for (tw-barrier, 4 ranks on 2 cores: 16 us per tree barrier with no
-// spin, 59 us with 20 us).
+// waits for (docs/PERFORMANCE.md, "Waits").
 std::int64_t spin_ns_from_env() {
   if (const auto v = core::knob_count("TW_SPIN_NS")) return static_cast<std::int64_t>(*v);
   return oversubscribed() ? 0 : kDefaultSpinNs;

@@ -1,7 +1,7 @@
 // Device::open: from a URI to a backend; `auto` takes the first usable RDMA
 // device and falls back to shm.
-#include "backends.hpp"
 #include "tilewire/verbs/device.hpp"
+#include "backends.hpp"
 #include "tilewire/verbs/probe.hpp"
 
 namespace tw::verbs {

@@ -101,8 +101,9 @@ class LoopMemoryRegion final : public MemoryRegion {
   }
   RemoteBuffer remote() const override {
     if (!fabric_)
-      throw Error("loop: caller memory registered with register_memory() cannot be a remote "
-                  "target; use Device::allocate() for memory peers write into");
+      throw Error(
+          "loop: caller memory registered with register_memory() cannot be a remote "
+          "target; use Device::allocate() for memory peers write into");
     return RemoteBuffer{reinterpret_cast<std::uint64_t>(data()), size(), rkey_, owner_};
   }
 
@@ -139,7 +140,8 @@ class LoopCompletionQueue final : public CompletionQueue {
           if (until == INT64_MAX)
             cv_.wait(lock);
           else
-            cv_.wait_for(lock, std::chrono::nanoseconds(std::max<std::int64_t>(0, until - now_ns())));
+            cv_.wait_for(lock,
+                         std::chrono::nanoseconds(std::max<std::int64_t>(0, until - now_ns())));
         }
       }
       if (const int n = poll(out); n > 0) return n;
@@ -193,7 +195,11 @@ class LoopEndpoint final : public Endpoint {
  public:
   LoopEndpoint(std::shared_ptr<Fabric> fabric, int rank, LoopCompletionQueue& cq, int peer,
                const EndpointOptions& opts)
-      : Endpoint(peer), fabric_(std::move(fabric)), rank_(rank), cq_(cq), recv_depth_(opts.recv_depth) {
+      : Endpoint(peer),
+        fabric_(std::move(fabric)),
+        rank_(rank),
+        cq_(cq),
+        recv_depth_(opts.recv_depth) {
     std::lock_guard lock(fabric_->mu);
     id_ = fabric_->next_endpoint++;
     fabric_->endpoints[id_] = this;
@@ -246,8 +252,8 @@ class LoopEndpoint final : public Endpoint {
                    std::size_t length) noexcept override {
     std::lock_guard lock(fabric_->mu);
     if (recvs_.size() >= recv_depth_) return Status::busy;
-    if (length > 0 && (buffer == nullptr || offset > buffer->size() ||
-                       length > buffer->size() - offset))
+    if (length > 0 &&
+        (buffer == nullptr || offset > buffer->size() || length > buffer->size() - offset))
       return Status::out_of_range;
     recvs_.push_back(Recv{wr_id, length > 0 ? buffer->data() + offset : nullptr, length});
     return Status::ok;
@@ -395,7 +401,8 @@ class LoopDevice final : public Device {
   std::unique_ptr<MemoryRegion> allocate(std::size_t bytes) override {
     const std::size_t len = (std::max<std::size_t>(bytes, 1) + kPage - 1) / kPage * kPage;
     void* p = std::aligned_alloc(kPage, len);
-    if (p == nullptr) throw Error("loop allocate: " + std::to_string(bytes) + " bytes: out of memory");
+    if (p == nullptr)
+      throw Error("loop allocate: " + std::to_string(bytes) + " bytes: out of memory");
     std::memset(p, 0, len);
     return std::make_unique<LoopMemoryRegion>(fabric_, static_cast<std::byte*>(p), bytes, rank());
   }

@@ -16,9 +16,9 @@
 
 #include "shm_layout.hpp"
 #include "tilewire/core/knobs.hpp"
+#include "tilewire/core/unique_fd.hpp"
 #include "tilewire/verbs/memory_region.hpp"
 #include "tilewire/verbs/status.hpp"
-#include "tilewire/core/unique_fd.hpp"
 
 namespace tw::verbs::detail {
 
@@ -35,7 +35,6 @@ inline std::size_t round_up(std::size_t n, std::size_t to) {
 inline std::uint64_t arena_bytes_from_env() {
   return round_up(core::knob_count_or("TW_SHM_ARENA_BYTES", kDefaultArenaBytes), kPage);
 }
-
 
 class Arena {
  public:

@@ -18,8 +18,8 @@ namespace tw::verbs::detail {
 // fence is asymmetric (as liburcu's and folly's): the consumer's side is
 // membarrier(GLOBAL_EXPEDITED), a full barrier on every CPU that runs a
 // registered process, and the producer's side is then only a compiler
-// barrier. The mfence it replaces waited for the completion's cache line
-// to be taken from the spinning consumer: 60% of post() at N = 2 (perf).
+// barrier. A per-message mfence waits for the completion's cache line to
+// leave the spinning consumer (docs/PERFORMANCE.md, "shm post").
 inline bool asymmetric_fence_ready() noexcept {
   static const bool ready = [] {
     const long q = syscall(__NR_membarrier, MEMBARRIER_CMD_QUERY, 0, 0);

@@ -1,5 +1,5 @@
 // DisseminationBarrier: ceil(log2 N) rounds, and with records, the
-// all-gather of Bruck et al. in the same rounds (DESIGN.md, barrier/).
+// all-gather of Bruck et al. in the same rounds (docs/ARCHITECTURE.md, "Barrier").
 //
 // In round j rank r writes to r + 2^j and waits for r - 2^j. With records,
 // what it writes is every record it holds: after round j a rank has the
@@ -10,10 +10,9 @@
 //
 // Beside the tree: every rank's inbound link carries the table once and the
 // rounds are log2 N hops one way, where the tree goes up and down and a
-// parent sends the table to each child: bench/tw-barrier-model puts 4096
-// ranks on a 1.5 us, 12 GB/s hop at about 30 us against 97 us for the tree.
-// The tree stays the default on one host: it needs fewer scheduler hand-offs
-// when ranks outnumber cores.
+// parent sends the table to each child, so it is the exchange that scales to
+// thousands of ranks (docs/PERFORMANCE.md, "Barrier at scale"). The tree stays
+// the default on one host: fewer scheduler hand-offs when ranks outnumber cores.
 #pragma once
 
 #include <cstddef>

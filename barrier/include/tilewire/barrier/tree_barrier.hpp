@@ -1,5 +1,5 @@
 // TreeBarrier: a combining k-ary tree over RDMA writes that is also the
-// all-gather of one fixed-size record per rank (DESIGN.md, barrier/).
+// all-gather of one fixed-size record per rank (docs/ARCHITECTURE.md, "Barrier").
 //
 // Subtrees cover contiguous rank ranges, so a node forwards its whole
 // subtree's records to its parent in one write_with_imm; the root then writes
@@ -42,8 +42,8 @@ int tree_depth(int size, int k, int group = 1);
 // The group a TreeBarrier uses: TW_BARRIER_GROUP if set (1..size), else the
 // ranks on this host when they outnumber its CPUs, else 1. Oversubscribed,
 // each level of the tree costs a scheduler hand-off, so one flat level per
-// host wins (tw-barrier on 2 CPUs: 8 ranks 52 vs 97 us at k = 4, 16 ranks
-// 86-155 vs 154-220 us). Not collective: TreeBarrier takes rank 0's value.
+// host wins (docs/PERFORMANCE.md, "Oversubscribed barrier"). Not collective:
+// TreeBarrier takes rank 0's value.
 int default_group(int size);
 
 class TreeBarrier {

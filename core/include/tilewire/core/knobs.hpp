@@ -26,7 +26,7 @@ struct Knob {
   KnobKind kind;
   std::uint64_t min = 0;  // count, bytes, real: inclusive range
   std::uint64_t max = 0;
-  std::string_view choices;  // choice only
+  std::string_view choices;   // choice only
   std::string_view fallback;  // what applies when unset, as a person reads it
   std::string_view reader;    // who reads it: a layer or a tool
   std::string_view help;      // one line: what it does and why one would set it

@@ -44,8 +44,8 @@ struct PipelineConfig {
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
   std::int32_t vds_width = 0, vds_height = 0;
   std::int32_t tile_width = 256, tile_height = 256;
-  std::vector<Display> displays;     // empty: rank 0 shows the whole VDS
-  std::size_t packet_bytes = 0;      // 0: TW_PACKET_BYTES, else kDefaultPacketBytes
+  std::vector<Display> displays;  // empty: rank 0 shows the whole VDS
+  std::size_t packet_bytes = 0;   // 0: TW_PACKET_BYTES, else kDefaultPacketBytes
   // Slots per (upstream, downstream) pair, a power of two: 16 blend as fast
   // as 32 with half the ring memory (docs/PERFORMANCE.md, "Slots").
   std::uint32_t channel_slots = 16;

@@ -21,8 +21,8 @@ struct RoutingRecord {
   // 12-15: operator (so a rank configured differently is named before any
   // pixel moves). See record_flags().
   std::uint16_t flags = 0;
-  std::int32_t rank = -1;   // who declares it
-  std::int32_t x = 0;       // VDS position of the image's upper-left corner, pixels
+  std::int32_t rank = -1;  // who declares it
+  std::int32_t x = 0;      // VDS position of the image's upper-left corner, pixels
   std::int32_t y = 0;
   std::uint32_t width = 0;  // image size, pixels
   std::uint32_t height = 0;

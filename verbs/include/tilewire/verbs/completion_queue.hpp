@@ -10,13 +10,10 @@
 
 namespace tw::verbs {
 
-// How long wait() busy-polls before it blocks. 20 us covers a shm or RDMA
-// round trip on an idle core; past that a waiting rank gives its core back,
-// which matters when ranks outnumber cores (tests run 8 ranks on 2 cores).
-// When the ranks on this host outnumber its CPUs (TW_LOCAL_SIZE from tw-run,
-// or mpirun's/srun's local size) the default is 0: the wait yields at once.
-// Override with TW_SPIN_NS. After spinning, a shm wait yields its core
-// between polls for TW_YIELD_NS (1 ms), then blocks.
+// How long wait() busy-polls before it blocks: 20 us covers a shm or RDMA
+// round trip on an idle core; 0 when the host's ranks outnumber its CPUs
+// (spinning then only delays the peer). docs/PERFORMANCE.md, "Waits".
+// TW_SPIN_NS; after it a shm wait yields for TW_YIELD_NS, then sleeps.
 inline constexpr std::int64_t kDefaultSpinNs = 20'000;
 std::int64_t spin_ns_from_env();  // throws tw::Error for a bad TW_SPIN_NS
 

@@ -6,9 +6,9 @@
 #include <span>
 #include <vector>
 
-#include "tilewire/verbs/status.hpp"
 #include "tilewire/verbs/memory_region.hpp"
 #include "tilewire/verbs/remote_buffer.hpp"
+#include "tilewire/verbs/status.hpp"
 
 namespace tw::verbs {
 
