@@ -137,6 +137,7 @@ class ShmEndpoint final : public Endpoint {
   UniqueFd socket_;
   std::uint64_t peer_endpoint_ = 0;
   std::atomic<bool> lost_{false};
+  bool asymmetric_fence_;  // asymmetric_fence_ready(), read once
   // Cached counters of the posted-receive rings (see post_one, post_recv).
   std::uint64_t peer_posted_ = 0;        // peer's posted count as last read
   std::uint64_t peer_consumed_ = 0;      // how many of the peer's receives we used

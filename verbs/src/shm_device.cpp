@@ -188,21 +188,6 @@ void ShmDevice::connect(ShmEndpoint& ep, const ShmAddress& addr) {
   }
 }
 
-ShmEndpoint::ShmEndpoint(ShmDevice& dev, ShmCompletionQueue& cq, int peer, std::uint64_t id,
-                         const EndpointOptions& opts)
-    : Endpoint(peer),
-      dev_(dev),
-      cq_(cq),
-      id_(id),
-      recv_capacity_(std::bit_ceil(std::max<std::uint32_t>(opts.recv_depth, 1))),
-      recv_block_(dev.arena(), recv_ring_bytes(recv_capacity_)),
-      recv_ring_(reinterpret_cast<RecvRing*>(recv_block_.data())) {
-  recv_ring_->posted.store(0, std::memory_order_relaxed);
-  recv_ring_->consumed.store(0, std::memory_order_relaxed);
-  recv_ring_->capacity = recv_capacity_;
-  wr_ids_.resize(recv_capacity_);
-}
-
 std::uint64_t job_key_hash(std::string_view key) noexcept {
   std::uint64_t h = 1469598103934665603ULL;
   for (const char ch : key) {

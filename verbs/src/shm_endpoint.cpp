@@ -22,6 +22,22 @@
 
 namespace tw::verbs::detail {
 
+ShmEndpoint::ShmEndpoint(ShmDevice& dev, ShmCompletionQueue& cq, int peer, std::uint64_t id,
+                         const EndpointOptions& opts)
+    : Endpoint(peer),
+      dev_(dev),
+      cq_(cq),
+      id_(id),
+      recv_capacity_(std::bit_ceil(std::max<std::uint32_t>(opts.recv_depth, 1))),
+      recv_block_(dev.arena(), recv_ring_bytes(recv_capacity_)),
+      recv_ring_(reinterpret_cast<RecvRing*>(recv_block_.data())),
+      asymmetric_fence_(asymmetric_fence_ready()) {
+  recv_ring_->posted.store(0, std::memory_order_relaxed);
+  recv_ring_->consumed.store(0, std::memory_order_relaxed);
+  recv_ring_->capacity = recv_capacity_;
+  wr_ids_.resize(recv_capacity_);
+}
+
 ShmEndpoint::~ShmEndpoint() {
   cq_.detach(this);
   dev_.forget(this);
@@ -99,7 +115,7 @@ std::byte* ShmEndpoint::translate(const RemoteBuffer& dst, std::uint64_t offset,
 
 Status ShmEndpoint::deliver(const Completion& c) noexcept {
   if (!ring_push(peer_cq_, c, peer_cq_head_seen_)) return Status::error;
-  notify(peer_cq_, peer_eventfd_.get());
+  notify(peer_cq_, peer_eventfd_.get(), asymmetric_fence_);
   return Status::ok;
 }
 

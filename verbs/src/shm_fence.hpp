@@ -36,9 +36,11 @@ inline bool heavy_fence() noexcept {
   return false;
 }
 
-// Wakes a consumer that armed its eventfd.
-inline void notify(RingHeader* ring, int eventfd) noexcept {
-  if (ring->producers_fence.load(std::memory_order_relaxed) != 0 || !asymmetric_fence_ready())
+// Wakes a consumer that armed its eventfd. `asymmetric` is what
+// asymmetric_fence_ready() said when the producer was set up (cached there,
+// so the hot path reads no guard variable).
+inline void notify(RingHeader* ring, int eventfd, bool asymmetric) noexcept {
+  if (ring->producers_fence.load(std::memory_order_relaxed) != 0 || !asymmetric)
     std::atomic_thread_fence(std::memory_order_seq_cst);
   else
     std::atomic_signal_fence(std::memory_order_seq_cst);

@@ -59,7 +59,7 @@ struct RingHeader {
   alignas(64) std::atomic<std::uint32_t> armed;  // 1: the consumer sleeps on the eventfd
   std::uint32_t capacity;                        // power of two
   // 1: producers fence before reading `armed` (the consumer cannot issue the
-  // heavy side of the asymmetric fence, see shm_device.cpp notify()).
+  // heavy side of the asymmetric fence, see shm_fence.hpp notify()).
   std::atomic<std::uint32_t> producers_fence;
   // RingCell cells[capacity] follow, 64-byte aligned.
 };
