@@ -40,6 +40,11 @@ add_executable(tw_tests_compositor test_compositor.cpp)
 target_link_libraries(tw_tests_compositor PRIVATE tilewire::compositor GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_compositor DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "compositor;host")
 
+# The adversarial search against the error bounds (docs/ACCURACY.md).
+add_executable(tw_tests_error_bounds test_error_bounds.cpp)
+target_link_libraries(tw_tests_error_bounds PRIVATE tilewire::compositor GTest::gtest_main tw_build_flags)
+gtest_discover_tests(tw_tests_error_bounds DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "compositor;host")
+
 # The example runs for real, two ranks under tw-run.
 add_test(NAME example.tile_stream COMMAND $<TARGET_FILE:tw-run> -n 2 --timeout 60 $<TARGET_FILE:tile_stream> 200)
 set_tests_properties(example.tile_stream PROPERTIES LABELS "host" PASS_REGULAR_EXPRESSION "composited 200 tiles")

@@ -28,35 +28,52 @@ std::vector<KernelLevel> levels_here() {
   return runnable_kernel_levels();
 }
 
-// Every (source channel, alpha, destination) triple: the result is the
-// exactly rounded value of s + d (255 - a) / 255, saturated, on every level.
-TEST(CompositorRgba8, OverIsExactlyRoundedForEveryTriple) {
+// Every (source, alpha, destination) triple, in all four channels, on every
+// level: `over` is the exactly rounded s + d (255 - a_s) / 255 and `under`
+// the exactly rounded d + s (255 - a_d) / 255, saturated.
+void expect_exactly_rounded(Operator op) {
   std::vector<std::uint8_t> src(4 * 65536), dst(4 * 65536), out(4 * 65536);
   double max_err = 0;
   for (int s = 0; s < 256; ++s) {
+    // Pixel i = (a, d): over takes its alpha from the source, under from
+    // the destination; the other side's alpha channel is `s` or `d`.
     for (int i = 0; i < 65536; ++i) {
       const int a = i >> 8, d = i & 255;
-      for (int c = 0; c < 3; ++c)
+      for (int c = 0; c < 3; ++c) {
         src[4 * i + c] = static_cast<std::uint8_t>(s);
-      src[4 * i + 3] = static_cast<std::uint8_t>(a);
-      for (int c = 0; c < 4; ++c)
         dst[4 * i + c] = static_cast<std::uint8_t>(d);
+      }
+      src[4 * i + 3] = static_cast<std::uint8_t>(op == Operator::over ? a : s);
+      dst[4 * i + 3] = static_cast<std::uint8_t>(op == Operator::over ? d : a);
     }
     for (KernelLevel l : levels_here()) {
       out = dst;
-      over_rgba8(out.data(), src.data(), 65536, l);
+      (op == Operator::over ? over_rgba8 : under_rgba8)(out.data(), src.data(), 65536, l);
       for (int i = 0; i < 65536; ++i) {
-        const int a = i >> 8, d = i & 255;
-        const double exact = s + d * (255.0 - a) / 255.0;
-        const int want = static_cast<int>(std::min(255.0, std::round(exact)));
-        ASSERT_EQ(out[4 * i], want)
-            << "s=" << s << " a=" << a << " d=" << d << " level " << kernel_level_name(l);
-        if (exact <= 255.0) max_err = std::max(max_err, std::abs(out[4 * i] - exact));
+        const int a = i >> 8;
+        for (int c = 0; c < 4; ++c) {
+          const double sv = src[4 * i + c], dv = dst[4 * i + c];
+          const double exact =
+              op == Operator::over ? sv + dv * (255.0 - a) / 255.0 : dv + sv * (255.0 - a) / 255.0;
+          const int want = static_cast<int>(std::min(255.0, std::round(exact)));
+          ASSERT_EQ(out[4 * i + c], want)
+              << operator_name(op) << " channel " << c << " s=" << sv << " a=" << a << " d=" << dv
+              << " level " << kernel_level_name(l);
+          if (exact <= 255.0) max_err = std::max(max_err, std::abs(out[4 * i + c] - exact));
+        }
       }
     }
   }
   EXPECT_LT(max_err, 0.5);
-  RecordProperty("max_error_lsb", std::to_string(max_err));
+  ::testing::Test::RecordProperty("max_error_lsb", std::to_string(max_err));
+}
+
+TEST(CompositorRgba8, OverIsExactlyRoundedForEveryTriple) {
+  expect_exactly_rounded(Operator::over);
+}
+
+TEST(CompositorRgba8, UnderIsExactlyRoundedForEveryTriple) {
+  expect_exactly_rounded(Operator::under);
 }
 
 // SIMD equals scalar for every operator, every tail 0..63, unaligned, and
@@ -251,6 +268,48 @@ TEST(CompositorRgba16, ExactProductsAndSimdEqualsScalar) {
       }
 }
 
+// max and add for RGBA16 and RGBA32F, and RGBA32F under, against formulas
+// written here: max per channel, add saturated at the format's maximum, under
+// as d + s * (1 - a_d) in float32 (one rounding of each operation), clamped
+// at 1.
+TEST(CompositorWide, MaxAddAndUnderAgainstAReference) {
+  std::mt19937 rng(21);
+  constexpr std::size_t n = 1000;
+  std::vector<std::uint16_t> s16(4 * n), d16(4 * n);
+  std::vector<float> s32(4 * n), d32(4 * n);
+  for (std::size_t i = 0; i < 4 * n; ++i) {
+    s16[i] = static_cast<std::uint16_t>(rng() % 4 == 0 ? 65535 : rng());
+    d16[i] = static_cast<std::uint16_t>(rng() % 4 == 0 ? 0 : rng());
+    s32[i] = static_cast<float>(rng() % 100001) / 100000.0F;
+    d32[i] = static_cast<float>(rng() % 100001) / 100000.0F;
+  }
+  for (Operator op : {Operator::max, Operator::add}) {
+    std::vector<std::uint16_t> g16 = d16;
+    std::vector<float> g32 = d32;
+    composite(op, PixelFormat::rgba16, g16.data(), nullptr, s16.data(), nullptr, n);
+    composite(op, PixelFormat::rgba32f, g32.data(), nullptr, s32.data(), nullptr, n);
+    for (std::size_t i = 0; i < 4 * n; ++i) {
+      const std::uint32_t w16 = op == Operator::max
+                                    ? std::max(s16[i], d16[i])
+                                    : std::min<std::uint32_t>(65535U, s16[i] + d16[i]);
+      const float w32 =
+          op == Operator::max ? std::max(s32[i], d32[i]) : std::min(1.0F, s32[i] + d32[i]);
+      ASSERT_EQ(g16[i], w16) << operator_name(op) << " rgba16 value " << i;
+      ASSERT_EQ(g32[i], w32) << operator_name(op) << " rgba32f value " << i;
+    }
+  }
+  std::vector<float> g = d32;
+  under_rgba32f(g.data(), s32.data(), n);
+  for (std::size_t p = 0; p < n; ++p) {
+    const float inv = 1.0F - d32[4 * p + 3];
+    for (std::size_t c = 0; c < 4; ++c) {
+      const float prod = s32[4 * p + c] * inv;
+      const float want = std::min(1.0F, d32[4 * p + c] + prod);
+      ASSERT_EQ(g[4 * p + c], want) << "rgba32f under pixel " << p << " channel " << c;
+    }
+  }
+}
+
 // The SIMD float kernels (2 pixels per step) and their scalar tails (one
 // pixel at a time) give the same bits, including sums that saturate at 1.
 TEST(CompositorFloat, SimdEqualsScalarTail) {
@@ -418,7 +477,7 @@ TEST(CompositorDepth, TiesNanAndInfinity) {
   }
 }
 
-TEST(CompositorFloat, DenormalsStayFiniteAndAccurate) {
+TEST(CompositorFloat, DenormalInputsCompositeToExactZero) {
   constexpr std::size_t n = 1024;
   std::vector<float> d(4 * n), s(4 * n);
   for (std::size_t i = 0; i < 4 * n; ++i) {
@@ -429,8 +488,10 @@ TEST(CompositorFloat, DenormalsStayFiniteAndAccurate) {
   const std::vector<double> sd = to_double(PixelFormat::rgba32f, s.data(), n);
   reference_composite(Operator::over, ref.data(), sd.data(), n);
   over_rgba32f(d.data(), s.data(), n);
+  // Every input is a denormal, which the kernels count as zero (DAZ): the
+  // result is exactly zero, and within 1e-36 LSB of the float64 result.
   for (float v : d)
-    ASSERT_TRUE(std::isfinite(v));
+    ASSERT_EQ(v, 0.0F);
   EXPECT_LE(compare(PixelFormat::rgba32f, d.data(), ref.data(), n).max_lsb, 1e-30);
 }
 

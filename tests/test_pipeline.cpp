@@ -15,6 +15,7 @@
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
 #include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/precision.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 #include "tilewire/routing/router.hpp"
 
@@ -123,6 +124,95 @@ Framebuffer reference(std::uint32_t seed, int ranks, int frame, const PipelineCo
   return fb;
 }
 
+// An independent reference, sharing nothing with the library: float64
+// pixels, its own sort (larger layer first, then smaller rank), the
+// operators written out. Returns the largest difference from `fb` in 8-bit
+// LSB beyond the error bound for the number of layers at each pixel (so 0
+// when the pipeline is within its bound everywhere).
+double excess_over_independent_reference(std::uint32_t seed, int ranks, int frame,
+                                         const PipelineConfig& cfg, const Framebuffer& fb) {
+  std::vector<TestImage> imgs(static_cast<std::size_t>(ranks));
+  std::vector<int> front_to_back;
+  for (int r = 0; r < ranks; ++r) {
+    make_image(imgs[static_cast<std::size_t>(r)], seed, r, frame, cfg.format, cfg.op, cfg.vds_width,
+               cfg.vds_height);
+    front_to_back.push_back(r);
+  }
+  std::stable_sort(front_to_back.begin(), front_to_back.end(), [&](int a, int b) {
+    return imgs[static_cast<std::size_t>(a)].view.layer >
+           imgs[static_cast<std::size_t>(b)].view.layer;
+  });
+  const double q = cfg.format == PixelFormat::rgba8    ? 255.0
+                   : cfg.format == PixelFormat::rgba16 ? 65535.0
+                                                       : 1.0;
+  const auto value = [&](const std::byte* px, int k) -> double {
+    if (cfg.format == PixelFormat::rgba8)
+      return static_cast<double>(std::to_integer<int>(px[k])) / q;
+    if (cfg.format == PixelFormat::rgba16) {
+      std::uint16_t v;
+      std::memcpy(&v, px + 2 * k, 2);
+      return v / q;
+    }
+    float v;
+    std::memcpy(&v, px + 4 * k, 4);
+    return v;
+  };
+  const std::size_t bpp = compositor::bytes_per_pixel(cfg.format);
+  double excess = 0;
+  for (int y = fb.rect.y; y < fb.rect.bottom(); ++y)
+    for (int x = fb.rect.x; x < fb.rect.right(); ++x) {
+      double acc[4] = {0, 0, 0, 0};
+      double z = INFINITY;
+      int layers = 0;
+      for (const int r : front_to_back) {
+        const SourceImage& v = imgs[static_cast<std::size_t>(r)].view;
+        if (x < std::max(v.x, 0) || x >= std::min(v.x + v.width, cfg.vds_width) ||
+            y < std::max(v.y, 0) || y >= std::min(v.y + v.height, cfg.vds_height))
+          continue;
+        ++layers;
+        const std::size_t i =
+            static_cast<std::size_t>(y - v.y) * static_cast<std::size_t>(v.width) +
+            static_cast<std::size_t>(x - v.x);
+        const std::byte* px = static_cast<const std::byte*>(v.color) + i * bpp;
+        double s[4];
+        for (int k = 0; k < 4; ++k)
+          s[k] = value(px, k);
+        switch (cfg.op) {
+          case Operator::under:  // front to back
+          case Operator::over:   // the same image, reached from the other end
+            for (int k = 0; k < 3; ++k)
+              acc[k] += (1 - acc[3]) * s[k];
+            acc[3] += (1 - acc[3]) * s[3];
+            break;
+          case Operator::depth: {
+            const double sz = v.depth[i];
+            if (sz < z || (std::isnan(z) && !std::isnan(sz))) {
+              z = sz;
+              std::copy(s, s + 4, acc);
+            }
+            break;
+          }
+          case Operator::max:
+            for (int k = 0; k < 4; ++k)
+              acc[k] = std::max(acc[k], s[k]);
+            break;
+          case Operator::add:
+            for (int k = 0; k < 4; ++k)
+              acc[k] = std::min(1.0, acc[k] + s[k]);
+            break;
+        }
+      }
+      const std::size_t o =
+          static_cast<std::size_t>(y - fb.rect.y) * static_cast<std::size_t>(fb.rect.w) +
+          static_cast<std::size_t>(x - fb.rect.x);
+      const double bound = compositor::error_bound_lsb(cfg.op, cfg.format, std::max(layers, 1));
+      for (int k = 0; k < 4; ++k)
+        excess = std::max(excess,
+                          255.0 * std::abs(value(fb.color.data() + o * bpp, k) - acc[k]) - bound);
+    }
+  return excess;
+}
+
 struct E2E {
   int ranks;
   Operator op;
@@ -187,6 +277,10 @@ TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
         diff += std::memcmp(&want.depth[i], &fb->depth[i], sizeof(float)) != 0;
       EXPECT_EQ(diff, 0U) << "frame " << f << ", display rank " << c.rank << " " << fb->rect.w
                           << "x" << fb->rect.h << "+" << fb->rect.x << "+" << fb->rect.y;
+      // And within the error bound of a reference that shares nothing with
+      // the library (a shared bug in kernels and order would pass the above).
+      EXPECT_LE(excess_over_independent_reference(seed, p.ranks, f, cfg, *fb), 1e-9)
+          << "frame " << f << ", display rank " << c.rank;
       const FrameStats& st = pipe.stats();
       EXPECT_EQ(st.frame, static_cast<std::uint32_t>(f));
     }

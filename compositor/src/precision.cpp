@@ -21,8 +21,9 @@ double error_bound_lsb(Operator op, PixelFormat f, int layers) noexcept {
   }
   switch (op) {
     case Operator::over:
-    case Operator::under:
       return steps * step;
+    case Operator::under:
+      return steps * 2 * step;  // the alpha's error feeds every later colour
     case Operator::depth:
     case Operator::max:
       return 0;

@@ -6,14 +6,18 @@
 
 namespace tw::compositor {
 
-// Worst-case error, in 8-bit LSB, of compositing `layers` layers (exactly
-// representable in the format) with `op`, against the float64 reference.
+// Worst-case error, in 8-bit LSB, of compositing `layers` premultiplied
+// layers (colour <= alpha, exactly representable in the format) with `op`,
+// against the float64 reference of the same inputs. Derivation and the
+// adversarial search that tries to break it: docs/ACCURACY.md.
 //
-// over/under: each of the layers-1 blending steps rounds once (integer
-// formats: at most half a quantum; float32: at most 2 ulp of a value <= 1 for
-// one multiply and one add), and an earlier error is only ever scaled by a
-// factor (1 - alpha) <= 1, so errors add up at worst:
-//   bound = (layers - 1) * step, step = 0.5 * 255 / max for integer formats.
+// Each blend step rounds each channel once (integer formats: at most half a
+// quantum; float32: three roundings of values <= 1, within 2 half-ulps of
+// 1). Back to front (`over`) the state's error is only scaled by (1 - a) of
+// the exact front layer: bound = (layers - 1) * step. Front to back
+// (`under`) the accumulated alpha is rounded too, and its error multiplies
+// every later layer's colour: the sum of the colour and alpha errors grows by
+// at most 2 steps a layer, so bound = (layers - 1) * 2 * step.
 // depth and max select an input, exactly: bound 0. add is exact for integer
 // formats (saturation is part of the definition) and rounds once per step for
 // float32.
