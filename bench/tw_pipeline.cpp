@@ -72,6 +72,11 @@ int main(int argc, char** argv) {
   std::uint32_t slots = pipeline::PipelineConfig{}.channel_slots;
   std::vector<int> packets{1, 2, 4, 8, 16, 32, 64};
   bool json = false;
+  std::string budget = "default";
+  app.add_option("--budget", budget,
+                 "error budget in 8-bit LSB (mixed-precision intermediates), 'speed' for one "
+                 "format throughout, or 'default' (PipelineConfig's)")
+      ->capture_default_str();
   app.add_option("--mode", mode, "blend or latency")
       ->check(CLI::IsMember({"blend", "latency"}))
       ->capture_default_str();
@@ -117,6 +122,10 @@ int main(int argc, char** argv) {
       cfg.tile_height = std::min(tile, height);
       cfg.packet_bytes = packet;
       cfg.channel_slots = slots;
+      if (budget == "speed")
+        cfg.error_budget_lsb = pipeline::PipelineConfig::kSpeedFirst;
+      else if (budget != "default")
+        cfg.error_budget_lsb = std::stod(budget);
       pipeline::Pipeline p(*dev, boot, cfg);
       const auto pixels = translucent_rgba8(width, height, static_cast<unsigned>(me) + 1);
       pipeline::SourceImage img;
@@ -145,7 +154,9 @@ int main(int argc, char** argv) {
                           {"exchange_us_median", stats_of(samples, &Sample::exchange_us).median},
                           {"route_us_median", stats_of(samples, &Sample::route_us).median},
                           {"composite_us_median", stats_of(samples, &Sample::composite_us).median},
-                          {"display_us_median", stats_of(samples, &Sample::display_us).median}});
+                          {"display_us_median", stats_of(samples, &Sample::display_us).median},
+                          {"intermediate", compositor::format_name(p.stats().intermediate)},
+                          {"error_bound_lsb", p.stats().error_bound_lsb}});
           fmt::print("{}\n", j.dump());
         } else {
           fmt::print("tw-pipeline blend: {} ranks | {} | binding {} | {}\n", n, dev->describe(),
@@ -164,6 +175,12 @@ int main(int argc, char** argv) {
               stats_of(samples, &Sample::route_us).median,
               stats_of(samples, &Sample::composite_us).median,
               stats_of(samples, &Sample::display_us).median);
+          const pipeline::FrameStats& last = p.stats();
+          fmt::print(
+              "  intermediate {} (error bound {:.4f} LSB), rank 0 sent {} pixel bytes a frame\n",
+              compositor::format_name(last.intermediate), last.error_bound_lsb,
+              last.bytes_sent_by_format[0] + last.bytes_sent_by_format[1] +
+                  last.bytes_sent_by_format[2]);
         }
       }
     } else {

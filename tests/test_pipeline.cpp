@@ -130,7 +130,8 @@ Framebuffer reference(std::uint32_t seed, int ranks, int frame, const PipelineCo
 // LSB beyond the error bound for the number of layers at each pixel (so 0
 // when the pipeline is within its bound everywhere).
 double excess_over_independent_reference(std::uint32_t seed, int ranks, int frame,
-                                         const PipelineConfig& cfg, const Framebuffer& fb) {
+                                         const PipelineConfig& cfg, const Framebuffer& fb,
+                                         double frame_bound = -1) {
   std::vector<TestImage> imgs(static_cast<std::size_t>(ranks));
   std::vector<int> front_to_back;
   for (int r = 0; r < ranks; ++r) {
@@ -205,7 +206,9 @@ double excess_over_independent_reference(std::uint32_t seed, int ranks, int fram
       const std::size_t o =
           static_cast<std::size_t>(y - fb.rect.y) * static_cast<std::size_t>(fb.rect.w) +
           static_cast<std::size_t>(x - fb.rect.x);
-      const double bound = compositor::error_bound_lsb(cfg.op, cfg.format, std::max(layers, 1));
+      const double bound =
+          frame_bound >= 0 ? frame_bound
+                           : compositor::error_bound_lsb(cfg.op, cfg.format, std::max(layers, 1));
       for (int k = 0; k < 4; ++k)
         excess = std::max(excess,
                           255.0 * std::abs(value(fb.color.data() + o * bpp, k) - acc[k]) - bound);
@@ -218,13 +221,14 @@ struct E2E {
   Operator op;
   PixelFormat format;
   int displays;
+  bool mixed = false;  // default error budget: wider intermediates, not bit-exact
 };
 
 std::string e2e_name(const ::testing::TestParamInfo<E2E>& i) {
   return "n" + std::to_string(i.param.ranks) + "_" +
          std::string(compositor::operator_name(i.param.op)) + "_" +
          std::string(compositor::format_name(i.param.format)) + "_d" +
-         std::to_string(i.param.displays);
+         std::to_string(i.param.displays) + (i.param.mixed ? "_mixed" : "");
 }
 
 class PipelineEndToEnd : public ::testing::TestWithParam<E2E> {};
@@ -244,7 +248,10 @@ TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
     cfg.tile_height = 48 + static_cast<int>(rng() % 64);
     cfg.packet_bytes = 4096 + (rng() % 3) * 4096;  // several packets per tile
     cfg.channel_slots = 8;                         // small rings: credit stalls happen
-    for (int d = 0; d < p.displays; ++d) {         // a 2-row wall when there are 4
+    // One format throughout, as the serial reference composites; mixed
+    // cases keep the default budget and are held to the frame's bound.
+    if (!p.mixed) cfg.error_budget_lsb = PipelineConfig::kSpeedFirst;
+    for (int d = 0; d < p.displays; ++d) {  // a 2-row wall when there are 4
       const int cols = p.displays == 4 ? 2 : p.displays, rows = p.displays == 4 ? 2 : 1;
       const int cx = d % cols, cy = d / cols;
       const int x0 = cfg.vds_width * cx / cols, x1 = cfg.vds_width * (cx + 1) / cols;
@@ -262,6 +269,13 @@ TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
                                      [&](const Display& d) { return d.rank == c.rank; });
       ASSERT_EQ(fb != nullptr, shows);
       if (fb == nullptr) continue;
+      if (p.mixed) {
+        EXPECT_LE(excess_over_independent_reference(seed, p.ranks, f, cfg, *fb,
+                                                    pipe.stats().error_bound_lsb),
+                  1e-9)
+            << "frame " << f << ", display rank " << c.rank;
+        continue;
+      }
       const Framebuffer want = reference(seed, p.ranks, f, cfg, fb->rect);
       std::size_t diff = 0;
       std::size_t first = want.color.size();
@@ -305,10 +319,107 @@ std::vector<E2E> e2e_cases() {
   }
   v.push_back({8, Operator::depth, PixelFormat::rgba8, 4});
   v.push_back({6, Operator::add, PixelFormat::rgba32f, 3});
+  // Mixed precision on random layouts, walls and edge tiles.
+  for (Operator op : {Operator::under, Operator::over}) {
+    v.push_back({5, op, PixelFormat::rgba8, 4, true});
+    v.push_back({3, op, PixelFormat::rgba16, 2, true});
+  }
   return v;
 }
 
 INSTANTIATE_TEST_SUITE_P(Cases, PipelineEndToEnd, ::testing::ValuesIn(e2e_cases()), e2e_name);
+
+// ---- mixed precision ---------------------------------------------------------
+
+// Rank r's full-VDS RGBA8 image: random premultiplied pixels, alpha spread
+// over the whole range with extremes (0, 1, 254, 255) on purpose.
+std::vector<std::uint8_t> full_image(int rank, int w, int h) {
+  std::mt19937 rng(977U + static_cast<unsigned>(rank));
+  std::vector<std::uint8_t> px(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
+  for (std::size_t i = 0; i < px.size(); i += 4) {
+    const unsigned r = rng() % 8;
+    const int a = r == 0   ? 0
+                  : r == 1 ? 1
+                  : r == 2 ? 254
+                  : r == 3 ? 255
+                           : static_cast<int>(rng() % 256);
+    for (int c = 0; c < 3; ++c)
+      px[i + c] = static_cast<std::uint8_t>(a == 0 ? 0 : rng() % static_cast<unsigned>(a + 1));
+    px[i + 3] = static_cast<std::uint8_t>(a);
+  }
+  return px;
+}
+
+struct Mixed {
+  int ranks;
+  Operator op;
+};
+
+class MixedPrecision : public ::testing::TestWithParam<Mixed> {};
+
+// With the default budget (0.55 LSB) RGBA8 in and out: partial composites
+// travel wider, and every pixel of the frame is within 0.55 LSB of float64
+// (front to back for under, back to front for over; rank r at layer r).
+TEST_P(MixedPrecision, RGBA8FramesAreCorrectlyRoundedUpToAHair) {
+  const Mixed m = GetParam();
+  constexpr int kW = 160, kH = 96;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.op = m.op;
+    cfg.vds_width = kW;
+    cfg.vds_height = kH;
+    cfg.tile_width = cfg.tile_height = 64;
+    cfg.packet_bytes = 64 * 8 * 16;  // 16 rows of RGBA16 a packet
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    const auto pixels = full_image(c.rank, kW, kH);
+    SourceImage img;
+    img.width = kW;
+    img.height = kH;
+    img.color = pixels.data();
+    img.layer = c.rank;
+    const Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(60)));
+    if (c.rank == 0) {
+      ASSERT_NE(fb, nullptr);
+      const FrameStats& st = pipe.stats();
+      EXPECT_NE(st.intermediate, PixelFormat::rgba8) << "the budget needs a wider intermediate";
+      EXPECT_LE(st.error_bound_lsb, 0.55);
+      EXPECT_EQ(st.bytes_sent_by_format[static_cast<int>(PixelFormat::rgba8)], 0U);
+      std::vector<std::vector<std::uint8_t>> all;
+      for (int r = 0; r < m.ranks; ++r)
+        all.push_back(full_image(r, kW, kH));
+      double worst = 0;
+      for (std::size_t i = 0; i < static_cast<std::size_t>(kW) * kH * 4; i += 4) {
+        double acc[4] = {0, 0, 0, 0};
+        for (int r = m.ranks - 1; r >= 0; --r) {  // front (largest layer) to back
+          const std::uint8_t* s = all[static_cast<std::size_t>(r)].data() + i;
+          const double behind = 1 - acc[3];
+          for (int k = 0; k < 4; ++k)
+            acc[k] += behind * s[k] / 255.0;
+        }
+        const auto* got = reinterpret_cast<const std::uint8_t*>(fb->color.data()) + i;
+        for (int k = 0; k < 4; ++k)
+          worst = std::max(worst, std::abs(got[k] - 255.0 * acc[k]));
+      }
+      EXPECT_LE(worst, 0.55) << m.ranks << " layers";
+      EXPECT_LE(worst, st.error_bound_lsb + 1e-9);
+      std::printf(
+          "mixed precision, %d layers %s: intermediate %s, max error %.4f LSB (bound %.4f)\n",
+          m.ranks, std::string(compositor::operator_name(m.op)).c_str(),
+          std::string(compositor::format_name(st.intermediate)).c_str(), worst, st.error_bound_lsb);
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(m.ranks, body));
+}
+
+INSTANTIATE_TEST_SUITE_P(Layers, MixedPrecision,
+                         ::testing::Values(Mixed{4, Operator::under}, Mixed{8, Operator::under},
+                                           Mixed{4, Operator::over}, Mixed{8, Operator::over}),
+                         [](const ::testing::TestParamInfo<Mixed>& i) {
+                           return "n" + std::to_string(i.param.ranks) + "_" +
+                                  std::string(compositor::operator_name(i.param.op));
+                         });
 
 // ---- failures --------------------------------------------------------------
 

@@ -22,8 +22,8 @@ double error_bound_lsb(Operator op, PixelFormat f, int layers) noexcept {
   switch (op) {
     case Operator::over:
       return steps * step;
-    case Operator::under:
-      return steps * 2 * step;  // the alpha's error feeds every later colour
+    case Operator::under:  // the alpha's error feeds every later colour (docs/ACCURACY.md)
+      return steps > 0 ? (2 * steps - 1) * step : 0;
     case Operator::depth:
     case Operator::max:
       return 0;
@@ -40,6 +40,31 @@ FormatChoice cheapest_format(Operator op, int layers, double budget_lsb) noexcep
   }
   return FormatChoice{PixelFormat::rgba32f, error_bound_lsb(op, PixelFormat::rgba32f, layers),
                       false};
+}
+
+double mixed_error_bound_lsb(Operator op, PixelFormat source, PixelFormat intermediate,
+                             int layers) noexcept {
+  if (intermediate == source) return error_bound_lsb(op, source, layers);
+  const int chain = intermediate == PixelFormat::rgba32f ? layers + 1 : layers;
+  const double narrow = source == PixelFormat::rgba8    ? 0.5
+                        : source == PixelFormat::rgba16 ? 0.5 * 255.0 / 65535.0
+                                                        : 0.0;
+  return error_bound_lsb(op, intermediate, chain) + narrow;
+}
+
+IntermediateChoice choose_intermediate(Operator op, PixelFormat source, int layers,
+                                       double budget_lsb,
+                                       std::size_t max_bytes_per_pixel) noexcept {
+  IntermediateChoice best{source, error_bound_lsb(op, source, layers), false};
+  for (PixelFormat f : {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f}) {
+    if (bytes_per_pixel(f) < bytes_per_pixel(source) ||
+        (f != source && bytes_per_pixel(f) > max_bytes_per_pixel))
+      continue;
+    const double b = mixed_error_bound_lsb(op, source, f, layers);
+    if (b <= budget_lsb) return IntermediateChoice{f, b, true};
+    best = IntermediateChoice{f, b, false};  // the widest allowed, if none meets the budget
+  }
+  return best;
 }
 
 }  // namespace tw::compositor

@@ -6,6 +6,7 @@
 
 #include "stage_engine.hpp"
 #include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/precision.hpp"
 #include "tilewire/compositor/sparse.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/routing/routing_record.hpp"
@@ -107,12 +108,28 @@ void Pipeline::solve_routes(std::span<const std::byte> table) {
   routing::route_for(layout_, routing::order_for(config_.op), boot_.rank(), routes_);
 }
 
+// The intermediate format of this frame: from the number of sources with
+// pixels (no tile has more layers), the same on every rank.
+compositor::IntermediateChoice Pipeline::intermediate() const {
+  const std::size_t depth = config_.op == Operator::depth ? sizeof(float) : 0;
+  const std::size_t row_fits =
+      config_.packet_bytes / static_cast<std::size_t>(config_.tile_width) - depth;
+  return compositor::choose_intermediate(
+      config_.op, config_.format,
+      static_cast<int>(std::max<std::size_t>(1, layout_.sources.size())), config_.error_budget_lsb,
+      row_fits);
+}
+
 void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
                           Deadline deadline) {
+  const compositor::IntermediateChoice wire = intermediate();
+  st.intermediate = wire.intermediate;
+  st.error_bound_lsb = wire.bound_lsb;
   FrameWork work;
   work.frame = frame_;
   work.op = config_.op;
   work.format = config_.format;
+  work.wire = wire.intermediate;
   work.layout = &layout_;
   work.routes = &routes_;
   work.image = &image;

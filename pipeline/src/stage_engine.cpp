@@ -7,6 +7,7 @@
 #include <cstring>
 #include <string>
 
+#include "tilewire/compositor/convert.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/routing/packet.hpp"
 
@@ -43,8 +44,10 @@ namespace {
 
 constexpr std::size_t kOverhead = sizeof(verbs::SlotHeader) + sizeof(PacketHeader);
 
+// Bytes of one pixel on the wire (and in tile buffers): colour in the wire
+// format, then depth.
 std::size_t pixel_bytes(const FrameWork& w) {
-  return bytes_per_pixel(w.format) + (w.op == Operator::depth ? sizeof(float) : 0);
+  return bytes_per_pixel(w.wire) + (w.op == Operator::depth ? sizeof(float) : 0);
 }
 
 }  // namespace
@@ -119,7 +122,8 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
                           const Output& out) const {
   const std::int32_t row0 = packet * s.rows_per_packet;
   const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
-  const std::size_t bpp = bytes_per_pixel(w.format);
+  const std::size_t bpp = bytes_per_pixel(w.wire);        // upstream and output
+  const std::size_t src_bpp = bytes_per_pixel(w.format);  // this rank's image
   const auto tw = static_cast<std::size_t>(s.tile.w);
   const bool depth = w.op == Operator::depth;
   const float* up_depth =
@@ -128,8 +132,7 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
           : nullptr;
   const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
   const Rect o = intersect(band, w.declared);
-  const bool copy_own =
-      upstream == nullptr && !depth && w.format != compositor::PixelFormat::rgba32f;
+  const bool copy_own = upstream == nullptr && !depth && w.wire != compositor::PixelFormat::rgba32f;
   const SourceImage& img = *w.image;
   const std::size_t stride = img.row_bytes();
   for (std::int32_t r = 0; r < rows; ++r) {
@@ -156,23 +159,27 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
     pass_through(0, x0);
     pass_through(x1, tw);
     if (!mine) continue;
+    const std::size_t n = x1 - x0;
     const auto* src = static_cast<const std::byte*>(img.color) +
                       static_cast<std::size_t>(y - img.y) * stride +
-                      static_cast<std::size_t>(o.x - img.x) * bpp;
+                      static_cast<std::size_t>(o.x - img.x) * src_bpp;
+    if (w.wire != w.format) {  // widen this rank's span first (RGBA8 -> RGBA16 is exact)
+      compositor::convert_pixels(w.format, w.wire, src, widened_.data(), n);
+      src = widened_.data();
+    }
     const float* src_depth =
         depth ? img.depth +
                     static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
                     static_cast<std::size_t>(o.x - img.x)
               : nullptr;
-    const std::size_t n = x1 - x0;
     if (copy_own) {
       std::memcpy(oc + x0 * bpp, src, n * bpp);
     } else if (uc == nullptr) {
       pass_through(x0, x1);
-      compositor::composite(w.op, w.format, oc + x0 * bpp, depth ? oz + x0 : nullptr, src,
-                            src_depth, n);
+      compositor::composite(w.op, w.wire, oc + x0 * bpp, depth ? oz + x0 : nullptr, src, src_depth,
+                            n);
     } else {
-      compositor::composite_to(w.op, w.format, oc + x0 * bpp, depth ? oz + x0 : nullptr,
+      compositor::composite_to(w.op, w.wire, oc + x0 * bpp, depth ? oz + x0 : nullptr,
                                uc + x0 * bpp, depth ? uz + x0 : nullptr, src, src_depth, n);
     }
   }
@@ -181,7 +188,7 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
 StageEngine::Output StageEngine::packet_output(const FrameWork& w, const Stage& s, int packet,
                                                std::byte* at) const {
   const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - packet * s.rows_per_packet);
-  const std::size_t bpp = bytes_per_pixel(w.format);
+  const std::size_t bpp = bytes_per_pixel(w.wire);
   const auto tw = static_cast<std::size_t>(s.tile.w);
   Output o;
   o.color = at;
@@ -218,7 +225,7 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
   const Rect band{tile.x, tile.y + row0, tile.w, rows};
   const Rect o = intersect(band, fb.rect);
   if (o.empty()) return;
-  const std::size_t bpp = bytes_per_pixel(w.format);
+  const std::size_t bpp = bytes_per_pixel(w.wire), fb_bpp = bytes_per_pixel(w.format);
   const auto tw = static_cast<std::size_t>(tile.w);
   const std::size_t color_bytes = static_cast<std::size_t>(rows) * tw * bpp;
   const auto fw = static_cast<std::size_t>(fb.rect.w);
@@ -227,8 +234,9 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
         static_cast<std::size_t>(y - band.y) * tw + static_cast<std::size_t>(o.x - tile.x);
     const std::size_t to =
         static_cast<std::size_t>(y - fb.rect.y) * fw + static_cast<std::size_t>(o.x - fb.rect.x);
-    std::memcpy(fb.color.data() + to * bpp, pixels + from * bpp,
-                static_cast<std::size_t>(o.w) * bpp);
+    // The one rounding of a mixed-precision tile (a copy otherwise).
+    compositor::convert_pixels(w.wire, w.format, pixels + from * bpp, fb.color.data() + to * fb_bpp,
+                               static_cast<std::size_t>(o.w));
     if (w.op == Operator::depth) {
       std::memcpy(fb.depth.data() + to, pixels + color_bytes + from * sizeof(float),
                   static_cast<std::size_t>(o.w) * sizeof(float));
@@ -271,6 +279,7 @@ bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest
          dest);
   ++stats.packets_sent;
   stats.bytes_sent += sizeof(h) + bytes;
+  stats.bytes_sent_by_format[static_cast<std::size_t>(w.wire)] += bytes;
   if (how == Payload::empty) ++stats.empty_packets_sent;
   return true;
 }
@@ -287,8 +296,8 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
       send_packet(w, s, packet, dests[0], empty ? Payload::empty : Payload::composite, pixels,
                   stats))
     return;
-  if (s.to_framebuffer) {  // the last stage shows the whole tile itself
-    if (empty) return;     // left to clear_unwritten()
+  if (s.to_framebuffer && w.wire == w.format) {  // the last stage shows the whole tile itself
+    if (empty) return;                           // left to clear_unwritten()
     produce(w, s, packet, pixels, framebuffer_output(w, s, packet));
     mark_written(s.route.tile, packet);
     return;
@@ -519,6 +528,8 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   lost_ = -1;
   plan_frame(layout, routes, me, packet_bytes_, px,
              w.framebuffer != nullptr ? &w.framebuffer->rect : nullptr, plan_);
+  if (w.wire != w.format)  // grows once, then keeps its capacity
+    widened_.resize(static_cast<std::size_t>(layout.tile_width) * bytes_per_pixel(w.wire));
   stages_.clear();
   for (const StagePlan& p : plan_.stages) {
     Stage s;

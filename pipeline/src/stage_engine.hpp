@@ -40,7 +40,10 @@ using routing::StageRoute;
 struct FrameWork {
   std::uint32_t frame = 0;
   compositor::Operator op = compositor::Operator::under;
-  compositor::PixelFormat format = compositor::PixelFormat::rgba8;
+  compositor::PixelFormat format = compositor::PixelFormat::rgba8;  // sources and displays
+  // Partial composites between stages (and packets to displays): `format`,
+  // or a wider one, narrowed once where the tile lands in the framebuffer.
+  compositor::PixelFormat wire = compositor::PixelFormat::rgba8;
   const Layout* layout = nullptr;
   const LocalRoutes* routes = nullptr;
   const SourceImage* image = nullptr;  // this rank's pixels (null: no source)
@@ -122,6 +125,7 @@ class StageEngine {
   std::vector<std::int32_t> heads_;              // head stages with packets left to produce
   std::vector<std::uint8_t> empty_;              // per stage packet: buffered as empty
   std::unique_ptr<std::byte[]> buffers_;         // tile buffers of the stages
+  mutable std::vector<std::byte> widened_;       // a span of own pixels in the wire format
   std::size_t buffers_bytes_ = 0;
   std::size_t expected_ = 0;    // packets still to receive this frame
   std::size_t to_produce_ = 0;  // head packets still to produce

@@ -24,6 +24,12 @@ struct FrameStats {
   std::uint64_t empty_packets_sent = 0;  // headers only: nothing to composite there
   std::uint64_t bytes_sent = 0;          // payload bytes, headers included
   std::uint64_t deferred_packets = 0;    // waited for credit in a tile buffer
+  // Mixed precision: the format partial composites travelled in, the bound
+  // of the frame's result against float64 (8-bit LSB), and pixel bytes sent
+  // by format (index: PixelFormat).
+  compositor::PixelFormat intermediate = compositor::PixelFormat::rgba8;
+  double error_bound_lsb = 0;
+  std::uint64_t bytes_sent_by_format[3] = {0, 0, 0};
 };
 
 }  // namespace tw::pipeline

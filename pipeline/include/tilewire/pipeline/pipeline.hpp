@@ -24,6 +24,7 @@
 
 #include "tilewire/barrier/tree_barrier.hpp"
 #include "tilewire/compositor/pixel.hpp"
+#include "tilewire/compositor/precision.hpp"
 #include "tilewire/pipeline/display_sink.hpp"
 #include "tilewire/pipeline/frame_stats.hpp"
 #include "tilewire/pipeline/image.hpp"
@@ -53,6 +54,12 @@ struct PipelineConfig {
   // Declare only the active bounding box of each image (sources drop out of
   // tiles they have no pixels in). Off: declare the whole image.
   bool trim_to_active = true;
+  // Error budget of a frame against float64, in 8-bit LSB. Each frame the
+  // partial composites travel in the cheapest format whose bound for the
+  // frame's layer count meets it, rounded once at the display: 0.55 is
+  // correctly rounded up to a hair. kSpeedFirst keeps `format` throughout.
+  double error_budget_lsb = 0.55;
+  static constexpr double kSpeedFirst = 1e300;
 };
 
 class StageEngine;
@@ -93,6 +100,7 @@ class Pipeline {
   void run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
                   Deadline deadline);
   std::string who() const;
+  compositor::IntermediateChoice intermediate() const;
 
   routing::LocalRoutes routes_;
   std::unique_ptr<barrier::TreeBarrier> barrier_;
