@@ -12,6 +12,7 @@
 #include <random>
 #include <vector>
 
+#include "tilewire/compositor/convert.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/compositor/reference.hpp"
@@ -361,10 +362,9 @@ ErrorStats chain_error(PixelFormat f, int layers, std::size_t pixels,
     if constexpr (std::is_same_v<T, std::uint16_t>) over_rgba16(acc.data(), layer.data(), pixels);
     if constexpr (std::is_same_v<T, float>) over_rgba32f(acc.data(), layer.data(), pixels);
   }
-  if (rgba16_at_8bit != nullptr) {
+  if (rgba16_at_8bit != nullptr) {  // the intermediate rounded once to 8 bits
     std::vector<std::uint8_t> out8(4 * pixels);
-    for (std::size_t i = 0; i < 4 * pixels; ++i)
-      out8[i] = static_cast<std::uint8_t>((acc[i] * 255U + 32767U) / 65535U);
+    convert_pixels(f, PixelFormat::rgba8, acc.data(), out8.data(), pixels);
     *rgba16_at_8bit = compare(PixelFormat::rgba8, out8.data(), ref.data(), pixels).max_lsb;
   }
   return compare(f, acc.data(), ref.data(), pixels);
@@ -376,16 +376,23 @@ TEST(CompositorChain, NearlyTransparent256LayersStayWithinTheBound) {
   const ErrorStats e8 = chain_error<std::uint8_t>(PixelFormat::rgba8, kLayers, kPixels);
   double at8 = 0;
   const ErrorStats e16 = chain_error<std::uint16_t>(PixelFormat::rgba16, kLayers, kPixels, &at8);
-  const ErrorStats e32 = chain_error<float>(PixelFormat::rgba32f, kLayers, kPixels);
+  double at8_32 = 0;
+  const ErrorStats e32 = chain_error<float>(PixelFormat::rgba32f, kLayers, kPixels, &at8_32);
   EXPECT_LE(e8.max_lsb, error_bound_lsb(Operator::over, PixelFormat::rgba8, kLayers));
   EXPECT_LE(e16.max_lsb, error_bound_lsb(Operator::over, PixelFormat::rgba16, kLayers));
   EXPECT_LE(e32.max_lsb, error_bound_lsb(Operator::over, PixelFormat::rgba32f, kLayers));
   EXPECT_LT(at8, 1.0) << "RGBA16 at 8-bit output";
+  // What the pipeline's default budget picks for 256 layers: an RGBA32F
+  // intermediate rounded once to RGBA8, within its mixed bound (< 0.55 LSB).
+  EXPECT_LE(at8_32, mixed_error_bound_lsb(Operator::over, PixelFormat::rgba8, PixelFormat::rgba32f,
+                                          kLayers));
+  EXPECT_EQ(choose_intermediate(Operator::over, PixelFormat::rgba8, kLayers, 0.55).intermediate,
+            PixelFormat::rgba32f);
   EXPECT_LT(e16.max_lsb, e8.max_lsb);  // the wider format is the more accurate, as it must be
   std::printf(
       "256-layer chain, max/mean LSB: rgba8 %.2f/%.2f  rgba16 %.4f/%.4f (8-bit out %.3f)  rgba32f "
-      "%.6f/%.6f\n",
-      e8.max_lsb, e8.mean_lsb, e16.max_lsb, e16.mean_lsb, at8, e32.max_lsb, e32.mean_lsb);
+      "%.6f/%.6f (8-bit out %.3f)\n",
+      e8.max_lsb, e8.mean_lsb, e16.max_lsb, e16.mean_lsb, at8, e32.max_lsb, e32.mean_lsb, at8_32);
 }
 
 TEST(CompositorRgba8, InvalidAndEdgeAlphasHaveDefinedResults) {
