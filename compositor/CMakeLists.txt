@@ -8,4 +8,4 @@ tw_add_layer(compositor
 # No fused multiply-add contraction: GCC contracts by default even in ISO C++
 # mode, and a vectorised body (fused) beside a scalar tail (or another clone)
 # would give a pixel different bits depending on where a row starts.
-set_source_files_properties(src/kernels_rgba8.cpp src/kernels_wide_avx2.cpp src/kernels_generic.cpp PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")
+set_source_files_properties(src/kernels_rgba8.cpp src/kernels_wide_avx2.cpp src/kernels_generic.cpp src/convert.cpp PROPERTIES COMPILE_OPTIONS "-O3;-ffp-contract=off")

@@ -593,3 +593,74 @@ TEST(CompositorCustom, UserOperatorRunsPerChannel) {
 
 }  // namespace
 }  // namespace tw::compositor
+
+namespace tw::compositor {
+namespace {
+
+// Widening RGBA8 to RGBA16 is exact and narrowing back returns it; narrowing
+// every 16-bit value is the exactly rounded v * 255 / 65535; the float
+// conversions round to nearest and clamp.
+TEST(Convert, ExactWideningAndExactlyRoundedNarrowing) {
+  std::vector<std::uint8_t> b(4 * 64), back(4 * 64);
+  for (std::size_t i = 0; i < b.size(); ++i)
+    b[i] = static_cast<std::uint8_t>(i);
+  std::vector<std::uint16_t> w(b.size());
+  convert_pixels(PixelFormat::rgba8, PixelFormat::rgba16, b.data(), w.data(), 64);
+  for (std::size_t i = 0; i < b.size(); ++i)
+    ASSERT_EQ(w[i], b[i] * 257U);
+  convert_pixels(PixelFormat::rgba16, PixelFormat::rgba8, w.data(), back.data(), 64);
+  EXPECT_EQ(back, b);
+  std::vector<std::uint16_t> all(65536);
+  for (std::size_t v = 0; v < all.size(); ++v)
+    all[v] = static_cast<std::uint16_t>(v);
+  std::vector<std::uint8_t> out(all.size());
+  convert_pixels(PixelFormat::rgba16, PixelFormat::rgba8, all.data(), out.data(), all.size() / 4);
+  for (std::size_t v = 0; v < all.size(); ++v)
+    ASSERT_EQ(out[v], static_cast<int>(std::lround(v * 255.0 / 65535.0))) << v;
+  const float f[4] = {-0.5F, 0.5F / 255.0F, 1.0F, 7.0F};
+  std::uint8_t q[4];
+  convert_pixels(PixelFormat::rgba32f, PixelFormat::rgba8, f, q, 1);
+  EXPECT_EQ(q[0], 0);
+  EXPECT_EQ(q[1], 1);  // a half rounds away from zero
+  EXPECT_EQ(q[2], 255);
+  EXPECT_EQ(q[3], 255);
+}
+
+}  // namespace
+}  // namespace tw::compositor
+
+namespace tw::compositor {
+namespace {
+
+// The fused mixed-precision kernels give the bits of widening then the
+// RGBA16 kernel, in place and out of place, on every tail length.
+TEST(Convert, FusedWidenAndCompositeEqualsTheTwoSteps) {
+  std::mt19937 rng(5);
+  for (const bool over : {true, false})
+    for (std::size_t n = 0; n < 23; ++n) {
+      std::vector<std::uint8_t> s8(4 * n);
+      std::vector<std::uint16_t> d(4 * n), s16(4 * n), out(4 * n);
+      for (std::size_t p = 0; p < n; ++p) {
+        const unsigned a = rng() % 3 == 0 ? 255U : rng() % 256;
+        for (int c = 0; c < 3; ++c)
+          s8[4 * p + c] = static_cast<std::uint8_t>(rng() % (a + 1));
+        s8[4 * p + 3] = static_cast<std::uint8_t>(a);
+        const unsigned da = rng() % 3 == 0 ? 65535U : rng() % 65536;
+        for (int c = 0; c < 3; ++c)
+          d[4 * p + c] = static_cast<std::uint16_t>(rng() % (da + 1));
+        d[4 * p + 3] = static_cast<std::uint16_t>(da);
+      }
+      convert_pixels(PixelFormat::rgba8, PixelFormat::rgba16, s8.data(), s16.data(), n);
+      std::vector<std::uint16_t> want = d;
+      (over ? over_rgba16 : under_rgba16)(want.data(), s16.data(), n);
+      (over ? over_rgba16_from8_to : under_rgba16_from8_to)(out.data(), d.data(), s8.data(), n);
+      ASSERT_EQ(out, want) << (over ? "over" : "under") << " n=" << n;
+      std::vector<std::uint16_t> in_place = d;
+      (over ? over_rgba16_from8_to : under_rgba16_from8_to)(in_place.data(), in_place.data(),
+                                                            s8.data(), n);
+      ASSERT_EQ(in_place, want) << (over ? "over" : "under") << " in place, n=" << n;
+    }
+}
+
+}  // namespace
+}  // namespace tw::compositor

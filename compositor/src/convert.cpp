@@ -1,6 +1,8 @@
 // convert_pixels: per channel, exactly rounded.
 #include "tilewire/compositor/convert.hpp"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -8,6 +10,49 @@
 
 namespace tw::compositor {
 namespace {
+
+// The widening and narrowing a mixed-precision pipeline does on every pixel
+// of every stage run as vector loops (cloned per target; one plain version
+// under TSan, whose runtime is not up when ifunc resolvers run).
+#if defined(__SANITIZE_THREAD__)
+#define TW_CLONES
+#else
+#define TW_CLONES __attribute__((target_clones("avx2", "default")))
+#endif
+
+// v * 257 = v | v << 8: exact. AVX2 takes 16 values a step (the compiler's
+// own vectorisation of the plain loop ran at a quarter of that).
+__attribute__((target("avx2"))) void widen8to16_avx2(const std::uint8_t* s, std::uint16_t* d,
+                                                     std::size_t values) noexcept {
+  std::size_t i = 0;
+  for (; i + 16 <= values; i += 16) {
+    const __m256i w =
+        _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s + i)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + i),
+                        _mm256_or_si256(w, _mm256_slli_epi16(w, 8)));
+  }
+  for (; i < values; ++i)
+    d[i] = static_cast<std::uint16_t>(s[i] * 257U);
+}
+
+void widen8to16(const std::uint8_t* s, std::uint16_t* d, std::size_t values) noexcept {
+  static const bool avx2 = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  if (avx2) return widen8to16_avx2(s, d, values);
+  for (std::size_t i = 0; i < values; ++i)
+    d[i] = static_cast<std::uint16_t>(s[i] * 257U);
+}
+
+// round(v * 255 / 65535) for every v: t = v * 255 + 32767 < 2^24, and
+// t / 65535 = (t + (t >> 16) + 1) >> 16 there (as mul_un16's identity).
+TW_CLONES void narrow16to8(const std::uint16_t* s, std::uint8_t* d, std::size_t values) noexcept {
+  for (std::size_t i = 0; i < values; ++i) {
+    const std::uint32_t t = s[i] * 255U + 32767U;
+    d[i] = static_cast<std::uint8_t>((t + (t >> 16) + 1U) >> 16);
+  }
+}
 
 double max_of(PixelFormat f) {
   return f == PixelFormat::rgba8 ? 255.0 : f == PixelFormat::rgba16 ? 65535.0 : 1.0;
@@ -23,19 +68,11 @@ void convert_pixels(PixelFormat from, PixelFormat to, const void* src, void* dst
     return;
   }
   if (from == PixelFormat::rgba8 && to == PixelFormat::rgba16) {  // exact: v * 257
-    const auto* s = static_cast<const std::uint8_t*>(src);
-    auto* d = static_cast<std::uint16_t*>(dst);
-    for (std::size_t i = 0; i < values; ++i)
-      d[i] = static_cast<std::uint16_t>(s[i] * 257U);
+    widen8to16(static_cast<const std::uint8_t*>(src), static_cast<std::uint16_t*>(dst), values);
     return;
   }
   if (from == PixelFormat::rgba16 && to == PixelFormat::rgba8) {
-    // round(v * 255 / 65535) = (v * 255 + 32767) / 65535 for every v (the
-    // fraction is never exactly one half: 65535 is odd).
-    const auto* s = static_cast<const std::uint16_t*>(src);
-    auto* d = static_cast<std::uint8_t*>(dst);
-    for (std::size_t i = 0; i < values; ++i)
-      d[i] = static_cast<std::uint8_t>((s[i] * 255U + 32767U) / 65535U);
+    narrow16to8(static_cast<const std::uint16_t*>(src), static_cast<std::uint8_t*>(dst), values);
     return;
   }
   // Through double: every integer value and float is exact there.

@@ -16,6 +16,24 @@ namespace {
 
 #define TW_AVX2 __attribute__((target("avx2")))
 
+// The scalar form (fallback and vector tail): widen, then the RGBA16 formula.
+template <bool kOver>
+void from8_generic(std::uint16_t* out, const std::uint16_t* d, const std::uint8_t* s,
+                   std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint32_t sv[4], dv[4];
+    for (int c = 0; c < 4; ++c) {
+      sv[c] = s[4 * i + c] * 257U;
+      dv[c] = d[4 * i + c];
+    }
+    const std::uint32_t inv = 65535U - (kOver ? sv[3] : dv[3]);
+    for (int c = 0; c < 4; ++c) {
+      const std::uint32_t v = kOver ? sv[c] + mul_un16(dv[c], inv) : dv[c] + mul_un16(sv[c], inv);
+      out[4 * i + c] = static_cast<std::uint16_t>(v > 65535U ? 65535U : v);
+    }
+  }
+}
+
 // Alpha (channel 3 of each 8-byte pixel) to all four channels.
 TW_AVX2 inline __m256i alpha16(__m256i v) {
   const __m256i idx = _mm256_setr_epi8(6, 7, 6, 7, 6, 7, 6, 7, 14, 15, 14, 15, 14, 15, 14, 15, 6, 7,
@@ -67,6 +85,31 @@ TW_AVX2 void under_avx2(std::uint16_t* d, const std::uint16_t* s, std::size_t n)
                         _mm256_adds_epu16(vd, mul_un16_256(vs, inv)));
   }
   under_rgba16_generic(d + 4 * i, s + 4 * i, n - i);
+}
+
+// 4 RGBA8 pixels (16 bytes) widened exactly to RGBA16: v | v << 8.
+TW_AVX2 inline __m256i widen4(const std::uint8_t* s) {
+  const __m256i w = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(s)));
+  return _mm256_or_si256(w, _mm256_slli_epi16(w, 8));
+}
+
+template <bool kOver>
+TW_AVX2 void from8_avx2(std::uint16_t* out, const std::uint16_t* d, const std::uint8_t* s,
+                        std::size_t n) {
+  const __m256i ones = _mm256_set1_epi16(-1);
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const __m256i vd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + 4 * i));
+    const __m256i vs = widen4(s + 4 * i);
+    __m256i r;
+    if constexpr (kOver) {
+      r = _mm256_adds_epu16(vs, mul_un16_256(vd, _mm256_xor_si256(alpha16(vs), ones)));
+    } else {
+      r = _mm256_adds_epu16(vd, mul_un16_256(vs, _mm256_xor_si256(alpha16(vd), ones)));
+    }
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 4 * i), r);
+  }
+  from8_generic<kOver>(out + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
 
 // Which of 8 pixels the source wins (same rule as the scalar depth_select).
@@ -192,6 +235,18 @@ void over_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexce
 void under_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept {
   if (has_avx2()) return under_avx2(d, s, n);
   under_rgba16_generic(d, s, n);
+}
+
+void over_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
+                          std::size_t n) noexcept {
+  if (has_avx2()) return from8_avx2<true>(out, dst, src, n);
+  from8_generic<true>(out, dst, src, n);
+}
+
+void under_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
+                           std::size_t n) noexcept {
+  if (has_avx2()) return from8_avx2<false>(out, dst, src, n);
+  from8_generic<false>(out, dst, src, n);
 }
 
 }  // namespace tw::compositor

@@ -163,7 +163,21 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
     const auto* src = static_cast<const std::byte*>(img.color) +
                       static_cast<std::size_t>(y - img.y) * stride +
                       static_cast<std::size_t>(o.x - img.x) * src_bpp;
-    if (w.wire != w.format) {  // widen this rank's span first (RGBA8 -> RGBA16 is exact)
+    // Mixed precision, RGBA8 into RGBA16 over/under: widen and composite in
+    // one pass (or, at a head, widen straight into the output).
+    if (w.wire == compositor::PixelFormat::rgba16 && w.format == compositor::PixelFormat::rgba8 &&
+        (w.op == Operator::over || w.op == Operator::under)) {
+      auto* o16 = reinterpret_cast<std::uint16_t*>(oc + x0 * bpp);
+      const auto* s8 = reinterpret_cast<const std::uint8_t*>(src);
+      if (uc == nullptr)
+        compositor::convert_pixels(w.format, w.wire, s8, o16, n);
+      else
+        (w.op == Operator::over ? compositor::over_rgba16_from8_to
+                                : compositor::under_rgba16_from8_to)(
+            o16, reinterpret_cast<const std::uint16_t*>(uc + x0 * bpp), s8, n);
+      continue;
+    }
+    if (w.wire != w.format) {  // widen this rank's span first
       compositor::convert_pixels(w.format, w.wire, src, widened_.data(), n);
       src = widened_.data();
     }

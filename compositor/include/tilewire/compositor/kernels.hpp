@@ -53,6 +53,13 @@ void add_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t
 void over_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
 void under_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
 void max_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
+// Mixed precision in one pass: an RGBA8 source (widened exactly, v * 257)
+// composited into an RGBA16 partial result, out = op(dst, widen(src)); out
+// may equal dst. The same bits as widening, then over/under_rgba16.
+void over_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
+                          std::size_t n) noexcept;
+void under_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
+                           std::size_t n) noexcept;
 void add_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
 void over_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
 void under_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
