@@ -591,12 +591,6 @@ TEST(CompositorCustom, UserOperatorRunsPerChannel) {
   EXPECT_EQ(d[4], 0);
 }
 
-}  // namespace
-}  // namespace tw::compositor
-
-namespace tw::compositor {
-namespace {
-
 // Widening RGBA8 to RGBA16 is exact and narrowing back returns it; narrowing
 // every 16-bit value is the exactly rounded v * 255 / 65535; the float
 // conversions round to nearest and clamp.
@@ -625,12 +619,6 @@ TEST(Convert, ExactWideningAndExactlyRoundedNarrowing) {
   EXPECT_EQ(q[2], 255);
   EXPECT_EQ(q[3], 255);
 }
-
-}  // namespace
-}  // namespace tw::compositor
-
-namespace tw::compositor {
-namespace {
 
 // The fused mixed-precision kernels give the bits of widening then the
 // RGBA16 kernel, in place and out of place, on every tail length.
