@@ -331,20 +331,44 @@ INSTANTIATE_TEST_SUITE_P(Cases, PipelineEndToEnd, ::testing::ValuesIn(e2e_cases(
 
 // ---- mixed precision ---------------------------------------------------------
 
-// Rank r's full-VDS RGBA8 image: random premultiplied pixels, alpha spread
-// over the whole range with extremes (0, 1, 254, 255) on purpose.
-std::vector<std::uint8_t> full_image(int rank, int w, int h) {
+// The hard cases, one scene each (rank r holds layer r).
+enum class Scene : std::uint8_t {
+  random,       // alpha over the whole range, extremes (0, 1, 254, 255) on purpose
+  alternating,  // by layer: alpha 255, 1, 254, 0, 255, 1, ...
+  saturated,    // colour equal to alpha in every channel
+  gaps,         // fully transparent layers between opaque ones
+  thin,         // alpha 1..3 of 255: a long, nearly transparent chain
+};
+
+// Rank r's full-VDS RGBA8 image in `scene`: premultiplied (colour <= alpha).
+std::vector<std::uint8_t> full_image(Scene scene, int rank, int w, int h) {
+  static constexpr int kAlternating[] = {255, 1, 254, 0};
   std::mt19937 rng(977U + static_cast<unsigned>(rank));
   std::vector<std::uint8_t> px(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
   for (std::size_t i = 0; i < px.size(); i += 4) {
-    const unsigned r = rng() % 8;
-    const int a = r == 0   ? 0
-                  : r == 1 ? 1
-                  : r == 2 ? 254
-                  : r == 3 ? 255
-                           : static_cast<int>(rng() % 256);
+    int a = 0;
+    switch (scene) {
+      case Scene::random: {
+        const unsigned r = rng() % 8;
+        a = r == 0 ? 0 : r == 1 ? 1 : r == 2 ? 254 : r == 3 ? 255 : static_cast<int>(rng() % 256);
+        break;
+      }
+      case Scene::alternating:
+        a = kAlternating[rank % 4];
+        break;
+      case Scene::saturated:
+        a = static_cast<int>(rng() % 256);
+        break;
+      case Scene::gaps:
+        a = rank % 2 == 0 ? 0 : 255;
+        break;
+      case Scene::thin:
+        a = 1 + static_cast<int>(rng() % 3);
+        break;
+    }
     for (int c = 0; c < 3; ++c)
-      px[i + c] = static_cast<std::uint8_t>(a == 0 ? 0 : rng() % static_cast<unsigned>(a + 1));
+      px[i + c] = static_cast<std::uint8_t>(
+          scene == Scene::saturated || a == 0 ? a : static_cast<int>(rng() % (a + 1U)));
     px[i + 3] = static_cast<std::uint8_t>(a);
   }
   return px;
@@ -353,7 +377,13 @@ std::vector<std::uint8_t> full_image(int rank, int w, int h) {
 struct Mixed {
   int ranks;
   Operator op;
+  Scene scene = Scene::random;
 };
+
+const char* scene_name(Scene s) {
+  static const char* const kNames[] = {"random", "alternating", "saturated", "gaps", "thin"};
+  return kNames[static_cast<int>(s)];
+}
 
 class MixedPrecision : public ::testing::TestWithParam<Mixed> {};
 
@@ -372,7 +402,7 @@ TEST_P(MixedPrecision, RGBA8FramesAreCorrectlyRoundedUpToAHair) {
     cfg.tile_width = cfg.tile_height = 64;
     cfg.packet_bytes = 64 * 8 * 16;  // 16 rows of RGBA16 a packet
     Pipeline pipe(*ctx.device, ctx.boot, cfg);
-    const auto pixels = full_image(c.rank, kW, kH);
+    const auto pixels = full_image(m.scene, c.rank, kW, kH);
     SourceImage img;
     img.width = kW;
     img.height = kH;
@@ -382,12 +412,14 @@ TEST_P(MixedPrecision, RGBA8FramesAreCorrectlyRoundedUpToAHair) {
     if (c.rank == 0) {
       ASSERT_NE(fb, nullptr);
       const FrameStats& st = pipe.stats();
-      EXPECT_NE(st.intermediate, PixelFormat::rgba8) << "the budget needs a wider intermediate";
+      if (m.ranks > 2) {  // two layers are correctly rounded in RGBA8 already
+        EXPECT_NE(st.intermediate, PixelFormat::rgba8) << "the budget needs a wider intermediate";
+        EXPECT_EQ(st.bytes_sent_by_format[static_cast<int>(PixelFormat::rgba8)], 0U);
+      }
       EXPECT_LE(st.error_bound_lsb, 0.55);
-      EXPECT_EQ(st.bytes_sent_by_format[static_cast<int>(PixelFormat::rgba8)], 0U);
       std::vector<std::vector<std::uint8_t>> all;
       for (int r = 0; r < m.ranks; ++r)
-        all.push_back(full_image(r, kW, kH));
+        all.push_back(full_image(m.scene, r, kW, kH));
       double worst = 0;
       for (std::size_t i = 0; i < static_cast<std::size_t>(kW) * kH * 4; i += 4) {
         double acc[4] = {0, 0, 0, 0};
@@ -404,8 +436,8 @@ TEST_P(MixedPrecision, RGBA8FramesAreCorrectlyRoundedUpToAHair) {
       EXPECT_LE(worst, 0.55) << m.ranks << " layers";
       EXPECT_LE(worst, st.error_bound_lsb + 1e-9);
       std::printf(
-          "mixed precision, %d layers %s: intermediate %s, max error %.4f LSB (bound %.4f)\n",
-          m.ranks, std::string(compositor::operator_name(m.op)).c_str(),
+          "mixed precision, %d layers %s %s: intermediate %s, max error %.4f LSB (bound %.4f)\n",
+          m.ranks, std::string(compositor::operator_name(m.op)).c_str(), scene_name(m.scene),
           std::string(compositor::format_name(st.intermediate)).c_str(), worst, st.error_bound_lsb);
     }
     ctx.boot.barrier();
@@ -413,12 +445,22 @@ TEST_P(MixedPrecision, RGBA8FramesAreCorrectlyRoundedUpToAHair) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(m.ranks, body));
 }
 
-INSTANTIATE_TEST_SUITE_P(Layers, MixedPrecision,
-                         ::testing::Values(Mixed{4, Operator::under}, Mixed{8, Operator::under},
-                                           Mixed{4, Operator::over}, Mixed{8, Operator::over}),
+std::vector<Mixed> mixed_cases() {
+  std::vector<Mixed> v;
+  for (Operator op : {Operator::under, Operator::over}) {
+    for (int n : {2, 4, 8})
+      v.push_back({n, op, Scene::random});
+    for (Scene sc : {Scene::alternating, Scene::saturated, Scene::gaps, Scene::thin})
+      v.push_back({8, op, sc});
+  }
+  return v;
+}
+
+INSTANTIATE_TEST_SUITE_P(Layers, MixedPrecision, ::testing::ValuesIn(mixed_cases()),
                          [](const ::testing::TestParamInfo<Mixed>& i) {
                            return "n" + std::to_string(i.param.ranks) + "_" +
-                                  std::string(compositor::operator_name(i.param.op));
+                                  std::string(compositor::operator_name(i.param.op)) + "_" +
+                                  scene_name(i.param.scene);
                          });
 
 // ---- failures --------------------------------------------------------------
