@@ -15,6 +15,9 @@ ns=("${@:-2 4 8}")
 [ ${#ns[@]} -gt 0 ] || ns=(2 4 8)
 [ -x "$b/bench/mpi_barrier" ] || { echo "barrier_side_by_side: $b/bench/mpi_barrier not built (Open MPI missing)" >&2; exit 2; }
 # Median column (t_median) of the row whose first field is $1 (and k = $2 for the tree).
+# Both sides pinned alike: tw-run binds rank r to core r % cores, and so
+# does this for mpirun (overloading cores when ranks outnumber them).
+pin=(--map-by core:OVERSUBSCRIBE --bind-to core:overload-allowed)
 col() { awk -v a="$1" -v k="$2" '{sub(/^\[0\] /, "")} $1==a && (k=="" || $2==k) {print $6}' | tail -1; }
 median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
 for n in ${ns[@]}; do
@@ -25,7 +28,7 @@ for n in ${ns[@]}; do
   for r in $(seq 1 "$rounds"); do
     # A failed launch is reported and the round skipped, not the whole run.
     if ! tw=$("$b/tools/tw-run" -n "$n" "$b/bench/tw-barrier" -n "$iters" --warmup 500 -k 4 2>&1) ||
-       ! mp=$(env "${env[@]}" mpirun --allow-run-as-root --oversubscribe -np "$n" "$b/bench/mpi_barrier" -n "$iters" --warmup 500 2>&1); then
+       ! mp=$(env "${env[@]}" mpirun --allow-run-as-root --oversubscribe "${pin[@]}" -np "$n" "$b/bench/mpi_barrier" -n "$iters" --warmup 500 2>&1); then
       echo "N=$n round $r: a launch failed, round skipped:" >&2
       printf '%s\n%s\n' "${tw:-}" "${mp:-}" | tail -5 >&2
       continue

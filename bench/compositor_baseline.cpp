@@ -30,4 +30,12 @@ void triad(float* __restrict a, const float* __restrict b, const float* __restri
     a[i] = b[i] + k * c[i];
 }
 
+// a += k * b: the in-place form. The three-array triad counts 12 bytes a
+// pixel but moves 16 (the written array is read first: write-allocate); this
+// one moves what it counts, as an in-place compositing kernel does.
+void triad_inplace(float* __restrict a, const float* __restrict b, float k, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i)
+    a[i] += k * b[i];
+}
+
 }  // namespace tw::bench

@@ -18,6 +18,7 @@
 namespace tw::bench {
 void over_rgba8_autovec(std::uint8_t* d, const std::uint8_t* s, std::size_t n);
 void triad(float* a, const float* b, const float* c, float k, std::size_t n);
+void triad_inplace(float* a, const float* b, float k, std::size_t n);
 }  // namespace tw::bench
 
 namespace {
@@ -183,6 +184,19 @@ void BM_triad(benchmark::State& st, std::size_t bytes_per_pixel) {
   counters(st, px, static_cast<double>(bytes_per_pixel));
 }
 
+// The honest floor of an in-place kernel: a += k * b over the same bytes a
+// pixel (read a, read b, write a; no write-allocate, a is read anyway).
+void BM_triad_inplace(benchmark::State& st, std::size_t bytes_per_pixel) {
+  const std::size_t px = pixels_of(st);
+  const std::size_t n = px * bytes_per_pixel / 12;  // floats per array
+  std::vector<float> a(n, 0.0F), b(n, 1.0F);
+  for (auto _ : st) {
+    tw::bench::triad_inplace(a.data(), b.data(), 0.5F, n);
+    benchmark::DoNotOptimize(a.data());
+  }
+  counters(st, px, static_cast<double>(bytes_per_pixel));
+}
+
 #ifdef TW_HAVE_PIXMAN
 void BM_pixman_over(benchmark::State& st) {
   const int w = static_cast<int>(st.range(0)), h = static_cast<int>(st.range(1));
@@ -228,6 +242,10 @@ BENCHMARK_CAPTURE(BM_triad, rgba8_12B, 12)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_triad, depth_20B, 20)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_triad, rgba16_24B, 24)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_triad, rgba32f_48B, 48)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_triad_inplace, rgba8_12B, 12)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_triad_inplace, depth_20B, 20)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_triad_inplace, rgba16_24B, 24)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_triad_inplace, rgba32f_48B, 48)->Apply(sizes);
 #ifdef TW_HAVE_PIXMAN
 BENCHMARK(BM_pixman_over)->Apply(sizes);
 #endif

@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
   std::size_t max_size = 0;
   for (auto s : sizes)
     max_size = std::max(max_size, s);
-  const std::size_t bytes = sizeof(Shared) + max_size + 4096;
+  const std::size_t bytes = sizeof(Shared) + 2 * max_size + 4096;
   void* mem = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
   if (mem == MAP_FAILED) {
     std::perror("shm_floor: mmap");
@@ -58,6 +58,7 @@ int main(int argc, char** argv) {
   }
   auto* sh = new (mem) Shared{};
   std::byte* dst = static_cast<std::byte*>(mem) + 4096;
+  std::byte* back = dst + max_size;  // latency: the reply's bytes
   std::vector<std::byte> src(max_size, std::byte{0x5a});
   // Results travel back from the measuring side over a pipe.
   int pipefd[2];
@@ -74,8 +75,11 @@ int main(int argc, char** argv) {
 
   tw::bench::RunInfo info;
   info.program = "shm_floor";
-  info.test =
-      bw ? "memcpy + flag bandwidth (window 1)" : "cache-line flag ping-pong (half round trip)";
+  // Latency: each side copies the message into the other's view, then sets
+  // its flag (as a write of that size each way). Bandwidth: the receiver
+  // acknowledges each message without reading it.
+  info.test = bw ? "memcpy + flag bandwidth (window 1, the receiver does not read the data)"
+                 : "memcpy + flag ping-pong (half round trip)";
   info.transport = "raw shared memory (no library)";
   info.device = "MAP_SHARED anonymous mapping";
   info.mtu = "-";
@@ -91,13 +95,14 @@ int main(int argc, char** argv) {
       if (i == warmup) t_begin = tw::now_ns();
       if (rank == 0) {
         const std::int64_t t0 = tw::now_ns();
-        if (bw) std::memcpy(dst, src.data(), s);
+        std::memcpy(dst, src.data(), s);
         sh->ping.value.store(seq, std::memory_order_release);
         spin_until(sh->pong.value, seq);
         const double us = static_cast<double>(tw::now_ns() - t0) / 1000.0;
         samples.push_back(bw ? us : us / 2);
       } else {
         spin_until(sh->ping.value, seq);
+        if (!bw) std::memcpy(back, src.data(), s);
         sh->pong.value.store(seq, std::memory_order_release);
       }
     }

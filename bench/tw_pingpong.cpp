@@ -135,7 +135,7 @@ int main(int argc, char** argv) {
 
     tw::bench::RunInfo info;
     info.program = "tw-pingpong";
-    info.test = bw    ? "RDMA_Write bandwidth (unidirectional)"
+    info.test = bw    ? "RDMA_Write bandwidth (unidirectional; the receiver does not read the data)"
                 : imm ? "RDMA_Write_With_Imm latency, receive completions (half round trip)"
                       : "RDMA_Write latency, polling the last byte (half round trip)";
     info.transport = std::string(transport_name(dev->transport()));
