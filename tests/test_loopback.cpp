@@ -45,11 +45,29 @@ std::uint64_t word_of(std::uint64_t seq, std::size_t i) {
   return (seq * 0x9E3779B97F4A7C15ULL) ^ (i * 0xC2B2AE3D27D4EB4FULL);
 }
 
+// Runs `body`; if it throws, notes in `expired` whether `deadline` had passed
+// by then (a survivor must learn of a failure from the failure, not from its
+// own deadline), and rethrows.
+template <typename F>
+void noting_expiry(const Deadline& deadline, char& expired, F&& body) {
+  try {
+    body();
+  } catch (const Error&) {
+    expired = deadline.expired() ? 1 : 0;
+    throw;
+  }
+}
+
 // Rank 0 streams `messages` messages of 1..14 words to rank 1 through a small
-// ring; rank 1 checks each one. Returns what each rank threw.
+// ring; rank 1 checks each one. Returns what each rank threw; `expired[r]`
+// (when given) says whether rank r's deadline had passed when it failed.
 std::vector<ThreadResult> stream(const std::string& job, std::uint64_t messages,
                                  std::uint64_t* received,
-                                 std::chrono::milliseconds wait = kDeadline) {
+                                 std::chrono::milliseconds wait = kDeadline,
+                                 std::vector<char>* expired = nullptr) {
+  std::vector<char> ignored(2, 0);
+  std::vector<char>& passed = expired != nullptr ? *expired : ignored;
+  passed.assign(2, 0);
   verbs::ChannelConfig cfg;
   cfg.slots = 8;
   cfg.slot_bytes = 128;
@@ -60,42 +78,44 @@ std::vector<ThreadResult> stream(const std::string& job, std::uint64_t messages,
     verbs::Endpoint& ep = mesh.to(1 - c.rank);
     verbs::ChannelHub hub(*ctx.cq);
     const Deadline deadline = Deadline::after(wait);
-    if (c.rank == 0) {
-      verbs::ChannelSender tx(*ctx.device, ep, cfg);
-      tx.connect(ctx.boot.alltoall({{}, tx.blob()})[1]);
-      hub.attach(tx);
-      std::mt19937_64 rng(1);
-      std::uint64_t words[14];
-      for (std::uint64_t m = 0; m < messages; ++m) {
-        const std::size_t n = 1 + rng() % 14;
-        for (std::size_t i = 0; i < n; ++i)
-          words[i] = word_of(m, i);
-        hub.send(tx, static_cast<std::uint32_t>(m), {reinterpret_cast<std::byte*>(words), n * 8},
-                 deadline);
-      }
-      ctx.boot.barrier();  // the last credit lands in memory we still own
-    } else {
-      verbs::ChannelReceiver rx(*ctx.device, ep, cfg);
-      rx.connect(ctx.boot.alltoall({rx.blob(), {}})[0]);
-      hub.attach(rx);
-      std::mt19937_64 rng(1);
-      for (std::uint64_t m = 0; m < messages; ++m) {
-        const verbs::Message msg = hub.receive(rx, deadline);
-        const std::size_t n = 1 + rng() % 14;
-        if (msg.tag != static_cast<std::uint32_t>(m) || msg.payload.size() != n * 8)
-          throw Error("message " + std::to_string(m) + " arrived as tag " +
-                      std::to_string(msg.tag) + " with " + std::to_string(msg.payload.size()) +
-                      " bytes");
-        for (std::size_t i = 0; i < n; ++i) {
-          std::uint64_t w;
-          std::memcpy(&w, msg.payload.data() + i * 8, 8);
-          if (w != word_of(m, i)) throw Error("message " + std::to_string(m) + " is damaged");
+    noting_expiry(deadline, passed[static_cast<std::size_t>(c.rank)], [&] {
+      if (c.rank == 0) {
+        verbs::ChannelSender tx(*ctx.device, ep, cfg);
+        tx.connect(ctx.boot.alltoall({{}, tx.blob()})[1]);
+        hub.attach(tx);
+        std::mt19937_64 rng(1);
+        std::uint64_t words[14];
+        for (std::uint64_t m = 0; m < messages; ++m) {
+          const std::size_t n = 1 + rng() % 14;
+          for (std::size_t i = 0; i < n; ++i)
+            words[i] = word_of(m, i);
+          hub.send(tx, static_cast<std::uint32_t>(m), {reinterpret_cast<std::byte*>(words), n * 8},
+                   deadline);
         }
-        if (rx.release() != verbs::Status::ok) throw Error("release failed");
-        if (received != nullptr) *received = m + 1;
+        ctx.boot.barrier();  // the last credit lands in memory we still own
+      } else {
+        verbs::ChannelReceiver rx(*ctx.device, ep, cfg);
+        rx.connect(ctx.boot.alltoall({rx.blob(), {}})[0]);
+        hub.attach(rx);
+        std::mt19937_64 rng(1);
+        for (std::uint64_t m = 0; m < messages; ++m) {
+          const verbs::Message msg = hub.receive(rx, deadline);
+          const std::size_t n = 1 + rng() % 14;
+          if (msg.tag != static_cast<std::uint32_t>(m) || msg.payload.size() != n * 8)
+            throw Error("message " + std::to_string(m) + " arrived as tag " +
+                        std::to_string(msg.tag) + " with " + std::to_string(msg.payload.size()) +
+                        " bytes");
+          for (std::size_t i = 0; i < n; ++i) {
+            std::uint64_t w;
+            std::memcpy(&w, msg.payload.data() + i * 8, 8);
+            if (w != word_of(m, i)) throw Error("message " + std::to_string(m) + " is damaged");
+          }
+          if (rx.release() != verbs::Status::ok) throw Error("release failed");
+          if (received != nullptr) *received = m + 1;
+        }
+        ctx.boot.barrier();
       }
-      ctx.boot.barrier();
-    }
+    });
   });
 }
 
@@ -160,8 +180,8 @@ TEST(Loopback, LateCompletionsKeepEveryMessageInOrder) {
 TEST(Loopback, ACorruptSlotHeaderIsNamedAndNobodyHangs) {
   const std::string job = fresh_job_key();
   verbs::loopback::inject(job, Fault{FaultKind::corrupt, 0, 1, 37, 1, 0, /*offset*/ 0, 0x5a});
-  const std::int64_t t0 = now_ns();
-  const auto results = stream(job, 2000, nullptr);
+  std::vector<char> expired;
+  const auto results = stream(job, 2000, nullptr, kDeadline, &expired);
   const auto st = verbs::loopback::stats(job);
   EXPECT_EQ(st.corrupted, 1U);
   ASSERT_FALSE(results[1].ok()) << "the receiver accepted a corrupted slot";
@@ -172,8 +192,8 @@ TEST(Loopback, ACorruptSlotHeaderIsNamedAndNobodyHangs) {
   EXPECT_EQ(results[0].error.find("deadline"), std::string::npos)
       << "the sender waited for its deadline instead of seeing the receiver go: "
       << results[0].error;
-  for (const ThreadResult& r : results)
-    EXPECT_LT(r.ended_ns - t0, std::chrono::nanoseconds(kDeadline).count()) << "rank " << r.rank;
+  for (int r = 0; r < 2; ++r)
+    EXPECT_FALSE(expired[static_cast<std::size_t>(r)]) << "rank " << r << " failed by its deadline";
 }
 
 // A message whose completion is lost: its data landed, so the receiver reads
@@ -184,12 +204,14 @@ TEST(Loopback, ALostCompletionEndsAtTheDeadlineNamingThePeer) {
   const std::string job = fresh_job_key();
   verbs::loopback::inject(job, Fault{FaultKind::drop_completion, 0, 1, 5, 1});
   std::uint64_t received = 0;
-  const auto results = stream(job, 50, &received, std::chrono::milliseconds(300));
+  std::vector<char> expired;
+  const auto results = stream(job, 50, &received, std::chrono::milliseconds(300), &expired);
   EXPECT_EQ(verbs::loopback::stats(job).dropped, 1U);
   EXPECT_EQ(received, 49U);
   ASSERT_FALSE(results[1].ok());
   EXPECT_NE(results[1].error.find("channel from rank 0: deadline passed"), std::string::npos)
       << results[1].error;
+  EXPECT_TRUE(expired[1]) << "the receiver's deadline had not passed when it failed";
   ASSERT_FALSE(results[0].ok());
   EXPECT_NE(results[0].error.find("rank 1"), std::string::npos) << results[0].error;
 }
@@ -236,20 +258,24 @@ TEST(Loopback, ARankKilledInTheBarrierIsNamedByEverySurvivor) {
   const std::string job = fresh_job_key();
   constexpr int kRanks = 6;
   verbs::loopback::inject(job, Fault{FaultKind::kill_sender, 3, -1, 20, 1});
-  const std::int64_t t0 = now_ns();
   FailLatch latch(kRanks);
+  std::vector<char> expired(kRanks, 0);
   const auto results = run_threads(kRanks, job, [&](const verbs::BootstrapConfig& c) {
     LoopRank ctx(c);
     barrier::TreeBarrier tb(*ctx.device, ctx.boot, 0, 2);
+    const Deadline deadline = Deadline::after(kDeadline);
     latch.run([&] {
-      for (int e = 0; e < 1000; ++e)
-        tb.wait(Deadline::after(kDeadline));
+      noting_expiry(deadline, expired[static_cast<std::size_t>(c.rank)], [&] {
+        for (int e = 0; e < 1000; ++e)
+          tb.wait(deadline);
+      });
     });
   });
   EXPECT_EQ(verbs::loopback::stats(job).killed, 1U);
   for (const ThreadResult& r : results) {
     EXPECT_FALSE(r.ok()) << "rank " << r.rank << " finished 1000 barriers with rank 3 dead";
-    EXPECT_LT(r.ended_ns - t0, std::chrono::nanoseconds(kDeadline).count()) << "rank " << r.rank;
+    EXPECT_FALSE(expired[static_cast<std::size_t>(r.rank)])
+        << "rank " << r.rank << " failed by its deadline";
     if (r.rank == 3) continue;
     EXPECT_NE(r.error.find("rank 3"), std::string::npos) << "rank " << r.rank << ": " << r.error;
     EXPECT_EQ(r.error.find("deadline"), std::string::npos) << "rank " << r.rank << ": " << r.error;
@@ -315,8 +341,8 @@ TEST(Loopback, StageEngineAddsOverlappingImagesExactly) {
 TEST(Loopback, ARankKilledInAFrameIsNamedByEverySurvivor) {
   constexpr int kRanks = 4;
   const std::string job = fresh_job_key();
-  const std::int64_t t0 = now_ns();
   FailLatch latch(kRanks);
+  std::vector<char> expired(kRanks, 0);
   const auto results = run_threads(kRanks, job, [&](const verbs::BootstrapConfig& c) {
     LoopRank ctx(c);
     AddScene scene(c.rank);
@@ -326,12 +352,16 @@ TEST(Loopback, ARankKilledInAFrameIsNamedByEverySurvivor) {
     if (c.rank == 2)
       verbs::loopback::inject(c.job_key, Fault{FaultKind::kill_sender, 2, -1, 0, ~0ULL});
     ctx.boot.barrier();
-    latch.run([&] { (void)p.composite(scene.image, Deadline::after(kDeadline)); });
+    const Deadline deadline = Deadline::after(kDeadline);
+    latch.run([&] {
+      noting_expiry(deadline, expired[static_cast<std::size_t>(c.rank)],
+                    [&] { (void)p.composite(scene.image, deadline); });
+    });
   });
   for (const ThreadResult& r : results) {
     EXPECT_FALSE(r.ok()) << "rank " << r.rank << " finished the frame with rank 2 dead";
-    EXPECT_LT(r.ended_ns - t0, std::chrono::nanoseconds(kDeadline).count() * 2)
-        << "rank " << r.rank;
+    EXPECT_FALSE(expired[static_cast<std::size_t>(r.rank)])
+        << "rank " << r.rank << " failed by its deadline";
     if (r.rank == 2) continue;
     EXPECT_NE(r.error.find("rank 2"), std::string::npos) << "rank " << r.rank << ": " << r.error;
     EXPECT_EQ(r.error.find("deadline"), std::string::npos) << "rank " << r.rank << ": " << r.error;

@@ -41,7 +41,6 @@ std::vector<ThreadResult> run_threads(
         res.error = e.what();
         if (res.error.empty()) res.error = "(exception without a message)";
       }
-      res.ended_ns = now_ns();
       std::lock_guard lock(mu);
       --running;
       cv.notify_all();

@@ -1,6 +1,6 @@
 // In-process ranks for the loopback transport: run_threads() runs one thread
 // per rank, each with its own bootstrap configuration on a fresh job key (its
-// loop fabric), and reports what each rank threw and when it ended.
+// loop fabric), and reports what each rank threw.
 #pragma once
 
 #include <chrono>
@@ -15,8 +15,7 @@ namespace tw::testing {
 
 struct ThreadResult {
   int rank = 0;
-  std::string error;          // what the rank threw; empty when it returned
-  std::int64_t ended_ns = 0;  // now_ns() when it ended
+  std::string error;  // what the rank threw; empty when it returned
   bool ok() const { return error.empty(); }
 };
 
