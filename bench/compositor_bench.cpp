@@ -95,6 +95,23 @@ void BM_over_rgba16(benchmark::State& st) {
   counters(st, n, 24);
 }
 
+// Mixed precision's stage kernel: an RGBA16 partial composite and this
+// rank's RGBA8 pixels into a third buffer (the outgoing packet), widened and
+// composited in one pass: 8 + 4 read, 8 written per pixel.
+using FusedKernel = void (*)(std::uint16_t*, const std::uint16_t*, const std::uint8_t*,
+                             std::size_t) noexcept;
+void BM_rgba16_from8(benchmark::State& st, FusedKernel kernel) {
+  const std::size_t n = pixels_of(st);
+  auto s = premultiplied<std::uint8_t>(n, 1, 255);
+  auto d = premultiplied<std::uint16_t>(n, 2, 65535);
+  std::vector<std::uint16_t> out(4 * n);
+  for (auto _ : st) {
+    kernel(out.data(), d.data(), s.data(), n);
+    benchmark::DoNotOptimize(out.data());
+  }
+  counters(st, n, 20);
+}
+
 void BM_over_rgba32f(benchmark::State& st, bool denormal) {
   const std::size_t n = pixels_of(st);
   auto s = premultiplied<float>(n, 1, 1.0);
@@ -234,6 +251,8 @@ BENCHMARK_CAPTURE(BM_rgba8, add_best, add_rgba8, KernelLevel::best)->Apply(sizes
 BENCHMARK(BM_under_rgba8_opaque_dst)->Apply(sizes);
 BENCHMARK(BM_depth_rgba8)->Apply(sizes);
 BENCHMARK(BM_over_rgba16)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_rgba16_from8, over, over_rgba16_from8_to)->Apply(sizes);
+BENCHMARK_CAPTURE(BM_rgba16_from8, under, under_rgba16_from8_to)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_over_rgba32f, normal, false)->Apply(sizes);
 BENCHMARK_CAPTURE(BM_over_rgba32f, denormal, true)->Apply(sizes);
 BENCHMARK(BM_autovec_over_rgba8)->Apply(sizes);

@@ -10,7 +10,7 @@
 namespace tw::testing {
 
 // Empty when `mine` lists exactly rank `rank`'s stages of `all` (tile,
-// position, neighbours, in tile order) and exactly the tiles its display
+// position, layer count, neighbours, in tile order) and exactly the tiles its display
 // shows that have a source, each with the tile's last stage as tail;
 // otherwise what differs first.
 inline std::string share_disagreement(const routing::Layout& l, const routing::Routes& all,
@@ -25,6 +25,7 @@ inline std::string share_disagreement(const routing::Layout& l, const routing::R
       const routing::StageRoute& s = mine.stages[k++];
       if (s.tile != t) return at(t) + "share lists tile " + std::to_string(s.tile);
       if (s.position != static_cast<std::int32_t>(i)) return at(t) + "wrong position";
+      if (s.layers != static_cast<std::int32_t>(st.size())) return at(t) + "wrong layer count";
       if (s.upstream != (i == 0 ? -1 : st[i - 1])) return at(t) + "wrong upstream";
       if (s.downstream != (i + 1 == st.size() ? -1 : st[i + 1])) return at(t) + "wrong downstream";
     }

@@ -625,7 +625,7 @@ TEST(Convert, ExactWideningAndExactlyRoundedNarrowing) {
 TEST(Convert, FusedWidenAndCompositeEqualsTheTwoSteps) {
   std::mt19937 rng(5);
   for (const bool over : {true, false})
-    for (std::size_t n = 0; n < 23; ++n) {
+    for (std::size_t n = 0; n < 41; ++n) {  // vector steps of 8 and every tail
       std::vector<std::uint8_t> s8(4 * n);
       std::vector<std::uint16_t> d(4 * n), s16(4 * n), out(4 * n);
       for (std::size_t p = 0; p < n; ++p) {
@@ -647,6 +647,21 @@ TEST(Convert, FusedWidenAndCompositeEqualsTheTwoSteps) {
       (over ? over_rgba16_from8_to : under_rgba16_from8_to)(in_place.data(), in_place.data(),
                                                             s8.data(), n);
       ASSERT_EQ(in_place, want) << (over ? "over" : "under") << " in place, n=" << n;
+      // A last stage: the same, rounded once to RGBA8.
+      std::vector<std::uint8_t> want8(4 * n), out8(4 * n);
+      convert_pixels(PixelFormat::rgba16, PixelFormat::rgba8, want.data(), want8.data(), n);
+      (over ? over_rgba8_from16_to : under_rgba8_from16_to)(out8.data(), d.data(), s8.data(), n);
+      ASSERT_EQ(out8, want8) << (over ? "over" : "under") << " to rgba8, n=" << n;
+      // After a head: the partial result still RGBA8, widened in the pass.
+      std::vector<std::uint8_t> d8(4 * n);
+      for (std::size_t v = 0; v < d8.size(); ++v)
+        d8[v] = static_cast<std::uint8_t>(d[v] >> 8);  // premultiplied still: c <= a
+      std::vector<std::uint16_t> want_w(4 * n);
+      convert_pixels(PixelFormat::rgba8, PixelFormat::rgba16, d8.data(), want_w.data(), n);
+      (over ? over_rgba16 : under_rgba16)(want_w.data(), s16.data(), n);
+      (over ? over_rgba16_from8x8_to : under_rgba16_from8x8_to)(out.data(), d8.data(), s8.data(),
+                                                                n);
+      ASSERT_EQ(out, want_w) << (over ? "over" : "under") << " from rgba8, n=" << n;
     }
 }
 

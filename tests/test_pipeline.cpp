@@ -409,12 +409,31 @@ TEST_P(MixedPrecision, RGBA8FramesAreCorrectlyRoundedUpToAHair) {
     img.color = pixels.data();
     img.layer = c.rank;
     const Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(60)));
+    const FrameStats& mine = pipe.stats();
+    // Every tile's chain: the head sends its own pixels as they are, middle
+    // stages the wide intermediate, the last stage (rounded) to rank 0. (The
+    // scenes with empty layers have shorter chains: those ranks drop out.)
+    const bool every_rank_in_chain = m.scene != Scene::alternating && m.scene != Scene::gaps;
+    const int head = m.op == Operator::under ? m.ranks - 1 : 0;
+    const int last = m.ranks - 1 - head;
+    const std::uint64_t narrow = mine.bytes_sent_by_format[static_cast<int>(PixelFormat::rgba8)];
+    const std::uint64_t wide = mine.bytes_sent_by_format[static_cast<int>(mine.intermediate)];
+    if (every_rank_in_chain && (c.rank == head || c.rank == last)) {
+      if (mine.intermediate != PixelFormat::rgba8) {
+        EXPECT_EQ(wide, 0U) << "rank " << c.rank;
+      }
+      if (c.rank != 0) {
+        EXPECT_GT(narrow, 0U) << "rank " << c.rank;
+      }
+    } else if (every_rank_in_chain) {
+      EXPECT_EQ(narrow, 0U) << "rank " << c.rank;
+      EXPECT_GT(wide, 0U) << "rank " << c.rank;
+    }
     if (c.rank == 0) {
       ASSERT_NE(fb, nullptr);
       const FrameStats& st = pipe.stats();
       if (m.ranks > 2) {  // two layers are correctly rounded in RGBA8 already
         EXPECT_NE(st.intermediate, PixelFormat::rgba8) << "the budget needs a wider intermediate";
-        EXPECT_EQ(st.bytes_sent_by_format[static_cast<int>(PixelFormat::rgba8)], 0U);
       }
       EXPECT_LE(st.error_bound_lsb, 0.55);
       std::vector<std::vector<std::uint8_t>> all;
@@ -462,6 +481,79 @@ INSTANTIATE_TEST_SUITE_P(Layers, MixedPrecision, ::testing::ValuesIn(mixed_cases
                                   std::string(compositor::operator_name(i.param.op)) + "_" +
                                   scene_name(i.param.scene);
                          });
+
+// Each tile takes the intermediate its own layer count needs: with a tight
+// budget (0.51 LSB) a tile of 3 layers travels in RGBA16 and, in the same
+// frame, a tile of 6 layers in RGBA32F. Ranks 0-2 cover both tiles, ranks
+// 3-5 the right one only; rank 1 is a middle stage of both chains.
+TEST(MixedPrecision, EachTileTakesTheIntermediateOfItsOwnDepth) {
+  constexpr int kRanks = 6, kT = 64, kBoth = 3;
+  constexpr double kBudget = 0.51;
+  const PixelFormat shallow =
+      compositor::choose_intermediate(Operator::under, PixelFormat::rgba8, kBoth, kBudget)
+          .intermediate;
+  const PixelFormat deep =
+      compositor::choose_intermediate(Operator::under, PixelFormat::rgba8, kRanks, kBudget)
+          .intermediate;
+  ASSERT_NE(shallow, deep) << "the budget no longer separates 3 from 6 layers";
+  const auto image_of = [&](int rank) {
+    return full_image(Scene::random, rank, rank < kBoth ? 2 * kT : kT, kT);
+  };
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = 2 * kT;
+    cfg.vds_height = kT;
+    cfg.tile_width = cfg.tile_height = kT;
+    cfg.error_budget_lsb = kBudget;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    const auto pixels = image_of(c.rank);
+    SourceImage img;
+    img.x = c.rank < kBoth ? 0 : kT;
+    img.width = c.rank < kBoth ? 2 * kT : kT;
+    img.height = kT;
+    img.color = pixels.data();
+    img.layer = c.rank;
+    const Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(60)));
+    const FrameStats& st = pipe.stats();
+    if (c.rank == 1) {
+      EXPECT_GT(st.bytes_sent_by_format[static_cast<int>(shallow)], 0U);
+      EXPECT_GT(st.bytes_sent_by_format[static_cast<int>(deep)], 0U);
+      EXPECT_EQ(st.intermediate, deep);
+    }
+    if (c.rank == 0) {
+      ASSERT_NE(fb, nullptr);
+      std::vector<std::vector<std::uint8_t>> all;
+      for (int r = 0; r < kRanks; ++r)
+        all.push_back(image_of(r));
+      double worst = 0;
+      for (int y = 0; y < kT; ++y)
+        for (int x = 0; x < 2 * kT; ++x) {
+          double acc[4] = {0, 0, 0, 0};
+          for (int r = kRanks - 1; r >= 0; --r) {  // front (largest layer) to back
+            const int ix = r < kBoth ? x : x - kT, iw = r < kBoth ? 2 * kT : kT;
+            if (ix < 0) continue;
+            const std::uint8_t* p = all[static_cast<std::size_t>(r)].data() +
+                                    4 * (static_cast<std::size_t>(y) * iw + ix);
+            const double behind = 1 - acc[3];
+            for (int k = 0; k < 4; ++k)
+              acc[k] += behind * p[k] / 255.0;
+          }
+          const auto* got = reinterpret_cast<const std::uint8_t*>(fb->color.data()) +
+                            4 * (static_cast<std::size_t>(y) * 2 * kT + x);
+          for (int k = 0; k < 4; ++k)
+            worst = std::max(worst, std::abs(got[k] - 255.0 * acc[k]));
+        }
+      EXPECT_LE(worst, kBudget);
+      EXPECT_LE(st.error_bound_lsb, kBudget);
+      std::printf("per-tile intermediates %s (3 layers) and %s (6 layers): max error %.4f LSB\n",
+                  std::string(compositor::format_name(shallow)).c_str(),
+                  std::string(compositor::format_name(deep)).c_str(), worst);
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
+}
 
 // ---- failures --------------------------------------------------------------
 

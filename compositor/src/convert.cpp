@@ -8,17 +8,13 @@
 #include <cstdint>
 #include <cstring>
 
+#include "narrow_avx2.hpp"
+
 namespace tw::compositor {
 namespace {
 
 // The widening and narrowing a mixed-precision pipeline does on every pixel
-// of every stage run as vector loops (cloned per target; one plain version
-// under TSan, whose runtime is not up when ifunc resolvers run).
-#if defined(__SANITIZE_THREAD__)
-#define TW_CLONES
-#else
-#define TW_CLONES __attribute__((target_clones("avx2", "default")))
-#endif
+// of every stage run as AVX2 loops where the CPU has it.
 
 // v * 257 = v | v << 8: exact. AVX2 takes 16 values a step (the compiler's
 // own vectorisation of the plain loop ran at a quarter of that).
@@ -35,23 +31,47 @@ __attribute__((target("avx2"))) void widen8to16_avx2(const std::uint8_t* s, std:
     d[i] = static_cast<std::uint16_t>(s[i] * 257U);
 }
 
+bool has_avx2() noexcept;
+
 void widen8to16(const std::uint8_t* s, std::uint16_t* d, std::size_t values) noexcept {
-  static const bool avx2 = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0;
-  }();
-  if (avx2) return widen8to16_avx2(s, d, values);
+  if (has_avx2()) return widen8to16_avx2(s, d, values);
   for (std::size_t i = 0; i < values; ++i)
     d[i] = static_cast<std::uint16_t>(s[i] * 257U);
 }
 
 // round(v * 255 / 65535) for every v: t = v * 255 + 32767 < 2^24, and
 // t / 65535 = (t + (t >> 16) + 1) >> 16 there (as mul_un16's identity).
-TW_CLONES void narrow16to8(const std::uint16_t* s, std::uint8_t* d, std::size_t values) noexcept {
+void narrow16to8_scalar(const std::uint16_t* s, std::uint8_t* d, std::size_t values) noexcept {
   for (std::size_t i = 0; i < values; ++i) {
     const std::uint32_t t = s[i] * 255U + 32767U;
     d[i] = static_cast<std::uint8_t>((t + (t >> 16) + 1U) >> 16);
   }
+}
+
+// 32 values a step, the same results (narrow_avx2.hpp).
+__attribute__((target("avx2"))) void narrow16to8_avx2(const std::uint16_t* s, std::uint8_t* d,
+                                                      std::size_t values) noexcept {
+  std::size_t i = 0;
+  for (; i + 32 <= values; i += 32) {
+    const __m256i lo = narrow16_256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + i)));
+    const __m256i hi =
+        narrow16_256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + i + 16)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + i), pack_narrowed(lo, hi));
+  }
+  narrow16to8_scalar(s + i, d + i, values - i);
+}
+
+bool has_avx2() noexcept {
+  static const bool avx2 = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  return avx2;
+}
+
+void narrow16to8(const std::uint16_t* s, std::uint8_t* d, std::size_t values) noexcept {
+  if (has_avx2()) return narrow16to8_avx2(s, d, values);
+  narrow16to8_scalar(s, d, values);
 }
 
 double max_of(PixelFormat f) {

@@ -8,6 +8,7 @@
 
 #include "flush_denormals.hpp"
 #include "kernels_generic.hpp"
+#include "narrow_avx2.hpp"
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::compositor {
@@ -16,20 +17,26 @@ namespace {
 
 #define TW_AVX2 __attribute__((target("avx2")))
 
-// The scalar form (fallback and vector tail): widen, then the RGBA16 formula.
-template <bool kOver>
-void from8_generic(std::uint16_t* out, const std::uint16_t* d, const std::uint8_t* s,
-                   std::size_t n) noexcept {
+// The scalar form (fallback and vector tail): widen, then the RGBA16
+// formula; an RGBA8 destination (`D`) is widened too, an RGBA8 output (`O`)
+// is the result rounded once.
+template <bool kOver, typename O = std::uint16_t, typename D = std::uint16_t>
+void from8_generic(O* out, const D* d, const std::uint8_t* s, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
     std::uint32_t sv[4], dv[4];
     for (int c = 0; c < 4; ++c) {
       sv[c] = s[4 * i + c] * 257U;
-      dv[c] = d[4 * i + c];
+      dv[c] = sizeof(D) == 1 ? d[4 * i + c] * 257U : d[4 * i + c];
     }
     const std::uint32_t inv = 65535U - (kOver ? sv[3] : dv[3]);
     for (int c = 0; c < 4; ++c) {
-      const std::uint32_t v = kOver ? sv[c] + mul_un16(dv[c], inv) : dv[c] + mul_un16(sv[c], inv);
-      out[4 * i + c] = static_cast<std::uint16_t>(v > 65535U ? 65535U : v);
+      std::uint32_t v = kOver ? sv[c] + mul_un16(dv[c], inv) : dv[c] + mul_un16(sv[c], inv);
+      v = v > 65535U ? 65535U : v;
+      if constexpr (sizeof(O) == 1) {
+        const std::uint32_t t = v * 255U + 32767U;  // round(v / 257), as convert_pixels
+        v = (t + (t >> 16) + 1U) >> 16;
+      }
+      out[4 * i + c] = static_cast<O>(v);
     }
   }
 }
@@ -93,21 +100,39 @@ TW_AVX2 inline __m256i widen4(const std::uint8_t* s) {
   return _mm256_or_si256(w, _mm256_slli_epi16(w, 8));
 }
 
+// 4 pixels of the partial result: RGBA16 as they are, RGBA8 widened.
+template <typename D>
+TW_AVX2 inline __m256i load_partial(const D* d) {
+  if constexpr (sizeof(D) == 1)
+    return widen4(d);
+  else
+    return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d));
+}
+
 template <bool kOver>
-TW_AVX2 void from8_avx2(std::uint16_t* out, const std::uint16_t* d, const std::uint8_t* s,
-                        std::size_t n) {
+TW_AVX2 inline __m256i blend16(__m256i vd, __m256i vs) {
   const __m256i ones = _mm256_set1_epi16(-1);
+  if constexpr (kOver)
+    return _mm256_adds_epu16(vs, mul_un16_256(vd, _mm256_xor_si256(alpha16(vs), ones)));
+  else
+    return _mm256_adds_epu16(vd, mul_un16_256(vs, _mm256_xor_si256(alpha16(vd), ones)));
+}
+
+// out = op(d, widen(s)) with d RGBA16 or RGBA8 (widened) and out RGBA16 or
+// RGBA8 (rounded once): 8 pixels a step.
+template <bool kOver, typename O, typename D>
+TW_AVX2 void from8_avx2(O* out, const D* d, const std::uint8_t* s, std::size_t n) {
   std::size_t i = 0;
-  for (; i + 4 <= n; i += 4) {
-    const __m256i vd = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d + 4 * i));
-    const __m256i vs = widen4(s + 4 * i);
-    __m256i r;
-    if constexpr (kOver) {
-      r = _mm256_adds_epu16(vs, mul_un16_256(vd, _mm256_xor_si256(alpha16(vs), ones)));
+  for (; i + 8 <= n; i += 8) {
+    const __m256i r0 = blend16<kOver>(load_partial(d + 4 * i), widen4(s + 4 * i));
+    const __m256i r1 = blend16<kOver>(load_partial(d + 4 * i + 16), widen4(s + 4 * i + 16));
+    if constexpr (sizeof(O) == 1) {
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 4 * i),
+                          pack_narrowed(narrow16_256(r0), narrow16_256(r1)));
     } else {
-      r = _mm256_adds_epu16(vd, mul_un16_256(vs, _mm256_xor_si256(alpha16(vd), ones)));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 4 * i), r0);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 4 * i + 16), r1);
     }
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 4 * i), r);
   }
   from8_generic<kOver>(out + 4 * i, d + 4 * i, s + 4 * i, n - i);
 }
@@ -244,6 +269,30 @@ void over_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const st
 }
 
 void under_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
+                           std::size_t n) noexcept {
+  if (has_avx2()) return from8_avx2<false>(out, dst, src, n);
+  from8_generic<false>(out, dst, src, n);
+}
+
+void over_rgba16_from8x8_to(std::uint16_t* out, const std::uint8_t* dst, const std::uint8_t* src,
+                            std::size_t n) noexcept {
+  if (has_avx2()) return from8_avx2<true>(out, dst, src, n);
+  from8_generic<true>(out, dst, src, n);
+}
+
+void under_rgba16_from8x8_to(std::uint16_t* out, const std::uint8_t* dst, const std::uint8_t* src,
+                             std::size_t n) noexcept {
+  if (has_avx2()) return from8_avx2<false>(out, dst, src, n);
+  from8_generic<false>(out, dst, src, n);
+}
+
+void over_rgba8_from16_to(std::uint8_t* out, const std::uint16_t* dst, const std::uint8_t* src,
+                          std::size_t n) noexcept {
+  if (has_avx2()) return from8_avx2<true>(out, dst, src, n);
+  from8_generic<true>(out, dst, src, n);
+}
+
+void under_rgba8_from16_to(std::uint8_t* out, const std::uint16_t* dst, const std::uint8_t* src,
                            std::size_t n) noexcept {
   if (has_avx2()) return from8_avx2<false>(out, dst, src, n);
   from8_generic<false>(out, dst, src, n);

@@ -108,28 +108,39 @@ void Pipeline::solve_routes(std::span<const std::byte> table) {
   routing::route_for(layout_, routing::order_for(config_.op), boot_.rank(), routes_);
 }
 
-// The intermediate format of this frame: from the number of sources with
-// pixels (no tile has more layers), the same on every rank.
-compositor::IntermediateChoice Pipeline::intermediate() const {
+// The intermediate of a tile of `layers` layers. The same on every rank of
+// the tile's chain: the layer count comes from the exchanged records.
+compositor::IntermediateChoice Pipeline::intermediate(int layers) const {
   const std::size_t depth = config_.op == Operator::depth ? sizeof(float) : 0;
   const std::size_t row_fits =
       config_.packet_bytes / static_cast<std::size_t>(config_.tile_width) - depth;
-  return compositor::choose_intermediate(
-      config_.op, config_.format,
-      static_cast<int>(std::max<std::size_t>(1, layout_.sources.size())), config_.error_budget_lsb,
-      row_fits);
+  return compositor::choose_intermediate(config_.op, config_.format, std::max(1, layers),
+                                         config_.error_budget_lsb, row_fits);
 }
 
 void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
                           Deadline deadline) {
-  const compositor::IntermediateChoice wire = intermediate();
-  st.intermediate = wire.intermediate;
-  st.error_bound_lsb = wire.bound_lsb;
+  // No tile has more layers than there are sources: that choice is the
+  // widest, and sizes the packet grid; each tile then takes its own.
+  const compositor::IntermediateChoice widest =
+      intermediate(static_cast<int>(layout_.sources.size()));
+  st.intermediate = widest.intermediate;
+  st.error_bound_lsb = widest.bound_lsb;
+  stage_wire_.clear();
+  for (const routing::StageRoute& r : routes_.stages) {
+    const compositor::IntermediateChoice c = intermediate(r.layers);
+    stage_wire_.push_back(compositor::bytes_per_pixel(c.intermediate) <=
+                                  compositor::bytes_per_pixel(widest.intermediate)
+                              ? c.intermediate
+                              : widest.intermediate);
+    st.error_bound_lsb = std::max(st.error_bound_lsb, c.bound_lsb);
+  }
   FrameWork work;
   work.frame = frame_;
   work.op = config_.op;
   work.format = config_.format;
-  work.wire = wire.intermediate;
+  work.wire = widest.intermediate;
+  work.stage_wire = stage_wire_;
   work.layout = &layout_;
   work.routes = &routes_;
   work.image = &image;

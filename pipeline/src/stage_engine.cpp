@@ -35,6 +35,7 @@ struct StageEngine::Link {
 
 // A stage of this frame: its plan, and how far it has got.
 struct StageEngine::Stage : StagePlan {
+  compositor::PixelFormat wire = compositor::PixelFormat::rgba8;  // its tile's intermediate
   std::int32_t produced = 0;    // head stages: packets produced so far
   std::int32_t received = 0;    // other stages: packets received so far
   std::byte* buffer = nullptr;  // packets back to back, each in wire layout
@@ -44,10 +45,15 @@ namespace {
 
 constexpr std::size_t kOverhead = sizeof(verbs::SlotHeader) + sizeof(PacketHeader);
 
-// Bytes of one pixel on the wire (and in tile buffers): colour in the wire
-// format, then depth.
+// Bytes of one pixel in `format`, with its depth.
+std::size_t pixel_bytes(const FrameWork& w, compositor::PixelFormat format) {
+  return bytes_per_pixel(format) + (w.op == Operator::depth ? sizeof(float) : 0);
+}
+
+// Bytes of one pixel at its widest: what a tile's packet grid and buffers
+// are sized by.
 std::size_t pixel_bytes(const FrameWork& w) {
-  return bytes_per_pixel(w.wire) + (w.op == Operator::depth ? sizeof(float) : 0);
+  return pixel_bytes(w, w.wire);
 }
 
 }  // namespace
@@ -113,33 +119,41 @@ void StageEngine::fail(const FrameWork& w, const std::string& what, int peer) {
               (peer >= 0 ? " (peer rank " + std::to_string(peer) + ")" : std::string()));
 }
 
-// Fills one packet's rows at `out`: the upstream pixels (`upstream`, in wire
-// layout; null: background) with this rank's pixels composited in. Each row
-// is one pass: upstream copied where this rank has no pixels, composited out
-// of place where it has (the head's background case copies its own pixels:
-// op(background, x) == x exactly for the integer formats' colour operators).
+compositor::PixelFormat StageEngine::out_format(const FrameWork& w, const Stage& s) noexcept {
+  const bool head = s.route.upstream < 0, last = s.route.downstream < 0;
+  return head || last ? w.format : s.wire;
+}
+
+// Fills one packet's rows at `out` (in the stage's out_format): the upstream
+// pixels (`upstream`, in `up_format`; null: background) with this rank's
+// pixels composited in. Each row is one pass: upstream copied (widened or
+// rounded when the formats differ) where this rank has no pixels,
+// composited out of place where it has.
 void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
-                          const Output& out) const {
+                          compositor::PixelFormat up_format, const Output& out) const {
   const std::int32_t row0 = packet * s.rows_per_packet;
   const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
-  const std::size_t bpp = bytes_per_pixel(w.wire);        // upstream and output
+  const compositor::PixelFormat of = out_format(w, s);
+  const std::size_t up_bpp = bytes_per_pixel(up_format), out_bpp = bytes_per_pixel(of);
   const std::size_t src_bpp = bytes_per_pixel(w.format);  // this rank's image
   const auto tw = static_cast<std::size_t>(s.tile.w);
   const bool depth = w.op == Operator::depth;
   const float* up_depth =
       upstream != nullptr && depth
-          ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * bpp)
+          ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * up_bpp)
           : nullptr;
   const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
   const Rect o = intersect(band, w.declared);
-  const bool copy_own = upstream == nullptr && !depth && w.wire != compositor::PixelFormat::rgba32f;
   const SourceImage& img = *w.image;
   const std::size_t stride = img.row_bytes();
+  Span sp;
+  sp.out_format = of;
+  sp.up_format = up_format;
   for (std::int32_t r = 0; r < rows; ++r) {
     std::byte* oc = out.color + static_cast<std::size_t>(r) * out.color_stride;
     float* oz = depth ? out.depth + static_cast<std::size_t>(r) * out.depth_stride : nullptr;
     const std::byte* uc =
-        upstream != nullptr ? upstream + static_cast<std::size_t>(r) * tw * bpp : nullptr;
+        upstream != nullptr ? upstream + static_cast<std::size_t>(r) * tw * up_bpp : nullptr;
     const float* uz = up_depth != nullptr ? up_depth + static_cast<std::size_t>(r) * tw : nullptr;
     const std::int32_t y = band.y + r;
     const bool mine = y >= o.y && y < o.bottom() && !o.empty();
@@ -149,60 +163,97 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
     const auto pass_through = [&](std::size_t from, std::size_t to) {
       if (to <= from) return;
       if (uc != nullptr) {
-        std::memcpy(oc + from * bpp, uc + from * bpp, (to - from) * bpp);
+        compositor::convert_pixels(up_format, of, uc + from * up_bpp, oc + from * out_bpp,
+                                   to - from);
         if (depth) std::memcpy(oz + from, uz + from, (to - from) * sizeof(float));
       } else {
-        std::memset(oc + from * bpp, 0, (to - from) * bpp);
+        std::memset(oc + from * out_bpp, 0, (to - from) * out_bpp);
         if (depth) std::fill(oz + from, oz + to, INFINITY);
       }
     };
     pass_through(0, x0);
     pass_through(x1, tw);
     if (!mine) continue;
-    const std::size_t n = x1 - x0;
-    const auto* src = static_cast<const std::byte*>(img.color) +
-                      static_cast<std::size_t>(y - img.y) * stride +
-                      static_cast<std::size_t>(o.x - img.x) * src_bpp;
-    // Mixed precision, RGBA8 into RGBA16 over/under: widen and composite in
-    // one pass (or, at a head, widen straight into the output).
-    if (w.wire == compositor::PixelFormat::rgba16 && w.format == compositor::PixelFormat::rgba8 &&
-        (w.op == Operator::over || w.op == Operator::under)) {
-      auto* o16 = reinterpret_cast<std::uint16_t*>(oc + x0 * bpp);
-      const auto* s8 = reinterpret_cast<const std::uint8_t*>(src);
-      if (uc == nullptr)
-        compositor::convert_pixels(w.format, w.wire, s8, o16, n);
-      else
-        (w.op == Operator::over ? compositor::over_rgba16_from8_to
-                                : compositor::under_rgba16_from8_to)(
-            o16, reinterpret_cast<const std::uint16_t*>(uc + x0 * bpp), s8, n);
-      continue;
-    }
-    if (w.wire != w.format) {  // widen this rank's span first
-      compositor::convert_pixels(w.format, w.wire, src, widened_.data(), n);
-      src = widened_.data();
-    }
-    const float* src_depth =
+    sp.out = oc + x0 * out_bpp;
+    sp.out_depth = depth ? oz + x0 : nullptr;
+    sp.up = uc != nullptr ? uc + x0 * up_bpp : nullptr;
+    sp.up_depth = uz != nullptr ? uz + x0 : nullptr;
+    sp.src = static_cast<const std::byte*>(img.color) +
+             static_cast<std::size_t>(y - img.y) * stride +
+             static_cast<std::size_t>(o.x - img.x) * src_bpp;
+    sp.src_depth =
         depth ? img.depth +
                     static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
                     static_cast<std::size_t>(o.x - img.x)
               : nullptr;
-    if (copy_own) {
-      std::memcpy(oc + x0 * bpp, src, n * bpp);
-    } else if (uc == nullptr) {
-      pass_through(x0, x1);
-      compositor::composite(w.op, w.wire, oc + x0 * bpp, depth ? oz + x0 : nullptr, src, src_depth,
-                            n);
-    } else {
-      compositor::composite_to(w.op, w.wire, oc + x0 * bpp, depth ? oz + x0 : nullptr,
-                               uc + x0 * bpp, depth ? uz + x0 : nullptr, src, src_depth, n);
-    }
+    sp.n = x1 - x0;
+    composite_span(w, s, sp);
   }
+}
+
+// This rank's span composited with upstream's. RGBA8 sources with an RGBA16
+// intermediate (over/under) take one fused pass whatever the two sides'
+// formats; anything else is computed in the wider of the two sides, through
+// row scratch, and converted where it leaves.
+void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span& sp) const {
+  using compositor::PixelFormat;
+  const auto* s8 = reinterpret_cast<const std::uint8_t*>(sp.src);
+  const bool over = w.op == Operator::over;
+  if (s.wire == PixelFormat::rgba16 && w.format == PixelFormat::rgba8 &&
+      (over || w.op == Operator::under)) {
+    const bool wide_in = sp.up_format == PixelFormat::rgba16;
+    const bool wide_out = sp.out_format == PixelFormat::rgba16;
+    if (sp.up == nullptr) {  // over background: this rank's pixels, as they leave
+      compositor::convert_pixels(w.format, sp.out_format, sp.src, sp.out, sp.n);
+    } else if (wide_in && wide_out) {
+      (over ? compositor::over_rgba16_from8_to : compositor::under_rgba16_from8_to)(
+          reinterpret_cast<std::uint16_t*>(sp.out), reinterpret_cast<const std::uint16_t*>(sp.up),
+          s8, sp.n);
+    } else if (wide_out) {  // after a head
+      (over ? compositor::over_rgba16_from8x8_to : compositor::under_rgba16_from8x8_to)(
+          reinterpret_cast<std::uint16_t*>(sp.out), reinterpret_cast<const std::uint8_t*>(sp.up),
+          s8, sp.n);
+    } else if (wide_in) {  // a last stage: the tile's one rounding
+      (over ? compositor::over_rgba8_from16_to : compositor::under_rgba8_from16_to)(
+          reinterpret_cast<std::uint8_t*>(sp.out), reinterpret_cast<const std::uint16_t*>(sp.up),
+          s8, sp.n);
+    } else {  // two layers: RGBA8 rounds once already
+      compositor::composite_to(w.op, w.format, sp.out, nullptr, sp.up, nullptr, sp.src, nullptr,
+                               sp.n);
+    }
+    return;
+  }
+  const PixelFormat cf =
+      (sp.up != nullptr && sp.up_format == s.wire) || sp.out_format == s.wire ? s.wire : w.format;
+  const std::size_t bpp = bytes_per_pixel(cf);
+  const std::byte* src = sp.src;
+  if (cf != w.format) {  // widen this rank's span first
+    compositor::convert_pixels(w.format, cf, src, widened_.data(), sp.n);
+    src = widened_.data();
+  }
+  const std::byte* up = sp.up;
+  if (up != nullptr && sp.up_format != cf) {  // a head's rows, widened exactly
+    compositor::convert_pixels(sp.up_format, cf, up, upstream_row_.data(), sp.n);
+    up = upstream_row_.data();
+  }
+  std::byte* const oc = sp.out_format == cf ? sp.out : wide_row_.data();
+  if (up == nullptr && w.op != Operator::depth && cf != PixelFormat::rgba32f) {
+    std::memcpy(oc, src, sp.n * bpp);  // op(background, x) == x exactly here
+  } else if (up == nullptr) {
+    std::memset(oc, 0, sp.n * bpp);
+    if (sp.out_depth != nullptr) std::fill(sp.out_depth, sp.out_depth + sp.n, INFINITY);
+    compositor::composite(w.op, cf, oc, sp.out_depth, src, sp.src_depth, sp.n);
+  } else {
+    compositor::composite_to(w.op, cf, oc, sp.out_depth, up, sp.up_depth, src, sp.src_depth, sp.n);
+  }
+  if (oc != sp.out)
+    compositor::convert_pixels(cf, sp.out_format, oc, sp.out, sp.n);  // the rounding
 }
 
 StageEngine::Output StageEngine::packet_output(const FrameWork& w, const Stage& s, int packet,
                                                std::byte* at) const {
   const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - packet * s.rows_per_packet);
-  const std::size_t bpp = bytes_per_pixel(w.wire);
+  const std::size_t bpp = bytes_per_pixel(out_format(w, s));
   const auto tw = static_cast<std::size_t>(s.tile.w);
   Output o;
   o.color = at;
@@ -239,7 +290,7 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
   const Rect band{tile.x, tile.y + row0, tile.w, rows};
   const Rect o = intersect(band, fb.rect);
   if (o.empty()) return;
-  const std::size_t bpp = bytes_per_pixel(w.wire), fb_bpp = bytes_per_pixel(w.format);
+  const std::size_t bpp = bytes_per_pixel(w.format);  // a last stage's rows: already rounded
   const auto tw = static_cast<std::size_t>(tile.w);
   const std::size_t color_bytes = static_cast<std::size_t>(rows) * tw * bpp;
   const auto fw = static_cast<std::size_t>(fb.rect.w);
@@ -248,9 +299,8 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
         static_cast<std::size_t>(y - band.y) * tw + static_cast<std::size_t>(o.x - tile.x);
     const std::size_t to =
         static_cast<std::size_t>(y - fb.rect.y) * fw + static_cast<std::size_t>(o.x - fb.rect.x);
-    // The one rounding of a mixed-precision tile (a copy otherwise).
-    compositor::convert_pixels(w.wire, w.format, pixels + from * bpp, fb.color.data() + to * fb_bpp,
-                               static_cast<std::size_t>(o.w));
+    std::memcpy(fb.color.data() + to * bpp, pixels + from * bpp,
+                static_cast<std::size_t>(o.w) * bpp);
     if (w.op == Operator::depth) {
       std::memcpy(fb.depth.data() + to, pixels + color_bytes + from * sizeof(float),
                   static_cast<std::size_t>(o.w) * sizeof(float));
@@ -271,21 +321,24 @@ PacketHeader StageEngine::header_of(const FrameWork& w, const Stage& s, int pack
 }
 
 bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
-                              const std::byte* src, FrameStats& stats) {
+                              const std::byte* src, compositor::PixelFormat up_format,
+                              FrameStats& stats) {
   Link& l = *links_[static_cast<std::size_t>(dest)];
   if (!l.tx.has_credit()) return false;
   PacketHeader h = header_of(w, s, packet);
+  const compositor::PixelFormat of = out_format(w, s);
   h.flags = static_cast<std::uint16_t>((how == Payload::empty ? kPacketEmpty : 0) |
-                                       (s.route.downstream < 0 ? kPacketToDisplay : 0));
-  const std::size_t bytes =
-      how == Payload::empty
-          ? 0
-          : static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
+                                       (s.route.downstream < 0 ? kPacketToDisplay : 0) |
+                                       routing::packet_format_flags(static_cast<unsigned>(of)));
+  const std::size_t bytes = how == Payload::empty
+                                ? 0
+                                : static_cast<std::size_t>(h.rows) *
+                                      static_cast<std::size_t>(s.tile.w) * pixel_bytes(w, of);
   std::byte* slot = l.tx.staging().data();
   std::memcpy(slot, &h, sizeof(h));
   if (how == Payload::copy) std::memcpy(slot + sizeof(h), src, bytes);
   if (how == Payload::composite)  // straight into the slot: no tile-buffer copy
-    produce(w, s, packet, src, packet_output(w, s, packet, slot + sizeof(h)));
+    produce(w, s, packet, src, up_format, packet_output(w, s, packet, slot + sizeof(h)));
   if (const Status st = l.tx.commit(h.tile, sizeof(h) + bytes); st != Status::ok)
     fail(w,
          std::string("sending a packet of tile ") + std::to_string(h.tile) + ": " +
@@ -293,7 +346,7 @@ bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest
          dest);
   ++stats.packets_sent;
   stats.bytes_sent += sizeof(h) + bytes;
-  stats.bytes_sent_by_format[static_cast<std::size_t>(w.wire)] += bytes;
+  stats.bytes_sent_by_format[static_cast<std::size_t>(of)] += bytes;
   if (how == Payload::empty) ++stats.empty_packets_sent;
   return true;
 }
@@ -301,18 +354,19 @@ bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest
 // One packet of stage `s`, from upstream (`pixels`, null when it came empty)
 // or produced by a head: composite this rank's pixels in and pass it on.
 void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
-                          const std::byte* pixels, FrameStats& stats) {
+                          const std::byte* pixels, compositor::PixelFormat format,
+                          FrameStats& stats) {
   const int packet = h.row0 / s.rows_per_packet;
   const Rect band{s.tile.x, s.tile.y + h.row0, s.tile.w, h.rows};
   const bool empty = pixels == nullptr && intersect(band, w.declared).empty();
   const std::int32_t* dests = plan_.dests.data() + s.dest_begin;
   if (s.direct && !links_[static_cast<std::size_t>(dests[0])]->backlog() &&
       send_packet(w, s, packet, dests[0], empty ? Payload::empty : Payload::composite, pixels,
-                  stats))
+                  format, stats))
     return;
-  if (s.to_framebuffer && w.wire == w.format) {  // the last stage shows the whole tile itself
-    if (empty) return;                           // left to clear_unwritten()
-    produce(w, s, packet, pixels, framebuffer_output(w, s, packet));
+  if (s.to_framebuffer) {  // the last stage shows the whole tile itself
+    if (empty) return;     // left to clear_unwritten()
+    produce(w, s, packet, pixels, format, framebuffer_output(w, s, packet));
     mark_written(s.route.tile, packet);
     return;
   }
@@ -322,7 +376,7 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
                              static_cast<std::size_t>(s.tile.w) * pixel_bytes(w);
   std::byte* at = s.buffer + static_cast<std::size_t>(packet) * region;
   empty_[s.packet_base + static_cast<std::size_t>(packet)] = empty ? 1 : 0;
-  if (!empty) produce(w, s, packet, pixels, packet_output(w, s, packet, at));
+  if (!empty) produce(w, s, packet, pixels, format, packet_output(w, s, packet, at));
   for (std::uint32_t i = 0; i < s.dest_count; ++i) {
     const int d = dests[i];
     if (d == boot_.rank()) {
@@ -332,7 +386,7 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
     }
     Link& l = *links_[static_cast<std::size_t>(d)];
     if (l.backlog() ||
-        !send_packet(w, s, packet, d, empty ? Payload::empty : Payload::copy, at, stats)) {
+        !send_packet(w, s, packet, d, empty ? Payload::empty : Payload::copy, at, format, stats)) {
       l.pending.push_back(Pending{static_cast<std::int32_t>(&s - stages_.data()), packet});
       ++pending_;
       ++stats.deferred_packets;
@@ -353,7 +407,6 @@ void StageEngine::on_display_packet(const FrameWork& w, const PacketHeader& h,
 
 bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
   bool any = false;
-  const std::size_t px = pixel_bytes(w);
   for (int p : mesh_->peers()) {
     Link& l = *links_[static_cast<std::size_t>(p)];
     while (auto m = l.rx.peek()) {
@@ -382,8 +435,30 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
              p);
       const Rect tile = w.layout->tile_rect(static_cast<std::int32_t>(h.tile));
       const bool empty = (h.flags & kPacketEmpty) != 0;
-      const std::size_t want =
-          empty ? 0 : static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(tile.w) * px;
+      const bool to_display = (h.flags & kPacketToDisplay) != 0;
+      const unsigned format_value = routing::packet_format(h.flags);
+      const auto format = static_cast<compositor::PixelFormat>(format_value);
+      // Displays get the sources' format; stages that, or their tile's
+      // intermediate (no wider than the frame's widest; checked exactly
+      // below, once the stage is known).
+      if (!empty && (format_value > static_cast<unsigned>(compositor::PixelFormat::rgba32f) ||
+                     (format != w.format &&
+                      (to_display || bytes_per_pixel(format) > bytes_per_pixel(w.wire)))))
+        fail(w,
+             "a packet for tile " + std::to_string(h.tile) + " in format " +
+                 std::to_string(format_value) + " (this frame sends " +
+                 std::string(compositor::format_name(w.format)) +
+                 (w.wire != w.format ? " and up to " + std::string(compositor::format_name(w.wire))
+                                     : std::string()) +
+                 (to_display ? " to stages, " + std::string(compositor::format_name(w.format)) +
+                                   " to displays"
+                             : std::string()) +
+                 ")",
+             p);
+      const std::size_t want = empty
+                                   ? 0
+                                   : static_cast<std::size_t>(h.rows) *
+                                         static_cast<std::size_t>(tile.w) * pixel_bytes(w, format);
       if (h.rows == 0 || h.row0 + h.rows > tile.h || m->payload.size() != sizeof(h) + want)
         fail(w,
              "a malformed packet for tile " + std::to_string(h.tile) + " (rows " +
@@ -391,7 +466,7 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
                  std::to_string(m->payload.size()) + " bytes)",
              p);
       const std::byte* pixels = empty ? nullptr : m->payload.data() + sizeof(h);
-      if ((h.flags & kPacketToDisplay) != 0) {
+      if (to_display) {
         const std::int32_t di = plan_.display_of_tile[h.tile];
         if (di < 0 || w.routes->display_tiles[static_cast<std::size_t>(di)].tail != p)
           fail(w, "an unexpected display packet for tile " + std::to_string(h.tile), p);
@@ -404,11 +479,17 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
                    " (not our upstream there)",
                p);
         Stage& s = stages_[static_cast<std::size_t>(si)];
+        if (!empty && format != w.format && format != s.wire)
+          fail(w,
+               "a packet for tile " + std::to_string(h.tile) + " in " +
+                   std::string(compositor::format_name(format)) + " (the tile travels in " +
+                   std::string(compositor::format_name(s.wire)) + ")",
+               p);
         if (h.row0 % s.rows_per_packet != 0 || s.received >= s.packets)
           fail(w, "a packet out of the tile's packet grid for tile " + std::to_string(h.tile), p);
         ++s.received;
         --expected_;
-        forward(w, s, h, pixels, stats);
+        forward(w, s, h, pixels, format, stats);
       }
       if (const Status st = l.rx.release(); st != Status::ok)
         fail(w, "returning credit: " + std::string(status_name(st)), p);
@@ -431,7 +512,7 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
           static_cast<std::size_t>(s.rows_per_packet) * static_cast<std::size_t>(s.tile.w) * px;
       const bool empty = empty_[s.packet_base + static_cast<std::size_t>(pd.packet)] != 0;
       if (!send_packet(w, s, pd.packet, p, empty ? Payload::empty : Payload::copy,
-                       s.buffer + static_cast<std::size_t>(pd.packet) * region, stats))
+                       s.buffer + static_cast<std::size_t>(pd.packet) * region, w.format, stats))
         break;
       ++l.head;
       --pending_;
@@ -450,7 +531,7 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
       }
       // A head's packets are its own pixels over background: produced like a
       // packet that arrived empty.
-      forward(w, s, h, nullptr, stats);
+      forward(w, s, h, nullptr, w.format, stats);
       ++s.produced;
       --to_produce_;
       any = true;
@@ -542,12 +623,16 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   lost_ = -1;
   plan_frame(layout, routes, me, packet_bytes_, px,
              w.framebuffer != nullptr ? &w.framebuffer->rect : nullptr, plan_);
-  if (w.wire != w.format)  // grows once, then keeps its capacity
-    widened_.resize(static_cast<std::size_t>(layout.tile_width) * bytes_per_pixel(w.wire));
+  if (w.wire != w.format) {  // grow once, then keep their capacity
+    const std::size_t row = static_cast<std::size_t>(layout.tile_width) * bytes_per_pixel(w.wire);
+    for (auto* v : {&widened_, &upstream_row_, &wide_row_})
+      if (v->size() < row) v->resize(row);
+  }
   stages_.clear();
-  for (const StagePlan& p : plan_.stages) {
+  for (std::size_t i = 0; i < plan_.stages.size(); ++i) {
     Stage s;
-    static_cast<StagePlan&>(s) = p;
+    static_cast<StagePlan&>(s) = plan_.stages[i];
+    s.wire = i < w.stage_wire.size() ? w.stage_wire[i] : w.wire;
     stages_.push_back(s);
   }
   heads_.assign(plan_.heads.begin(), plan_.heads.end());

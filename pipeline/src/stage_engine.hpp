@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "frame_plan.hpp"
@@ -41,9 +42,15 @@ struct FrameWork {
   std::uint32_t frame = 0;
   compositor::Operator op = compositor::Operator::under;
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;  // sources and displays
-  // Partial composites between stages (and packets to displays): `format`,
-  // or a wider one, narrowed once where the tile lands in the framebuffer.
+  // Partial composites between middle stages: `format`, or a wider one. A
+  // head sends its own pixels in `format`; a tile's last stage rounds once
+  // to `format` and sends that to the display (so a tile of one or two
+  // layers never travels wide).
   compositor::PixelFormat wire = compositor::PixelFormat::rgba8;
+  // Each stage's own intermediate (by routes->stages; empty: `wire`), from
+  // its tile's layer count: never wider than `wire`, which sizes the packet
+  // grid of every tile.
+  std::span<const compositor::PixelFormat> stage_wire;
   const Layout* layout = nullptr;
   const LocalRoutes* routes = nullptr;
   const SourceImage* image = nullptr;  // this rank's pixels (null: no source)
@@ -77,7 +84,7 @@ class StageEngine {
   bool pump_receivers(const FrameWork& w, FrameStats& stats);
   bool pump_sends(const FrameWork& w, FrameStats& stats);
   void forward(const FrameWork& w, Stage& s, const PacketHeader& h, const std::byte* pixels,
-               FrameStats& stats);
+               compositor::PixelFormat format, FrameStats& stats);
   void on_display_packet(const FrameWork& w, const PacketHeader& h, const std::byte* pixels);
   // Frame, tile and rows of packet `packet` of stage `s` (no flags).
   static PacketHeader header_of(const FrameWork& w, const Stage& s, int packet) noexcept;
@@ -89,7 +96,23 @@ class StageEngine {
     std::size_t depth_stride = 0;  // floats between rows
   };
   void produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
-               const Output& out) const;
+               compositor::PixelFormat upstream_format, const Output& out) const;
+  // One row's span where this rank has pixels: `n` of its own (`src`, in
+  // the sources' format) over or under upstream's (`up`, null: background)
+  // into `out`.
+  struct Span {
+    std::byte* out = nullptr;
+    float* out_depth = nullptr;
+    const std::byte* up = nullptr;
+    const float* up_depth = nullptr;
+    const std::byte* src = nullptr;
+    const float* src_depth = nullptr;
+    std::size_t n = 0;
+    compositor::PixelFormat up_format{}, out_format{};
+  };
+  void composite_span(const FrameWork& w, const Stage& s, const Span& sp) const;
+  // The format a stage's packets leave in (see FrameWork::wire).
+  static compositor::PixelFormat out_format(const FrameWork& w, const Stage& s) noexcept;
   Output packet_output(const FrameWork& w, const Stage& s, int packet, std::byte* at) const;
   Output framebuffer_output(const FrameWork& w, const Stage& s, int packet) const;
   // What follows a packet's header: nothing (an empty packet), a copy of
@@ -98,7 +121,7 @@ class StageEngine {
   enum class Payload : std::uint8_t { empty, copy, composite };
   // Sends one packet of stage `s` to `dest`; false without credit.
   bool send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
-                   const std::byte* src, FrameStats& stats);
+                   const std::byte* src, compositor::PixelFormat up_format, FrameStats& stats);
   [[noreturn]] void fail(const FrameWork& w, const std::string& what, int peer);
   void tell_peers_lost(const FrameWork& w, int lost) noexcept;
   struct Awaited {
@@ -125,7 +148,9 @@ class StageEngine {
   std::vector<std::int32_t> heads_;              // head stages with packets left to produce
   std::vector<std::uint8_t> empty_;              // per stage packet: buffered as empty
   std::unique_ptr<std::byte[]> buffers_;         // tile buffers of the stages
-  mutable std::vector<std::byte> widened_;       // a span of own pixels in the wire format
+  // One tile row each, in the wire format: own pixels widened, upstream
+  // pixels widened, a row composited wide before it is rounded.
+  mutable std::vector<std::byte> widened_, upstream_row_, wide_row_;
   std::size_t buffers_bytes_ = 0;
   std::size_t expected_ = 0;    // packets still to receive this frame
   std::size_t to_produce_ = 0;  // head packets still to produce

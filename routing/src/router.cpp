@@ -220,9 +220,9 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
     for (std::int32_t y = 0; y < h; ++y)
       for (std::int32_t x = 0; x < w; ++x) {
         const auto i = static_cast<std::size_t>(y * w + x);
-        out.stages.push_back(StageRoute{(mine.ty0 + y) * tx + mine.tx0 + x,
-                                        count_before[static_cast<std::size_t>(y * (w + 1) + x)],
-                                        up[i], down[i]});
+        const auto c = static_cast<std::size_t>(y * (w + 1) + x);
+        out.stages.push_back(StageRoute{(mine.ty0 + y) * tx + mine.tx0 + x, count_before[c], up[i],
+                                        down[i], count_before[c] + 1 + count_after[c]});
       }
   }
 

@@ -60,6 +60,18 @@ void over_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const st
                           std::size_t n) noexcept;
 void under_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
                            std::size_t n) noexcept;
+// The same with the partial result still RGBA8 (a tile's head sends its
+// pixels as they are): both widened, composited in RGBA16.
+void over_rgba16_from8x8_to(std::uint16_t* out, const std::uint8_t* dst, const std::uint8_t* src,
+                            std::size_t n) noexcept;
+void under_rgba16_from8x8_to(std::uint16_t* out, const std::uint8_t* dst, const std::uint8_t* src,
+                             std::size_t n) noexcept;
+// A tile's last stage: composited in RGBA16 as above, then rounded once to
+// RGBA8 (the same bits as convert_pixels of the RGBA16 result).
+void over_rgba8_from16_to(std::uint8_t* out, const std::uint16_t* dst, const std::uint8_t* src,
+                          std::size_t n) noexcept;
+void under_rgba8_from16_to(std::uint8_t* out, const std::uint16_t* dst, const std::uint8_t* src,
+                           std::size_t n) noexcept;
 void add_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
 void over_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
 void under_rgba32f(float* dst, const float* src, std::size_t n) noexcept;

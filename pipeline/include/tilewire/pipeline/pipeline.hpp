@@ -100,9 +100,12 @@ class Pipeline {
   void run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
                   Deadline deadline);
   std::string who() const;
-  compositor::IntermediateChoice intermediate() const;
+  // The intermediate for a tile of `layers` layers (all sources with
+  // pixels: the frame's widest, which sizes every tile's packet grid).
+  compositor::IntermediateChoice intermediate(int layers) const;
 
   routing::LocalRoutes routes_;
+  std::vector<compositor::PixelFormat> stage_wire_;  // by routes_.stages
   std::unique_ptr<barrier::TreeBarrier> barrier_;
   std::unique_ptr<StageEngine> engine_;
   std::unique_ptr<Framebuffer> framebuffer_;

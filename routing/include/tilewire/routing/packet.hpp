@@ -8,12 +8,25 @@
 
 namespace tw::routing {
 
-inline constexpr std::uint16_t kPacketVersion = 1;
+// Version 2: the rows' pixel format travels in the flags (mixed precision).
+inline constexpr std::uint16_t kPacketVersion = 2;
 inline constexpr std::uint16_t kPacketEmpty = 1U << 0;      // no pixels follow: all background
 inline constexpr std::uint16_t kPacketToDisplay = 1U << 1;  // from a tile's last stage to a display
 // The sender gave up on the frame because rank `tile` was lost: the receiver
 // fails too, naming that rank, instead of waiting for its own deadline.
 inline constexpr std::uint16_t kPacketAbort = 1U << 2;
+// Bits 8-9: the pixel format of the rows (compositor::PixelFormat's value).
+// One tile's packets may differ: a head sends its own pixels as they are,
+// middle stages a wider intermediate, the last stage the display's format.
+inline constexpr unsigned kPacketFormatShift = 8;
+inline constexpr std::uint16_t kPacketFormatMask = 3U << kPacketFormatShift;
+
+inline constexpr unsigned packet_format(std::uint16_t flags) noexcept {
+  return (flags & kPacketFormatMask) >> kPacketFormatShift;
+}
+inline constexpr std::uint16_t packet_format_flags(unsigned format) noexcept {
+  return static_cast<std::uint16_t>((format << kPacketFormatShift) & kPacketFormatMask);
+}
 
 struct PacketHeader {
   std::uint32_t frame = 0;  // frame number; a packet of another frame is an error

@@ -55,6 +55,7 @@ struct StageRoute {
   std::int32_t position = 0;  // 0 at the head
   std::int32_t upstream = -1;
   std::int32_t downstream = -1;
+  std::int32_t layers = 1;  // stages in the tile's chain (its intermediate depends on it)
 };
 // One tile this rank shows: which display of the layout, and the rank of the
 // tile's last stage (the sender).
