@@ -157,4 +157,12 @@ class StageEngine {
   std::size_t pending_ = 0;     // buffered packets still waiting for credit
 };
 
+// A stage of this frame: its plan, and how far it has got.
+struct StageEngine::Stage : StagePlan {
+  compositor::PixelFormat wire = compositor::PixelFormat::rgba8;  // its tile's intermediate
+  std::int32_t produced = 0;    // head stages: packets produced so far
+  std::int32_t received = 0;    // other stages: packets received so far
+  std::byte* buffer = nullptr;  // packets back to back, each in wire layout
+};
+
 }  // namespace tw::pipeline

@@ -1,0 +1,177 @@
+// The pixel work of a stage: one packet's rows made from upstream's rows
+// and this rank's pixels, in the formats they arrive and leave in (see
+// FrameWork::wire and docs/ACCURACY.md, "Mixed precision in the pipeline").
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "stage_engine.hpp"
+#include "tilewire/compositor/convert.hpp"
+#include "tilewire/compositor/kernels.hpp"
+
+namespace tw::pipeline {
+
+using compositor::bytes_per_pixel;
+using compositor::Operator;
+
+compositor::PixelFormat StageEngine::out_format(const FrameWork& w, const Stage& s) noexcept {
+  const bool head = s.route.upstream < 0, last = s.route.downstream < 0;
+  return head || last ? w.format : s.wire;
+}
+
+// Fills one packet's rows at `out` (in the stage's out_format): the upstream
+// pixels (`upstream`, in `up_format`; null: background) with this rank's
+// pixels composited in. Each row is one pass: upstream copied (widened or
+// rounded when the formats differ) where this rank has no pixels,
+// composited out of place where it has.
+void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
+                          compositor::PixelFormat up_format, const Output& out) const {
+  const std::int32_t row0 = packet * s.rows_per_packet;
+  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
+  const compositor::PixelFormat of = out_format(w, s);
+  const std::size_t up_bpp = bytes_per_pixel(up_format), out_bpp = bytes_per_pixel(of);
+  const std::size_t src_bpp = bytes_per_pixel(w.format);  // this rank's image
+  const auto tw = static_cast<std::size_t>(s.tile.w);
+  const bool depth = w.op == Operator::depth;
+  const float* up_depth =
+      upstream != nullptr && depth
+          ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * up_bpp)
+          : nullptr;
+  const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
+  const Rect o = intersect(band, w.declared);
+  const SourceImage& img = *w.image;
+  const std::size_t stride = img.row_bytes();
+  Span sp;
+  sp.out_format = of;
+  sp.up_format = up_format;
+  for (std::int32_t r = 0; r < rows; ++r) {
+    std::byte* oc = out.color + static_cast<std::size_t>(r) * out.color_stride;
+    float* oz = depth ? out.depth + static_cast<std::size_t>(r) * out.depth_stride : nullptr;
+    const std::byte* uc =
+        upstream != nullptr ? upstream + static_cast<std::size_t>(r) * tw * up_bpp : nullptr;
+    const float* uz = up_depth != nullptr ? up_depth + static_cast<std::size_t>(r) * tw : nullptr;
+    const std::int32_t y = band.y + r;
+    const bool mine = y >= o.y && y < o.bottom() && !o.empty();
+    const std::size_t x0 = mine ? static_cast<std::size_t>(o.x - s.tile.x) : tw;
+    const std::size_t x1 = mine ? static_cast<std::size_t>(o.right() - s.tile.x) : tw;
+    // Where this rank has no pixels: upstream, or background.
+    const auto pass_through = [&](std::size_t from, std::size_t to) {
+      if (to <= from) return;
+      if (uc != nullptr) {
+        compositor::convert_pixels(up_format, of, uc + from * up_bpp, oc + from * out_bpp,
+                                   to - from);
+        if (depth) std::memcpy(oz + from, uz + from, (to - from) * sizeof(float));
+      } else {
+        std::memset(oc + from * out_bpp, 0, (to - from) * out_bpp);
+        if (depth) std::fill(oz + from, oz + to, INFINITY);
+      }
+    };
+    pass_through(0, x0);
+    pass_through(x1, tw);
+    if (!mine) continue;
+    sp.out = oc + x0 * out_bpp;
+    sp.out_depth = depth ? oz + x0 : nullptr;
+    sp.up = uc != nullptr ? uc + x0 * up_bpp : nullptr;
+    sp.up_depth = uz != nullptr ? uz + x0 : nullptr;
+    sp.src = static_cast<const std::byte*>(img.color) +
+             static_cast<std::size_t>(y - img.y) * stride +
+             static_cast<std::size_t>(o.x - img.x) * src_bpp;
+    sp.src_depth =
+        depth ? img.depth +
+                    static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
+                    static_cast<std::size_t>(o.x - img.x)
+              : nullptr;
+    sp.n = x1 - x0;
+    composite_span(w, s, sp);
+  }
+}
+
+// This rank's span composited with upstream's. RGBA8 sources with an RGBA16
+// intermediate (over/under) take one fused pass whatever the two sides'
+// formats; anything else is computed in the wider of the two sides, through
+// row scratch, and converted where it leaves.
+void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span& sp) const {
+  using compositor::PixelFormat;
+  const auto* s8 = reinterpret_cast<const std::uint8_t*>(sp.src);
+  const bool over = w.op == Operator::over;
+  if (s.wire == PixelFormat::rgba16 && w.format == PixelFormat::rgba8 &&
+      (over || w.op == Operator::under)) {
+    const bool wide_in = sp.up_format == PixelFormat::rgba16;
+    const bool wide_out = sp.out_format == PixelFormat::rgba16;
+    if (sp.up == nullptr) {  // over background: this rank's pixels, as they leave
+      compositor::convert_pixels(w.format, sp.out_format, sp.src, sp.out, sp.n);
+    } else if (wide_in && wide_out) {
+      (over ? compositor::over_rgba16_from8_to : compositor::under_rgba16_from8_to)(
+          reinterpret_cast<std::uint16_t*>(sp.out), reinterpret_cast<const std::uint16_t*>(sp.up),
+          s8, sp.n);
+    } else if (wide_out) {  // after a head
+      (over ? compositor::over_rgba16_from8x8_to : compositor::under_rgba16_from8x8_to)(
+          reinterpret_cast<std::uint16_t*>(sp.out), reinterpret_cast<const std::uint8_t*>(sp.up),
+          s8, sp.n);
+    } else if (wide_in) {  // a last stage: the tile's one rounding
+      (over ? compositor::over_rgba8_from16_to : compositor::under_rgba8_from16_to)(
+          reinterpret_cast<std::uint8_t*>(sp.out), reinterpret_cast<const std::uint16_t*>(sp.up),
+          s8, sp.n);
+    } else {  // two layers: RGBA8 rounds once already
+      compositor::composite_to(w.op, w.format, sp.out, nullptr, sp.up, nullptr, sp.src, nullptr,
+                               sp.n);
+    }
+    return;
+  }
+  const PixelFormat cf =
+      (sp.up != nullptr && sp.up_format == s.wire) || sp.out_format == s.wire ? s.wire : w.format;
+  const std::size_t bpp = bytes_per_pixel(cf);
+  const std::byte* src = sp.src;
+  if (cf != w.format) {  // widen this rank's span first
+    compositor::convert_pixels(w.format, cf, src, widened_.data(), sp.n);
+    src = widened_.data();
+  }
+  const std::byte* up = sp.up;
+  if (up != nullptr && sp.up_format != cf) {  // a head's rows, widened exactly
+    compositor::convert_pixels(sp.up_format, cf, up, upstream_row_.data(), sp.n);
+    up = upstream_row_.data();
+  }
+  std::byte* const oc = sp.out_format == cf ? sp.out : wide_row_.data();
+  if (up == nullptr && w.op != Operator::depth && cf != PixelFormat::rgba32f) {
+    std::memcpy(oc, src, sp.n * bpp);  // op(background, x) == x exactly here
+  } else if (up == nullptr) {
+    std::memset(oc, 0, sp.n * bpp);
+    if (sp.out_depth != nullptr) std::fill(sp.out_depth, sp.out_depth + sp.n, INFINITY);
+    compositor::composite(w.op, cf, oc, sp.out_depth, src, sp.src_depth, sp.n);
+  } else {
+    compositor::composite_to(w.op, cf, oc, sp.out_depth, up, sp.up_depth, src, sp.src_depth, sp.n);
+  }
+  if (oc != sp.out)
+    compositor::convert_pixels(cf, sp.out_format, oc, sp.out, sp.n);  // the rounding
+}
+
+StageEngine::Output StageEngine::packet_output(const FrameWork& w, const Stage& s, int packet,
+                                               std::byte* at) const {
+  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - packet * s.rows_per_packet);
+  const std::size_t bpp = bytes_per_pixel(out_format(w, s));
+  const auto tw = static_cast<std::size_t>(s.tile.w);
+  Output o;
+  o.color = at;
+  o.color_stride = tw * bpp;
+  o.depth = reinterpret_cast<float*>(at + static_cast<std::size_t>(rows) * tw * bpp);
+  o.depth_stride = tw;
+  return o;
+}
+
+StageEngine::Output StageEngine::framebuffer_output(const FrameWork& w, const Stage& s,
+                                                    int packet) const {
+  Framebuffer& fb = *w.framebuffer;
+  const std::size_t bpp = bytes_per_pixel(w.format);
+  const auto fw = static_cast<std::size_t>(fb.rect.w);
+  const std::size_t at =
+      static_cast<std::size_t>(s.tile.y + packet * s.rows_per_packet - fb.rect.y) * fw +
+      static_cast<std::size_t>(s.tile.x - fb.rect.x);
+  Output o;
+  o.color = fb.color.data() + at * bpp;
+  o.color_stride = fw * bpp;
+  o.depth = fb.depth.empty() ? nullptr : fb.depth.data() + at;
+  o.depth_stride = fw;
+  return o;
+}
+
+}  // namespace tw::pipeline
