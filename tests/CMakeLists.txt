@@ -3,7 +3,7 @@ include(GoogleTest)
 
 add_library(tw_test_support STATIC multiprocess.cpp thread_ranks.cpp)
 target_include_directories(tw_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(tw_test_support PUBLIC tilewire::verbs GTest::gtest PRIVATE tw_support tw_build_flags)
+target_link_libraries(tw_test_support PUBLIC tilewire::verbs tw_support GTest::gtest PRIVATE tw_build_flags)
 
 add_executable(tw_tests_core test_core.cpp)
 target_link_libraries(tw_tests_core PRIVATE tilewire::core tilewire::verbs GTest::gtest_main tw_build_flags)

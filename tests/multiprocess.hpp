@@ -10,18 +10,13 @@
 #include <string>
 #include <vector>
 
+#include "local_job.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 
 namespace tw::testing {
 
-struct RankResult {
-  int rank = 0;
-  bool exited = false;  // exited normally
-  int exit_status = 0;  // when exited
-  int signal = 0;       // when killed
-  bool ok() const { return exited && exit_status == 0; }
-  std::string describe() const;
-};
+// How one rank ended (exit status 0: its GoogleTest assertions held).
+using RankResult = tools::RankExit;
 
 struct RunOptions {
   std::chrono::seconds timeout{120};  // the whole job; stragglers are killed and fail
