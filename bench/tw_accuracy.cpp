@@ -3,8 +3,10 @@
 // 1280x1024 frame (Mpixel/s and GB/s of the bytes it must move), bytes per
 // pixel on the wire, and max / mean error in 8-bit LSB against the float64
 // reference on random layers and on each hard case; --json for the same
-// fields, --plot FILE.png for speed against error.
+// fields, --plot FILE.png for speed against error. --frame: the same for
+// whole frames through the frame API (frame_accuracy.hpp).
 //   build/default/bench/tw-accuracy [--json] [--plot accuracy.png]
+//   build/default/bench/tw-accuracy --frame [--markdown] [--plot frame.png]
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
 
@@ -13,15 +15,15 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
-#include <map>
 #include <random>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include "canvas.hpp"
+#include "frame_accuracy.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/reference.hpp"
-#include "tilewire/pipeline/display_sink.hpp"
 
 namespace {
 
@@ -155,75 +157,6 @@ double throughput_mpx(Operator op, PixelFormat f, std::size_t pixels, int reps) 
 
 // ---- the plot ---------------------------------------------------------------
 
-// A 3x5 pixel font for the labels the plot needs (rows top to bottom, 3 bits each).
-const std::map<char, std::uint16_t>& font() {
-  static const std::map<char, std::uint16_t> f = {
-      {'0', 0b111101101101111}, {'1', 0b010110010010111},
-      {'2', 0b111001111100111}, {'3', 0b111001111001111},
-      {'4', 0b101101111001001}, {'5', 0b111100111001111},
-      {'6', 0b111100111101111}, {'7', 0b111001001001001},
-      {'8', 0b111101111101111}, {'9', 0b111101111001111},
-      {'.', 0b000000000000010}, {'-', 0b000000111000000},
-      {'/', 0b001001010100100}, {' ', 0},
-      {'a', 0b000111101111101}, {'b', 0b100100111101111},
-      {'d', 0b001001111101111}, {'e', 0b000111111100111},
-      {'g', 0b000111101111001}, {'h', 0b100100111101101},
-      {'l', 0b110010010010111}, {'m', 0b000111111101101},
-      {'n', 0b000110101101101}, {'o', 0b000111101101111},
-      {'p', 0b000111101111100}, {'r', 0b000111100100100},
-      {'s', 0b000111100001111}, {'t', 0b010111010010011},
-      {'u', 0b000101101101111}, {'v', 0b000101101101010},
-      {'x', 0b000101010101101}, {'f', 0b011010111010010},
-      {'c', 0b000111100100111}, {'i', 0b010000010010010},
-      {'k', 0b100101110101101}, {'w', 0b000101101111111},
-      {'y', 0b000101111001111}, {'(', 0b010100100100010},
-      {')', 0b010001001001010}, {'=', 0b000111000111000},
-      {'E', 0b111100111100111}, {':', 0b000010000010000}};
-  return f;
-}
-
-struct Canvas {
-  int w, h;
-  std::vector<std::uint8_t> px;
-  Canvas(int w_, int h_) : w(w_), h(h_), px(static_cast<std::size_t>(w_ * h_) * 4, 255) {}
-  void dot(int x, int y, const std::uint8_t c[3]) {
-    if (x < 0 || y < 0 || x >= w || y >= h) return;
-    std::uint8_t* p = &px[(static_cast<std::size_t>(y) * static_cast<std::size_t>(w) +
-                           static_cast<std::size_t>(x)) *
-                          4];
-    p[0] = c[0], p[1] = c[1], p[2] = c[2], p[3] = 255;
-  }
-  void rect(int x0, int y0, int x1, int y1, const std::uint8_t c[3]) {
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x)
-        dot(x, y, c);
-  }
-  void text(int x, int y, const std::string& s, const std::uint8_t c[3], int scale = 2) {
-    for (char ch : s) {
-      const auto it = font().find(ch);
-      const std::uint16_t g = it != font().end() ? it->second : 0;
-      for (int r = 0; r < 5; ++r)
-        for (int col = 0; col < 3; ++col)
-          if ((g >> (14 - (r * 3 + col))) & 1)
-            rect(x + col * scale, y + r * scale, x + col * scale + scale - 1,
-                 y + r * scale + scale - 1, c);
-      x += 4 * scale;
-    }
-  }
-  void marker(int x, int y, int shape, const std::uint8_t c[3]) {
-    for (int dy = -5; dy <= 5; ++dy)
-      for (int dx = -5; dx <= 5; ++dx) {
-        const bool on = shape == 0   ? (std::abs(dx) <= 4 && std::abs(dy) <= 4)  // square
-                        : shape == 1 ? (std::abs(dx) == std::abs(dy))            // cross
-                        : shape == 2 ? (dx * dx + dy * dy <= 25 && dx * dx + dy * dy >= 9)  // ring
-                        : shape == 3
-                            ? (dy >= -4 && dy <= 4 && std::abs(dx) <= (dy + 5) / 2)  // triangle
-                            : (std::abs(dx) + std::abs(dy) <= 5);                    // diamond
-        if (on) dot(x + dx, y + dy, c);
-      }
-  }
-};
-
 struct Row {
   PixelFormat format;
   Operator op;
@@ -240,7 +173,7 @@ struct Row {
 
 void plot(const std::vector<Row>& rows, const std::string& path) {
   const int W = 900, H = 600, L = 90, R = 220, T = 40, B = 70;
-  Canvas cv(W, H);
+  tw::bench::Canvas cv(W, H);
   const std::uint8_t black[3] = {0, 0, 0}, grey[3] = {210, 210, 210};
   const std::uint8_t colors[3][3] = {{215, 48, 39}, {26, 152, 80}, {49, 54, 149}};
   double xmax = 0;
@@ -281,10 +214,7 @@ void plot(const std::vector<Row>& rows, const std::string& path) {
     cv.marker(W - R + 25, ly + 5, o, black);
     cv.text(W - R + 40, ly, std::string(operator_name(static_cast<Operator>(o))), black);
   }
-  tw::pipeline::Framebuffer fb;
-  fb.reset(PixelFormat::rgba8, tw::pipeline::Rect{0, 0, W, H}, 0, false);
-  std::memcpy(fb.color.data(), cv.px.data(), cv.px.size());
-  tw::pipeline::write_png(fb, path);
+  cv.save_png(path);
 }
 
 }  // namespace
@@ -292,13 +222,40 @@ void plot(const std::vector<Row>& rows, const std::string& path) {
 int main(int argc, char** argv) {
   CLI::App app{
       "tw-accuracy: throughput and error against the float64 reference, per format and operator"};
-  bool json = false;
+  bool json = false, frame = false;
   std::string plot_path;
   int reps = 15;
+  tw::bench::FrameAccuracyOptions fo;
   app.add_flag("--json", json, "print the table as JSON");
   app.add_option("--plot", plot_path, "write a PNG of speed against error");
   app.add_option("--reps", reps, "timed repetitions per kernel (median)")->capture_default_str();
+  app.add_flag(
+      "--frame", frame,
+      "whole frames through Pipeline::composite (forked ranks over shm) instead of kernels");
+  app.add_option("--ranks", fo.ranks, "--frame: layer counts of the sweep")
+      ->delimiter(',')
+      ->capture_default_str();
+  app.add_option("--hard-ranks", fo.hard_ranks, "--frame: layer count of the hard cases")
+      ->capture_default_str();
+  app.add_option("-W,--width", fo.width, "--frame: VDS width")->capture_default_str();
+  app.add_option("-H,--height", fo.height, "--frame: VDS height")->capture_default_str();
+  app.add_option("--frames", fo.frames, "--frame: timed frames per job")->capture_default_str();
+  app.add_option("--min-seconds", fo.min_seconds, "--frame: timed seconds per job, at least")
+      ->capture_default_str();
+  app.add_option("--rounds", fo.rounds, "--frame: rounds of the sweep, interleaved (median)")
+      ->capture_default_str();
+  app.add_flag("--markdown", fo.markdown, "--frame: the table in Markdown (the README's)");
   CLI11_PARSE(app, argc, argv);
+  if (frame) {
+    fo.json = json;
+    fo.plot = plot_path;
+    try {
+      return tw::bench::frame_accuracy(fo);
+    } catch (const std::exception& e) {
+      fmt::print(stderr, "tw-accuracy --frame: {}\n", e.what());
+      return 1;
+    }
+  }
   try {
     const std::vector<Case> cases = {
         {"random16", 16, random_pixel},        {"chain256", 256, faint_pixel},

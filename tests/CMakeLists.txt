@@ -68,6 +68,16 @@ add_executable(tw_tests_pipeline test_pipeline.cpp)
 target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_pipeline DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 
+# Whole frames against float64 on every scene through the frame API, forked
+# ranks on shm: tw-accuracy --frame exits non-zero when an error exceeds its
+# bound, a depth pixel differs or over and under disagree beyond theirs.
+if(TW_BUILD_BENCH)
+  add_test(NAME accuracy.frame
+           COMMAND $<TARGET_FILE:tw-accuracy> --frame --ranks 2,4,8 --hard-ranks 8 -W 160 -H 96
+                   --frames 2 --min-seconds 0 --rounds 1)
+  set_tests_properties(accuracy.frame PROPERTIES LABELS "pipeline;host" TIMEOUT 300)
+endif()
+
 # The frame-API example and the demo run for real (4 ranks on shm).
 add_test(NAME example.composite_image
          COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 60 $<TARGET_FILE:composite_image> ${CMAKE_CURRENT_BINARY_DIR}/composite_image.png)

@@ -620,6 +620,38 @@ TEST(Convert, ExactWideningAndExactlyRoundedNarrowing) {
   EXPECT_EQ(q[3], 255);
 }
 
+// RGBA8 <-> RGBA32F: every byte widens to the float nearest v / 255; floats
+// narrow to round(clamp(v, 0, 1) * 255) with halves away from zero and NaN
+// to 0, on the rounding edges (k + 0.5) / 255 and the floats either side,
+// the specials and random values, at every length.
+TEST(Convert, Rgba8AndFloatConvertExactly) {
+  std::vector<std::uint8_t> bytes(256);
+  for (int v = 0; v < 256; ++v)
+    bytes[static_cast<std::size_t>(v)] = static_cast<std::uint8_t>(v);
+  std::vector<float> f(256);
+  convert_pixels(PixelFormat::rgba8, PixelFormat::rgba32f, bytes.data(), f.data(), 64);
+  for (int v = 0; v < 256; ++v)
+    ASSERT_EQ(f[static_cast<std::size_t>(v)], static_cast<float>(v / 255.0)) << v;
+  std::vector<float> in = {std::nanf(""), INFINITY, -INFINITY, -0.0F, 0.0F, 1.0F, 2.0F, -1.0F,
+                           1e-39F};
+  for (int k = 0; k < 255; ++k) {
+    const float edge = static_cast<float>((k + 0.5) / 255.0);
+    in.insert(in.end(), {edge, std::nextafter(edge, 0.0F), std::nextafter(edge, 1.0F)});
+  }
+  std::mt19937 rng(11);
+  for (int i = 0; i < 99; ++i)
+    in.push_back(static_cast<float>(rng() % 100000) / 99999.0F);
+  in.resize(in.size() / 4 * 4);
+  for (std::size_t n = 0; n <= in.size() / 4; ++n) {
+    std::vector<std::uint8_t> out(4 * n);
+    convert_pixels(PixelFormat::rgba32f, PixelFormat::rgba8, in.data(), out.data(), n);
+    for (std::size_t i = 0; i < 4 * n; ++i) {
+      const double v = std::isnan(in[i]) ? 0.0 : std::clamp(static_cast<double>(in[i]), 0.0, 1.0);
+      ASSERT_EQ(out[i], static_cast<int>(std::floor(v * 255.0 + 0.5))) << in[i] << " n=" << n;
+    }
+  }
+}
+
 // The fused mixed-precision kernels give the bits of widening then the
 // RGBA16 kernel, in place and out of place, on every tail length.
 TEST(Convert, FusedWidenAndCompositeEqualsTheTwoSteps) {
