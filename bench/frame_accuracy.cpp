@@ -144,18 +144,24 @@ int rank_main(const verbs::BootstrapConfig& c, const Job& job, const FrameAccura
 
 std::vector<Job> jobs_of(const FrameAccuracyOptions& o) {
   std::vector<Job> v;
+  const auto wanted = [&](Scene s) {
+    return o.scenes.empty() ||
+           std::find(o.scenes.begin(), o.scenes.end(), scene_name(s)) != o.scenes.end();
+  };
   for (Operator op : {Operator::under, Operator::over})
     for (int n : o.ranks)
-      for (const auto& [budget, name] :
-           {std::pair{pipeline::PipelineConfig::kSpeedFirst, std::string("speed")},
-            std::pair{0.55, std::string("0.55")}, std::pair{0.501, std::string("0.501")}})
-        v.push_back({op, n, Scene::random, budget, name});
+      if (n > 0)
+        for (const auto& [budget, name] :
+             {std::pair{pipeline::PipelineConfig::kSpeedFirst, std::string("speed")},
+              std::pair{0.55, std::string("0.55")}, std::pair{0.501, std::string("0.501")}})
+          v.push_back({op, n, Scene::random, budget, name});
   for (Scene s : {Scene::alternating, Scene::saturated, Scene::gaps, Scene::thin})
     for (Operator op : {Operator::under, Operator::over})
-      v.push_back({op, o.hard_ranks, s, 0.55, "0.55"});
+      if (wanted(s)) v.push_back({op, o.hard_ranks, s, 0.55, "0.55"});
   for (Scene s : {Scene::depth_ties, Scene::depth_nan})
-    v.push_back({Operator::depth, o.hard_ranks, s, 0.55, "0.55"});
-  v.push_back({Operator::under, o.hard_ranks, Scene::denormal, 0.55, "0.55"});
+    if (wanted(s)) v.push_back({Operator::depth, o.hard_ranks, s, 0.55, "0.55"});
+  if (wanted(Scene::denormal))
+    v.push_back({Operator::under, o.hard_ranks, Scene::denormal, 0.55, "0.55"});
   return v;
 }
 

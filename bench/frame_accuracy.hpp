@@ -10,8 +10,9 @@
 namespace tw::bench {
 
 struct FrameAccuracyOptions {
-  std::vector<int> ranks{2, 4, 8, 16};  // layer counts of the sweep (one rank per layer)
+  std::vector<int> ranks{2, 4, 8, 16};  // layer counts of the sweep (one rank per layer; none: 0)
   int hard_ranks = 8;                   // layer count of the hard cases
+  std::vector<std::string> scenes;      // the hard cases to run (empty: all)
   int width = 1280, height = 1024;      // the VDS; every source covers it (full overlap)
   int frames = 20, warmup = 3;          // timed frames (median) after the dropped ones, at least
   double min_seconds = 1.0;             // ... and at least this long (short runs are spoiled)

@@ -237,6 +237,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--hard-ranks", fo.hard_ranks, "--frame: layer count of the hard cases")
       ->capture_default_str();
+  app.add_option("--scenes", fo.scenes,
+                 "--frame: hard cases to run (alternating, saturated, gaps, thin, depth_ties, "
+                 "depth_nan, denormal; default all)")
+      ->delimiter(',');
   app.add_option("-W,--width", fo.width, "--frame: VDS width")->capture_default_str();
   app.add_option("-H,--height", fo.height, "--frame: VDS height")->capture_default_str();
   app.add_option("--frames", fo.frames, "--frame: timed frames per job")->capture_default_str();
