@@ -40,7 +40,7 @@ endif()
 add_executable(router_bench router_bench.cpp)
 target_link_libraries(router_bench PRIVATE tilewire::routing benchmark::benchmark tw_build_flags)
 
-add_executable(tw-pipeline tw_pipeline.cpp)
+add_executable(tw-pipeline tw_pipeline.cpp pipeline_scene.cpp pipeline_floor.cpp)
 target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_support tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-pipeline)
 

@@ -1,19 +1,28 @@
-// tw-pipeline: the pipeline's frame time and per-stage latency, under
-// tw-run -n N.
-//   blend:   N full-overlap WxH translucent images, ordered blend into one
-//            display on rank 0; frame time (exchange to display barrier)
-//            min/median/p99, and the median breakdown.
+// tw-pipeline: the pipeline's frame time through the frame API, and its
+// per-stage latency, under tw-run -n N.
+//   frame:   N images on a VDS (--layout full: every image covers it; wall:
+//            a grid of partly overlapping images; random), composited with
+//            --op under|over|depth onto --displays CxR; frame time
+//            min/median/p99, the median breakdown, bytes moved, and the
+//            floor of this host (its copy and kernel rates) beside it, then
+//            an empty frame's fixed cost.
 //   latency: one tile, N stages in a chain, p packets; the display rank's
 //            frame latency for each p, fitted to l = (p + N - 1) * dt.
-//   tw-run -n 2 bench/tw-pipeline --mode blend -W 1280 -H 1024 [--json]
+//   tw-run -n 4 bench/tw-pipeline --layout wall --op depth --displays 2x2 [--json]
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <random>
 #include <vector>
 
+#include "pipeline_floor.hpp"
+#include "pipeline_scene.hpp"
 #include "report.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
@@ -25,20 +34,8 @@ using namespace tw;
 using compositor::Operator;
 using compositor::PixelFormat;
 
-std::vector<std::uint8_t> translucent_rgba8(int w, int h, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::vector<std::uint8_t> v(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
-  for (std::size_t i = 0; i < v.size(); i += 4) {
-    const unsigned a = 1 + rng() % 254;  // never opaque: no pixel is skipped
-    for (int c = 0; c < 3; ++c)
-      v[i + static_cast<std::size_t>(c)] = static_cast<std::uint8_t>(rng() % (a + 1));
-    v[i + 3] = static_cast<std::uint8_t>(a);
-  }
-  return v;
-}
-
 struct Sample {
-  double total_us, exchange_us, route_us, composite_us, display_us;
+  double total_us, bounds_us, exchange_us, route_us, composite_us, display_us;
 };
 
 // Runs `frames` frames (after `warmup`) and returns this rank's samples.
@@ -49,11 +46,22 @@ std::vector<Sample> run_frames(pipeline::Pipeline& p, const pipeline::SourceImag
     p.composite(img, Deadline::after(std::chrono::seconds(60)));
     const pipeline::FrameStats& s = p.stats();
     if (f >= warmup)
-      out.push_back({s.total_ns / 1e3, s.exchange_ns / 1e3, s.route_ns / 1e3, s.composite_ns / 1e3,
-                     s.display_ns / 1e3});
+      out.push_back({s.total_ns / 1e3, s.bounds_ns / 1e3, s.exchange_ns / 1e3, s.route_ns / 1e3,
+                     s.composite_ns / 1e3, s.display_ns / 1e3});
   }
   return out;
 }
+
+int online_cpus() {
+  return std::max(1, static_cast<int>(sysconf(_SC_NPROCESSORS_ONLN)));
+}
+
+struct FrameArgs {
+  bench::LayoutKind layout = bench::LayoutKind::full;
+  std::string layout_name, displays;
+  int frames = 50, warmup = 5;
+  bool json = false, floor = true;
+};
 
 bench::Stats stats_of(const std::vector<Sample>& v, double Sample::*field) {
   std::vector<double> x;
@@ -62,29 +70,157 @@ bench::Stats stats_of(const std::vector<Sample>& v, double Sample::*field) {
   return bench::summarize(x);
 }
 
+// The frame mode: see the file comment.
+void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::PipelineConfig& cfg,
+                const FrameArgs& a, const bench::Json& run) {
+  const int n = boot.size(), me = boot.rank();
+  const bool depth = cfg.op == Operator::depth;
+  // The host's rates first, on rank 0 alone (the others wait in the barrier).
+  bench::HostRates rates;
+  if (me == 0 && a.floor) rates = bench::measure_rates(cfg.op, cfg.format);
+  boot.barrier();
+  pipeline::Pipeline p(dev, boot, cfg);
+  const pipeline::Rect at = bench::placement(a.layout, me, n, cfg.vds_width, cfg.vds_height);
+  const bench::ScenePixels px = bench::scene_pixels(me, at.w, at.h, depth);
+  pipeline::SourceImage img;
+  img.width = at.w;
+  img.height = at.h;
+  img.x = at.x;
+  img.y = at.y;
+  img.color = px.color.data();
+  img.depth = depth ? px.depth.data() : nullptr;
+  img.layer = me;
+  const auto samples = run_frames(p, img, a.frames, a.warmup);
+  const pipeline::FrameStats last = p.stats();
+  const bench::RankWork mine{last.bytes_received, last.bytes_sent, last.pixels_composited};
+  std::vector<bench::RankWork> work;
+  for (const auto& b : boot.allgather(std::as_bytes(std::span(&mine, 1)))) {
+    bench::RankWork w;
+    std::memcpy(&w, b.data(), sizeof(w));
+    work.push_back(w);
+  }
+  // An empty frame: nobody has pixels; what is left is the fixed cost.
+  pipeline::SourceImage none;
+  const auto empty = run_frames(p, none, std::max(10, a.frames / 4), 2);
+  if (me != 0) return;
+  const bench::Stats t = stats_of(samples, &Sample::total_us);
+  const bench::Stats e = stats_of(empty, &Sample::total_us);
+  std::uint64_t sent = 0, received = 0, composited = 0;
+  for (const bench::RankWork& w : work) {
+    sent += w.bytes_sent;
+    received += w.bytes_received;
+    composited += w.pixels_composited;
+  }
+  const bench::Floor fl = bench::floor_of(work, rates, online_cpus());
+  const double of_floor = a.floor ? t.median / 1e3 / fl.floor_ms() : 0;
+  const auto median = [&](const std::vector<Sample>& v, double Sample::*f) {
+    return stats_of(v, f).median;
+  };
+  if (a.json) {
+    bench::Json j = run;
+    j.update(bench::Json{{"ranks", n},
+                         {"op", compositor::operator_name(cfg.op)},
+                         {"layout", a.layout_name},
+                         {"displays", a.displays},
+                         {"width", cfg.vds_width},
+                         {"height", cfg.vds_height},
+                         {"tile", cfg.tile_width},
+                         {"packet_bytes", cfg.packet_bytes},
+                         {"slots", cfg.channel_slots},
+                         {"frames", a.frames},
+                         {"frame_us_min", t.min},
+                         {"frame_us_median", t.median},
+                         {"frame_us_p99", t.p99},
+                         {"bounds_us_median", median(samples, &Sample::bounds_us)},
+                         {"exchange_us_median", median(samples, &Sample::exchange_us)},
+                         {"route_us_median", median(samples, &Sample::route_us)},
+                         {"composite_us_median", median(samples, &Sample::composite_us)},
+                         {"display_us_median", median(samples, &Sample::display_us)},
+                         {"bytes_sent", sent},
+                         {"bytes_received", received},
+                         {"pixels_composited", composited},
+                         {"intermediate", compositor::format_name(last.intermediate)},
+                         {"error_bound_lsb", last.error_bound_lsb},
+                         {"empty_frame_us_median", e.median},
+                         {"empty_exchange_us_median", median(empty, &Sample::exchange_us)},
+                         {"empty_display_us_median", median(empty, &Sample::display_us)}});
+    if (a.floor)
+      j.update(bench::Json{{"copy_gbs", rates.copy_gbs},
+                           {"kernel_mpx_per_s", rates.kernel_mpx},
+                           {"kernel", rates.kernel},
+                           {"floor_ms", fl.floor_ms()},
+                           {"floor_busiest_rank", fl.busiest_rank},
+                           {"floor_busiest_ms", fl.busiest_ms},
+                           {"floor_shared_ms", fl.shared_ms},
+                           {"x_of_floor", of_floor}});
+    fmt::print("{}\n", j.dump());
+    return;
+  }
+  fmt::print("tw-pipeline frame: {} ranks | {} | binding {} | {}\n", n,
+             run["device"].get<std::string>(), run["binding"].get<std::string>(),
+             run["host"].get<std::string>());
+  fmt::print(
+      "  layout {}, {}x{} VDS, {} {} images{} ({}), displays {}, tiles {}, packets of {} B, {} "
+      "slots, {} frames\n",
+      a.layout_name, cfg.vds_width, cfg.vds_height, n, compositor::format_name(cfg.format),
+      depth ? " + float depth" : "", compositor::operator_name(cfg.op), a.displays, cfg.tile_width,
+      cfg.packet_bytes, cfg.channel_slots, a.frames);
+  fmt::print("  frame time (rank 0): min {:.1f} us, median {:.1f} us, p99 {:.1f} us\n", t.min,
+             t.median, t.p99);
+  fmt::print(
+      "  median breakdown: bounds {:.1f}, exchange {:.1f}, route {:.1f}, composite {:.1f}, "
+      "display barrier {:.1f} us\n",
+      median(samples, &Sample::bounds_us), median(samples, &Sample::exchange_us),
+      median(samples, &Sample::route_us), median(samples, &Sample::composite_us),
+      median(samples, &Sample::display_us));
+  fmt::print(
+      "  moved per frame (all ranks): sent {:.2f} MB, received {:.2f} MB, composited {:.2f} Mpx; "
+      "intermediate {} (error bound {:.4f} LSB)\n",
+      sent / 1e6, received / 1e6, composited / 1e6, compositor::format_name(last.intermediate),
+      last.error_bound_lsb);
+  if (a.floor)
+    fmt::print(
+        "  floor: copy {:.1f} GB/s, kernel {:.0f} Mpx/s ({}); busiest rank {} {:.2f} ms alone, "
+        "all ranks on {} cores {:.2f} ms: floor {:.2f} ms, frame = {:.2f} x floor\n",
+        rates.copy_gbs, rates.kernel_mpx, rates.kernel, fl.busiest_rank, fl.busiest_ms,
+        online_cpus(), fl.shared_ms, fl.floor_ms(), of_floor);
+  fmt::print(
+      "  empty frame (no pixels anywhere): median {:.1f} us (exchange {:.1f}, display barrier "
+      "{:.1f} us)\n",
+      e.median, median(empty, &Sample::exchange_us), median(empty, &Sample::display_us));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"tw-pipeline: pipeline frame time and per-stage latency (run under tw-run -n N)"};
-  std::string mode = "blend", op_name = "under";
+  CLI::App app{
+      "tw-pipeline: frame time through the frame API, and per-stage latency (run under tw-run -n "
+      "N)"};
+  std::string mode = "frame", op_name = "under", layout = "full", displays = "1x1";
   int width = 1280, height = 1024, frames = 50, warmup = 5, tile = 256;
   std::size_t packet = 0;
   std::uint32_t slots = pipeline::PipelineConfig{}.channel_slots;
   std::vector<int> packets{1, 2, 4, 8, 16, 32, 64};
-  bool json = false;
+  bool json = false, no_floor = false;
   std::string budget = "default";
   app.add_option("--budget", budget,
                  "error budget in 8-bit LSB (mixed-precision intermediates), 'speed' for one "
                  "format throughout, or 'default' (PipelineConfig's)")
       ->capture_default_str();
-  app.add_option("--mode", mode, "blend or latency")
-      ->check(CLI::IsMember({"blend", "latency"}))
+  app.add_option("--mode", mode, "frame (blend: the same) or latency")
+      ->check(CLI::IsMember({"frame", "blend", "latency"}))
       ->capture_default_str();
-  app.add_option("-W,--width", width, "image width (blend)")->capture_default_str();
-  app.add_option("-H,--height", height, "image height (blend)")->capture_default_str();
-  app.add_option("--op", op_name, "under or over")
-      ->check(CLI::IsMember({"under", "over"}))
+  app.add_option("-W,--width", width, "VDS width (frame)")->capture_default_str();
+  app.add_option("-H,--height", height, "VDS height (frame)")->capture_default_str();
+  app.add_option("--op", op_name, "under, over or depth")
+      ->check(CLI::IsMember({"under", "over", "depth"}))
       ->capture_default_str();
+  app.add_option("--layout", layout, "full, wall or random (frame)")
+      ->check(CLI::IsMember({"full", "wall", "random"}))
+      ->capture_default_str();
+  app.add_option("--displays", displays, "display grid CxR, display d on rank d % N (frame)")
+      ->capture_default_str();
+  app.add_flag("--no-floor", no_floor, "skip measuring this host's copy and kernel rates");
   app.add_option("--tile", tile, "tile size (square)")->capture_default_str();
   app.add_option("--packet", packet, "packet payload bytes (default TW_PACKET_BYTES or 65536)");
   app.add_option("--slots", slots, "channel slots per rank pair (a power of two)")
@@ -101,7 +237,9 @@ int main(int argc, char** argv) {
     const int n = bc.size, me = bc.rank;
     const auto b = tw::core::knob_text("TW_BINDING");
     const std::string binding = b ? *b : tools::current_binding();
-    const Operator op = op_name == "over" ? Operator::over : Operator::under;
+    const Operator op = op_name == "over"    ? Operator::over
+                        : op_name == "depth" ? Operator::depth
+                                             : Operator::under;
     if (packet == 0) packet = pipeline::packet_bytes_from_env();
     // What every JSON report of this program starts with.
     const auto run_fields = [&](const char* which) {
@@ -112,7 +250,10 @@ int main(int argc, char** argv) {
                          {"binding", binding},
                          {"host", bench::host_line()}};
     };
-    if (mode == "blend") {
+    if (mode != "latency") {
+      int cols = 0, rows = 0;
+      if (std::sscanf(displays.c_str(), "%dx%d", &cols, &rows) != 2 || cols < 1 || rows < 1)
+        throw Error("tw-pipeline: --displays '" + displays + "' is not CxR (e.g. 2x2)");
       pipeline::PipelineConfig cfg;
       cfg.op = op;
       cfg.format = PixelFormat::rgba8;
@@ -122,69 +263,23 @@ int main(int argc, char** argv) {
       cfg.tile_height = std::min(tile, height);
       cfg.packet_bytes = packet;
       cfg.channel_slots = slots;
+      cfg.displays = bench::display_grid(cols, rows, width, height, n);
       if (budget == "speed")
         cfg.error_budget_lsb = pipeline::PipelineConfig::kSpeedFirst;
       else if (budget != "default")
         cfg.error_budget_lsb = std::stod(budget);
-      pipeline::Pipeline p(*dev, boot, cfg);
-      const auto pixels = translucent_rgba8(width, height, static_cast<unsigned>(me) + 1);
-      pipeline::SourceImage img;
-      img.width = width;
-      img.height = height;
-      img.color = pixels.data();
-      img.layer = me;
-      const auto samples = run_frames(p, img, frames, warmup);
-      if (me == 0) {
-        const bench::Stats t = stats_of(samples, &Sample::total_us);
-        const double mb = static_cast<double>(width) * height * 4 / 1e6;
-        if (json) {
-          bench::Json j = run_fields("blend");
-          j.update(
-              bench::Json{{"ranks", n},
-                          {"op", op_name},
-                          {"width", width},
-                          {"height", height},
-                          {"tile", cfg.tile_width},
-                          {"packet_bytes", packet},
-                          {"slots", slots},
-                          {"frames", frames},
-                          {"frame_us_min", t.min},
-                          {"frame_us_median", t.median},
-                          {"frame_us_p99", t.p99},
-                          {"exchange_us_median", stats_of(samples, &Sample::exchange_us).median},
-                          {"route_us_median", stats_of(samples, &Sample::route_us).median},
-                          {"composite_us_median", stats_of(samples, &Sample::composite_us).median},
-                          {"display_us_median", stats_of(samples, &Sample::display_us).median},
-                          {"intermediate", compositor::format_name(p.stats().intermediate)},
-                          {"error_bound_lsb", p.stats().error_bound_lsb}});
-          fmt::print("{}\n", j.dump());
-        } else {
-          fmt::print("tw-pipeline blend: {} ranks | {} | binding {} | {}\n", n, dev->describe(),
-                     binding, bench::host_line());
-          fmt::print(
-              "  {} full-overlap {}x{} rgba8 images ({:.2f} MB each), {}, tiles {}, packets of {} "
-              "B, {} slots, {} frames\n",
-              n, width, height, mb, op_name, cfg.tile_width, packet, slots, frames);
-          fmt::print(
-              "  frame time (display rank 0): min {:.1f} us, median {:.1f} us, p99 {:.1f} us\n",
-              t.min, t.median, t.p99);
-          fmt::print(
-              "  median breakdown: exchange {:.1f}, route {:.1f}, composite {:.1f}, display "
-              "barrier {:.1f} us\n",
-              stats_of(samples, &Sample::exchange_us).median,
-              stats_of(samples, &Sample::route_us).median,
-              stats_of(samples, &Sample::composite_us).median,
-              stats_of(samples, &Sample::display_us).median);
-          const pipeline::FrameStats& last = p.stats();
-          fmt::print(
-              "  intermediate {} (error bound {:.4f} LSB), rank 0 sent {} pixel bytes a frame\n",
-              compositor::format_name(last.intermediate), last.error_bound_lsb,
-              last.bytes_sent_by_format[0] + last.bytes_sent_by_format[1] +
-                  last.bytes_sent_by_format[2]);
-        }
-      }
+      FrameArgs a;
+      a.layout = bench::layout_kind(layout);
+      a.layout_name = layout;
+      a.displays = displays;
+      a.frames = frames;
+      a.warmup = warmup;
+      a.json = json;
+      a.floor = !no_floor;
+      frame_mode(*dev, boot, cfg, a, run_fields("frame"));
     } else {
       if (n < 2) throw Error("tw-pipeline --mode latency needs at least 2 ranks");
+      if (op == Operator::depth) throw Error("tw-pipeline --mode latency runs under or over");
       std::vector<double> ps, ls;
       const int tw_px = std::min(tile, 1024);
       const std::size_t row = static_cast<std::size_t>(tw_px) * 4;
@@ -211,8 +306,7 @@ int main(int argc, char** argv) {
         cfg.channel_slots = slots;
         cfg.displays = {{n - 1, {0, 0, cfg.vds_width, cfg.vds_height}}};
         pipeline::Pipeline pl(*dev, boot, cfg);
-        const auto pixels =
-            translucent_rgba8(cfg.vds_width, cfg.vds_height, static_cast<unsigned>(me) + 1);
+        const auto pixels = bench::scene_pixels(me, cfg.vds_width, cfg.vds_height, false).color;
         pipeline::SourceImage img;
         img.width = cfg.vds_width;
         img.height = cfg.vds_height;

@@ -466,6 +466,29 @@ TEST(CompositorDepth, TiesNanAndInfinity) {
     const float want = c.src_wins ? c.sz : c.dz;
     EXPECT_TRUE(std::memcmp(&dz[i], &want, 4) == 0) << "pixel " << i;
   }
+  // Out of place in one pass: the same winners into a third buffer, the
+  // inputs untouched; with no destination, against background (0, +inf).
+  {
+    std::vector<std::uint8_t> d0(4 * n, 1), o(4 * n), o_bg(4 * n);
+    std::vector<float> dz0(n), oz(n), oz_bg(n);
+    for (std::size_t i = 0; i < n; ++i)
+      dz0[i] = cases[i % k].dz;
+    const auto d_in = d0;
+    const auto dz_in = dz0;
+    depth_rgba8_to(o.data(), oz.data(), d0.data(), dz0.data(), s.data(), sz.data(), n);
+    depth_rgba8_to(o_bg.data(), oz_bg.data(), nullptr, nullptr, s.data(), sz.data(), n);
+    EXPECT_EQ(d0, d_in);
+    EXPECT_TRUE(std::memcmp(dz0.data(), dz_in.data(), n * sizeof(float)) == 0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto& c = cases[i % k];
+      EXPECT_EQ(o[4 * i] == 9 && o[4 * i + 3] == 9, c.src_wins) << "to, pixel " << i;
+      const float want = c.src_wins ? c.sz : c.dz;
+      EXPECT_TRUE(std::memcmp(&oz[i], &want, 4) == 0) << "to, pixel " << i;
+      const bool bg_wins = c.sz < inf;  // NaN and +inf never beat the background
+      EXPECT_EQ(o_bg[4 * i], bg_wins ? 9 : 0) << "background, pixel " << i;
+      EXPECT_EQ(oz_bg[i], bg_wins ? c.sz : inf) << "background, pixel " << i;
+    }
+  }
   // And the wide formats' SIMD depth kernels.
   std::vector<std::uint16_t> d16(4 * n, 1), s16(4 * n, 9);
   std::vector<float> d32(4 * n, 0.1F), s32(4 * n, 0.9F), z16(n), z32(n);
@@ -632,8 +655,8 @@ TEST(Convert, Rgba8AndFloatConvertExactly) {
   convert_pixels(PixelFormat::rgba8, PixelFormat::rgba32f, bytes.data(), f.data(), 64);
   for (int v = 0; v < 256; ++v)
     ASSERT_EQ(f[static_cast<std::size_t>(v)], static_cast<float>(v / 255.0)) << v;
-  std::vector<float> in = {std::nanf(""), INFINITY, -INFINITY, -0.0F, 0.0F, 1.0F, 2.0F, -1.0F,
-                           1e-39F};
+  std::vector<float> in = {std::nanf(""), INFINITY, -INFINITY, -0.0F, 0.0F,
+                           1.0F,          2.0F,     -1.0F,     1e-39F};
   for (int k = 0; k < 255; ++k) {
     const float edge = static_cast<float>((k + 0.5) / 255.0);
     in.insert(in.end(), {edge, std::nextafter(edge, 0.0F), std::nextafter(edge, 1.0F)});

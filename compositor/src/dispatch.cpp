@@ -80,6 +80,10 @@ void composite_to(Operator op, PixelFormat f, void* out, float* out_depth, const
         return add_rgba8_to(o, d, s, n);
     }
   }
+  if (f == PixelFormat::rgba8 && op == Operator::depth)
+    return depth_rgba8_to(static_cast<std::uint8_t*>(out), out_depth,
+                          static_cast<const std::uint8_t*>(dst), dst_depth,
+                          static_cast<const std::uint8_t*>(src), src_depth, n);
   if (out != dst) std::memcpy(out, dst, n * bytes_per_pixel(f));
   if (op == Operator::depth && out_depth != dst_depth)
     std::memcpy(out_depth, dst_depth, n * sizeof(float));

@@ -110,6 +110,19 @@ template <typename T>
   }
 }
 
+// Out of place, `d` null meaning background (colour 0, depth +inf).
+TW_CLONES void depth_rgba8_to_generic(std::uint8_t* o, float* oz, const std::uint8_t* d,
+                                      const float* dz, const std::uint8_t* s, const float* sz,
+                                      std::size_t n) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const float z = d != nullptr ? dz[i] : INFINITY;
+    const bool take = sz[i] < z || (std::isnan(z) && !std::isnan(sz[i]));
+    oz[i] = take ? sz[i] : z;
+    for (int c = 0; c < 4; ++c)
+      o[4 * i + c] = take ? s[4 * i + c] : d != nullptr ? d[4 * i + c] : std::uint8_t{0};
+  }
+}
+
 TW_CLONES void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s,
                                    const float* sz, std::size_t n) noexcept {
   depth_select(d, dz, s, sz, n);

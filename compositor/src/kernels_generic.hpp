@@ -12,6 +12,8 @@ void over_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n
 void under_rgba16_generic(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexcept;
 void over_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
 void under_rgba32f_generic(float* d, const float* s, std::size_t n) noexcept;
+void depth_rgba8_to_generic(std::uint8_t* o, float* oz, const std::uint8_t* d, const float* dz,
+                            const std::uint8_t* s, const float* sz, std::size_t n) noexcept;
 void depth_rgba8_generic(std::uint8_t* d, float* dz, const std::uint8_t* s, const float* sz,
                          std::size_t n) noexcept;
 void depth_rgba16_generic(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,

@@ -4,6 +4,8 @@
 // reach, so they are bit-exact with the scalar loop (tested exhaustively).
 #include <immintrin.h>
 
+#include <cmath>
+
 #include <algorithm>
 #include <cstring>
 
@@ -166,6 +168,27 @@ TW_AVX2 void depth_avx2(std::uint8_t* d, float* dz, const std::uint8_t* s, const
   depth_rgba8_generic(d + 4 * i, dz + i, s + 4 * i, sz + i, n - i);
 }
 
+// The same out of place in one pass (upstream, this rank's pixels, the
+// outgoing packet); `d` null is background: colour 0, depth +inf.
+TW_AVX2 void depth_to_avx2(std::uint8_t* o, float* oz, const std::uint8_t* d, const float* dz,
+                           const std::uint8_t* s, const float* sz, std::size_t n) {
+  const __m256 inf = _mm256_set1_ps(INFINITY);
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const __m256 vs = _mm256_loadu_ps(sz + i);
+    const __m256 vd = d != nullptr ? _mm256_loadu_ps(dz + i) : inf;
+    const __m256 nearer = _mm256_cmp_ps(vs, vd, _CMP_LT_OQ);
+    const __m256 fill =
+        _mm256_and_ps(_mm256_cmp_ps(vd, vd, _CMP_UNORD_Q), _mm256_cmp_ps(vs, vs, _CMP_ORD_Q));
+    const __m256 take = _mm256_or_ps(nearer, fill);
+    _mm256_storeu_ps(oz + i, _mm256_blendv_ps(vd, vs, take));
+    const __m256i dc = d != nullptr ? load256(d + 4 * i) : _mm256_setzero_si256();
+    store256(o + 4 * i, _mm256_blendv_epi8(dc, load256(s + 4 * i), _mm256_castps_si256(take)));
+  }
+  depth_rgba8_to_generic(o + 4 * i, oz + i, d != nullptr ? d + 4 * i : nullptr,
+                         d != nullptr ? dz + i : nullptr, s + 4 * i, sz + i, n - i);
+}
+
 // ---- AVX-512BW: 16 pixels per step, masked tail --------------------------
 
 #define TW_AVX512 __attribute__((target("avx512f,avx512bw")))
@@ -286,6 +309,14 @@ TW_DISPATCH(under)
 TW_DISPATCH(max)
 TW_DISPATCH(add)
 #undef TW_DISPATCH
+
+void depth_rgba8_to(std::uint8_t* out, float* out_depth, const std::uint8_t* dst,
+                    const float* dst_depth, const std::uint8_t* src, const float* src_depth,
+                    std::size_t n) noexcept {
+  if (resolve(KernelLevel::best) != KernelLevel::scalar)
+    return depth_to_avx2(out, out_depth, dst, dst_depth, src, src_depth, n);
+  depth_rgba8_to_generic(out, out_depth, dst, dst_depth, src, src_depth, n);
+}
 
 void depth_rgba8(std::uint8_t* dst, float* dst_depth, const std::uint8_t* src,
                  const float* src_depth, std::size_t n) noexcept {

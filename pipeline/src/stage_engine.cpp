@@ -190,7 +190,9 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
                           FrameStats& stats) {
   const int packet = h.row0 / s.rows_per_packet;
   const Rect band{s.tile.x, s.tile.y + h.row0, s.tile.w, h.rows};
-  const bool empty = pixels == nullptr && intersect(band, w.declared).empty();
+  const Rect own = intersect(band, w.declared);
+  const bool empty = pixels == nullptr && own.empty();
+  stats.pixels_composited += static_cast<std::uint64_t>(own.area());
   const std::int32_t* dests = plan_.dests.data() + s.dest_begin;
   if (s.direct && !links_[static_cast<std::size_t>(dests[0])]->backlog() &&
       send_packet(w, s, packet, dests[0], empty ? Payload::empty : Payload::composite, pixels,
@@ -243,6 +245,7 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
     Link& l = *links_[static_cast<std::size_t>(p)];
     while (auto m = l.rx.peek()) {
       any = true;
+      stats.bytes_received += m->payload.size();
       PacketHeader h;
       if (m->payload.size() < sizeof(h)) fail(w, "a packet shorter than its header arrived", p);
       std::memcpy(&h, m->payload.data(), sizeof(h));

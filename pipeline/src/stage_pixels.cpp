@@ -118,6 +118,12 @@ void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span&
     }
     return;
   }
+  if (w.op == Operator::depth && w.format == PixelFormat::rgba8) {  // one pass, background too
+    compositor::depth_rgba8_to(reinterpret_cast<std::uint8_t*>(sp.out), sp.out_depth,
+                               reinterpret_cast<const std::uint8_t*>(sp.up), sp.up_depth, s8,
+                               sp.src_depth, sp.n);
+    return;
+  }
   const PixelFormat cf =
       (sp.up != nullptr && sp.up_format == s.wire) || sp.out_format == s.wire ? s.wire : w.format;
   const std::size_t bpp = bytes_per_pixel(cf);

@@ -84,6 +84,11 @@ void add_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
 // holds the tie, the same on every rank.
 void depth_rgba8(std::uint8_t* dst, float* dst_depth, const std::uint8_t* src,
                  const float* src_depth, std::size_t n) noexcept;
+// Out of place in one pass: out = the nearer of dst and src by the same
+// rule; dst (and dst_depth) null is background (colour 0, depth +inf).
+void depth_rgba8_to(std::uint8_t* out, float* out_depth, const std::uint8_t* dst,
+                    const float* dst_depth, const std::uint8_t* src, const float* src_depth,
+                    std::size_t n) noexcept;
 void depth_rgba16(std::uint16_t* dst, float* dst_depth, const std::uint16_t* src,
                   const float* src_depth, std::size_t n) noexcept;
 void depth_rgba32f(float* dst, float* dst_depth, const float* src, const float* src_depth,

@@ -23,6 +23,8 @@ struct FrameStats {
   std::uint64_t packets_sent = 0;
   std::uint64_t empty_packets_sent = 0;  // headers only: nothing to composite there
   std::uint64_t bytes_sent = 0;          // payload bytes, headers included
+  std::uint64_t bytes_received = 0;      // payload bytes, headers included
+  std::uint64_t pixels_composited = 0;   // own pixels merged into packets (copies included)
   std::uint64_t deferred_packets = 0;    // waited for credit in a tile buffer
   // Mixed precision: the format partial composites travelled in, the bound
   // of the frame's result against float64 (8-bit LSB), and pixel bytes sent
