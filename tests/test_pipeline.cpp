@@ -555,6 +555,46 @@ TEST(MixedPrecision, EachTileTakesTheIntermediateOfItsOwnDepth) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
+// Content that moves between frames leaves background behind: the
+// framebuffer is cleared lazily (only tiles that held pixels), so a tile
+// emptied in a later frame must still come out background, and an empty
+// frame must show nothing.
+TEST(PipelineFrames, MovingContentLeavesBackgroundBehind) {
+  constexpr int kT = 32, kW = 4 * kT, kH = kT;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = kW;
+    cfg.vds_height = kH;
+    cfg.tile_width = cfg.tile_height = kT;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    std::vector<std::uint8_t> px(static_cast<std::size_t>(kT) * kT * 4, 200);  // opaque-ish grey
+    // Frame k: rank 1 shows one tile-sized image at tile kPlace[k] (-1: none).
+    constexpr int kPlace[] = {0, 2, -1, 1, 3, -1, 0};
+    for (int place : kPlace) {
+      SourceImage img;
+      if (c.rank == 1 && place >= 0) {
+        img.width = kT;
+        img.height = kT;
+        img.x = place * kT;
+        img.color = px.data();
+      }
+      const Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
+      if (c.rank != 0) continue;
+      ASSERT_NE(fb, nullptr);
+      for (int x = 0; x < kW; ++x)
+        for (int y = 0; y < kH; ++y) {
+          const auto v =
+              std::to_integer<int>(fb->color[4 * (static_cast<std::size_t>(y) * kW + x)]);
+          ASSERT_EQ(v, place >= 0 && x / kT == place ? 200 : 0)
+              << "frame with the image at tile " << place << ", pixel " << x << "," << y;
+        }
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(2, body));
+}
+
 // ---- failures --------------------------------------------------------------
 
 TEST(PipelineErrors, MismatchedFormatIsNamed) {

@@ -390,7 +390,9 @@ void StageEngine::mark_written(std::int32_t tile, int packet) noexcept {
 
 // The framebuffer is not cleared up front (a full-frame memset is as costly
 // as a composite pass): whatever no packet wrote this frame becomes
-// background now.
+// background now. A tile that no packet wrote this frame or the last one
+// is background already and is left alone, so an empty frame, or a scene
+// that leaves most tiles empty, costs nearly nothing here.
 void StageEngine::clear_unwritten(const FrameWork& w) {
   Framebuffer& fb = *w.framebuffer;
   const Layout& layout = *w.layout;
@@ -405,22 +407,34 @@ void StageEngine::clear_unwritten(const FrameWork& w) {
       if (!fb.depth.empty()) std::fill_n(fb.depth.data() + at, c.w, INFINITY);
     }
   };
+  if (!framebuffer_known_ || tile_dirty_.size() != static_cast<std::size_t>(layout.tile_count()))
+    tile_dirty_.assign(static_cast<std::size_t>(layout.tile_count()), 1);
   const Layout::TileSpan sp = layout.tiles_of(fb.rect);
   for (std::int32_t ty = sp.ty0; ty < sp.ty1; ++ty)
     for (std::int32_t tx = sp.tx0; tx < sp.tx1; ++tx) {
       const std::int32_t t = ty * layout.tiles_x() + tx;
+      std::uint8_t& dirty = tile_dirty_[static_cast<std::size_t>(t)];
       const Rect tile = layout.tile_rect(t);
       const std::int32_t di = plan_.display_of_tile[static_cast<std::size_t>(t)];
-      if (di < 0) {
-        clear_rows(tile);
+      const std::uint32_t packets =
+          di < 0 ? 0 : plan_.display_packets[static_cast<std::size_t>(di)];
+      const std::uint8_t* wrote =
+          di < 0 ? nullptr
+                 : written_.data() + plan_.display_packet_base[static_cast<std::size_t>(di)];
+      const bool any = wrote != nullptr && std::find(wrote, wrote + packets, 1) != wrote + packets;
+      if (!any) {
+        if (dirty != 0) clear_rows(tile);
+        dirty = 0;
         continue;
       }
       const std::int32_t rpp = rows_per_packet(packet_bytes_, tile.w, px);
-      for (std::uint32_t k = 0; k < plan_.display_packets[static_cast<std::size_t>(di)]; ++k)
-        if (written_[plan_.display_packet_base[static_cast<std::size_t>(di)] + k] == 0)
+      for (std::uint32_t k = 0; k < packets; ++k)
+        if (wrote[k] == 0)
           clear_rows(Rect{tile.x, tile.y + static_cast<std::int32_t>(k) * rpp, tile.w,
                           std::min(rpp, tile.h - static_cast<std::int32_t>(k) * rpp)});
+      dirty = 1;
     }
+  framebuffer_known_ = true;
 }
 
 // What the frame still waits for, and from which rank (-1: nothing), for the
@@ -456,6 +470,9 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   const std::size_t px = pixel_bytes(w);
 
   lost_ = -1;
+  // Until this frame ends well, its framebuffer writes are not tracked.
+  const bool known = framebuffer_known_;
+  framebuffer_known_ = false;
   plan_frame(layout, routes, me, packet_bytes_, px,
              w.framebuffer != nullptr ? &w.framebuffer->rect : nullptr, plan_);
   if (w.wire != w.format) {  // grow once, then keep their capacity
@@ -508,7 +525,10 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
         fail(w, "liveness probe failed: " + std::string(status_name(ps)), p);
     }
   }
-  if (w.framebuffer != nullptr) clear_unwritten(w);
+  if (w.framebuffer != nullptr) {
+    framebuffer_known_ = known;
+    clear_unwritten(w);
+  }
 }
 
 }  // namespace tw::pipeline

@@ -155,6 +155,10 @@ class StageEngine {
   std::size_t expected_ = 0;    // packets still to receive this frame
   std::size_t to_produce_ = 0;  // head packets still to produce
   std::size_t pending_ = 0;     // buffered packets still waiting for credit
+  // Across frames: which framebuffer tiles may hold pixels (0: background
+  // for sure), valid while every frame since the last reset ended well.
+  std::vector<std::uint8_t> tile_dirty_;
+  bool framebuffer_known_ = false;
 };
 
 // A stage of this frame: its plan, and how far it has got.
