@@ -53,6 +53,6 @@ add_library(tw_bench_canvas STATIC common/canvas.cpp)
 target_include_directories(tw_bench_canvas PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_link_libraries(tw_bench_canvas PUBLIC tilewire::pipeline PRIVATE tw_build_flags)
 
-add_executable(tw-accuracy tw_accuracy.cpp frame_accuracy.cpp frame_accuracy_report.cpp frame_scenes.cpp)
+add_executable(tw-accuracy tw_accuracy.cpp frame_accuracy.cpp frame_accuracy_report.cpp)
 target_link_libraries(tw-accuracy PRIVATE tw_bench_common tw_bench_canvas tw_support tilewire::compositor tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-accuracy)

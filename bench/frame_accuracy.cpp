@@ -17,9 +17,9 @@
 
 #include "canvas.hpp"
 #include "frame_accuracy_rows.hpp"
-#include "frame_scenes.hpp"
 #include "local_job.hpp"
 #include "report.hpp"
+#include "scenes.hpp"
 #include "tilewire/core/error.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 

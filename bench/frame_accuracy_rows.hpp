@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "frame_accuracy.hpp"
-#include "frame_scenes.hpp"
+#include "scenes.hpp"
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::bench {

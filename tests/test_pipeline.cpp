@@ -14,6 +14,7 @@
 
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
+#include "scenes.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
@@ -331,47 +332,14 @@ INSTANTIATE_TEST_SUITE_P(Cases, PipelineEndToEnd, ::testing::ValuesIn(e2e_cases(
 
 // ---- mixed precision ---------------------------------------------------------
 
-// The hard cases, one scene each (rank r holds layer r).
-enum class Scene : std::uint8_t {
-  random,       // alpha over the whole range, extremes (0, 1, 254, 255) on purpose
-  alternating,  // by layer: alpha 255, 1, 254, 0, 255, 1, ...
-  saturated,    // colour equal to alpha in every channel
-  gaps,         // fully transparent layers between opaque ones
-  thin,         // alpha 1..3 of 255: a long, nearly transparent chain
-};
+// The hard cases, one scene each (rank r holds layer r): random,
+// alternating, saturated, gaps, thin (support/scenes.hpp).
+using tw::bench::Scene;
 
-// Rank r's full-VDS RGBA8 image in `scene`: premultiplied (colour <= alpha).
+// Rank r's full-VDS RGBA8 image in `scene` (support/scenes.hpp draws it;
+// the reference below is this test's own).
 std::vector<std::uint8_t> full_image(Scene scene, int rank, int w, int h) {
-  static constexpr int kAlternating[] = {255, 1, 254, 0};
-  std::mt19937 rng(977U + static_cast<unsigned>(rank));
-  std::vector<std::uint8_t> px(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 4);
-  for (std::size_t i = 0; i < px.size(); i += 4) {
-    int a = 0;
-    switch (scene) {
-      case Scene::random: {
-        const unsigned r = rng() % 8;
-        a = r == 0 ? 0 : r == 1 ? 1 : r == 2 ? 254 : r == 3 ? 255 : static_cast<int>(rng() % 256);
-        break;
-      }
-      case Scene::alternating:
-        a = kAlternating[rank % 4];
-        break;
-      case Scene::saturated:
-        a = static_cast<int>(rng() % 256);
-        break;
-      case Scene::gaps:
-        a = rank % 2 == 0 ? 0 : 255;
-        break;
-      case Scene::thin:
-        a = 1 + static_cast<int>(rng() % 3);
-        break;
-    }
-    for (int c = 0; c < 3; ++c)
-      px[i + c] = static_cast<std::uint8_t>(
-          scene == Scene::saturated || a == 0 ? a : static_cast<int>(rng() % (a + 1U)));
-    px[i + 3] = static_cast<std::uint8_t>(a);
-  }
-  return px;
+  return tw::bench::scene_layer(scene, rank, w, h).rgba8;
 }
 
 struct Mixed {
@@ -379,11 +347,6 @@ struct Mixed {
   Operator op;
   Scene scene = Scene::random;
 };
-
-const char* scene_name(Scene s) {
-  static const char* const kNames[] = {"random", "alternating", "saturated", "gaps", "thin"};
-  return kNames[static_cast<int>(s)];
-}
 
 class MixedPrecision : public ::testing::TestWithParam<Mixed> {};
 
@@ -456,7 +419,8 @@ TEST_P(MixedPrecision, RGBA8FramesAreCorrectlyRoundedUpToAHair) {
       EXPECT_LE(worst, st.error_bound_lsb + 1e-9);
       std::printf(
           "mixed precision, %d layers %s %s: intermediate %s, max error %.4f LSB (bound %.4f)\n",
-          m.ranks, std::string(compositor::operator_name(m.op)).c_str(), scene_name(m.scene),
+          m.ranks, std::string(compositor::operator_name(m.op)).c_str(),
+          std::string(tw::bench::scene_name(m.scene)).c_str(),
           std::string(compositor::format_name(st.intermediate)).c_str(), worst, st.error_bound_lsb);
     }
     ctx.boot.barrier();
@@ -479,7 +443,7 @@ INSTANTIATE_TEST_SUITE_P(Layers, MixedPrecision, ::testing::ValuesIn(mixed_cases
                          [](const ::testing::TestParamInfo<Mixed>& i) {
                            return "n" + std::to_string(i.param.ranks) + "_" +
                                   std::string(compositor::operator_name(i.param.op)) + "_" +
-                                  scene_name(i.param.scene);
+                                  std::string(tw::bench::scene_name(i.param.scene));
                          });
 
 // Each tile takes the intermediate its own layer count needs: with a tight

@@ -1,7 +1,8 @@
-// The scenes of tw-accuracy --frame: every rank's layer of a full-overlap
-// frame, drawn from the rank alone (so rank 0 can draw all of them again),
-// and the float64 reference of the whole stack, written here from the
-// operators' definitions and independent of the library's kernels.
+// Scenes for whole frames (tw-accuracy --frame and the pipeline tests):
+// every rank's layer of a full-overlap frame, drawn from the rank alone (so
+// rank 0 can draw all of them again), and the float64 reference of the
+// whole stack, written from the operators' definitions and independent of
+// the library's kernels.
 #pragma once
 
 #include <cstdint>

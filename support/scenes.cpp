@@ -1,5 +1,5 @@
 // Scene layers and their float64 reference (see frame_scenes.hpp).
-#include "frame_scenes.hpp"
+#include "scenes.hpp"
 
 #include <cmath>
 #include <limits>
