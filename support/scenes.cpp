@@ -1,4 +1,4 @@
-// Scene layers and their float64 reference (see frame_scenes.hpp).
+// Scene layers and their float64 reference (see scenes.hpp).
 #include "scenes.hpp"
 
 #include <cmath>
