@@ -559,6 +559,66 @@ TEST(PipelineFrames, MovingContentLeavesBackgroundBehind) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(2, body));
 }
 
+// A rank's threads share out a packet's rows: the frame must be the same
+// bits on 1 thread and on 3, for every path through the stage (RGBA8
+// speed-first, RGBA16 and RGBA32F intermediates, depth).
+TEST(PipelineThreads, ThreeThreadsGiveTheBitsOfOne) {
+  constexpr int kW = 256, kH = 256, kRanks = 3;
+  struct Case {
+    Operator op;
+    double budget;
+  };
+  const Case cases[] = {{Operator::under, PipelineConfig::kSpeedFirst},
+                        {Operator::under, 0.55},
+                        {Operator::over, 0.501},
+                        {Operator::depth, 0.55}};
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    const tw::bench::SceneLayer layer = tw::bench::scene_layer(Scene::random, c.rank, kW, kH);
+    std::vector<float> depth(static_cast<std::size_t>(kW) * kH);
+    for (std::size_t i = 0; i < depth.size(); ++i)
+      depth[i] = static_cast<float>((i * 7 + static_cast<std::size_t>(c.rank) * 13) % 17);
+    for (const Case& k : cases) {
+      std::vector<std::byte> frames[2];
+      std::vector<float> depths[2];
+      for (int t = 0; t < 2; ++t) {
+        PipelineConfig cfg;
+        cfg.op = k.op;
+        cfg.vds_width = kW;
+        cfg.vds_height = kH;
+        cfg.tile_width = cfg.tile_height = 128;
+        cfg.packet_bytes = 256 * 1024;  // rows enough to share out in every format
+        cfg.error_budget_lsb = k.budget;
+        cfg.threads = t == 0 ? 1 : 3;
+        Pipeline pipe(*ctx.device, ctx.boot, cfg);
+        SourceImage img;
+        img.width = kW;
+        img.height = kH;
+        img.color = layer.rgba8.data();
+        img.depth = k.op == Operator::depth ? depth.data() : nullptr;
+        img.layer = c.rank;
+        const Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(60)));
+        EXPECT_EQ(pipe.stats().threads, static_cast<std::uint32_t>(cfg.threads));
+        if (c.rank == 0) {
+          ASSERT_NE(fb, nullptr);
+          frames[t] = fb->color;
+          depths[t] = fb->depth;
+        }
+        // Tearing a pipeline down is collective: no rank may still be in
+        // the frame's display barrier when another closes its channels.
+        ctx.boot.barrier();
+      }
+      if (c.rank == 0) {
+        EXPECT_TRUE(frames[0] == frames[1])
+            << compositor::operator_name(k.op) << " budget " << k.budget;
+        EXPECT_TRUE(depths[0] == depths[1]) << compositor::operator_name(k.op);
+      }
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
+}
+
 // ---- failures --------------------------------------------------------------
 
 TEST(PipelineErrors, MismatchedFormatIsNamed) {

@@ -10,6 +10,7 @@
 #include "tilewire/compositor/sparse.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/routing/routing_record.hpp"
+#include "worker_pool.hpp"
 
 namespace tw::pipeline {
 
@@ -45,7 +46,8 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
   barrier_ = std::make_unique<barrier::TreeBarrier>(device, boot, sizeof(routing::RoutingRecord),
                                                     config_.barrier_fanout);
   engine_ =
-      std::make_unique<StageEngine>(device, boot, config_.packet_bytes, config_.channel_slots);
+      std::make_unique<StageEngine>(device, boot, config_.packet_bytes, config_.channel_slots,
+                                    config_.threads > 0 ? config_.threads : default_threads());
   for (std::size_t i = 0; i < layout_.displays.size(); ++i) {
     if (layout_.displays[i].rank != boot.rank()) continue;
     framebuffer_ = std::make_unique<Framebuffer>();
@@ -125,6 +127,7 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
   const compositor::IntermediateChoice widest =
       intermediate(static_cast<int>(layout_.sources.size()));
   st.intermediate = widest.intermediate;
+  st.threads = static_cast<std::uint32_t>(engine_->threads());
   st.error_bound_lsb = widest.bound_lsb;
   stage_wire_.clear();
   for (const routing::StageRoute& r : routes_.stages) {

@@ -51,8 +51,11 @@ std::size_t pixel_bytes(const FrameWork& w) {
 }  // namespace
 
 StageEngine::StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::size_t packet_bytes,
-                         std::uint32_t slots)
-    : boot_(boot), packet_bytes_(packet_bytes) {
+                         std::uint32_t slots, int threads)
+    : boot_(boot),
+      packet_bytes_(packet_bytes),
+      pool_(std::make_unique<WorkerPool>(std::max(1, threads))),
+      scratch_(static_cast<std::size_t>(pool_->size())) {
   verbs::ChannelConfig cc;
   cc.slots = slots;
   cc.slot_bytes = static_cast<std::uint32_t>(std::bit_ceil(packet_bytes_ + kOverhead));
@@ -477,8 +480,9 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
              w.framebuffer != nullptr ? &w.framebuffer->rect : nullptr, plan_);
   if (w.wire != w.format) {  // grow once, then keep their capacity
     const std::size_t row = static_cast<std::size_t>(layout.tile_width) * bytes_per_pixel(w.wire);
-    for (auto* v : {&widened_, &upstream_row_, &wide_row_})
-      if (v->size() < row) v->resize(row);
+    for (Scratch& sc : scratch_)
+      for (auto* v : {&sc.widened, &sc.upstream_row, &sc.wide_row})
+        if (v->size() < row) v->resize(row);
   }
   stages_.clear();
   for (std::size_t i = 0; i < plan_.stages.size(); ++i) {

@@ -26,6 +26,7 @@
 #include "tilewire/verbs/channel.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/mesh.hpp"
+#include "worker_pool.hpp"
 
 namespace tw::pipeline {
 
@@ -64,9 +65,10 @@ class StageEngine {
   // pixel payload per packet (the caller has checked a tile row fits);
   // slots are sized to hold it.
   StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::size_t packet_bytes,
-              std::uint32_t slots);
+              std::uint32_t slots, int threads = 1);
   ~StageEngine();
 
+  int threads() const noexcept { return pool_->size(); }
   // Runs this rank's part of one frame; returns when its stages have sent
   // everything and its display tiles have all arrived. Throws tw::Error
   // naming the peer on a transport error or when the deadline passes.
@@ -110,7 +112,12 @@ class StageEngine {
     std::size_t n = 0;
     compositor::PixelFormat up_format{}, out_format{};
   };
-  void composite_span(const FrameWork& w, const Stage& s, const Span& sp) const;
+  // One worker's row scratch, in the wire format: own pixels widened,
+  // upstream pixels widened, a row composited wide before it is rounded.
+  struct Scratch {
+    std::vector<std::byte> widened, upstream_row, wide_row;
+  };
+  void composite_span(const FrameWork& w, const Stage& s, const Span& sp, Scratch& scratch) const;
   // The format a stage's packets leave in (see FrameWork::wire).
   static compositor::PixelFormat out_format(const FrameWork& w, const Stage& s) noexcept;
   Output packet_output(const FrameWork& w, const Stage& s, int packet, std::byte* at) const;
@@ -148,9 +155,8 @@ class StageEngine {
   std::vector<std::int32_t> heads_;              // head stages with packets left to produce
   std::vector<std::uint8_t> empty_;              // per stage packet: buffered as empty
   std::unique_ptr<std::byte[]> buffers_;         // tile buffers of the stages
-  // One tile row each, in the wire format: own pixels widened, upstream
-  // pixels widened, a row composited wide before it is rounded.
-  mutable std::vector<std::byte> widened_, upstream_row_, wide_row_;
+  std::unique_ptr<WorkerPool> pool_;             // the threads packets are composited on
+  mutable std::vector<Scratch> scratch_;         // by worker
   std::size_t buffers_bytes_ = 0;
   std::size_t expected_ = 0;    // packets still to receive this frame
   std::size_t to_produce_ = 0;  // head packets still to produce

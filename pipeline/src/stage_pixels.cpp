@@ -11,6 +11,12 @@
 
 namespace tw::pipeline {
 
+namespace {
+// Below this many pixels a packet is composited on the progress thread: the
+// fork-join would cost more than the share it saves.
+constexpr std::size_t kParallelPixels = 8192;
+}  // namespace
+
 using compositor::bytes_per_pixel;
 using compositor::Operator;
 
@@ -41,56 +47,66 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
   const Rect o = intersect(band, w.declared);
   const SourceImage& img = *w.image;
   const std::size_t stride = img.row_bytes();
-  Span sp;
-  sp.out_format = of;
-  sp.up_format = up_format;
-  for (std::int32_t r = 0; r < rows; ++r) {
-    std::byte* oc = out.color + static_cast<std::size_t>(r) * out.color_stride;
-    float* oz = depth ? out.depth + static_cast<std::size_t>(r) * out.depth_stride : nullptr;
-    const std::byte* uc =
-        upstream != nullptr ? upstream + static_cast<std::size_t>(r) * tw * up_bpp : nullptr;
-    const float* uz = up_depth != nullptr ? up_depth + static_cast<std::size_t>(r) * tw : nullptr;
-    const std::int32_t y = band.y + r;
-    const bool mine = y >= o.y && y < o.bottom() && !o.empty();
-    const std::size_t x0 = mine ? static_cast<std::size_t>(o.x - s.tile.x) : tw;
-    const std::size_t x1 = mine ? static_cast<std::size_t>(o.right() - s.tile.x) : tw;
-    // Where this rank has no pixels: upstream, or background.
-    const auto pass_through = [&](std::size_t from, std::size_t to) {
-      if (to <= from) return;
-      if (uc != nullptr) {
-        compositor::convert_pixels(up_format, of, uc + from * up_bpp, oc + from * out_bpp,
-                                   to - from);
-        if (depth) std::memcpy(oz + from, uz + from, (to - from) * sizeof(float));
-      } else {
-        std::memset(oc + from * out_bpp, 0, (to - from) * out_bpp);
-        if (depth) std::fill(oz + from, oz + to, INFINITY);
-      }
-    };
-    pass_through(0, x0);
-    pass_through(x1, tw);
-    if (!mine) continue;
-    sp.out = oc + x0 * out_bpp;
-    sp.out_depth = depth ? oz + x0 : nullptr;
-    sp.up = uc != nullptr ? uc + x0 * up_bpp : nullptr;
-    sp.up_depth = uz != nullptr ? uz + x0 : nullptr;
-    sp.src = static_cast<const std::byte*>(img.color) +
-             static_cast<std::size_t>(y - img.y) * stride +
-             static_cast<std::size_t>(o.x - img.x) * src_bpp;
-    sp.src_depth =
-        depth ? img.depth +
-                    static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
-                    static_cast<std::size_t>(o.x - img.x)
-              : nullptr;
-    sp.n = x1 - x0;
-    composite_span(w, s, sp);
-  }
+  // Rows are independent: a large packet's rows are shared out among the
+  // pool's threads (each with its own scratch), a small one stays here.
+  const auto rows_of = [&](int worker, int r_begin, int r_end) {
+    Scratch& scratch = scratch_[static_cast<std::size_t>(worker)];
+    Span sp;
+    sp.out_format = of;
+    sp.up_format = up_format;
+    for (std::int32_t r = r_begin; r < r_end; ++r) {
+      std::byte* oc = out.color + static_cast<std::size_t>(r) * out.color_stride;
+      float* oz = depth ? out.depth + static_cast<std::size_t>(r) * out.depth_stride : nullptr;
+      const std::byte* uc =
+          upstream != nullptr ? upstream + static_cast<std::size_t>(r) * tw * up_bpp : nullptr;
+      const float* uz = up_depth != nullptr ? up_depth + static_cast<std::size_t>(r) * tw : nullptr;
+      const std::int32_t y = band.y + r;
+      const bool mine = y >= o.y && y < o.bottom() && !o.empty();
+      const std::size_t x0 = mine ? static_cast<std::size_t>(o.x - s.tile.x) : tw;
+      const std::size_t x1 = mine ? static_cast<std::size_t>(o.right() - s.tile.x) : tw;
+      // Where this rank has no pixels: upstream, or background.
+      const auto pass_through = [&](std::size_t from, std::size_t to) {
+        if (to <= from) return;
+        if (uc != nullptr) {
+          compositor::convert_pixels(up_format, of, uc + from * up_bpp, oc + from * out_bpp,
+                                     to - from);
+          if (depth) std::memcpy(oz + from, uz + from, (to - from) * sizeof(float));
+        } else {
+          std::memset(oc + from * out_bpp, 0, (to - from) * out_bpp);
+          if (depth) std::fill(oz + from, oz + to, INFINITY);
+        }
+      };
+      pass_through(0, x0);
+      pass_through(x1, tw);
+      if (!mine) continue;
+      sp.out = oc + x0 * out_bpp;
+      sp.out_depth = depth ? oz + x0 : nullptr;
+      sp.up = uc != nullptr ? uc + x0 * up_bpp : nullptr;
+      sp.up_depth = uz != nullptr ? uz + x0 : nullptr;
+      sp.src = static_cast<const std::byte*>(img.color) +
+               static_cast<std::size_t>(y - img.y) * stride +
+               static_cast<std::size_t>(o.x - img.x) * src_bpp;
+      sp.src_depth =
+          depth ? img.depth +
+                      static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
+                      static_cast<std::size_t>(o.x - img.x)
+                : nullptr;
+      sp.n = x1 - x0;
+      composite_span(w, s, sp, scratch);
+    }
+  };
+  if (pool_->size() > 1 && static_cast<std::size_t>(rows) * tw >= kParallelPixels)
+    pool_->run(rows, rows_of);
+  else
+    rows_of(0, 0, rows);
 }
 
 // This rank's span composited with upstream's. RGBA8 sources with an RGBA16
 // intermediate (over/under) take one fused pass whatever the two sides'
 // formats; anything else is computed in the wider of the two sides, through
 // row scratch, and converted where it leaves.
-void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span& sp) const {
+void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span& sp,
+                                 Scratch& scratch) const {
   using compositor::PixelFormat;
   const auto* s8 = reinterpret_cast<const std::uint8_t*>(sp.src);
   const bool over = w.op == Operator::over;
@@ -129,15 +145,15 @@ void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span&
   const std::size_t bpp = bytes_per_pixel(cf);
   const std::byte* src = sp.src;
   if (cf != w.format) {  // widen this rank's span first
-    compositor::convert_pixels(w.format, cf, src, widened_.data(), sp.n);
-    src = widened_.data();
+    compositor::convert_pixels(w.format, cf, src, scratch.widened.data(), sp.n);
+    src = scratch.widened.data();
   }
   const std::byte* up = sp.up;
   if (up != nullptr && sp.up_format != cf) {  // a head's rows, widened exactly
-    compositor::convert_pixels(sp.up_format, cf, up, upstream_row_.data(), sp.n);
-    up = upstream_row_.data();
+    compositor::convert_pixels(sp.up_format, cf, up, scratch.upstream_row.data(), sp.n);
+    up = scratch.upstream_row.data();
   }
-  std::byte* const oc = sp.out_format == cf ? sp.out : wide_row_.data();
+  std::byte* const oc = sp.out_format == cf ? sp.out : scratch.wide_row.data();
   if (up == nullptr && w.op != Operator::depth && cf != PixelFormat::rgba32f) {
     std::memcpy(oc, src, sp.n * bpp);  // op(background, x) == x exactly here
   } else if (up == nullptr) {

@@ -60,6 +60,11 @@ struct PipelineConfig {
   // correctly rounded up to a hair. kSpeedFirst keeps `format` throughout.
   double error_budget_lsb = 0.55;
   static constexpr double kSpeedFirst = 1e300;
+  // Threads this rank composites on (the progress loop is one of them; a
+  // large packet's rows are shared out). 0: TW_THREADS, else the CPUs of
+  // the rank's affinity mask shared among the host's ranks, 1 when the
+  // launcher does not say how many share it or they outnumber the CPUs.
+  int threads = 0;
 };
 
 class StageEngine;
@@ -69,6 +74,9 @@ class Pipeline {
   // Collective over all ranks of `boot`; every rank passes the same config.
   // Connects every pair of ranks (channels both ways) and the barrier.
   Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config);
+  // Closes this rank's channels: destroy it once every rank's last composite
+  // has returned (a Bootstrap barrier), or a peer still in that frame's
+  // display barrier sees this rank as lost.
   ~Pipeline();
   Pipeline(const Pipeline&) = delete;
   Pipeline& operator=(const Pipeline&) = delete;
