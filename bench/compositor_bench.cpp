@@ -1,5 +1,6 @@
-// Compositor throughput (Google Benchmark): every kernel and format in cache
-// (one 256x256 tile) and out of cache (1280x1024 and 3840x2160 frames), with
+// Compositor throughput (Google Benchmark): every kernel and format in L1
+// (32x32: the instruction-throughput bound), in L2 (one 256x256 tile) and out
+// of cache (1280x1024 and 3840x2160 frames), with
 // pixman's PIXMAN_OP_OVER on a8r8g8b8, memcpy, a STREAM-like triad and the
 // auto-vectorised scalar loop in the same binary and run. Counters: Mpx/s and
 // GB/s of the bytes each kernel must move per pixel.
@@ -54,18 +55,16 @@ void BM_rgba8(benchmark::State& st, Rgba8Kernel kernel, KernelLevel level) {
   const std::size_t n = pixels_of(st);
   auto s = premultiplied<std::uint8_t>(n, 1, 255);
   auto d = premultiplied<std::uint8_t>(n, 2, 255);
-  // under in place drifts towards an opaque destination (then skipped):
-  // restore it, untimed, before every run.
-  const bool restore = kernel == &under_rgba8;
-  const auto pristine = d;
+  // under in place would drift towards an opaque destination (then
+  // skipped): it runs out of place, as a stage runs it, into a third buffer.
+  std::vector<std::uint8_t> o(kernel == &under_rgba8 ? d.size() : 0);
   for (auto _ : st) {
-    if (restore) {
-      st.PauseTiming();
-      std::memcpy(d.data(), pristine.data(), d.size());
-      st.ResumeTiming();
-    }
-    kernel(d.data(), s.data(), n, level);
+    if (!o.empty())
+      under_rgba8_to(o.data(), d.data(), s.data(), n, level);
+    else
+      kernel(d.data(), s.data(), n, level);
     benchmark::DoNotOptimize(d.data());
+    benchmark::DoNotOptimize(o.data());
   }
   counters(st, n, 12);
   st.SetLabel(std::string(kernel_level_name(level)));
@@ -130,29 +129,24 @@ void BM_over_rgba32f(benchmark::State& st, bool denormal) {
   st.SetLabel(denormal ? "denormal inputs" : "normal inputs");
 }
 
+// Out of place, as the stage runs it: upstream and this rank's pixels into
+// the outgoing packet, nothing to restore between runs.
 void BM_depth_rgba8(benchmark::State& st) {
   const std::size_t n = pixels_of(st);
   auto s = premultiplied<std::uint8_t>(n, 1, 255);
   auto d = premultiplied<std::uint8_t>(n, 2, 255);
+  std::vector<std::uint8_t> o(4 * n);
   std::mt19937 rng(5);
-  std::vector<float> sz(n), dz(n);
+  std::vector<float> sz(n), dz(n), oz(n);
   for (auto& z : sz)
     z = static_cast<float>(rng() % 1000);
   for (auto& z : dz)
     z = static_cast<float>(rng() % 1000);
-  // In place the destination keeps the nearer surface, so a second run would
-  // find nothing to take: restore it, untimed, before every run.
-  const auto pristine = d;
-  const auto pristine_z = dz;
   for (auto _ : st) {
-    st.PauseTiming();
-    std::memcpy(d.data(), pristine.data(), d.size());
-    std::memcpy(dz.data(), pristine_z.data(), dz.size() * sizeof(float));
-    st.ResumeTiming();
-    depth_rgba8(d.data(), dz.data(), s.data(), sz.data(), n);
-    benchmark::DoNotOptimize(d.data());
+    depth_rgba8_to(o.data(), oz.data(), d.data(), dz.data(), s.data(), sz.data(), n);
+    benchmark::DoNotOptimize(o.data());
   }
-  counters(st, n, 20);  // colour 4+4+4, depth 4+4
+  counters(st, n, 24);  // colour 4+4+4, depth 4+4+4
 }
 
 void BM_autovec_over_rgba8(benchmark::State& st) {
@@ -234,8 +228,12 @@ void BM_pixman_over(benchmark::State& st) {
 }
 #endif
 
+// 32x32: every byte in L1, so the rate is the kernel's instruction-throughput
+// bound (what it would run at if memory were free); 256x256: a tile in L2;
+// then frames out of cache, to read against the in-place triad.
 void sizes(benchmark::internal::Benchmark* b) {
-  b->Args({256, 256})
+  b->Args({32, 32})
+      ->Args({256, 256})
       ->Args({1280, 1024})
       ->Args({3840, 2160})
       ->ArgNames({"w", "h"})
