@@ -13,6 +13,7 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -67,14 +68,33 @@ int main(int argc, char** argv) {
   const IceTDouble identity[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   const IceTFloat background[4] = {0, 0, 0, 0};
   std::vector<double> us;
+  IceTImage result = icetImageNull();
   for (int f = 0; f < warmup + frames; ++f) {
     MPI_Barrier(MPI_COMM_WORLD);
     const double t0 = MPI_Wtime();
-    icetCompositeImage(pixels.data(), nullptr, nullptr, identity, identity, background);
+    result = icetCompositeImage(pixels.data(), nullptr, nullptr, identity, identity, background);
     const double t1 = MPI_Wtime();
     if (f >= warmup) us.push_back((t1 - t0) * 1e6);
   }
   if (rank == 0) {
+    // That IceT composited what tilewire does: its frame against a float64
+    // composite of every rank's image, front (largest rank) to back.
+    std::vector<std::vector<std::uint8_t>> all;
+    for (int r = 0; r < size; ++r)
+      all.push_back(tw::bench::scene_pixels(r, width, height, false).color);
+    const IceTUByte* got = icetImageGetColorcub(result);
+    double worst = 0;
+    for (std::size_t i = 0; i < all[0].size(); i += 4) {
+      double acc[4] = {0, 0, 0, 0};
+      for (int r = size - 1; r >= 0; --r) {
+        const double behind = 1 - acc[3];
+        for (int c = 0; c < 4; ++c)
+          acc[c] +=
+              behind * all[static_cast<std::size_t>(r)][i + static_cast<std::size_t>(c)] / 255.0;
+      }
+      for (int c = 0; c < 4; ++c)
+        worst = std::max(worst, std::abs(got[i + static_cast<std::size_t>(c)] - 255.0 * acc[c]));
+    }
     const tw::bench::Stats t = tw::bench::summarize(us);
     if (json) {
       fmt::print("{}\n", tw::bench::Json{{"program", "icet_peer"},
@@ -86,6 +106,7 @@ int main(int argc, char** argv) {
                                          {"frame_us_min", t.min},
                                          {"frame_us_median", t.median},
                                          {"frame_us_p99", t.p99},
+                                         {"max_error_lsb", worst},
                                          {"host", tw::bench::host_line()}}
                              .dump());
     } else {
@@ -95,6 +116,7 @@ int main(int argc, char** argv) {
                  width, height, strategy, frames);
       fmt::print("  frame time (rank 0): min {:.1f} us, median {:.1f} us, p99 {:.1f} us\n", t.min,
                  t.median, t.p99);
+      fmt::print("  max error against float64: {:.4f} LSB\n", worst);
     }
   }
   icetDestroyContext(context);
