@@ -12,8 +12,6 @@
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
 
-#include <unistd.h>
-
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -50,10 +48,6 @@ std::vector<Sample> run_frames(pipeline::Pipeline& p, const pipeline::SourceImag
                      s.composite_ns / 1e3, s.display_ns / 1e3});
   }
   return out;
-}
-
-int online_cpus() {
-  return std::max(1, static_cast<int>(sysconf(_SC_NPROCESSORS_ONLN)));
 }
 
 struct FrameArgs {
@@ -111,7 +105,8 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
     received += w.bytes_received;
     composited += w.pixels_composited;
   }
-  const bench::Floor fl = bench::floor_of(work, rates, online_cpus());
+  const int cpus = std::max(1, tools::topology_summary().pus);
+  const bench::Floor fl = bench::floor_of(work, rates, cpus);
   const double of_floor = a.floor ? t.median / 1e3 / fl.floor_ms() : 0;
   const auto median = [&](const std::vector<Sample>& v, double Sample::*f) {
     return stats_of(v, f).median;
@@ -182,8 +177,8 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
     fmt::print(
         "  floor: copy {:.1f} GB/s, kernel {:.0f} Mpx/s ({}); busiest rank {} {:.2f} ms alone, "
         "all ranks on {} cores {:.2f} ms: floor {:.2f} ms, frame = {:.2f} x floor\n",
-        rates.copy_gbs, rates.kernel_mpx, rates.kernel, fl.busiest_rank, fl.busiest_ms,
-        online_cpus(), fl.shared_ms, fl.floor_ms(), of_floor);
+        rates.copy_gbs, rates.kernel_mpx, rates.kernel, fl.busiest_rank, fl.busiest_ms, cpus,
+        fl.shared_ms, fl.floor_ms(), of_floor);
   fmt::print(
       "  empty frame (no pixels anywhere): median {:.1f} us (exchange {:.1f}, display barrier "
       "{:.1f} us)\n",

@@ -217,6 +217,13 @@ bool has_avx2() {
   return best_kernel_level() != KernelLevel::scalar;
 }
 
+// The six fused entry points: one template, the CPU's level chosen here.
+template <bool kOver, typename O, typename D>
+void fused(O* out, const D* d, const std::uint8_t* s, std::size_t n) noexcept {
+  if (has_avx2()) return from8_avx2<kOver>(out, d, s, n);
+  from8_generic<kOver>(out, d, s, n);
+}
+
 }  // namespace
 
 void depth_rgba16(std::uint16_t* d, float* dz, const std::uint16_t* s, const float* sz,
@@ -264,38 +271,27 @@ void under_rgba16(std::uint16_t* d, const std::uint16_t* s, std::size_t n) noexc
 
 void over_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
                           std::size_t n) noexcept {
-  if (has_avx2()) return from8_avx2<true>(out, dst, src, n);
-  from8_generic<true>(out, dst, src, n);
+  fused<true>(out, dst, src, n);
 }
-
 void under_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
                            std::size_t n) noexcept {
-  if (has_avx2()) return from8_avx2<false>(out, dst, src, n);
-  from8_generic<false>(out, dst, src, n);
+  fused<false>(out, dst, src, n);
 }
-
 void over_rgba16_from8x8_to(std::uint16_t* out, const std::uint8_t* dst, const std::uint8_t* src,
                             std::size_t n) noexcept {
-  if (has_avx2()) return from8_avx2<true>(out, dst, src, n);
-  from8_generic<true>(out, dst, src, n);
+  fused<true>(out, dst, src, n);
 }
-
 void under_rgba16_from8x8_to(std::uint16_t* out, const std::uint8_t* dst, const std::uint8_t* src,
                              std::size_t n) noexcept {
-  if (has_avx2()) return from8_avx2<false>(out, dst, src, n);
-  from8_generic<false>(out, dst, src, n);
+  fused<false>(out, dst, src, n);
 }
-
 void over_rgba8_from16_to(std::uint8_t* out, const std::uint16_t* dst, const std::uint8_t* src,
                           std::size_t n) noexcept {
-  if (has_avx2()) return from8_avx2<true>(out, dst, src, n);
-  from8_generic<true>(out, dst, src, n);
+  fused<true>(out, dst, src, n);
 }
-
 void under_rgba8_from16_to(std::uint8_t* out, const std::uint16_t* dst, const std::uint8_t* src,
                            std::size_t n) noexcept {
-  if (has_avx2()) return from8_avx2<false>(out, dst, src, n);
-  from8_generic<false>(out, dst, src, n);
+  fused<false>(out, dst, src, n);
 }
 
 }  // namespace tw::compositor
