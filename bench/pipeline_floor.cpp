@@ -5,6 +5,7 @@
 #include <cstring>
 #include <vector>
 
+#include "tilewire/compositor/depth24.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/core/clock.hpp"
 
@@ -28,7 +29,8 @@ double rate_of(F&& step, double seconds) {
 
 }  // namespace
 
-HostRates measure_rates(compositor::Operator op, compositor::PixelFormat format) {
+HostRates measure_rates(compositor::Operator op, compositor::PixelFormat format,
+                        bool packed_depth) {
   HostRates r;
   constexpr std::size_t kBlock = 64 * 1024, kRegion = 64 * 1024 * 1024;  // far beyond the caches
   {
@@ -54,6 +56,30 @@ HostRates measure_rates(compositor::Operator op, compositor::PixelFormat format)
   for (std::size_t i = 0; i < sz.size(); ++i) {
     sz[i] = static_cast<float>(i % 7);
     dz[i] = static_cast<float>(i % 5);
+  }
+  if (depth && packed_depth) {  // upstream and out packed, this rank's pixels as they are
+    for (std::size_t i = 0; i < src.size(); i += 4)
+      src[i + 3] = std::byte{255};
+    std::vector<std::uint32_t> ozr(kPixels), dzr(kPixels);
+    std::vector<std::uint16_t> ogb(kPixels), dgb(kPixels);
+    std::vector<float> dz24(kPixels);
+    for (std::size_t i = 0; i < kPixels; ++i)
+      dz24[i] = static_cast<float>(i % 5) / 5.0F;
+    (void)compositor::depth24_pack_to(dzr.data(), dgb.data(), nullptr, nullptr,
+                                      reinterpret_cast<const std::uint8_t*>(dst.data()),
+                                      dz24.data(), kPixels);
+    for (std::size_t i = 0; i < kPixels; ++i)
+      sz[i] = static_cast<float>(i % 7) / 7.0F;
+    const double frames = rate_of(
+        [&] {
+          (void)compositor::depth24_pack_to(ozr.data(), ogb.data(), dzr.data(), dgb.data(),
+                                            reinterpret_cast<const std::uint8_t*>(src.data()),
+                                            sz.data(), kPixels);
+        },
+        0.3);
+    r.kernel_mpx = frames * kPixels / 1e6;
+    r.kernel = "depth rgb8+z24 packed out of place, 1280x1024";
+    return r;
   }
   const double frames = rate_of(
       [&] {

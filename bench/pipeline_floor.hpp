@@ -17,12 +17,15 @@ struct HostRates {
   double kernel_mpx = 0;  // the frame's operator out of place, out of cache
   std::string kernel;     // what was timed
 };
-// About half a second: run it while no other rank computes.
-HostRates measure_rates(compositor::Operator op, compositor::PixelFormat format);
+// About half a second: run it while no other rank computes. `packed_depth`:
+// the depth test on rows packed as rgb8+z24 (DepthWire::opaque24).
+HostRates measure_rates(compositor::Operator op, compositor::PixelFormat format,
+                        bool packed_depth = false);
 
 // One rank's share of a frame, from its FrameStats.
 struct RankWork {
   std::uint64_t bytes_received = 0, bytes_sent = 0, pixels_composited = 0;
+  std::uint64_t depth24_inexact = 0;
 };
 
 struct Floor {

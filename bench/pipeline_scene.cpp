@@ -6,6 +6,7 @@
 #include <random>
 #include <string>
 
+#include "tilewire/compositor/depth24.hpp"
 #include "tilewire/core/error.hpp"
 
 namespace tw::bench {
@@ -59,8 +60,10 @@ ScenePixels scene_pixels(int rank, int width, int height, bool depth) {
     if (depth) {
       const double x = static_cast<double>(i % static_cast<std::size_t>(width)) / width;
       const double y = static_cast<double>(i / static_cast<std::size_t>(width)) / height;
-      p.depth[i] =
-          static_cast<float>(0.5 + 0.4 * std::sin(9.0 * x + rank) * std::cos(7.0 * y - rank));
+      // As a GPU's 24-bit depth buffer reads back (so DepthWire::opaque24
+      // carries the scene exactly).
+      p.depth[i] = compositor::depth24_depth(compositor::depth24_code(
+          static_cast<float>(0.5 + 0.4 * std::sin(9.0 * x + rank) * std::cos(7.0 * y - rank))));
     }
   }
   return p;

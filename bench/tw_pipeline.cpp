@@ -9,6 +9,7 @@
 //   latency: one tile, N stages in a chain, p packets; the display rank's
 //            frame latency for each p, fitted to l = (p + N - 1) * dt.
 //   tw-run -n 4 bench/tw-pipeline --layout wall --op depth --displays 2x2 [--json]
+//            [--depth-wire opaque24]
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
 
@@ -71,7 +72,8 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   const bool depth = cfg.op == Operator::depth;
   // The host's rates first, on rank 0 alone (the others wait in the barrier).
   bench::HostRates rates;
-  if (me == 0 && a.floor) rates = bench::measure_rates(cfg.op, cfg.format);
+  const bool packed = cfg.depth_wire == pipeline::DepthWire::opaque24;
+  if (me == 0 && a.floor) rates = bench::measure_rates(cfg.op, cfg.format, packed);
   boot.barrier();
   pipeline::Pipeline p(dev, boot, cfg);
   const pipeline::Rect at = bench::placement(a.layout, me, n, cfg.vds_width, cfg.vds_height);
@@ -86,7 +88,8 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   img.layer = me;
   const auto samples = run_frames(p, img, a.frames, a.warmup);
   const pipeline::FrameStats last = p.stats();
-  const bench::RankWork mine{last.bytes_received, last.bytes_sent, last.pixels_composited};
+  const bench::RankWork mine{last.bytes_received, last.bytes_sent, last.pixels_composited,
+                             last.depth24_inexact};
   std::vector<bench::RankWork> work;
   for (const auto& b : boot.allgather(std::as_bytes(std::span(&mine, 1)))) {
     bench::RankWork w;
@@ -99,12 +102,14 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   if (me != 0) return;
   const bench::Stats t = stats_of(samples, &Sample::total_us);
   const bench::Stats e = stats_of(empty, &Sample::total_us);
-  std::uint64_t sent = 0, received = 0, composited = 0;
+  std::uint64_t sent = 0, received = 0, composited = 0, inexact = 0;
   for (const bench::RankWork& w : work) {
     sent += w.bytes_sent;
     received += w.bytes_received;
     composited += w.pixels_composited;
+    inexact += w.depth24_inexact;
   }
+  const char* depth_wire = !depth ? "" : packed ? "opaque24" : "float32";
   const int cpus = std::max(1, tools::topology_summary().pus);
   const bench::Floor fl = bench::floor_of(work, rates, cpus);
   const double of_floor = a.floor ? t.median / 1e3 / fl.floor_ms() : 0;
@@ -115,6 +120,8 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
     bench::Json j = run;
     j.update(bench::Json{{"ranks", n},
                          {"op", compositor::operator_name(cfg.op)},
+                         {"depth_wire", depth_wire},
+                         {"depth24_inexact", inexact},
                          {"layout", a.layout_name},
                          {"displays", a.displays},
                          {"width", cfg.vds_width},
@@ -155,10 +162,11 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
              run["device"].get<std::string>(), run["binding"].get<std::string>(),
              run["host"].get<std::string>());
   fmt::print(
-      "  layout {}, {}x{} VDS, {} {} images{} ({}), displays {}, tiles {}, packets of {} B, {} "
+      "  layout {}, {}x{} VDS, {} {} images{} ({}{}), displays {}, tiles {}, packets of {} B, {} "
       "slots, {} frames\n",
       a.layout_name, cfg.vds_width, cfg.vds_height, n, compositor::format_name(cfg.format),
-      depth ? " + float depth" : "", compositor::operator_name(cfg.op), a.displays, cfg.tile_width,
+      depth ? " + float depth" : "", compositor::operator_name(cfg.op),
+      packed ? ", packed on the wire as rgb8+z24" : "", a.displays, cfg.tile_width,
       cfg.packet_bytes, cfg.channel_slots, a.frames);
   fmt::print("  frame time (rank 0): min {:.1f} us, median {:.1f} us, p99 {:.1f} us\n", t.min,
              t.median, t.p99);
@@ -173,6 +181,9 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
       "intermediate {} (error bound {:.4f} LSB)\n",
       sent / 1e6, received / 1e6, composited / 1e6, compositor::format_name(last.intermediate),
       last.error_bound_lsb);
+  if (packed)
+    fmt::print("  24-bit packing: {} pixels not carried exactly (all ranks, last frame)\n",
+               inexact);
   if (a.floor)
     fmt::print(
         "  floor: copy {:.1f} GB/s, kernel {:.0f} Mpx/s ({}); busiest rank {} {:.2f} ms alone, "
@@ -197,7 +208,12 @@ int main(int argc, char** argv) {
   std::uint32_t slots = pipeline::PipelineConfig{}.channel_slots;
   std::vector<int> packets{1, 2, 4, 8, 16, 32, 64};
   bool json = false, no_floor = false;
-  std::string budget = "default";
+  std::string budget = "default", depth_wire = "float32";
+  app.add_option("--depth-wire", depth_wire,
+                 "depth frames: float32 (RGBA8 + float depth on the wire) or opaque24 (RGB8 + "
+                 "24-bit depth, 6 B a pixel)")
+      ->check(CLI::IsMember({"float32", "opaque24"}))
+      ->capture_default_str();
   app.add_option("--budget", budget,
                  "error budget in 8-bit LSB (mixed-precision intermediates), 'speed' for one "
                  "format throughout, or 'default' (PipelineConfig's)")
@@ -259,6 +275,7 @@ int main(int argc, char** argv) {
       cfg.packet_bytes = packet;
       cfg.channel_slots = slots;
       cfg.displays = bench::display_grid(cols, rows, width, height, n);
+      if (depth_wire == "opaque24") cfg.depth_wire = pipeline::DepthWire::opaque24;
       if (budget == "speed")
         cfg.error_budget_lsb = pipeline::PipelineConfig::kSpeedFirst;
       else if (budget != "default")

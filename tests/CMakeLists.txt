@@ -36,7 +36,7 @@ set_tests_properties(softroce.harness.no_kernel PROPERTIES LABELS "softroce-harn
 add_test(NAME softroce.harness.timeout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/softroce/expect-timeout.sh ${TW_SOFTROCE_RUN})
 set_tests_properties(softroce.harness.timeout PROPERTIES LABELS "softroce-harness;host" TIMEOUT 120)
 
-add_executable(tw_tests_compositor test_compositor.cpp)
+add_executable(tw_tests_compositor test_compositor.cpp test_depth24.cpp)
 target_link_libraries(tw_tests_compositor PRIVATE tilewire::compositor GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_compositor DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "compositor;host")
 
@@ -64,7 +64,7 @@ target_include_directories(tw_tests_frame_plan PRIVATE ${CMAKE_CURRENT_SOURCE_DI
 target_link_libraries(tw_tests_frame_plan PRIVATE tilewire::routing GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_frame_plan DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 
-add_executable(tw_tests_pipeline test_pipeline.cpp)
+add_executable(tw_tests_pipeline test_pipeline.cpp test_pipeline_depth24.cpp)
 target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_pipeline DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 

@@ -106,6 +106,8 @@ void errors(Operator op, PixelFormat f, const std::vector<std::vector<Layer>>& c
       return kernel_errors<std::uint16_t>(op, f, chains, err);
     case PixelFormat::rgba32f:
       return kernel_errors<float>(op, f, chains, err);
+    case PixelFormat::rgb8_z24:  // a wire format: nothing blends in it
+      FAIL() << "rgb8_z24 has no blending kernels";
   }
 }
 

@@ -59,6 +59,8 @@ void composite(Operator op, PixelFormat f, void* dst, float* dst_depth, const vo
       }
       return;
     }
+    case PixelFormat::rgb8_z24:  // a wire format: depth24.hpp has its kernels
+      return;
   }
 }
 

@@ -11,6 +11,8 @@ std::string_view format_name(PixelFormat f) noexcept {
       return "rgba16";
     case PixelFormat::rgba32f:
       return "rgba32f";
+    case PixelFormat::rgb8_z24:
+      return "rgb8+z24";
   }
   return "?";
 }

@@ -17,7 +17,10 @@ double error_bound_lsb(Operator op, PixelFormat f, int layers) noexcept {
       break;
     case PixelFormat::rgba32f:
       step = 2.0 * 0x1p-24 * 255.0;
-      break;  // 2 ulp of a value <= 1
+      break;                     // 2 ulp of a value <= 1
+    case PixelFormat::rgb8_z24:  // depth frames only: nothing is blended
+      step = 0.5;
+      break;
   }
   switch (op) {
     case Operator::over:

@@ -21,6 +21,9 @@ std::vector<double> to_double(PixelFormat f, const void* pixels, std::size_t n) 
       case PixelFormat::rgba32f:
         out[i] = static_cast<const float*>(pixels)[i];
         break;
+      case PixelFormat::rgb8_z24:  // a wire format, never a reference's input (pixel.hpp)
+        out[i] = 0;
+        break;
     }
   }
   return out;

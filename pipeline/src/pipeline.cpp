@@ -33,6 +33,17 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
   layout_.tile_height = config_.tile_height;
   layout_.displays = config_.displays;
   layout_.validate(boot.size());
+  if (config_.format == compositor::PixelFormat::rgb8_z24)
+    throw Error(
+        "pipeline: rgb8+z24 is a wire format, not a source's: use format rgba8 with "
+        "depth_wire opaque24");
+  if (config_.depth_wire == DepthWire::opaque24 &&
+      (config_.op != Operator::depth || config_.format != compositor::PixelFormat::rgba8))
+    throw Error(
+        "pipeline: depth_wire opaque24 needs the depth operator on rgba8 sources (this "
+        "config composites " +
+        std::string(compositor::operator_name(config_.op)) + " on " +
+        std::string(format_name(config_.format)) + ")");
   const std::size_t px = compositor::bytes_per_pixel(config_.format) +
                          (config_.op == Operator::depth ? sizeof(float) : 0);
   if (static_cast<std::size_t>(config_.tile_width) * px > config_.packet_bytes)
@@ -124,14 +135,15 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
                           Deadline deadline) {
   // No tile has more layers than there are sources: that choice is the
   // widest, and sizes the packet grid; each tile then takes its own.
-  const compositor::IntermediateChoice widest =
-      intermediate(static_cast<int>(layout_.sources.size()));
+  const bool packed = config_.depth_wire == DepthWire::opaque24;
+  compositor::IntermediateChoice widest = intermediate(static_cast<int>(layout_.sources.size()));
+  if (packed) widest = {compositor::PixelFormat::rgb8_z24, 0.0, true};
   st.intermediate = widest.intermediate;
   st.threads = static_cast<std::uint32_t>(engine_->threads());
   st.error_bound_lsb = widest.bound_lsb;
   stage_wire_.clear();
   for (const routing::StageRoute& r : routes_.stages) {
-    const compositor::IntermediateChoice c = intermediate(r.layers);
+    const compositor::IntermediateChoice c = packed ? widest : intermediate(r.layers);
     stage_wire_.push_back(compositor::bytes_per_pixel(c.intermediate) <=
                                   compositor::bytes_per_pixel(widest.intermediate)
                               ? c.intermediate

@@ -44,7 +44,7 @@ void write_png(const Framebuffer& fb, const std::string& path) {
   const auto w = static_cast<std::size_t>(fb.rect.w), h = static_cast<std::size_t>(fb.rect.h);
   std::vector<std::uint8_t> rows(h * w * 4 * (eight ? 1 : 2));
   for (std::size_t i = 0; i < w * h; ++i) {
-    double c[4];
+    double c[4] = {0, 0, 0, 0};
     double max = 1.0;
     switch (fb.format) {
       case compositor::PixelFormat::rgba8:
@@ -68,6 +68,8 @@ void write_png(const Framebuffer& fb, const std::string& path) {
         max = 1;
         break;
       }
+      case compositor::PixelFormat::rgb8_z24:  // never a framebuffer's (Pipeline refuses it)
+        break;
     }
     const double out_max = eight ? 255 : 65535;
     const double a = c[3] / max;

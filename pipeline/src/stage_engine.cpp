@@ -8,6 +8,7 @@
 #include <string>
 
 #include "tilewire/compositor/convert.hpp"
+#include "tilewire/compositor/depth24.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/routing/packet.hpp"
 
@@ -39,7 +40,8 @@ constexpr std::size_t kOverhead = sizeof(verbs::SlotHeader) + sizeof(PacketHeade
 
 // Bytes of one pixel in `format`, with its depth.
 std::size_t pixel_bytes(const FrameWork& w, compositor::PixelFormat format) {
-  return bytes_per_pixel(format) + (w.op == Operator::depth ? sizeof(float) : 0);
+  const bool depth_plane = w.op == Operator::depth && format != compositor::PixelFormat::rgb8_z24;
+  return bytes_per_pixel(format) + (depth_plane ? sizeof(float) : 0);
 }
 
 // Bytes of one pixel at its widest: what a tile's packet grid and buffers
@@ -117,15 +119,17 @@ void StageEngine::fail(const FrameWork& w, const std::string& what, int peer) {
 namespace {
 
 // Copies the rows of one packet that fall on the display into its framebuffer
-// (an empty packet leaves the background).
+// (an empty packet leaves the background); packed rows are unpacked.
 void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32_t rows,
-             const std::byte* pixels) {
+             const std::byte* pixels, compositor::PixelFormat format) {
   if (pixels == nullptr) return;
   Framebuffer& fb = *w.framebuffer;
   const Rect band{tile.x, tile.y + row0, tile.w, rows};
   const Rect o = intersect(band, fb.rect);
   if (o.empty()) return;
-  const std::size_t bpp = bytes_per_pixel(w.format);  // a last stage's rows: already rounded
+  const bool packed = format == compositor::PixelFormat::rgb8_z24;
+  // A last stage's rows: already rounded to the display's format, or packed.
+  const std::size_t bpp = packed ? sizeof(std::uint32_t) : bytes_per_pixel(w.format);
   const auto tw = static_cast<std::size_t>(tile.w);
   const std::size_t color_bytes = static_cast<std::size_t>(rows) * tw * bpp;
   const auto fw = static_cast<std::size_t>(fb.rect.w);
@@ -134,6 +138,14 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
         static_cast<std::size_t>(y - band.y) * tw + static_cast<std::size_t>(o.x - tile.x);
     const std::size_t to =
         static_cast<std::size_t>(y - fb.rect.y) * fw + static_cast<std::size_t>(o.x - fb.rect.x);
+    if (packed) {
+      compositor::depth24_unpack(
+          reinterpret_cast<std::uint8_t*>(fb.color.data()) + to * 4, fb.depth.data() + to,
+          reinterpret_cast<const std::uint32_t*>(pixels) + from,
+          reinterpret_cast<const std::uint16_t*>(pixels + color_bytes) + from,
+          static_cast<std::size_t>(o.w));
+      continue;
+    }
     std::memcpy(fb.color.data() + to * bpp, pixels + from * bpp,
                 static_cast<std::size_t>(o.w) * bpp);
     if (w.op == Operator::depth) {
@@ -217,7 +229,7 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
   for (std::uint32_t i = 0; i < s.dest_count; ++i) {
     const int d = dests[i];
     if (d == boot_.rank()) {
-      deliver(w, s.tile, h.row0, h.rows, empty ? nullptr : at);
+      deliver(w, s.tile, h.row0, h.rows, empty ? nullptr : at, out_format(w, s));
       if (!empty) mark_written(s.route.tile, packet);
       continue;
     }
@@ -232,11 +244,11 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
 }
 
 void StageEngine::on_display_packet(const FrameWork& w, const PacketHeader& h,
-                                    const std::byte* pixels) {
+                                    const std::byte* pixels, compositor::PixelFormat format) {
   ++display_received_[static_cast<std::size_t>(plan_.display_of_tile[h.tile])];
   --expected_;
   const Rect tile = w.layout->tile_rect(static_cast<std::int32_t>(h.tile));
-  deliver(w, tile, h.row0, h.rows, pixels);
+  deliver(w, tile, h.row0, h.rows, pixels, format);
   if (pixels != nullptr)
     mark_written(static_cast<std::int32_t>(h.tile),
                  h.row0 / rows_per_packet(packet_bytes_, tile.w, pixel_bytes(w)));
@@ -278,19 +290,24 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
       const auto format = static_cast<compositor::PixelFormat>(format_value);
       // Displays get the sources' format; stages that, or their tile's
       // intermediate (no wider than the frame's widest; checked exactly
-      // below, once the stage is known).
-      if (!empty && (format_value > static_cast<unsigned>(compositor::PixelFormat::rgba32f) ||
-                     (format != w.format &&
+      // below, once the stage is known). A packed depth frame: only packed.
+      const bool packed = w.wire == compositor::PixelFormat::rgb8_z24;
+      if (!empty && (format_value > static_cast<unsigned>(compositor::PixelFormat::rgb8_z24) ||
+                     (packed && format != w.wire) ||
+                     (!packed && format != w.format &&
                       (to_display || bytes_per_pixel(format) > bytes_per_pixel(w.wire)))))
         fail(w,
              "a packet for tile " + std::to_string(h.tile) + " in format " +
                  std::to_string(format_value) + " (this frame sends " +
-                 std::string(compositor::format_name(w.format)) +
-                 (w.wire != w.format ? " and up to " + std::string(compositor::format_name(w.wire))
-                                     : std::string()) +
-                 (to_display ? " to stages, " + std::string(compositor::format_name(w.format)) +
-                                   " to displays"
-                             : std::string()) +
+                 (packed ? std::string(compositor::format_name(w.wire)) + " only"
+                         : std::string(compositor::format_name(w.format)) +
+                               (w.wire != w.format
+                                    ? " and up to " + std::string(compositor::format_name(w.wire))
+                                    : std::string()) +
+                               (to_display ? " to stages, " +
+                                                 std::string(compositor::format_name(w.format)) +
+                                                 " to displays"
+                                           : std::string())) +
                  ")",
              p);
       const std::size_t want = empty
@@ -308,7 +325,7 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
         const std::int32_t di = plan_.display_of_tile[h.tile];
         if (di < 0 || w.routes->display_tiles[static_cast<std::size_t>(di)].tail != p)
           fail(w, "an unexpected display packet for tile " + std::to_string(h.tile), p);
-        on_display_packet(w, h, pixels);
+        on_display_packet(w, h, pixels, format);
       } else {
         const std::int32_t si = plan_.stage_of_tile[h.tile];
         if (si < 0 || stages_[static_cast<std::size_t>(si)].route.upstream != p)
@@ -528,6 +545,10 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
       if (ps != Status::ok && ps != Status::busy)
         fail(w, "liveness probe failed: " + std::string(status_name(ps)), p);
     }
+  }
+  for (Scratch& sc : scratch_) {
+    stats.depth24_inexact += sc.depth24_inexact;
+    sc.depth24_inexact = 0;
   }
   if (w.framebuffer != nullptr) {
     framebuffer_known_ = known;

@@ -87,18 +87,27 @@ class StageEngine {
   bool pump_sends(const FrameWork& w, FrameStats& stats);
   void forward(const FrameWork& w, Stage& s, const PacketHeader& h, const std::byte* pixels,
                compositor::PixelFormat format, FrameStats& stats);
-  void on_display_packet(const FrameWork& w, const PacketHeader& h, const std::byte* pixels);
+  void on_display_packet(const FrameWork& w, const PacketHeader& h, const std::byte* pixels,
+                         compositor::PixelFormat format);
   // Frame, tile and rows of packet `packet` of stage `s` (no flags).
   static PacketHeader header_of(const FrameWork& w, const Stage& s, int packet) noexcept;
   // Where produce() writes a packet's rows: wire layout, or the framebuffer.
+  // In rgb8_z24, `color` holds the zr plane and `gb` the gb plane.
   struct Output {
+    compositor::PixelFormat format{};
     std::byte* color = nullptr;
     std::size_t color_stride = 0;  // bytes between rows
     float* depth = nullptr;
     std::size_t depth_stride = 0;  // floats between rows
+    std::uint16_t* gb = nullptr;
+    std::size_t gb_stride = 0;  // values between rows
   };
   void produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
                compositor::PixelFormat upstream_format, const Output& out) const;
+  // produce() for a depth frame packed on the wire (rgb8_z24): packed rows
+  // in, packed rows or the framebuffer out.
+  void produce_packed(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
+                      const Output& out) const;
   // One row's span where this rank has pixels: `n` of its own (`src`, in
   // the sources' format) over or under upstream's (`up`, null: background)
   // into `out`.
@@ -116,6 +125,7 @@ class StageEngine {
   // upstream pixels widened, a row composited wide before it is rounded.
   struct Scratch {
     std::vector<std::byte> widened, upstream_row, wide_row;
+    std::uint64_t depth24_inexact = 0;  // this frame's own pixels not packed exactly
   };
   void composite_span(const FrameWork& w, const Stage& s, const Span& sp, Scratch& scratch) const;
   // The format a stage's packets leave in (see FrameWork::wire).

@@ -7,6 +7,7 @@
 
 #include "stage_engine.hpp"
 #include "tilewire/compositor/convert.hpp"
+#include "tilewire/compositor/depth24.hpp"
 #include "tilewire/compositor/kernels.hpp"
 
 namespace tw::pipeline {
@@ -21,6 +22,7 @@ using compositor::bytes_per_pixel;
 using compositor::Operator;
 
 compositor::PixelFormat StageEngine::out_format(const FrameWork& w, const Stage& s) noexcept {
+  if (w.wire == compositor::PixelFormat::rgb8_z24) return w.wire;
   const bool head = s.route.upstream < 0, last = s.route.downstream < 0;
   return head || last ? w.format : s.wire;
 }
@@ -32,9 +34,14 @@ compositor::PixelFormat StageEngine::out_format(const FrameWork& w, const Stage&
 // composited out of place where it has.
 void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
                           compositor::PixelFormat up_format, const Output& out) const {
+  // A packed depth frame packs what travels; a tile's only layer, shown on
+  // its own rank, never travels and is shown as it is.
+  if (w.wire == compositor::PixelFormat::rgb8_z24 &&
+      (upstream != nullptr || out.format == compositor::PixelFormat::rgb8_z24))
+    return produce_packed(w, s, packet, upstream, out);
   const std::int32_t row0 = packet * s.rows_per_packet;
   const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
-  const compositor::PixelFormat of = out_format(w, s);
+  const compositor::PixelFormat of = out.format;
   const std::size_t up_bpp = bytes_per_pixel(up_format), out_bpp = bytes_per_pixel(of);
   const std::size_t src_bpp = bytes_per_pixel(w.format);  // this rank's image
   const auto tw = static_cast<std::size_t>(s.tile.w);
@@ -94,6 +101,83 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
       sp.n = x1 - x0;
       composite_span(w, s, sp, scratch);
     }
+  };
+  if (pool_->size() > 1 && static_cast<std::size_t>(rows) * tw >= kParallelPixels)
+    pool_->run(rows, rows_of);
+  else
+    rows_of(0, 0, rows);
+}
+
+// Packed rows: the zr plane (rows x tile width uint32), then the gb plane
+// (uint16). Upstream is always packed here; where this rank has no pixels
+// it is copied (or unpacked into the framebuffer), where it has, the depth
+// test runs on the codes.
+void StageEngine::produce_packed(const FrameWork& w, Stage& s, int packet,
+                                 const std::byte* upstream, const Output& out) const {
+  const std::int32_t row0 = packet * s.rows_per_packet;
+  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
+  const auto tw = static_cast<std::size_t>(s.tile.w);
+  const bool packed_out = out.format == compositor::PixelFormat::rgb8_z24;
+  const auto* up_zr = reinterpret_cast<const std::uint32_t*>(upstream);
+  const auto* up_gb =
+      upstream != nullptr
+          ? reinterpret_cast<const std::uint16_t*>(upstream + static_cast<std::size_t>(rows) * tw *
+                                                                  sizeof(std::uint32_t))
+          : nullptr;
+  const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
+  const Rect o = intersect(band, w.declared);
+  const SourceImage& img = *w.image;
+  const std::size_t stride = img.row_bytes();
+  const auto rows_of = [&](int worker, int r_begin, int r_end) {
+    std::uint64_t inexact = 0;
+    for (std::int32_t r = r_begin; r < r_end; ++r) {
+      const std::size_t at = static_cast<std::size_t>(r) * tw;
+      const std::uint32_t* uzr = up_zr != nullptr ? up_zr + at : nullptr;
+      const std::uint16_t* ugb = up_gb != nullptr ? up_gb + at : nullptr;
+      auto* ozr = reinterpret_cast<std::uint32_t*>(out.color +
+                                                   static_cast<std::size_t>(r) * out.color_stride);
+      std::uint16_t* ogb =
+          packed_out ? out.gb + static_cast<std::size_t>(r) * out.gb_stride : nullptr;
+      auto* oc = reinterpret_cast<std::uint8_t*>(out.color +
+                                                 static_cast<std::size_t>(r) * out.color_stride);
+      float* oz = packed_out ? nullptr : out.depth + static_cast<std::size_t>(r) * out.depth_stride;
+      const std::int32_t y = band.y + r;
+      const bool mine = y >= o.y && y < o.bottom() && !o.empty();
+      const std::size_t x0 = mine ? static_cast<std::size_t>(o.x - s.tile.x) : tw;
+      const std::size_t x1 = mine ? static_cast<std::size_t>(o.right() - s.tile.x) : tw;
+      const auto pass_through = [&](std::size_t from, std::size_t to) {
+        if (to <= from) return;
+        if (packed_out && uzr != nullptr) {
+          std::memcpy(ozr + from, uzr + from, (to - from) * sizeof(std::uint32_t));
+          std::memcpy(ogb + from, ugb + from, (to - from) * sizeof(std::uint16_t));
+        } else if (packed_out) {
+          compositor::depth24_fill_background(ozr + from, ogb + from, to - from);
+        } else if (uzr != nullptr) {
+          compositor::depth24_unpack(oc + 4 * from, oz + from, uzr + from, ugb + from, to - from);
+        } else {
+          std::memset(oc + 4 * from, 0, 4 * (to - from));
+          std::fill(oz + from, oz + to, INFINITY);
+        }
+      };
+      pass_through(0, x0);
+      pass_through(x1, tw);
+      if (!mine) continue;
+      const auto* src = reinterpret_cast<const std::uint8_t*>(img.color) +
+                        static_cast<std::size_t>(y - img.y) * stride +
+                        static_cast<std::size_t>(o.x - img.x) * 4;
+      const float* src_z =
+          img.depth + static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
+          static_cast<std::size_t>(o.x - img.x);
+      const std::size_t n = x1 - x0;
+      inexact +=
+          packed_out
+              ? compositor::depth24_pack_to(ozr + x0, ogb + x0, uzr != nullptr ? uzr + x0 : nullptr,
+                                            ugb != nullptr ? ugb + x0 : nullptr, src, src_z, n)
+              : compositor::depth24_unpack_to(oc + 4 * x0, oz + x0,
+                                              uzr != nullptr ? uzr + x0 : nullptr,
+                                              ugb != nullptr ? ugb + x0 : nullptr, src, src_z, n);
+    }
+    scratch_[static_cast<std::size_t>(worker)].depth24_inexact += inexact;
   };
   if (pool_->size() > 1 && static_cast<std::size_t>(rows) * tw >= kParallelPixels)
     pool_->run(rows, rows_of);
@@ -170,13 +254,18 @@ void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span&
 StageEngine::Output StageEngine::packet_output(const FrameWork& w, const Stage& s, int packet,
                                                std::byte* at) const {
   const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - packet * s.rows_per_packet);
-  const std::size_t bpp = bytes_per_pixel(out_format(w, s));
-  const auto tw = static_cast<std::size_t>(s.tile.w);
   Output o;
+  o.format = out_format(w, s);
+  const std::size_t bpp = o.format == compositor::PixelFormat::rgb8_z24 ? sizeof(std::uint32_t)
+                                                                        : bytes_per_pixel(o.format);
+  const auto tw = static_cast<std::size_t>(s.tile.w);
   o.color = at;
   o.color_stride = tw * bpp;
-  o.depth = reinterpret_cast<float*>(at + static_cast<std::size_t>(rows) * tw * bpp);
+  std::byte* const plane2 = at + static_cast<std::size_t>(rows) * tw * bpp;
+  o.depth = reinterpret_cast<float*>(plane2);
   o.depth_stride = tw;
+  o.gb = reinterpret_cast<std::uint16_t*>(plane2);
+  o.gb_stride = tw;
   return o;
 }
 
@@ -189,6 +278,7 @@ StageEngine::Output StageEngine::framebuffer_output(const FrameWork& w, const St
       static_cast<std::size_t>(s.tile.y + packet * s.rows_per_packet - fb.rect.y) * fw +
       static_cast<std::size_t>(s.tile.x - fb.rect.x);
   Output o;
+  o.format = w.format;
   o.color = fb.color.data() + at * bpp;
   o.color_stride = fw * bpp;
   o.depth = fb.depth.empty() ? nullptr : fb.depth.data() + at;

@@ -49,6 +49,8 @@ void quantize(const std::vector<float>& rgba, PixelFormat f, std::vector<std::by
     case PixelFormat::rgba32f:
       std::memcpy(out.data(), rgba.data(), n * sizeof(float));
       break;
+    case PixelFormat::rgb8_z24:  // a wire format, never an image's (--format does not offer it)
+      break;
   }
 }
 

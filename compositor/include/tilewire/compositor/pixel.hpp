@@ -1,5 +1,6 @@
 // Pixel formats and compositing operators. All colour formats carry
-// premultiplied alpha; depth is a separate float32 plane beside the colour.
+// premultiplied alpha; depth is a separate float32 plane beside the colour,
+// except in rgb8_z24, a wire format of depth frames that packs both.
 #pragma once
 
 #include <cstddef>
@@ -12,6 +13,11 @@ enum class PixelFormat : std::uint8_t {
   rgba8,    // 4 x uint8, premultiplied; 4 bytes per pixel
   rgba16,   // 4 x uint16, premultiplied; 8 bytes per pixel
   rgba32f,  // 4 x float, premultiplied, nominal range [0, 1]; 16 bytes per pixel
+  // Opaque RGB8 and a 24-bit depth code in two planes, 6 bytes per pixel
+  // with its depth (depth24.hpp): how an opaque depth frame travels between
+  // stages. Never a source's or a display's format; convert_pixels and
+  // composite do not take it.
+  rgb8_z24,
 };
 
 enum class Operator : std::uint8_t {
@@ -30,6 +36,8 @@ constexpr std::size_t bytes_per_pixel(PixelFormat f) noexcept {
       return 8;
     case PixelFormat::rgba32f:
       return 16;
+    case PixelFormat::rgb8_z24:
+      return 6;
   }
   return 0;
 }

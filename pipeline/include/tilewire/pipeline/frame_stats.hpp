@@ -32,7 +32,11 @@ struct FrameStats {
   // by format (index: PixelFormat).
   compositor::PixelFormat intermediate = compositor::PixelFormat::rgba8;
   double error_bound_lsb = 0;
-  std::uint64_t bytes_sent_by_format[3] = {0, 0, 0};
+  std::uint64_t bytes_sent_by_format[4] = {0, 0, 0, 0};
+  // DepthWire::opaque24: this rank's pixels the 24-bit packing did not carry
+  // exactly (not opaque, depth outside [0, 1] or between two codes, colour
+  // on background).
+  std::uint64_t depth24_inexact = 0;
 };
 
 }  // namespace tw::pipeline

@@ -40,6 +40,18 @@ namespace tw::pipeline {
 // (N - 1) dt grows (docs/PERFORMANCE.md, "Packet size"). TW_PACKET_BYTES.
 inline constexpr std::size_t kDefaultPacketBytes = 65536;
 
+// What a depth frame's packets carry between ranks.
+enum class DepthWire : std::uint8_t {
+  // The sources' colour and float depth as they are (8 bytes a pixel in RGBA8).
+  float32,
+  // Opaque RGB8 and a 24-bit depth code (6 bytes a pixel; compositor/depth24.hpp)
+  // for an opaque scene with depth in [0, 1], as a GPU depth buffer reads
+  // back: the same frame as float32 when every pixel is an opaque surface
+  // at a 24-bit depth or background; FrameStats::depth24_inexact counts
+  // this rank's pixels that were not. Needs op depth and format rgba8.
+  opaque24,
+};
+
 struct PipelineConfig {
   compositor::Operator op = compositor::Operator::under;
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
@@ -60,6 +72,7 @@ struct PipelineConfig {
   // correctly rounded up to a hair. kSpeedFirst keeps `format` throughout.
   double error_budget_lsb = 0.55;
   static constexpr double kSpeedFirst = 1e300;
+  DepthWire depth_wire = DepthWire::float32;  // depth frames only
   // Threads this rank composites on (the progress loop is one of them; a
   // large packet's rows are shared out). 0: TW_THREADS, else the CPUs of
   // the rank's affinity mask shared among the host's ranks, 1 when the
