@@ -88,8 +88,9 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   img.layer = me;
   const auto samples = run_frames(p, img, a.frames, a.warmup);
   const pipeline::FrameStats last = p.stats();
-  const bench::RankWork mine{last.bytes_received, last.bytes_sent, last.pixels_composited,
-                             last.depth24_inexact};
+  const bench::RankWork mine{last.bytes_received,   last.bytes_sent,      last.pixels_composited,
+                             last.depth24_inexact,  last.connected_peers, last.queue_pairs,
+                             last.registered_bytes, last.receive_bytes};
   std::vector<bench::RankWork> work;
   for (const auto& b : boot.allgather(std::as_bytes(std::span(&mine, 1)))) {
     bench::RankWork w;
@@ -103,11 +104,16 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   const bench::Stats t = stats_of(samples, &Sample::total_us);
   const bench::Stats e = stats_of(empty, &Sample::total_us);
   std::uint64_t sent = 0, received = 0, composited = 0, inexact = 0;
+  bench::RankWork most;  // the largest transport footprint of any rank
   for (const bench::RankWork& w : work) {
     sent += w.bytes_sent;
     received += w.bytes_received;
     composited += w.pixels_composited;
     inexact += w.depth24_inexact;
+    most.connected_peers = std::max(most.connected_peers, w.connected_peers);
+    most.queue_pairs = std::max(most.queue_pairs, w.queue_pairs);
+    most.registered_bytes = std::max(most.registered_bytes, w.registered_bytes);
+    most.receive_bytes = std::max(most.receive_bytes, w.receive_bytes);
   }
   const char* depth_wire = !depth ? "" : packed ? "opaque24" : "float32";
   const int cpus = std::max(1, tools::topology_summary().pus);
@@ -122,6 +128,10 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                          {"op", compositor::operator_name(cfg.op)},
                          {"depth_wire", depth_wire},
                          {"depth24_inexact", inexact},
+                         {"connected_peers_max", most.connected_peers},
+                         {"queue_pairs_max", most.queue_pairs},
+                         {"registered_bytes_max", most.registered_bytes},
+                         {"receive_bytes_max", most.receive_bytes},
                          {"layout", a.layout_name},
                          {"displays", a.displays},
                          {"width", cfg.vds_width},
@@ -181,6 +191,11 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
       "intermediate {} (error bound {:.4f} LSB)\n",
       sent / 1e6, received / 1e6, composited / 1e6, compositor::format_name(last.intermediate),
       last.error_bound_lsb);
+  fmt::print(
+      "  transport per rank (largest): {} connected peers, {} queue pairs, {:.1f} MiB registered "
+      "({:.1f} MiB receive rings)\n",
+      most.connected_peers, most.queue_pairs, most.registered_bytes / 1048576.0,
+      most.receive_bytes / 1048576.0);
   if (packed)
     fmt::print("  24-bit packing: {} pixels not carried exactly (all ranks, last frame)\n",
                inexact);

@@ -619,6 +619,33 @@ TEST(PipelineThreads, ThreeThreadsGiveTheBitsOfOne) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
+// What a rank holds for the transport is in its FrameStats: today every pair
+// of ranks is connected (a channel each way), so it grows with N.
+TEST(PipelineFootprint, StatsCountPeersQueuePairsAndRings) {
+  constexpr int kRanks = 3;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = cfg.vds_height = 128;
+    cfg.tile_width = cfg.tile_height = 64;
+    cfg.packet_bytes = 16384;
+    cfg.channel_slots = 8;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    SourceImage none;
+    (void)pipe.composite(none, Deadline::after(std::chrono::seconds(60)));
+    const FrameStats& st = pipe.stats();
+    EXPECT_EQ(st.connected_peers, static_cast<std::uint32_t>(kRanks - 1));
+    EXPECT_GT(st.queue_pairs, st.connected_peers);  // and the barrier's
+    // Slots of 16 KiB + headers, rounded up to 32 KiB; 8 of them per peer.
+    const std::uint64_t rings = (kRanks - 1) * 8ULL * 32768;
+    EXPECT_GE(st.receive_bytes, rings);
+    EXPECT_LT(st.receive_bytes, rings + 4096);
+    EXPECT_GE(st.registered_bytes, 2 * rings);  // the senders' staging copies too
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
+}
+
 // ---- failures --------------------------------------------------------------
 
 TEST(PipelineErrors, MismatchedFormatIsNamed) {

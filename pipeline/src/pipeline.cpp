@@ -140,6 +140,10 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
   if (packed) widest = {compositor::PixelFormat::rgb8_z24, 0.0, true};
   st.intermediate = widest.intermediate;
   st.threads = static_cast<std::uint32_t>(engine_->threads());
+  st.connected_peers = static_cast<std::uint32_t>(engine_->connected_peers());
+  st.queue_pairs = static_cast<std::uint32_t>(engine_->connected_peers() + barrier_->queue_pairs());
+  st.registered_bytes = engine_->registered_bytes() + barrier_->registered_bytes();
+  st.receive_bytes = engine_->receive_bytes();
   st.error_bound_lsb = widest.bound_lsb;
   stage_wire_.clear();
   for (const routing::StageRoute& r : routes_.stages) {

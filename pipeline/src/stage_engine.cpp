@@ -76,6 +76,8 @@ StageEngine::StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::siz
   for (int p : mesh_->peers()) {
     auto& l = links_[static_cast<std::size_t>(p)];
     l = std::make_unique<Link>(device, mesh_->to(p), cc);
+    registered_bytes_ += l->tx.registered_bytes() + l->rx.registered_bytes();
+    receive_bytes_ += l->rx.registered_bytes();
     rx_blobs[static_cast<std::size_t>(p)] = l->rx.blob();
     tx_blobs[static_cast<std::size_t>(p)] = l->tx.blob();
   }

@@ -69,6 +69,10 @@ class StageEngine {
   ~StageEngine();
 
   int threads() const noexcept { return pool_->size(); }
+  // What the channels hold on this rank (see FrameStats).
+  int connected_peers() const noexcept { return static_cast<int>(mesh_->peers().size()); }
+  std::size_t registered_bytes() const noexcept { return registered_bytes_; }
+  std::size_t receive_bytes() const noexcept { return receive_bytes_; }
   // Runs this rank's part of one frame; returns when its stages have sent
   // everything and its display tiles have all arrived. Throws tw::Error
   // naming the peer on a transport error or when the deadline passes.
@@ -151,6 +155,8 @@ class StageEngine {
 
   verbs::Bootstrap& boot_;
   std::size_t packet_bytes_;
+  std::size_t registered_bytes_ = 0;  // staging and rings of every channel
+  std::size_t receive_bytes_ = 0;     // the rings alone
   int lost_ = -1;
   std::unique_ptr<verbs::CompletionQueue> cq_;
   std::unique_ptr<verbs::Mesh> mesh_;

@@ -66,6 +66,10 @@ class TreeBarrier {
 
   std::uint64_t epoch() const noexcept { return epoch_; }
   int group() const noexcept { return group_; }
+  // What this rank holds for the barrier: one endpoint per tree neighbour,
+  // and the two tables of N records it registers.
+  int queue_pairs() const noexcept { return static_cast<int>(neighbours_.size()); }
+  std::size_t registered_bytes() const noexcept { return table_[0]->size() + table_[1]->size(); }
   const TreeNode& node() const noexcept { return node_; }
 
  private:

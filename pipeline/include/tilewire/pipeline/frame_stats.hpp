@@ -27,6 +27,13 @@ struct FrameStats {
   std::uint64_t bytes_received = 0;      // payload bytes, headers included
   std::uint64_t pixels_composited = 0;   // own pixels merged into packets (copies included)
   std::uint64_t deferred_packets = 0;    // waited for credit in a tile buffer
+  // What this rank holds for the transport: peers its stage engine has
+  // channels to, queue pairs (endpoints) of the engine and the barrier, the
+  // bytes they register (pinned on ibverbs) and the receive rings' share.
+  std::uint32_t connected_peers = 0;
+  std::uint32_t queue_pairs = 0;
+  std::uint64_t registered_bytes = 0;
+  std::uint64_t receive_bytes = 0;
   // Mixed precision: the format partial composites travelled in, the bound
   // of the frame's result against float64 (8-bit LSB), and pixel bytes sent
   // by format (index: PixelFormat).

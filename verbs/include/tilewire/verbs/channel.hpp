@@ -63,6 +63,7 @@ class ChannelSender {
   void connect(std::span<const std::byte> receiver_blob);
 
   std::size_t capacity() const noexcept { return config_.slot_bytes - sizeof(SlotHeader); }
+  std::size_t registered_bytes() const noexcept { return staging_->size(); }  // staging copies
   int peer() const noexcept { return endpoint_.peer(); }
   bool has_credit() const noexcept { return sent_ - consumed_ < config_.slots; }
 
@@ -104,6 +105,7 @@ class ChannelReceiver {
   void connect(std::span<const std::byte> sender_blob);
 
   int peer() const noexcept { return endpoint_.peer(); }
+  std::size_t registered_bytes() const noexcept { return ring_->size(); }  // the slot ring
   // The oldest arrived, unreleased message; it stays valid until release().
   std::optional<Message> peek() const noexcept;
   // Frees the oldest slot; returns credit every credit_batch slots.
