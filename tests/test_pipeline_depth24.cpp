@@ -73,9 +73,11 @@ TEST(PipelineDepth24, OpaqueSceneGivesTheFloatFrameBitForBit) {
         cfg.op = Operator::depth;
         cfg.vds_width = kW;
         cfg.vds_height = kH;
-        cfg.tile_width = 96;  // edge tiles narrower
+        // Odd widths and an odd number of rows a packet: packed packets
+        // (6 B a pixel) sit unaligned in the tile buffers.
+        cfg.tile_width = 95;  // edge tiles narrower
         cfg.tile_height = 64;
-        cfg.packet_bytes = 8192;  // several packets per tile
+        cfg.packet_bytes = 4000;  // 7 rows of 95 packed pixels: several packets per tile
         cfg.channel_slots = 8;
         cfg.threads = threads;
         cfg.depth_wire = packed != 0 ? DepthWire::opaque24 : DepthWire::float32;

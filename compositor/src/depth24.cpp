@@ -5,6 +5,7 @@
 #include <immintrin.h>
 
 #include <cmath>
+#include <cstring>
 
 #include "tilewire/compositor/kernels.hpp"
 
@@ -22,6 +23,18 @@ bool vector_kernels(KernelLevel l) noexcept {
     return __builtin_cpu_supports("fma") != 0;
   }();
   return fma && (l == KernelLevel::best ? best_kernel_level() : l) != KernelLevel::scalar;
+}
+
+// A packet's planes follow each other in a tile buffer at 6 bytes a pixel,
+// so a zr row need not be 4-byte aligned: the scalar code goes through
+// memcpy (the vector code loads unaligned anyway).
+std::uint32_t get32(const std::uint32_t* p, std::size_t i) noexcept {
+  std::uint32_t v;
+  std::memcpy(&v, p + i, sizeof(v));
+  return v;
+}
+void put32(std::uint32_t* p, std::size_t i, std::uint32_t v) noexcept {
+  std::memcpy(p + i, &v, sizeof(v));
 }
 
 // One pixel packed: its zr and gb words; returns whether it was exact.
@@ -45,9 +58,9 @@ std::size_t pack_to_scalar(std::uint32_t* ozr, std::uint16_t* ogb, const std::ui
     std::uint32_t zr;
     std::uint16_t gb;
     inexact += pack_one(s + 4 * i, sz[i], zr, gb) ? 0 : 1;
-    const std::uint32_t up = uzr != nullptr ? uzr[i] : kBackgroundZr;
+    const std::uint32_t up = uzr != nullptr ? get32(uzr, i) : kBackgroundZr;
     const bool take = (zr >> 8) < (up >> 8);  // a tie keeps upstream
-    ozr[i] = take ? zr : up;
+    put32(ozr, i, take ? zr : up);
     ogb[i] = take ? gb : (ugb != nullptr ? ugb[i] : std::uint16_t{0});
   }
   return inexact;
@@ -56,9 +69,9 @@ std::size_t pack_to_scalar(std::uint32_t* ozr, std::uint16_t* ogb, const std::ui
 void unpack_scalar(std::uint8_t* o, float* oz, const std::uint32_t* zr, const std::uint16_t* gb,
                    std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
-    const std::uint32_t code = zr[i] >> 8;
+    const std::uint32_t w = get32(zr, i), code = w >> 8;
     const bool surface = code != kDepth24None;
-    o[4 * i + 0] = surface ? static_cast<std::uint8_t>(zr[i]) : 0;
+    o[4 * i + 0] = surface ? static_cast<std::uint8_t>(w) : 0;
     o[4 * i + 1] = surface ? static_cast<std::uint8_t>(gb[i]) : 0;
     o[4 * i + 2] = surface ? static_cast<std::uint8_t>(gb[i] >> 8) : 0;
     o[4 * i + 3] = surface ? 255 : 0;
@@ -232,7 +245,7 @@ std::size_t depth24_unpack_to(std::uint8_t* out, float* out_depth, const std::ui
 
 void depth24_fill_background(std::uint32_t* zr, std::uint16_t* gb, std::size_t n) noexcept {
   for (std::size_t i = 0; i < n; ++i) {
-    zr[i] = kBackgroundZr;
+    put32(zr, i, kBackgroundZr);
     gb[i] = 0;
   }
 }

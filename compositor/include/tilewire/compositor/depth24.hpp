@@ -3,8 +3,8 @@
 // instead of RGBA8's 4 plus a float's 4). See docs/ACCURACY.md, "24-bit
 // depth on the wire".
 //
-// A row is two planes: `zr` (uint32: depth code << 8 | red) and `gb`
-// (uint16: green | blue << 8). The code of depth d in [0, 1) is
+// A row is two planes: `zr` (uint32: depth code << 8 | red; need not be
+// 4-byte aligned) and `gb` (uint16: green | blue << 8). The code of depth d in [0, 1) is
 // round(d * (2^24 - 1)), the product rounded to float; kDepth24None (d >= 1, +inf, NaN) is "no
 // surface", whose colour is 0. Every surface is opaque (alpha 255 when unpacked).
 //
