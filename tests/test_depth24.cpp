@@ -105,7 +105,8 @@ TEST(Depth24, VectorKernelsEqualScalar) {
       depth24_unpack(c_s.data(), d_s.data(), zr_s.data(), gb_s.data(), n, KernelLevel::scalar);
       depth24_unpack(c_v.data(), d_v.data(), zr_s.data(), gb_s.data(), n, KernelLevel::avx2);
       ASSERT_EQ(c_s, c_v) << "n " << n;
-      ASSERT_EQ(0, std::memcmp(d_s.data(), d_v.data(), n * sizeof(float))) << "n " << n;
+      ASSERT_TRUE(n == 0 || std::memcmp(d_s.data(), d_v.data(), n * sizeof(float)) == 0)
+          << "n " << n;
     }
     std::size_t expected = 0;
     for (std::size_t i = 0; i < n; ++i)
