@@ -190,8 +190,10 @@ TEST(Depth24, WhatDoesNotFitIsCounted) {
   };
   std::vector<float> z = {d, d, 3.0F, -1.0F, std::nextafter(d, 1.0F), INFINITY, 1.0F};
   ASSERT_NE(depth24_depth(depth24_code(z[4])), z[4]);  // really between two codes
-  c.insert(c.end(), c.begin(), c.end());               // twice: one 8-pixel block and a tail
-  z.insert(z.end(), z.begin(), z.end());
+  const std::vector<std::uint8_t> c1 = c;              // twice: one 8-pixel block and a tail
+  const std::vector<float> z1 = z;
+  c.insert(c.end(), c1.begin(), c1.end());
+  z.insert(z.end(), z1.begin(), z1.end());
   std::vector<std::uint32_t> zr(z.size());
   std::vector<std::uint16_t> gb(z.size());
   for (const KernelLevel level : {KernelLevel::scalar, KernelLevel::best})
