@@ -5,7 +5,10 @@
 //            --op under|over|depth onto --displays CxR; frame time
 //            min/median/p99, the median breakdown, bytes moved, and the
 //            floor of this host (its copy and kernel rates) beside it, then
-//            an empty frame's fixed cost.
+//            an empty frame's fixed cost. --render-us U spends U us of CPU
+//            (a stand-in render) before each composite; --declare declares
+//            each frame before it, so the exchange and routes run ahead, and
+//            the report gives the serial part either way.
 //   latency: one tile, N stages in a chain, p packets; the display rank's
 //            frame latency for each p, fitted to l = (p + N - 1) * dt.
 //   tw-run -n 4 bench/tw-pipeline --layout wall --op depth --displays 2x2 [--json]
@@ -33,20 +36,41 @@ using namespace tw;
 using compositor::Operator;
 using compositor::PixelFormat;
 
+// serial_us: what composite() spent before compositing (bounds, exchange,
+// routes), or, declared ahead, what it still waited for them.
 struct Sample {
-  double total_us, bounds_us, exchange_us, route_us, composite_us, display_us;
+  double total_us, bounds_us, exchange_us, route_us, composite_us, display_us, serial_us;
 };
+
+// How a frame is driven: a render of `render_us` of CPU before each
+// composite, the frame declared before it or not.
+struct Drive {
+  double render_us = 0;
+  bool declare = false;
+};
+
+// The stand-in for a renderer: `us` of CPU on this thread.
+void render(double us) {
+  const std::int64_t end = now_ns() + static_cast<std::int64_t>(us * 1e3);
+  while (now_ns() < end) {
+  }
+}
 
 // Runs `frames` frames (after `warmup`) and returns this rank's samples.
 std::vector<Sample> run_frames(pipeline::Pipeline& p, const pipeline::SourceImage& img, int frames,
-                               int warmup) {
+                               int warmup, const Drive& drive = {}) {
   std::vector<Sample> out;
   for (int f = 0; f < frames + warmup; ++f) {
-    p.composite(img, Deadline::after(std::chrono::seconds(60)));
+    const auto deadline = Deadline::after(std::chrono::seconds(60));
+    if (drive.declare) p.declare({{img.x, img.y, img.width, img.height}, img.layer}, deadline);
+    if (drive.render_us > 0) render(drive.render_us);
+    p.composite(img, deadline);
     const pipeline::FrameStats& s = p.stats();
+    const double serial =
+        s.declared ? s.declared_wait_ns / 1e3 : (s.bounds_ns + s.exchange_ns + s.route_ns) / 1e3;
     if (f >= warmup)
       out.push_back({s.total_ns / 1e3, s.bounds_ns / 1e3, s.exchange_ns / 1e3, s.route_ns / 1e3,
-                     s.composite_ns / 1e3, s.display_ns / 1e3});
+                     s.composite_ns / 1e3, s.display_ns / 1e3, serial});
   }
   return out;
 }
@@ -56,6 +80,7 @@ struct FrameArgs {
   std::string layout_name, displays;
   int frames = 50, warmup = 5;
   bool json = false, floor = true;
+  Drive drive;
 };
 
 bench::Stats stats_of(const std::vector<Sample>& v, double Sample::*field) {
@@ -86,7 +111,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   img.color = px.color.data();
   img.depth = depth ? px.depth.data() : nullptr;
   img.layer = me;
-  const auto samples = run_frames(p, img, a.frames, a.warmup);
+  const auto samples = run_frames(p, img, a.frames, a.warmup, a.drive);
   const pipeline::FrameStats last = p.stats();
   const bench::RankWork mine{last.bytes_received,   last.bytes_sent,      last.pixels_composited,
                              last.depth24_inexact,  last.connected_peers, last.queue_pairs,
@@ -148,6 +173,10 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                          {"route_us_median", median(samples, &Sample::route_us)},
                          {"composite_us_median", median(samples, &Sample::composite_us)},
                          {"display_us_median", median(samples, &Sample::display_us)},
+                         {"render_us", a.drive.render_us},
+                         {"declared", a.drive.declare},
+                         {"serial_us_median", median(samples, &Sample::serial_us)},
+                         {"serial_us_p99", stats_of(samples, &Sample::serial_us).p99},
                          {"bytes_sent", sent},
                          {"bytes_received", received},
                          {"pixels_composited", composited},
@@ -180,6 +209,12 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
       cfg.packet_bytes, cfg.channel_slots, a.frames);
   fmt::print("  frame time (rank 0): min {:.1f} us, median {:.1f} us, p99 {:.1f} us\n", t.min,
              t.median, t.p99);
+  if (a.drive.render_us > 0 || a.drive.declare)
+    fmt::print(
+        "  driven: {:.0f} us of render before each composite, {}; serial part (composite waiting "
+        "for bounds, exchange, routes): median {:.1f} us, p99 {:.1f} us\n",
+        a.drive.render_us, a.drive.declare ? "declared before the render" : "one call",
+        median(samples, &Sample::serial_us), stats_of(samples, &Sample::serial_us).p99);
   fmt::print(
       "  median breakdown: bounds {:.1f}, exchange {:.1f}, route {:.1f}, composite {:.1f}, "
       "display barrier {:.1f} us\n",
@@ -222,7 +257,8 @@ int main(int argc, char** argv) {
   std::size_t packet = 0;
   std::uint32_t slots = pipeline::PipelineConfig{}.channel_slots;
   std::vector<int> packets{1, 2, 4, 8, 16, 32, 64};
-  bool json = false, no_floor = false;
+  bool json = false, no_floor = false, declare = false;
+  double render_us = 0;
   std::string budget = "default", depth_wire = "float32";
   app.add_option("--depth-wire", depth_wire,
                  "depth frames: float32 (RGBA8 + float depth on the wire) or opaque24 (RGB8 + "
@@ -247,6 +283,11 @@ int main(int argc, char** argv) {
   app.add_option("--displays", displays, "display grid CxR, display d on rank d % N (frame)")
       ->capture_default_str();
   app.add_flag("--no-floor", no_floor, "skip measuring this host's copy and kernel rates");
+  app.add_option("--render-us", render_us,
+                 "frame: CPU time of a stand-in render before each composite (us)")
+      ->capture_default_str();
+  app.add_flag("--declare", declare,
+               "frame: declare each frame before its render (the exchange and routes run ahead)");
   app.add_option("--tile", tile, "tile size (square)")->capture_default_str();
   app.add_option("--packet", packet, "packet payload bytes (default TW_PACKET_BYTES or 65536)");
   app.add_option("--slots", slots, "channel slots per rank pair (a power of two)")
@@ -303,6 +344,8 @@ int main(int argc, char** argv) {
       a.warmup = warmup;
       a.json = json;
       a.floor = !no_floor;
+      a.drive.render_us = render_us;
+      a.drive.declare = declare;
       frame_mode(*dev, boot, cfg, a, run_fields("frame"));
     } else {
       if (n < 2) throw Error("tw-pipeline --mode latency needs at least 2 ranks");

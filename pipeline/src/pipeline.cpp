@@ -4,6 +4,7 @@
 #include <cstring>
 #include <string>
 
+#include "ahead_thread.hpp"
 #include "stage_engine.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/precision.hpp"
@@ -74,9 +75,7 @@ std::string Pipeline::who() const {
          ": ";
 }
 
-// The image's active bounding box on the VDS (or the whole image), after
-// checking the image against the config.
-Rect Pipeline::declare(const SourceImage& image) const {
+void Pipeline::check_image(const SourceImage& image) const {
   if (image.format != config_.format)
     throw Error(who() + "the image is " + std::string(format_name(image.format)) +
                 " but the pipeline composites " + std::string(format_name(config_.format)));
@@ -90,6 +89,11 @@ Rect Pipeline::declare(const SourceImage& image) const {
   if (image.stride != 0 && image.stride < static_cast<std::size_t>(image.width) *
                                               compositor::bytes_per_pixel(image.format))
     throw Error(who() + "image stride " + std::to_string(image.stride) + " is shorter than a row");
+}
+
+// The image's active bounding box on the VDS (or the whole image).
+Rect Pipeline::active_rect(const SourceImage& image) const {
+  const bool has_pixels = image.width > 0 && image.height > 0;
   const Rect whole{image.x, image.y, image.width, image.height};
   if (!has_pixels || !config_.trim_to_active) return whole;
   const compositor::Bounds b =
@@ -100,10 +104,10 @@ Rect Pipeline::declare(const SourceImage& image) const {
 }
 
 // Every rank's routing record, in rank order, through the tree barrier.
-std::span<const std::byte> Pipeline::exchange(const SourceImage& image, const Rect& declared,
+std::span<const std::byte> Pipeline::exchange(const Rect& declared, std::int32_t layer,
                                               Deadline deadline) {
   const routing::RoutingRecord mine =
-      routing::make_record(boot_.rank(), frame_, declared, image.layer, config_.format, config_.op);
+      routing::make_record(boot_.rank(), frame_, declared, layer, config_.format, config_.op);
   return barrier_->exchange(std::as_bytes(std::span(&mine, 1)), deadline);
 }
 
@@ -174,26 +178,72 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
   }
 }
 
+void Pipeline::declare(const Declaration& declaration, Deadline deadline) {
+  if (declared_)
+    throw Error(who() + "declare() called again before composite() took the declared frame");
+  if (declaration.rect.w < 0 || declaration.rect.h < 0)
+    throw Error(who() + "declared rectangle " + std::to_string(declaration.rect.w) + "x" +
+                std::to_string(declaration.rect.h) + " is negative");
+  if (!ahead_) ahead_ = std::make_unique<AheadThread>([this] { run_ahead(); });
+  declaration_ = declaration;
+  if (declaration_.rect.empty()) declaration_.rect = Rect{0, 0, 0, 0};
+  ahead_deadline_ = deadline;
+  declared_ = true;
+  ahead_->start();
+}
+
+// On ahead_: nothing else touches the barrier, the layout or the routes until
+// composite() has finished() it.
+void Pipeline::run_ahead() {
+  const std::int64_t t0 = now_ns();
+  const std::span<const std::byte> table =
+      exchange(declaration_.rect, declaration_.layer, ahead_deadline_);
+  const std::int64_t t1 = now_ns();
+  solve_routes(table);
+  ahead_exchange_ns_ = t1 - t0;
+  ahead_route_ns_ = now_ns() - t1;
+}
+
 const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadline) {
   FrameStats st;
   st.frame = frame_;
   st.format = config_.format;
   st.op = config_.op;
   const std::int64_t t0 = now_ns();
-  const Rect declared = declare(image);
-  const std::int64_t t1 = now_ns();
-  const std::span<const std::byte> table = exchange(image, declared, deadline);
-  const std::int64_t t2 = now_ns();
-  solve_routes(table);
-  const std::int64_t t3 = now_ns();
+  Rect declared;
+  std::int64_t t1 = 0, t2 = 0, t3 = 0;
+  if (declared_) {
+    declared_ = false;
+    ahead_->finish();  // rethrows the exchange's or the routes' error
+    t1 = t2 = t3 = now_ns();
+    st.declared = true;
+    st.declared_wait_ns = t3 - t0;
+    check_image(image);
+    declared = declaration_.rect;
+    const Rect whole{image.x, image.y, image.width, image.height};
+    if (!declared.empty() && intersect(declared, whole) != declared)
+      throw Error(who() + "the image " + std::to_string(whole.w) + "x" + std::to_string(whole.h) +
+                  "+" + std::to_string(whole.x) + "+" + std::to_string(whole.y) +
+                  " does not cover the declared " + std::to_string(declared.w) + "x" +
+                  std::to_string(declared.h) + "+" + std::to_string(declared.x) + "+" +
+                  std::to_string(declared.y));
+  } else {
+    check_image(image);
+    declared = active_rect(image);
+    t1 = now_ns();
+    const std::span<const std::byte> table = exchange(declared, image.layer, deadline);
+    t2 = now_ns();
+    solve_routes(table);
+    t3 = now_ns();
+  }
   run_stages(image, declared, st, deadline);
   const std::int64_t t4 = now_ns();
   barrier_->wait(deadline);  // the display barrier ends the frame
   const std::int64_t t5 = now_ns();
 
-  st.bounds_ns = t1 - t0;
-  st.exchange_ns = t2 - t1;
-  st.route_ns = t3 - t2;
+  st.bounds_ns = st.declared ? 0 : t1 - t0;
+  st.exchange_ns = st.declared ? ahead_exchange_ns_ : t2 - t1;
+  st.route_ns = st.declared ? ahead_route_ns_ : t3 - t2;
   st.composite_ns = t4 - t3;
   st.display_ns = t5 - t4;
   st.total_ns = t5 - t0;

@@ -18,6 +18,11 @@ struct FrameStats {
   std::int64_t composite_ns = 0;  // stage engine: own stages and display tiles done
   std::int64_t display_ns = 0;    // display barrier (waiting for the slowest rank)
   std::int64_t total_ns = 0;
+  // A declared frame (Pipeline::declare): exchange_ns and route_ns ran
+  // while the renderer rendered; this is what composite() still waited for
+  // them, the frame's serial part.
+  bool declared = false;
+  std::int64_t declared_wait_ns = 0;
   std::uint32_t threads = 1;        // threads this rank composited on
   std::uint32_t stages = 0;         // stages this rank ran
   std::uint32_t display_tiles = 0;  // tiles this rank's display received

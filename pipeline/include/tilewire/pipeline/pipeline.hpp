@@ -13,6 +13,13 @@
 // tree barrier exchanges all records, every rank solves the routes itself,
 // the stage engine runs this rank's stages and display tiles, and a display
 // barrier ends the frame (docs/ARCHITECTURE.md, "One frame").
+//
+// Declared before rendering, the exchange and the route solve run while the
+// renderer renders, and composite() only composites:
+//
+//   p.declare({rect, layer}, deadline);   // collective, before rendering
+//   render(image);                        // the exchange runs meanwhile
+//   p.composite(image, deadline);
 #pragma once
 
 #include <cstddef>
@@ -52,6 +59,14 @@ enum class DepthWire : std::uint8_t {
   opaque24,
 };
 
+// What a rank will hand in, said before it renders: where its pixels will be
+// on the VDS (empty: none this frame) and its layer. A renderer knows this
+// from its data and the view (a brick's screen-space bounds).
+struct Declaration {
+  Rect rect;
+  std::int32_t layer = 0;
+};
+
 struct PipelineConfig {
   compositor::Operator op = compositor::Operator::under;
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
@@ -81,6 +96,7 @@ struct PipelineConfig {
 };
 
 class StageEngine;
+class AheadThread;
 
 class Pipeline {
  public:
@@ -100,6 +116,15 @@ class Pipeline {
   // operator, an image of the wrong format, a lost rank, a missed deadline.
   const Framebuffer* composite(const SourceImage& image, Deadline deadline);
 
+  // Collective, before rendering a frame: exchanges the declaration and
+  // solves the routes on a thread of the pipeline's own (asleep otherwise)
+  // and returns at once; the next composite() waits for that (reported as
+  // FrameStats::declared_wait_ns) and composites `image`, which must cover
+  // the declared rectangle (pixels outside it are not shown; no bounding
+  // box is taken). Throws tw::Error when a declaration is already pending;
+  // the exchange's own errors surface from composite().
+  void declare(const Declaration& declaration, Deadline deadline);
+
   // Display sinks on this rank, called after each frame (not owned).
   void add_sink(DisplaySink& sink) { sinks_.push_back(&sink); }
 
@@ -114,10 +139,12 @@ class Pipeline {
   PipelineConfig config_;
   Layout layout_;
   // The steps of composite(), in order.
-  Rect declare(const SourceImage& image) const;
-  std::span<const std::byte> exchange(const SourceImage& image, const Rect& declared,
-                                      Deadline deadline);
+  void check_image(const SourceImage& image) const;
+  Rect active_rect(const SourceImage& image) const;  // after check_image()
+  std::span<const std::byte> exchange(const Rect& declared, std::int32_t layer, Deadline deadline);
   void solve_routes(std::span<const std::byte> table);
+  // declare()'s work, on ahead_: exchange and routes of declaration_.
+  void run_ahead();
   void run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
                   Deadline deadline);
   std::string who() const;
@@ -133,6 +160,12 @@ class Pipeline {
   std::vector<DisplaySink*> sinks_;
   FrameStats stats_;
   std::uint32_t frame_ = 0;
+  // declare(): the pending declaration, and what its exchange and routes took.
+  bool declared_ = false;
+  Declaration declaration_;
+  Deadline ahead_deadline_ = Deadline::never();
+  std::int64_t ahead_exchange_ns_ = 0, ahead_route_ns_ = 0;
+  std::unique_ptr<AheadThread> ahead_;  // started by the first declare()
 };
 
 // Reads TW_PACKET_BYTES (bytes), else kDefaultPacketBytes.
