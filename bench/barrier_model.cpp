@@ -1,17 +1,7 @@
 // tw-barrier-model: predicts tree-barrier and routing-record exchange latency
-// for N up to 65,536 from measured per-hop figures (issue: barrier scaling
-// model). Event times are computed in dependency order over the real tree
-// shape (barrier::tree_node, the same function the barrier uses): a node
-// sends up once every child's subtree has arrived, the root sends the table
-// down, each node forwards it on arrival. The only contention modelled is at
-// each end: posting a write costs `o`, a sender's bytes leave one write
-// after another at bandwidth B, and a parent's link takes its children's
-// subtrees one after another at B too. Oversubscribed hosts (ranks > cores)
-// add a delay per hop, w = s * (m - 1) with m ranks per core: a message lands
-// on a core where the other m - 1 ranks are runnable, and waits take turns by
-// yielding, so the receiver runs after each of them had its slice (fitted on
-// this host: s = 5.0 us from N = 3 and 4 once waits stopped spinning when
-// oversubscribed, 6.5 us before; see the barrier issue's note).
+// for N up to 65,536 from measured per-hop figures, with the model of the
+// barrier layer (tilewire/barrier/exchange_model.hpp, the one the pipeline
+// picks its exchange by), and validates it against measured medians.
 //
 //   tw-barrier-model --hop-us 1.5 --bw-gbs 12 -N 1024,4096        # an IB cluster
 //   tw-barrier-model --preset shm --measured 2:0.67,4:14.1 ...    # validate
@@ -24,123 +14,25 @@
 #include <string>
 #include <vector>
 
+#include "tilewire/barrier/exchange_model.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 
 namespace {
 
-struct Params {
-  double hop_us = 1.5;       // one-way latency of a small RDMA write
-  double overhead_us = 0.1;  // sender's cost to post one write
-  double bw_gbs = 12.0;      // bytes per ns the sender's link moves
-  double record_bytes = 32;  // one routing record
-  double switch_us = 0;      // wake-up cost of an oversubscribed rank (s)
-  int cores = 0;             // 0: one core per rank (no oversubscription)
-  std::size_t segment = 0;   // down-phase cut-through segment, bytes (0: whole table)
-  int group = -1;            // ranks per flat group; -1: as the barrier picks on one host
-};
-
-// The barrier's own choice on one host: flat when the ranks outnumber the
-// cores (barrier::default_group), else the plain k-ary tree.
-int group_for(int n, const Params& p) {
-  if (p.group > 0) return p.group;
-  return p.cores > 0 && n > p.cores ? n : 1;
-}
+using tw::barrier::model_dissemination_us;
+using tw::barrier::model_tree_us;
+using Params = tw::barrier::ModelParams;
 
 struct Result {
   double barrier_us = 0, exchange_us = 0;
   int depth = 0;
 };
 
-// Dissemination: every rank runs the same rounds at once; round j sends the
-// min(2^j, N - 2^j) records a rank holds (two writes when the block wraps)
-// and ends when the same from r - 2^j has arrived.
-double simulate_dissemination(int n, const Params& p, double bytes_per_record) {
-  const double per_byte_us = 1.0 / (p.bw_gbs * 1e3);
-  const int m = p.cores > 0 ? (n + p.cores - 1) / p.cores : 1;
-  const double wake = m > 1 ? p.switch_us * (m - 1) : 0.0;
-  double t = 0;
-  for (int step = 1; step < n; step *= 2) {
-    const int records = std::min(step, n - step);
-    const int writes = bytes_per_record > 0 && records > 1 ? 2 : 1;  // a wrap, most ranks
-    t += writes * p.overhead_us + records * bytes_per_record * per_byte_us + p.hop_us + wake;
-  }
-  return t;
-}
-
-// Time the last rank leaves, for one call with `bytes_per_record` (0: plain barrier).
-double simulate(int n, int k, const Params& p, double bytes_per_record) {
-  std::vector<tw::barrier::TreeNode> nodes(static_cast<std::size_t>(n));
-  for (int r = 0; r < n; ++r)
-    nodes[static_cast<std::size_t>(r)] = tw::barrier::tree_node(r, n, k, group_for(n, p));
-  const double per_byte_us = 1.0 / (p.bw_gbs * 1e3);  // GB/s -> bytes per us
-  const int m = p.cores > 0 ? (n + p.cores - 1) / p.cores : 1;
-  const double wake = m > 1 ? p.switch_us * (m - 1) : 0.0;
-  // Up: a node is ready once all its children's subtrees have arrived.
-  std::vector<double> up_arrival(static_cast<std::size_t>(n), 0.0),
-      ready(static_cast<std::size_t>(n), 0.0);
-  std::vector<double> up_bytes(static_cast<std::size_t>(n), 0.0);
-  for (int r = n - 1; r >= 0; --r) {  // children have larger ranks than their parent
-    const auto& node = nodes[static_cast<std::size_t>(r)];
-    // The children's subtrees share this node's incoming link, earliest first.
-    std::vector<std::pair<double, double>> in;  // (arrival if alone, bytes)
-    for (int c : node.children)
-      in.emplace_back(up_arrival[static_cast<std::size_t>(c)],
-                      up_bytes[static_cast<std::size_t>(c)]);
-    std::sort(in.begin(), in.end());
-    double t = 0, link = 0;
-    for (const auto& [arrive, bytes] : in) {
-      link = std::max(link, arrive - bytes * per_byte_us) + bytes * per_byte_us;
-      t = std::max(t, std::max(arrive, link));
-    }
-    ready[static_cast<std::size_t>(r)] = t;
-    if (node.parent >= 0) {
-      const double bytes = std::max(8.0, bytes_per_record * (node.hi - node.lo));
-      up_bytes[static_cast<std::size_t>(r)] = bytes;
-      up_arrival[static_cast<std::size_t>(r)] =
-          t + p.overhead_us + p.hop_us + bytes * per_byte_us + wake;
-    }
-  }
-  // Two ranks: the barrier sends both directions at once (one hop).
-  if (n == 2) {
-    const double bytes = std::max(8.0, bytes_per_record);
-    return std::max(up_arrival[1], p.overhead_us + p.hop_us + bytes * per_byte_us + wake);
-  }
-  // Down: the root's table (or release) to each child, children in turn;
-  // a child forwards as the table arrives (in segments when cut-through).
-  const double table = std::max(8.0, bytes_per_record * n);
-  const std::size_t segs =
-      p.segment > 0 && bytes_per_record > 0
-          ? static_cast<std::size_t>(std::ceil(table / static_cast<double>(p.segment)))
-          : 1;
-  const double seg_bytes = table / static_cast<double>(segs);
-  // arrival[r][j]: segment j at rank r. Kept per rank: the last segment time
-  // and the per-segment schedule of its parent's sends.
-  std::vector<std::vector<double>> have(static_cast<std::size_t>(n));
-  have[0].assign(segs, ready[0]);
-  double last = ready[0];
-  for (int r = 0; r < n; ++r) {
-    const auto& node = nodes[static_cast<std::size_t>(r)];
-    if (node.parent < 0 && r != 0) continue;
-    double busy = 0;  // this sender's link is free from here
-    for (std::size_t j = 0; j < segs; ++j) {
-      for (int c : node.children) {
-        auto& hc = have[static_cast<std::size_t>(c)];
-        if (hc.empty()) hc.assign(segs, 0.0);
-        const double depart = std::max(have[static_cast<std::size_t>(r)][j], busy) + p.overhead_us;
-        busy = depart + seg_bytes * per_byte_us;
-        hc[j] = busy + p.hop_us + wake;
-      }
-    }
-    last = std::max(last, have[static_cast<std::size_t>(r)].back());
-  }
-  return last;
-}
-
 Result predict(int n, int k, const Params& p) {
   Result r;
-  r.depth = tw::barrier::tree_depth(n, k, group_for(n, p));
-  r.barrier_us = simulate(n, k, p, 0);
-  r.exchange_us = simulate(n, k, p, p.record_bytes);
+  r.depth = tw::barrier::tree_depth(n, k, tw::barrier::model_group(n, p));
+  r.barrier_us = model_tree_us(n, k, p, 0);
+  r.exchange_us = model_tree_us(n, k, p, p.record_bytes);
   return r;
 }
 
@@ -183,12 +75,10 @@ int main(int argc, char** argv) {
   // barrier issue's closing note for the commands).
   // shm: the barriers' messages are write_with_imm, whose half round trip is
   // 0.46-0.47 us here (tw-run -n 2 tw-pingpong --imm), so post + hop = 0.46.
-  if (preset == "shm" && app.count("--hop-us") == 0)
-    p.hop_us = 0.41, p.overhead_us = 0.05, p.bw_gbs = 10;
-  if (preset == "rxe" && app.count("--hop-us") == 0)
-    p.hop_us = 20.2, p.overhead_us = 1.0, p.bw_gbs = 0.042;
-  if (preset == "ib" && app.count("--hop-us") == 0)
-    p.hop_us = 1.5, p.overhead_us = 0.1, p.bw_gbs = 12;
+  if (!preset.empty() && app.count("--hop-us") == 0) {
+    const Params q = tw::barrier::model_preset(preset);
+    p.hop_us = q.hop_us, p.overhead_us = q.overhead_us, p.bw_gbs = q.bw_gbs;
+  }
 
   fmt::print("tw-barrier-model: hop {:.2f} us, post {:.2f} us, {:.3g} GB/s, {} B records, {}, {}\n",
              p.hop_us, p.overhead_us, p.bw_gbs, p.record_bytes,
@@ -210,8 +100,8 @@ int main(int argc, char** argv) {
     }
     fmt::print("{:>7}   best fan-out for the exchange: k = {}\n", n, best_k);
     // Dissemination does not depend on k.
-    const double dis_barrier = simulate_dissemination(n, p, 0);
-    const double dis_exchange = simulate_dissemination(n, p, p.record_bytes);
+    const double dis_barrier = model_dissemination_us(n, p, 0);
+    const double dis_exchange = model_dissemination_us(n, p, p.record_bytes);
     fmt::print(
         "{:>7} dis {:>6} {:>13.2f} {:>14.2f} {:>10.2f}  {}{}  (dissemination rounds; "
         "exchange = Bruck all-gather)\n",
@@ -241,6 +131,6 @@ int main(int argc, char** argv) {
   validate(measured, fmt::format("tree barrier, k = {}", k),
            [&](int n) { return predict(n, k, p).barrier_us; });
   validate(measured_dis, "dissemination barrier",
-           [&](int n) { return simulate_dissemination(n, p, 0); });
+           [&](int n) { return model_dissemination_us(n, p, 0); });
   return 0;
 }

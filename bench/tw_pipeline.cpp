@@ -152,6 +152,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
     j.update(bench::Json{{"ranks", n},
                          {"op", compositor::operator_name(cfg.op)},
                          {"depth_wire", depth_wire},
+                         {"exchange", barrier::exchange_name(p.exchange_kind())},
                          {"depth24_inexact", inexact},
                          {"connected_peers_max", most.connected_peers},
                          {"queue_pairs_max", most.queue_pairs},
@@ -202,11 +203,11 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
              run["host"].get<std::string>());
   fmt::print(
       "  layout {}, {}x{} VDS, {} {} images{} ({}{}), displays {}, tiles {}, packets of {} B, {} "
-      "slots, {} frames\n",
+      "slots, {} exchange, {} frames\n",
       a.layout_name, cfg.vds_width, cfg.vds_height, n, compositor::format_name(cfg.format),
       depth ? " + float depth" : "", compositor::operator_name(cfg.op),
       packed ? ", packed on the wire as rgb8+z24" : "", a.displays, cfg.tile_width,
-      cfg.packet_bytes, cfg.channel_slots, a.frames);
+      cfg.packet_bytes, cfg.channel_slots, barrier::exchange_name(p.exchange_kind()), a.frames);
   fmt::print("  frame time (rank 0): min {:.1f} us, median {:.1f} us, p99 {:.1f} us\n", t.min,
              t.median, t.p99);
   if (a.drive.render_us > 0 || a.drive.declare)

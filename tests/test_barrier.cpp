@@ -10,10 +10,12 @@
 #include <cstring>
 #include <random>
 #include <string>
+#include <thread>
 
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
 #include "tilewire/barrier/dissemination_barrier.hpp"
+#include "tilewire/barrier/exchange.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 #include "tilewire/routing/routing_record.hpp"
 
@@ -307,6 +309,109 @@ TEST(TreeBarrier, KilledRankIsNamedByEveryOtherRank) {
       EXPECT_TRUE(r.ok()) << r.describe();
     }
   }
+}
+
+// A rank that learns of a loss tells the others: every rank waiting in the
+// dissemination barrier names the lost rank long before its deadline, also
+// the ranks that do not wait on the reporter directly. (Rank 3 stands for
+// the lost one: it never enters the barrier.)
+TEST(DisseminationBarrier, AReportedLossReachesEveryRank) {
+  constexpr int kRanks = 6, kReporter = 1, kLost = 3;
+  auto body = [](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    DisseminationBarrier db(*ctx.device, ctx.boot, sizeof(RoutingRecord));
+    const Deadline deadline = Deadline::after(std::chrono::seconds(30));
+    if (c.rank != kLost) {
+      try {
+        if (c.rank == kReporter) db.report_lost(kLost, "the layer above saw it go");
+        for (int e = 0; e < 1000; ++e)
+          db.wait(deadline);
+        ADD_FAILURE() << "1000 barriers completed without rank " << 3;
+      } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("rank 3 was lost"), std::string::npos) << e.what();
+        EXPECT_FALSE(deadline.expired()) << e.what();
+      }
+    }
+    ctx.boot.barrier();  // no rank closes its endpoints while another still reports
+  };
+  tw::testing::expect_all_ok(run_ranks(kRanks, body, {std::chrono::seconds(120), {}}));
+}
+
+// Rank 3 dies: every other rank gets an error naming it, by the deadline.
+// Survivors stay until all have reported, so no survivor's exit looks like a
+// second death to the others.
+TEST(DisseminationBarrier, KilledRankIsNamedByEveryOtherRank) {
+  constexpr int kRanks = 5;
+  void* mem = mmap(nullptr, sizeof(std::atomic<int>), PROT_READ | PROT_WRITE,
+                   MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  auto* reported = new (mem) std::atomic<int>(0);
+  auto body = [reported](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    DisseminationBarrier db(*ctx.device, ctx.boot);
+    const Deadline deadline = Deadline::after(std::chrono::seconds(20));
+    try {
+      for (int e = 0; e < 1000; ++e) {
+        if (c.rank == 3 && e == 50) std::raise(SIGKILL);
+        db.wait(deadline);
+      }
+      ADD_FAILURE() << "1000 barriers completed with a dead rank";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("rank 3 was lost"), std::string::npos) << e.what();
+      EXPECT_FALSE(deadline.expired()) << e.what();
+    }
+    reported->fetch_add(1);
+    const Deadline stay = Deadline::after(std::chrono::seconds(30));
+    while (reported->load() < kRanks - 1 && !stay.expired())
+      std::this_thread::yield();
+  };
+  const auto results = run_ranks(kRanks, body, {std::chrono::seconds(120), {}});
+  for (const auto& r : results) {
+    if (r.rank == 3) {
+      EXPECT_EQ(r.signal, SIGKILL);
+    } else {
+      EXPECT_TRUE(r.ok()) << r.describe();
+    }
+  }
+  munmap(mem, sizeof(std::atomic<int>));
+}
+
+// The choice follows the model: on an InfiniBand-like hop the dissemination
+// exchange wins from a few ranks on and by far at thousands; on one host
+// whose ranks outnumber its cores the tree's flat group wins.
+TEST(ExchangeChoice, FollowsTheModel) {
+  ModelParams ib = model_preset("ib");
+  ib.segment = 8192;
+  EXPECT_EQ(choose_exchange(2, kDefaultFanout, ib), ExchangeKind::tree);  // a tie: the tree
+  EXPECT_EQ(choose_exchange(4096, kDefaultFanout, ib), ExchangeKind::dissemination);
+  EXPECT_LT(model_dissemination_us(4096, ib, 32) * 2, model_tree_us(4096, kDefaultFanout, ib, 32));
+  ModelParams host = model_preset("shm");
+  host.cores = 2;
+  host.switch_us = 5;
+  EXPECT_EQ(choose_exchange(8, kDefaultFanout, host), ExchangeKind::tree);
+  EXPECT_EQ(choose_exchange(16, kDefaultFanout, host), ExchangeKind::tree);
+}
+
+// TW_EXCHANGE forces one, and rank 0's value is the job's.
+TEST(ExchangeChoice, TheEnvironmentForcesOneAndRankZeroDecides) {
+  auto body = [](const verbs::BootstrapConfig& c) {
+    setenv("TW_EXCHANGE", c.rank == 0 ? "dissemination" : "tree", 1);
+    tw::testing::RankContext ctx(c, 64);
+    MadeExchange m = make_exchange(*ctx.device, ctx.boot, sizeof(RoutingRecord), kDefaultFanout);
+    EXPECT_EQ(m.kind, ExchangeKind::dissemination);
+    RoutingRecord mine{};
+    mine.rank = c.rank;
+    const auto table = m.exchange->exchange(std::as_bytes(std::span(&mine, 1)),
+                                            Deadline::after(std::chrono::seconds(30)));
+    ASSERT_EQ(table.size(), 3 * sizeof(RoutingRecord));
+    for (int r = 0; r < 3; ++r) {
+      RoutingRecord got;
+      std::memcpy(&got, table.data() + r * sizeof(got), sizeof(got));
+      EXPECT_EQ(got.rank, r);
+    }
+    EXPECT_GT(m.exchange->queue_pairs(), 0);
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(run_ranks(3, body));
 }
 
 }  // namespace

@@ -703,7 +703,7 @@ struct Reports {
   char text[8][256];
 };
 
-TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOther) {
+void rank_dies_mid_frame(barrier::ExchangeKind exchange) {
   constexpr int kRanks = 4, kVictim = 2;
   void* mem =
       mmap(nullptr, sizeof(Reports), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
@@ -713,7 +713,9 @@ TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOther) {
     PipelineConfig cfg;
     cfg.vds_width = 1024;
     cfg.vds_height = 512;
+    cfg.exchange = exchange;
     Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    EXPECT_EQ(pipe.exchange_kind(), exchange);
     TestImage img;
     make_image(img, 9, c.rank, 0, cfg.format, cfg.op, 1024, 512);
     if (c.rank == kVictim) {
@@ -750,6 +752,52 @@ TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOther) {
       EXPECT_TRUE(r.ok()) << r.describe() << ": " << reports->text[r.rank];
     }
   }
+  munmap(mem, sizeof(Reports));
+}
+
+TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOther) {
+  rank_dies_mid_frame(barrier::ExchangeKind::tree);
+}
+
+TEST(PipelineErrors, ARankThatDiesMidFrameIsNamedByEveryOtherWithDissemination) {
+  rank_dies_mid_frame(barrier::ExchangeKind::dissemination);
+}
+
+// Both exchanges give the same frames, one call or declared ahead.
+TEST(PipelineExchange, DisseminationGivesTheTreesFrames) {
+  constexpr int kRanks = 5;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    std::vector<std::byte> frames[2];
+    for (int k = 0; k < 2; ++k) {
+      PipelineConfig cfg;
+      cfg.vds_width = 300;
+      cfg.vds_height = 200;
+      cfg.tile_width = cfg.tile_height = 64;
+      cfg.packet_bytes = 8192;
+      cfg.displays = {{4, {0, 0, 300, 200}}};
+      cfg.exchange = k == 0 ? barrier::ExchangeKind::tree : barrier::ExchangeKind::dissemination;
+      Pipeline pipe(*ctx.device, ctx.boot, cfg);
+      EXPECT_EQ(pipe.exchange_kind(), cfg.exchange);
+      for (int f = 0; f < 3; ++f) {
+        TestImage img;
+        make_image(img, 77, c.rank, f, cfg.format, cfg.op, cfg.vds_width, cfg.vds_height);
+        const auto deadline = Deadline::after(std::chrono::seconds(60));
+        if (f == 2) {
+          const SourceImage& v = img.view;
+          pipe.declare({{v.x, v.y, v.width, v.height}, v.layer}, deadline);
+        }
+        const Framebuffer* fb = pipe.composite(img.view, deadline);
+        if (fb != nullptr) frames[k].insert(frames[k].end(), fb->color.begin(), fb->color.end());
+      }
+      ctx.boot.barrier();  // tearing down is collective
+    }
+    EXPECT_TRUE(frames[0] == frames[1]) << "rank " << c.rank;
+    if (c.rank == 4) {
+      EXPECT_FALSE(frames[0].empty());
+    }
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
 }  // namespace

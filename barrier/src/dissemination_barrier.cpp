@@ -14,9 +14,12 @@ using verbs::Completion;
 using verbs::Opcode;
 using verbs::Status;
 
-// Immediate: round in bits 0-4, epoch parity in bit 5.
+// Immediate: round in bits 0-4, epoch parity in bit 5; an abort has bit 31
+// and the lost rank in the low 24 bits.
 constexpr std::uint32_t kRoundMask = 31;
 constexpr int kParityShift = 5;
+constexpr std::uint32_t kAbort = 1U << 31;
+constexpr std::uint32_t kLowMask = (1U << 24) - 1;
 
 // arrived_ index of a round's signal in an epoch of `parity`.
 constexpr std::size_t slot_of(std::uint32_t parity, std::uint32_t round) {
@@ -98,32 +101,49 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
       const std::size_t len = static_cast<std::size_t>(me + 1) * rec - lo;
       if (st == Status::ok) st = ep.write_with_imm(0, buf, lo, len, dst, lo, imm, false);
     }
-    if (st != Status::ok) {
-      throw Error("dissemination barrier: round " + std::to_string(j) + " to rank " +
-                  std::to_string(to) + " failed: " + std::string(verbs::status_name(st)));
-    }
+    if (st != Status::ok)
+      abort(to,
+            "round " + std::to_string(j) + " to it failed: " + std::string(verbs::status_name(st)));
     int& slot = arrived_[slot_of(static_cast<std::uint32_t>(par), static_cast<std::uint32_t>(j))];
     while (slot == 0) {
       Completion batch[16];
       const int got = cq_->wait(batch, deadline);
-      if (got == 0) {
-        throw Error("dissemination barrier, epoch " + std::to_string(e) + " on rank " +
-                    std::to_string(me) + ": no signal from rank " + std::to_string(from) +
-                    " by the deadline");
-      }
-      for (int i = 0; i < got; ++i) {
-        const Completion& c = batch[i];
-        if (!c.ok()) {
-          throw Error("dissemination barrier on rank " + std::to_string(me) + ": rank " +
-                      std::to_string(c.peer) + " was lost (" + describe(c) + ")");
-        }
-        if (c.opcode != Opcode::recv_rdma_with_imm) continue;
-        mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
-        ++arrived_[slot_of((c.imm >> kParityShift) & 1, c.imm & kRoundMask)];
-      }
+      if (got == 0)
+        abort(from, "no signal from rank " + std::to_string(from) + " in round " +
+                        std::to_string(j) + " by the deadline");
+      for (int i = 0; i < got; ++i)
+        take(batch[i]);
     }
     --slot;
   }
+}
+
+void DisseminationBarrier::take(const Completion& c) {
+  if (!c.ok()) abort(c.peer, describe(c));
+  if (c.opcode != Opcode::recv_rdma_with_imm) return;
+  mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+  if ((c.imm & kAbort) != 0)
+    abort(static_cast<int>(c.imm & kLowMask), "reported by rank " + std::to_string(c.peer));
+  ++arrived_[slot_of((c.imm >> kParityShift) & 1, c.imm & kRoundMask)];
+}
+
+// Every rank tells the ranks it sends to, once: from any rank the rounds'
+// links r -> r + 2^j reach every other within ceil(log2 N) hops.
+void DisseminationBarrier::abort(int lost, const std::string& why) {
+  const int n = boot_.size(), me = boot_.rank();
+  if (!aborted_) {
+    aborted_ = true;
+    for (int j = 0; j < rounds_; ++j) {
+      const int to = (me + (1 << j)) % n;
+      if (to == lost || to == me) continue;
+      (void)mesh_->to(to).write_with_imm(0, *table_[0], 0, 0,
+                                         peer_table_[0][static_cast<std::size_t>(to)], 0,
+                                         kAbort | (static_cast<std::uint32_t>(lost) & kLowMask),
+                                         false);  // best effort: it may be gone too
+    }
+  }
+  throw Error("dissemination barrier, epoch " + std::to_string(epoch_) + " on rank " +
+              std::to_string(me) + ": rank " + std::to_string(lost) + " was lost (" + why + ")");
 }
 
 void DisseminationBarrier::wait(Deadline deadline) {

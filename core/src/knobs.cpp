@@ -49,6 +49,8 @@ constexpr Knob kKnobs[] = {
    "the tree barrier's table goes down in segments of this size, each forwarded as it arrives"},
   {"TW_BARRIER_GROUP", KnobKind::count, 1, kInt32Max, {}, "the host's ranks when oversubscribed, else 1", "barrier",
    "ranks per flat group under one leader in the tree barrier (rank 0's value is the job's)"},
+  {"TW_EXCHANGE", KnobKind::choice, 0, 0, "tree|dissemination", "the exchange model's pick for N and the transport", "barrier",
+   "the frame's record exchange (rank 0's value is the job's)"},
   // Compositor.
   {"TW_KERNEL_LEVEL", KnobKind::choice, 0, 0, "scalar|avx2|avx512bw", "widest the CPU has; avx2 on AMD", "compositor",
    "SIMD level of the RGBA8 kernels (capped at what the CPU supports)"},

@@ -55,8 +55,10 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
                 (config_.op == Operator::depth ? " + depth" : "") +
                 ") is larger than a packet of " + std::to_string(config_.packet_bytes) +
                 " bytes: raise packet_bytes (TW_PACKET_BYTES) or use narrower tiles");
-  barrier_ = std::make_unique<barrier::TreeBarrier>(device, boot, sizeof(routing::RoutingRecord),
-                                                    config_.barrier_fanout);
+  barrier::MadeExchange made = barrier::make_exchange(device, boot, sizeof(routing::RoutingRecord),
+                                                      config_.barrier_fanout, config_.exchange);
+  barrier_ = std::move(made.exchange);
+  exchange_kind_ = made.kind;
   engine_ =
       std::make_unique<StageEngine>(device, boot, config_.packet_bytes, config_.channel_slots,
                                     config_.threads > 0 ? config_.threads : default_threads());

@@ -19,8 +19,10 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
+#include "tilewire/barrier/exchange.hpp"
 #include "tilewire/barrier/record_size.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
@@ -28,25 +30,34 @@
 
 namespace tw::barrier {
 
-class DisseminationBarrier {
+class DisseminationBarrier final : public RecordExchange {
  public:
   // Collective: every rank of `boot` constructs it with the same
   // record_bytes (0: barrier only; at most kMaxRecordBytes).
   DisseminationBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::size_t record_bytes = 0);
-  ~DisseminationBarrier();
+  ~DisseminationBarrier() override;
 
   // Returns once every rank has arrived (throws tw::Error naming a lost
   // rank, or the rank that did not signal by the deadline).
-  void wait(Deadline deadline);
+  void wait(Deadline deadline) override;
   // Barrier with exchange: contributes `mine` (record_bytes) and returns the
   // table of all records in rank order, valid until the next call returns.
-  std::span<const std::byte> exchange(std::span<const std::byte> mine, Deadline deadline);
+  std::span<const std::byte> exchange(std::span<const std::byte> mine, Deadline deadline) override;
+  // Tells every rank it sends to (each forwards once, so the word reaches
+  // all ranks in ceil(log2 N) hops) and throws.
+  [[noreturn]] void report_lost(int lost, const std::string& why) override { abort(lost, why); }
+  int queue_pairs() const noexcept override { return static_cast<int>(mesh_->peers().size()); }
+  std::size_t registered_bytes() const noexcept override {
+    return table_[0]->size() + table_[1]->size();
+  }
 
   int rounds() const noexcept { return rounds_; }
   std::uint64_t epoch() const noexcept { return epoch_; }
 
  private:
   void run(std::span<const std::byte> mine, Deadline deadline);
+  void take(const verbs::Completion& c);
+  [[noreturn]] void abort(int lost, const std::string& why);
 
   verbs::Bootstrap& boot_;
   std::size_t record_bytes_;
@@ -57,6 +68,7 @@ class DisseminationBarrier {
   std::vector<verbs::RemoteBuffer> peer_table_[2];  // by rank
   std::uint64_t epoch_ = 0;
   std::vector<int> arrived_;  // [parity * 32 + round]
+  bool aborted_ = false;      // this rank has told its peers of a loss
 };
 
 }  // namespace tw::barrier

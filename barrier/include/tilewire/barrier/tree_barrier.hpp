@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "tilewire/barrier/exchange.hpp"
 #include "tilewire/barrier/record_size.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
@@ -46,30 +47,32 @@ int tree_depth(int size, int k, int group = 1);
 // TreeBarrier takes rank 0's value.
 int default_group(int size);
 
-class TreeBarrier {
+class TreeBarrier final : public RecordExchange {
  public:
   // Collective: every rank of `boot` constructs it with the same k and size.
   TreeBarrier(verbs::Device& device, verbs::Bootstrap& boot, std::size_t record_bytes,
               int k = kDefaultFanout);
-  ~TreeBarrier();
+  ~TreeBarrier() override;
 
   // Plain barrier: returns once every rank has arrived (throws tw::Error
   // naming a lost rank or the peer that did not answer by the deadline).
-  void wait(Deadline deadline);
+  void wait(Deadline deadline) override;
   // Barrier with exchange: contributes `mine` (record_bytes) and returns the
   // table of all records in rank order, valid until the next call returns.
-  std::span<const std::byte> exchange(std::span<const std::byte> mine, Deadline deadline);
+  std::span<const std::byte> exchange(std::span<const std::byte> mine, Deadline deadline) override;
 
   // A layer above found rank `lost` gone: tell the tree (so ranks waiting in
   // the barrier learn its name, not their own deadline) and throw tw::Error.
-  [[noreturn]] void report_lost(int lost, const std::string& why) { abort(lost, why); }
+  [[noreturn]] void report_lost(int lost, const std::string& why) override { abort(lost, why); }
 
   std::uint64_t epoch() const noexcept { return epoch_; }
   int group() const noexcept { return group_; }
   // What this rank holds for the barrier: one endpoint per tree neighbour,
   // and the two tables of N records it registers.
-  int queue_pairs() const noexcept { return static_cast<int>(neighbours_.size()); }
-  std::size_t registered_bytes() const noexcept { return table_[0]->size() + table_[1]->size(); }
+  int queue_pairs() const noexcept override { return static_cast<int>(neighbours_.size()); }
+  std::size_t registered_bytes() const noexcept override {
+    return table_[0]->size() + table_[1]->size();
+  }
   const TreeNode& node() const noexcept { return node_; }
 
  private:

@@ -29,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include "tilewire/barrier/exchange.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 #include "tilewire/compositor/pixel.hpp"
 #include "tilewire/compositor/precision.hpp"
@@ -78,6 +79,10 @@ struct PipelineConfig {
   // as 32 with half the ring memory (docs/PERFORMANCE.md, "Slots").
   std::uint32_t channel_slots = 16;
   int barrier_fanout = barrier::kDefaultFanout;
+  // The record exchange: automatic picks by N from the exchange model (the
+  // tree on one oversubscribed host, dissemination at scale), TW_EXCHANGE
+  // forces one; rank 0's choice is the job's.
+  barrier::ExchangeKind exchange = barrier::ExchangeKind::automatic;
   // Declare only the active bounding box of each image (sources drop out of
   // tiles they have no pixels in). Off: declare the whole image.
   bool trim_to_active = true;
@@ -133,6 +138,8 @@ class Pipeline {
   // The layout of the last frame (sources from the exchanged records).
   const Layout& layout() const noexcept { return layout_; }
   std::size_t packet_bytes() const noexcept { return config_.packet_bytes; }
+  // The record exchange the job runs (tree or dissemination).
+  barrier::ExchangeKind exchange_kind() const noexcept { return exchange_kind_; }
 
  private:
   verbs::Bootstrap& boot_;
@@ -154,7 +161,8 @@ class Pipeline {
 
   routing::LocalRoutes routes_;
   std::vector<compositor::PixelFormat> stage_wire_;  // by routes_.stages
-  std::unique_ptr<barrier::TreeBarrier> barrier_;
+  std::unique_ptr<barrier::RecordExchange> barrier_;
+  barrier::ExchangeKind exchange_kind_ = barrier::ExchangeKind::tree;
   std::unique_ptr<StageEngine> engine_;
   std::unique_ptr<Framebuffer> framebuffer_;
   std::vector<DisplaySink*> sinks_;
