@@ -80,6 +80,8 @@ void unpack_scalar(std::uint8_t* o, float* oz, const std::uint32_t* zr, const st
 }
 
 #define TW_AVX2 __attribute__((target("avx2")))
+// One attribute with both: clang keeps only the last of two target attributes.
+#define TW_AVX2_FMA __attribute__((target("avx2,fma")))
 
 // The code of eight depths: round(d * (2^24 - 1)) with the product rounded
 // to float (which every 24-bit value survives: tests/test_depth24.cpp), 0
@@ -107,8 +109,7 @@ TW_AVX2 inline __m256 depths8(__m256i code) {
 // the two sides differ by at least 2^(e - 24) for d in [2^e, 2^(e + 1)),
 // more than the rounding of a value below 1 moves it. The bound keeps d's
 // sign, so no negative depth passes (and -0 does, as 0).
-TW_AVX2 __attribute__((target("fma"))) inline int exact8(__m256i c, __m256 d, __m256 product,
-                                                         __m256 surface) {
+TW_AVX2_FMA inline int exact8(__m256i c, __m256 d, __m256 product, __m256 surface) {
   const __m256 code = _mm256_round_ps(product, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   const __m256 off =
       _mm256_andnot_ps(_mm256_set1_ps(-0.0F), _mm256_fmsub_ps(d, _mm256_set1_ps(kScaleF), code));
@@ -132,9 +133,10 @@ TW_AVX2 __attribute__((target("fma"))) inline int exact8(__m256i c, __m256 d, __
 
 // Background lanes of the source carry their colour into zr and gb here,
 // but never win (their code is kDepth24None), so it never leaves.
-TW_AVX2 __attribute__((target("fma"))) std::size_t pack_to_avx2(
-    std::uint32_t* ozr, std::uint16_t* ogb, const std::uint32_t* uzr, const std::uint16_t* ugb,
-    const std::uint8_t* s, const float* sz, std::size_t n) noexcept {
+TW_AVX2_FMA std::size_t pack_to_avx2(std::uint32_t* ozr, std::uint16_t* ogb,
+                                     const std::uint32_t* uzr, const std::uint16_t* ugb,
+                                     const std::uint8_t* s, const float* sz,
+                                     std::size_t n) noexcept {
   const __m256i low8 = _mm256_set1_epi32(0xFF);
   // Green and blue of each pixel to the low 8 bytes of each 128-bit half.
   const __m256i gb_bytes =
@@ -188,6 +190,7 @@ TW_AVX2 void unpack_avx2(std::uint8_t* o, float* oz, const std::uint32_t* zr,
 }
 
 #undef TW_AVX2
+#undef TW_AVX2_FMA
 
 }  // namespace
 
