@@ -375,6 +375,27 @@ TEST(DisseminationBarrier, KilledRankIsNamedByEveryOtherRank) {
   munmap(mem, sizeof(std::atomic<int>));
 }
 
+// A program ends right after its last barrier: a rank that has finished
+// may close its endpoints while a peer still waits in the last round for
+// someone else. That is no loss (the tree is safe by its shape: a node
+// leaves after its parent released it).
+TEST(DisseminationBarrier, RanksThatLeaveAfterTheLastEpochFailNoOne) {
+  for (int run = 0; run < 5; ++run) {
+    auto body = [run](const verbs::BootstrapConfig& c) {
+      tw::testing::RankContext ctx(c, 64);
+      DisseminationBarrier db(*ctx.device, ctx.boot, sizeof(RoutingRecord));
+      std::mt19937 rng(static_cast<unsigned>(c.rank * 7 + run));
+      RoutingRecord mine{};
+      for (int e = 0; e < 20; ++e) {
+        if (rng() % 3 == 0) delay(rng);  // some ranks late into the last epochs
+        (void)db.exchange(std::as_bytes(std::span(&mine, 1)),
+                          Deadline::after(std::chrono::seconds(30)));
+      }
+    };  // and out: no bootstrap barrier first
+    tw::testing::expect_all_ok(run_ranks(8, body, {std::chrono::seconds(120), {}}));
+  }
+}
+
 // The choice follows the model: on an InfiniBand-like hop the dissemination
 // exchange wins from a few ranks on and by far at thousands; on one host
 // whose ranks outnumber its cores the tree's flat group wins.

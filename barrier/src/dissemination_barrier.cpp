@@ -79,6 +79,8 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
     const int step = 1 << j;
     const int to = (me + step) % n;
     const int from = ((me - step) % n + n) % n;
+    round_ = j;
+    if (gone_ >= 0 && (gone_ == to || gone_ == from)) abort(gone_, gone_why_);
     const auto imm = static_cast<std::uint32_t>(j) | static_cast<std::uint32_t>(par)
                                                          << kParityShift;
     const verbs::RemoteBuffer& dst = peer_table_[par][static_cast<std::size_t>(to)];
@@ -118,8 +120,27 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
   }
 }
 
+// A peer this rank still needs this epoch: one it waits for in this round or
+// a later one, or sends to in a later one.
+bool DisseminationBarrier::needed(int peer) const noexcept {
+  const int n = boot_.size(), me = boot_.rank();
+  for (int j = round_; j < rounds_; ++j) {
+    if (((me - (1 << j)) % n + n) % n == peer) return true;
+    if (j > round_ && (me + (1 << j)) % n == peer) return true;
+  }
+  return false;
+}
+
 void DisseminationBarrier::take(const Completion& c) {
-  if (!c.ok()) abort(c.peer, describe(c));
+  // A peer that has finished this epoch may close its endpoints (its program
+  // ends) while this rank still waits for another: that is a loss only once
+  // this rank needs it.
+  if (!c.ok()) {
+    if (needed(c.peer)) abort(c.peer, describe(c));
+    gone_ = c.peer;
+    gone_why_ = describe(c);
+    return;
+  }
   if (c.opcode != Opcode::recv_rdma_with_imm) return;
   mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
   if ((c.imm & kAbort) != 0)

@@ -57,6 +57,7 @@ class DisseminationBarrier final : public RecordExchange {
  private:
   void run(std::span<const std::byte> mine, Deadline deadline);
   void take(const verbs::Completion& c);
+  bool needed(int peer) const noexcept;
   [[noreturn]] void abort(int lost, const std::string& why);
 
   verbs::Bootstrap& boot_;
@@ -69,6 +70,9 @@ class DisseminationBarrier final : public RecordExchange {
   std::uint64_t epoch_ = 0;
   std::vector<int> arrived_;  // [parity * 32 + round]
   bool aborted_ = false;      // this rank has told its peers of a loss
+  int round_ = 0;             // the round this rank is in
+  int gone_ = -1;             // a peer whose connection failed while not needed
+  std::string gone_why_;
 };
 
 }  // namespace tw::barrier
