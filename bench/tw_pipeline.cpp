@@ -79,7 +79,7 @@ struct FrameArgs {
   bench::LayoutKind layout = bench::LayoutKind::full;
   std::string layout_name, displays;
   int frames = 50, warmup = 5;
-  bool json = false, floor = true;
+  bool json = false, floor = true, predict = false;
   Drive drive;
 };
 
@@ -100,7 +100,20 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   const bool packed = cfg.depth_wire == pipeline::DepthWire::opaque24;
   if (me == 0 && a.floor) rates = bench::measure_rates(cfg.op, cfg.format, packed);
   boot.barrier();
-  pipeline::Pipeline p(dev, boot, cfg);
+  // --predict: every rank knows every rank's placement (the layout kind is
+  // a pure function of rank and size), so no frame needs an exchange.
+  bool nobody_has_pixels = false;  // the empty-frame phase below
+  pipeline::PipelineConfig config = cfg;
+  if (a.predict)
+    config.predictor = [&](std::uint32_t, std::span<pipeline::Declaration> every) {
+      for (int r = 0; r < n; ++r)
+        every[static_cast<std::size_t>(r)] =
+            nobody_has_pixels
+                ? pipeline::Declaration{}
+                : pipeline::Declaration{
+                      bench::placement(a.layout, r, n, cfg.vds_width, cfg.vds_height), r};
+    };
+  pipeline::Pipeline p(dev, boot, config);
   const pipeline::Rect at = bench::placement(a.layout, me, n, cfg.vds_width, cfg.vds_height);
   const bench::ScenePixels px = bench::scene_pixels(me, at.w, at.h, depth);
   pipeline::SourceImage img;
@@ -124,6 +137,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   }
   // An empty frame: nobody has pixels; what is left is the fixed cost.
   pipeline::SourceImage none;
+  nobody_has_pixels = true;
   const auto empty = run_frames(p, none, std::max(10, a.frames / 4), 2);
   if (me != 0) return;
   const bench::Stats t = stats_of(samples, &Sample::total_us);
@@ -176,6 +190,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                          {"display_us_median", median(samples, &Sample::display_us)},
                          {"render_us", a.drive.render_us},
                          {"declared", a.drive.declare},
+                         {"predicted", a.predict},
                          {"serial_us_median", median(samples, &Sample::serial_us)},
                          {"serial_us_p99", stats_of(samples, &Sample::serial_us).p99},
                          {"bytes_sent", sent},
@@ -258,7 +273,7 @@ int main(int argc, char** argv) {
   std::size_t packet = 0;
   std::uint32_t slots = pipeline::PipelineConfig{}.channel_slots;
   std::vector<int> packets{1, 2, 4, 8, 16, 32, 64};
-  bool json = false, no_floor = false, declare = false;
+  bool json = false, no_floor = false, declare = false, predict = false;
   double render_us = 0;
   std::string budget = "default", depth_wire = "float32";
   app.add_option("--depth-wire", depth_wire,
@@ -287,6 +302,8 @@ int main(int argc, char** argv) {
   app.add_option("--render-us", render_us,
                  "frame: CPU time of a stand-in render before each composite (us)")
       ->capture_default_str();
+  app.add_flag("--predict", predict,
+               "frame: every rank predicts every rank's placement; no exchange");
   app.add_flag("--declare", declare,
                "frame: declare each frame before its render (the exchange and routes run ahead)");
   app.add_option("--tile", tile, "tile size (square)")->capture_default_str();
@@ -347,6 +364,7 @@ int main(int argc, char** argv) {
       a.floor = !no_floor;
       a.drive.render_us = render_us;
       a.drive.declare = declare;
+      a.predict = predict;
       frame_mode(*dev, boot, cfg, a, run_fields("frame"));
     } else {
       if (n < 2) throw Error("tw-pipeline --mode latency needs at least 2 ranks");

@@ -64,7 +64,7 @@ target_include_directories(tw_tests_frame_plan PRIVATE ${CMAKE_CURRENT_SOURCE_DI
 target_link_libraries(tw_tests_frame_plan PRIVATE tilewire::routing GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_frame_plan DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 
-add_executable(tw_tests_pipeline test_pipeline.cpp test_pipeline_depth24.cpp test_pipeline_declare.cpp)
+add_executable(tw_tests_pipeline test_pipeline.cpp test_pipeline_depth24.cpp test_pipeline_declare.cpp test_pipeline_predict.cpp)
 target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_pipeline DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 
@@ -86,3 +86,10 @@ add_test(NAME demo.tw_demo_wall
          COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 120 $<TARGET_FILE:tw-demo> --size 320x240 --voxels 48
                  --frames 2 --mode iso --displays 2x2 --out ${CMAKE_CURRENT_BINARY_DIR}/tw-demo-test)
 set_tests_properties(demo.tw_demo_wall PROPERTIES LABELS "host" PASS_REGULAR_EXPRESSION "wrote .*frame-0001-d3.png")
+# The demo with every brick's footprint predicted from the camera (no
+# exchange) writes the exchanged run's frames, byte for byte.
+add_test(NAME demo.tw_demo_predicted
+         COMMAND sh -c "rm -rf \"$1\" \"$2\" && \"$3\" -n 4 --timeout 120 \"$4\" --size 320x240 --voxels 48 --frames 2 --out \"$1\" && \"$3\" -n 4 --timeout 120 \"$4\" --size 320x240 --voxels 48 --frames 2 --predict --out \"$2\" && cmp \"$1/frame-0000.png\" \"$2/frame-0000.png\" && cmp \"$1/frame-0001.png\" \"$2/frame-0001.png\""
+                 sh ${CMAKE_CURRENT_BINARY_DIR}/tw-demo-exchanged ${CMAKE_CURRENT_BINARY_DIR}/tw-demo-predicted
+                 $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo>)
+set_tests_properties(demo.tw_demo_predicted PROPERTIES LABELS "host" TIMEOUT 300)

@@ -77,6 +77,17 @@ std::string Pipeline::who() const {
          ": ";
 }
 
+// A declared (or predicted) rectangle must lie inside the image handed in.
+void Pipeline::covers(const SourceImage& image, const Rect& declared) const {
+  const Rect whole{image.x, image.y, image.width, image.height};
+  if (!declared.empty() && intersect(declared, whole) != declared)
+    throw Error(who() + "the image " + std::to_string(whole.w) + "x" + std::to_string(whole.h) +
+                "+" + std::to_string(whole.x) + "+" + std::to_string(whole.y) +
+                " does not cover the declared " + std::to_string(declared.w) + "x" +
+                std::to_string(declared.h) + "+" + std::to_string(declared.x) + "+" +
+                std::to_string(declared.y));
+}
+
 void Pipeline::check_image(const SourceImage& image) const {
   if (image.format != config_.format)
     throw Error(who() + "the image is " + std::string(format_name(image.format)) +
@@ -171,6 +182,7 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
   work.image = &image;
   work.declared = declared;
   work.framebuffer = framebuffer_.get();
+  work.layout_checksum = layout_checksum_;
   try {
     engine_->run(work, st, deadline);
   } catch (const Error& e) {
@@ -181,6 +193,8 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
 }
 
 void Pipeline::declare(const Declaration& declaration, Deadline deadline) {
+  if (config_.predictor)
+    throw Error(who() + "declare() with a layout predictor: the predictor declares every rank");
   if (declared_)
     throw Error(who() + "declare() called again before composite() took the declared frame");
   if (declaration.rect.w < 0 || declaration.rect.h < 0)
@@ -206,6 +220,42 @@ void Pipeline::run_ahead() {
   ahead_route_ns_ = now_ns() - t1;
 }
 
+namespace {
+
+// Word by word (the records are 32 bytes): a checksum, not a defence.
+std::uint32_t layout_checksum(std::span<const std::byte> table) noexcept {
+  std::uint64_t h = 0x9E3779B97F4A7C15ULL ^ table.size();
+  for (std::size_t at = 0; at + 8 <= table.size(); at += 8) {
+    std::uint64_t w;
+    std::memcpy(&w, table.data() + at, sizeof(w));
+    h = (h ^ w) * 0xFF51AFD7ED558CCDULL;
+    h ^= h >> 32;
+  }
+  const auto c = static_cast<std::uint32_t>(h ^ (h >> 32));
+  return c != 0 ? c : 1;  // 0 means "exchanged"
+}
+
+}  // namespace
+
+std::span<const std::byte> Pipeline::predict(std::uint32_t& checksum) {
+  const auto n = static_cast<std::size_t>(boot_.size());
+  predicted_.assign(n, Declaration{});
+  config_.predictor(frame_, predicted_);
+  predicted_records_.resize(n);
+  for (std::size_t r = 0; r < n; ++r) {
+    const Declaration& d = predicted_[r];
+    if (d.rect.w < 0 || d.rect.h < 0)
+      throw Error(who() + "the predictor gave rank " + std::to_string(r) + " a rectangle " +
+                  std::to_string(d.rect.w) + "x" + std::to_string(d.rect.h));
+    predicted_records_[r] = routing::make_record(static_cast<std::int32_t>(r), frame_,
+                                                 d.rect.empty() ? Rect{0, 0, 0, 0} : d.rect,
+                                                 d.layer, config_.format, config_.op);
+  }
+  const std::span<const std::byte> table = std::as_bytes(std::span(predicted_records_));
+  checksum = layout_checksum(table);
+  return table;
+}
+
 const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadline) {
   FrameStats st;
   st.frame = frame_;
@@ -214,7 +264,16 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
   const std::int64_t t0 = now_ns();
   Rect declared;
   std::int64_t t1 = 0, t2 = 0, t3 = 0;
-  if (declared_) {
+  layout_checksum_ = 0;
+  if (config_.predictor) {
+    check_image(image);
+    t1 = t2 = now_ns();
+    solve_routes(predict(layout_checksum_));
+    t3 = now_ns();
+    st.predicted = true;
+    declared = predicted_[static_cast<std::size_t>(boot_.rank())].rect;
+    covers(image, declared);
+  } else if (declared_) {
     declared_ = false;
     ahead_->finish();  // rethrows the exchange's or the routes' error
     t1 = t2 = t3 = now_ns();
@@ -222,13 +281,7 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
     st.declared_wait_ns = t3 - t0;
     check_image(image);
     declared = declaration_.rect;
-    const Rect whole{image.x, image.y, image.width, image.height};
-    if (!declared.empty() && intersect(declared, whole) != declared)
-      throw Error(who() + "the image " + std::to_string(whole.w) + "x" + std::to_string(whole.h) +
-                  "+" + std::to_string(whole.x) + "+" + std::to_string(whole.y) +
-                  " does not cover the declared " + std::to_string(declared.w) + "x" +
-                  std::to_string(declared.h) + "+" + std::to_string(declared.x) + "+" +
-                  std::to_string(declared.y));
+    covers(image, declared);
   } else {
     check_image(image);
     declared = active_rect(image);
@@ -243,7 +296,7 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
   barrier_->wait(deadline);  // the display barrier ends the frame
   const std::int64_t t5 = now_ns();
 
-  st.bounds_ns = st.declared ? 0 : t1 - t0;
+  st.bounds_ns = st.declared || st.predicted ? 0 : t1 - t0;
   st.exchange_ns = st.declared ? ahead_exchange_ns_ : t2 - t1;
   st.route_ns = st.declared ? ahead_route_ns_ : t3 - t2;
   st.composite_ns = t4 - t3;

@@ -100,7 +100,9 @@ StageEngine::~StageEngine() = default;
 void StageEngine::tell_peers_lost(const FrameWork& w, int lost) noexcept {
   for (int p : mesh_->peers()) {
     Link& l = *links_[static_cast<std::size_t>(p)];
-    if (p == lost || !l.tx.has_credit()) continue;  // best effort: never wait here
+    // The one held responsible too: it may be alive and wrong (a layout it
+    // predicted differently), and would wait for its deadline otherwise.
+    if (!l.tx.has_credit()) continue;  // best effort: never wait here
     PacketHeader h;
     h.frame = w.frame;
     h.tile = static_cast<std::uint32_t>(lost);
@@ -166,6 +168,7 @@ PacketHeader StageEngine::header_of(const FrameWork& w, const Stage& s, int pack
   h.tile = static_cast<std::uint32_t>(s.route.tile);
   h.row0 = static_cast<std::uint16_t>(row0);
   h.rows = static_cast<std::uint16_t>(std::min(s.rows_per_packet, s.tile.h - row0));
+  h.layout = w.layout_checksum;
   return h;
 }
 
@@ -280,6 +283,13 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
              p);
       if (h.frame != w.frame)
         fail(w, "a packet of frame " + std::to_string(h.frame) + " arrived", p);
+      if (h.layout != w.layout_checksum)
+        fail(w,
+             "a packet for tile " + std::to_string(h.tile) +
+                 " routed by another layout (checksum " + std::to_string(h.layout) +
+                 ", this rank's " + std::to_string(w.layout_checksum) +
+                 "): the ranks' predicted layouts disagree",
+             p);
       if (h.tile >= static_cast<std::uint32_t>(w.layout->tile_count()))
         fail(w,
              "a packet for tile " + std::to_string(h.tile) + " (the layout has " +

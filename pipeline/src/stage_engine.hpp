@@ -57,6 +57,7 @@ struct FrameWork {
   const SourceImage* image = nullptr;  // this rank's pixels (null: no source)
   Rect declared;                       // the rectangle this rank declared (inside the image)
   Framebuffer* framebuffer = nullptr;  // this rank's display, or null
+  std::uint32_t layout_checksum = 0;   // a predicted layout's (0: exchanged)
 };
 
 class StageEngine {

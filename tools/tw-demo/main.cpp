@@ -80,6 +80,7 @@ int main(int argc, char** argv) {
   std::string size = "1024x768", mode_name = "volume", walls = "1x1", out = "tw-demo-out",
               format_name = "auto";
   int frames = 1, tile = 256, voxels = 128, timeout_s = 60;
+  bool predict = false;
   double budget = 2.0, azimuth = 30, elevation = 20;
   app.add_option("--size", size, "VDS size WxH")->capture_default_str();
   app.add_option("--frames", frames, "frames; the camera orbits once over them")
@@ -105,6 +106,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--elevation", elevation, "camera elevation, degrees")->capture_default_str();
   app.add_option("--timeout", timeout_s, "deadline of each frame, seconds")->capture_default_str();
+  app.add_flag("--predict", predict,
+               "every rank predicts every brick's footprint and layer from the camera: frames "
+               "without an exchange");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -139,6 +143,20 @@ int main(int argc, char** argv) {
                   y1 = vh * (r + 1) / wr;
         cfg.displays.push_back({r * wc + c, {x0, y0, x1 - x0, y1 - y0}});
       }
+    if (predict) {
+      // Frame f's camera is the loop's below: the pipeline counts frames from 0.
+      cfg.predictor = [n, azimuth, elevation, frames, vw, vh](
+                          std::uint32_t frame, std::span<tw::pipeline::Declaration> every) {
+        const double az = azimuth + 360.0 * frame / frames;
+        const tw::demo::Camera cam = tw::demo::Camera::orbit(az, elevation, vw, vh);
+        const std::vector<int> layers = tw::demo::view_layers(n, cam);
+        for (int r = 0; r < n; ++r) {
+          const tw::demo::Footprint fp = tw::demo::footprint(r, n, cam);
+          every[static_cast<std::size_t>(r)] = {{fp.x, fp.y, fp.w, fp.h},
+                                                layers[static_cast<std::size_t>(r)]};
+        }
+      };
+    }
     tw::pipeline::Pipeline pipeline(*device, boot, cfg);
     tw::pipeline::PngSink sink(
         out + (wc * wr > 1 ? "/frame-{frame}-d{display}.png" : "/frame-{frame}.png"));
@@ -172,17 +190,7 @@ int main(int argc, char** argv) {
       const tw::demo::Footprint fp = tw::demo::footprint(brick, cam);
       tw::demo::render(brick, cam, fp, mode, voxels, rgba, depth);
       quantize(rgba, cfg.format, pixels);
-      // View order: nearer bricks (smaller depth along the view direction) on top.
-      std::vector<int> order(static_cast<std::size_t>(n));
-      std::iota(order.begin(), order.end(), 0);
-      const auto depth_of = [&](int r) {
-        const tw::demo::Vec3 c = tw::demo::brick_center(r, n);
-        return c.x * cam.dir.x + c.y * cam.dir.y + c.z * cam.dir.z;
-      };
-      std::stable_sort(order.begin(), order.end(),
-                       [&](int a, int b) { return depth_of(a) < depth_of(b); });
-      const int layer =
-          n - 1 - static_cast<int>(std::find(order.begin(), order.end(), me) - order.begin());
+      const int layer = tw::demo::view_layers(n, cam)[static_cast<std::size_t>(me)];
       const std::int64_t r1 = tw::now_ns();
 
       tw::pipeline::SourceImage img;

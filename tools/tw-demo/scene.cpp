@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 
 namespace tw::demo {
 namespace {
@@ -175,6 +176,29 @@ Footprint footprint(const Brick& b, const Camera& c) {
   if (f.w < 0) f.w = 0;
   if (f.h < 0) f.h = 0;
   return f;
+}
+
+Footprint footprint(int rank, int ranks, const Camera& c) {
+  Brick box;
+  std::array<int, 3> cell;
+  brick_box(rank, ranks, box.lo, box.hi, cell);
+  return footprint(box, c);
+}
+
+std::vector<int> view_layers(int ranks, const Camera& c) {
+  // View order: nearer bricks (smaller depth along the view direction) on top.
+  std::vector<int> order(static_cast<std::size_t>(ranks));
+  std::iota(order.begin(), order.end(), 0);
+  std::vector<double> depth(order.size());
+  for (int r = 0; r < ranks; ++r)
+    depth[static_cast<std::size_t>(r)] = dot(brick_center(r, ranks), c.dir);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return depth[static_cast<std::size_t>(a)] < depth[static_cast<std::size_t>(b)];
+  });
+  std::vector<int> layer(order.size());
+  for (std::size_t i = 0; i < order.size(); ++i)
+    layer[static_cast<std::size_t>(order[i])] = ranks - 1 - static_cast<int>(i);
+  return layer;
 }
 
 void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int voxels,

@@ -41,6 +41,12 @@ struct Footprint {
   int x = 0, y = 0, w = 0, h = 0;  // VDS pixels (clamped to the VDS)
 };
 Footprint footprint(const Brick& b, const Camera& c);
+// The same for any rank's brick, from its box alone (no voxels): what every
+// rank can compute for every other under the frame's camera.
+Footprint footprint(int rank, int ranks, const Camera& c);
+// Every rank's layer under the camera (nearer bricks on top: larger layer),
+// by rank.
+std::vector<int> view_layers(int ranks, const Camera& c);
 
 enum class Mode { volume, iso };
 

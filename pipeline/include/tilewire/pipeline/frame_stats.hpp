@@ -22,6 +22,7 @@ struct FrameStats {
   // while the renderer rendered; this is what composite() still waited for
   // them, the frame's serial part.
   bool declared = false;
+  bool predicted = false;  // the layout came from the predictor: no exchange
   std::int64_t declared_wait_ns = 0;
   std::uint32_t threads = 1;        // threads this rank composited on
   std::uint32_t stages = 0;         // stages this rank ran

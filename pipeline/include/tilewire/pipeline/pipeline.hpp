@@ -24,6 +24,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -38,6 +39,7 @@
 #include "tilewire/pipeline/image.hpp"
 #include "tilewire/routing/layout.hpp"
 #include "tilewire/routing/router.hpp"
+#include "tilewire/routing/routing_record.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 
@@ -68,6 +70,13 @@ struct Declaration {
   std::int32_t layer = 0;
 };
 
+// Every rank's declaration for frame `frame` (out[r] for rank r, out.size()
+// ranks), computed on each rank alike from what they all know (a volume's
+// bricks under the frame's camera): the frame then needs no exchange. A rank
+// whose prediction differs is named when its packets arrive (a layout
+// checksum travels in every packet header), not left to show a wrong image.
+using LayoutPredictor = std::function<void(std::uint32_t frame, std::span<Declaration> out)>;
+
 struct PipelineConfig {
   compositor::Operator op = compositor::Operator::under;
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
@@ -93,6 +102,9 @@ struct PipelineConfig {
   double error_budget_lsb = 0.55;
   static constexpr double kSpeedFirst = 1e300;
   DepthWire depth_wire = DepthWire::float32;  // depth frames only
+  // Set: each frame's layout comes from it, not from an exchange; the
+  // image must cover this rank's predicted rectangle.
+  LayoutPredictor predictor;
   // Threads this rank composites on (the progress loop is one of them; a
   // large packet's rows are shared out). 0: TW_THREADS, else the CPUs of
   // the rank's affinity mask shared among the host's ranks, 1 when the
@@ -147,11 +159,14 @@ class Pipeline {
   Layout layout_;
   // The steps of composite(), in order.
   void check_image(const SourceImage& image) const;
+  void covers(const SourceImage& image, const Rect& declared) const;
   Rect active_rect(const SourceImage& image) const;  // after check_image()
   std::span<const std::byte> exchange(const Rect& declared, std::int32_t layer, Deadline deadline);
   void solve_routes(std::span<const std::byte> table);
   // declare()'s work, on ahead_: exchange and routes of declaration_.
   void run_ahead();
+  // The frame's records from config_.predictor; returns their checksum.
+  std::span<const std::byte> predict(std::uint32_t& checksum);
   void run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
                   Deadline deadline);
   std::string who() const;
@@ -174,6 +189,10 @@ class Pipeline {
   Deadline ahead_deadline_ = Deadline::never();
   std::int64_t ahead_exchange_ns_ = 0, ahead_route_ns_ = 0;
   std::unique_ptr<AheadThread> ahead_;  // started by the first declare()
+  // A predicted frame: every rank's declaration and record.
+  std::vector<Declaration> predicted_;
+  std::vector<routing::RoutingRecord> predicted_records_;
+  std::uint32_t layout_checksum_ = 0;  // this frame's (0: exchanged)
 };
 
 // Reads TW_PACKET_BYTES (bytes), else kDefaultPacketBytes.

@@ -9,7 +9,9 @@
 namespace tw::routing {
 
 // Version 2: the rows' pixel format travels in the flags (mixed precision).
-inline constexpr std::uint16_t kPacketVersion = 2;
+// Version 3: the sender's layout checksum (predicted layouts), and 32 bytes,
+// so the rows after the slot header stay 32-byte aligned.
+inline constexpr std::uint16_t kPacketVersion = 3;
 inline constexpr std::uint16_t kPacketEmpty = 1U << 0;      // no pixels follow: all background
 inline constexpr std::uint16_t kPacketToDisplay = 1U << 1;  // from a tile's last stage to a display
 // The sender gave up on the frame because rank `tile` was lost: the receiver
@@ -35,8 +37,13 @@ struct PacketHeader {
   std::uint16_t rows = 0;   // rows carried (pixels = rows * tile width)
   std::uint16_t flags = 0;  // kPacket*
   std::uint16_t version = kPacketVersion;
+  // The checksum of the frame's layout as the sender computed it (a
+  // predicted layout; 0 for an exchanged one, the same everywhere by
+  // construction): a receiver whose own differs names the disagreement.
+  std::uint32_t layout = 0;
+  std::uint32_t reserved[3] = {0, 0, 0};
 };
-static_assert(sizeof(PacketHeader) == 16 && alignof(PacketHeader) == 4);
+static_assert(sizeof(PacketHeader) == 32 && alignof(PacketHeader) == 4);
 static_assert(std::is_trivially_copyable_v<PacketHeader>);
 
 }  // namespace tw::routing
