@@ -80,6 +80,7 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
     const int to = (me + step) % n;
     const int from = ((me - step) % n + n) % n;
     round_ = j;
+    parity_ = par;
     if (gone_ >= 0 && (gone_ == to || gone_ == from)) abort(gone_, gone_why_);
     const auto imm = static_cast<std::uint32_t>(j) | static_cast<std::uint32_t>(par)
                                                          << kParityShift;
@@ -120,12 +121,15 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
   }
 }
 
-// A peer this rank still needs this epoch: one it waits for in this round or
-// a later one, or sends to in a later one.
+// A peer this rank still needs this epoch: one whose message of this round
+// or a later one has not arrived yet, or one it sends to in a later round
+// (a peer cannot have finished the epoch without that message).
 bool DisseminationBarrier::needed(int peer) const noexcept {
   const int n = boot_.size(), me = boot_.rank();
   for (int j = round_; j < rounds_; ++j) {
-    if (((me - (1 << j)) % n + n) % n == peer) return true;
+    const bool waiting = arrived_[slot_of(static_cast<std::uint32_t>(parity_),
+                                          static_cast<std::uint32_t>(j))] == 0;
+    if (waiting && ((me - (1 << j)) % n + n) % n == peer) return true;
     if (j > round_ && (me + (1 << j)) % n == peer) return true;
   }
   return false;

@@ -25,10 +25,13 @@ std::string_view exchange_name(ExchangeKind k) noexcept {
   return "?";
 }
 
+// The model is good to tens of percent (docs/PERFORMANCE.md, "Barrier at
+// scale"): near a tie the tree stays, which is the better tested and the
+// better on an oversubscribed host.
 ExchangeKind choose_exchange(int n, int fanout, const ModelParams& p) {
   const double tree = model_tree_us(n, fanout, p, p.record_bytes);
   const double dissemination = model_dissemination_us(n, p, p.record_bytes);
-  return dissemination < tree ? ExchangeKind::dissemination : ExchangeKind::tree;
+  return dissemination < 0.8 * tree ? ExchangeKind::dissemination : ExchangeKind::tree;
 }
 
 ModelParams exchange_params(verbs::Transport transport) {

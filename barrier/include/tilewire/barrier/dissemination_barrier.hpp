@@ -71,6 +71,7 @@ class DisseminationBarrier final : public RecordExchange {
   std::vector<int> arrived_;  // [parity * 32 + round]
   bool aborted_ = false;      // this rank has told its peers of a loss
   int round_ = 0;             // the round this rank is in
+  int parity_ = 0;            // and its epoch's parity
   int gone_ = -1;             // a peer whose connection failed while not needed
   std::string gone_why_;
 };

@@ -42,7 +42,7 @@ enum class ExchangeKind : std::uint8_t { automatic, tree, dissemination };
 std::string_view exchange_name(ExchangeKind k) noexcept;
 
 // The model's pick for N ranks: the tree unless the dissemination exchange
-// is predicted faster with these figures.
+// is predicted at least 20% faster with these figures.
 ExchangeKind choose_exchange(int n, int fanout, const ModelParams& p);
 // The figures the pipeline's choice uses for a transport: this host's shm
 // hop with its cores shared when the ranks outnumber them, or a 1.5 us
