@@ -109,43 +109,12 @@ std::size_t coverage(const std::vector<Candidate>& cands, const Layout::TileSpan
   return covered;
 }
 
-// Reorders `cands` into buckets of about 16 by key, first (per `first`)
-// bucket first: a counting sort on where each key lies between the extreme
-// keys, monotone, so visiting the buckets in order and sorting each visits
-// the candidates in key order without sorting (or selecting over) them all.
-// `bounds` gets the buckets' limits.
-void bucket_by_key(std::vector<Candidate>& cands, bool largest,
-                   std::vector<std::uint32_t>& bounds) {
-  const std::size_t n = cands.size(), buckets = std::max<std::size_t>(1, n / 16);
-  std::uint64_t lo = ~std::uint64_t{0}, hi = 0;
-  for (const Candidate& c : cands)
-    lo = std::min(lo, c.key), hi = std::max(hi, c.key);
-  const double per_key =
-      static_cast<double>(buckets) / (static_cast<double>(hi - lo) + 1.0);  // hi >= lo when n > 0
-  const auto bucket = [&](std::uint64_t key) {
-    const std::uint64_t d = largest ? hi - key : key - lo;
-    return std::min(buckets - 1, static_cast<std::size_t>(static_cast<double>(d) * per_key));
-  };
-  bounds.assign(buckets + 1, 0);
-  for (const Candidate& c : cands)
-    ++bounds[bucket(c.key) + 1];
-  for (std::size_t b = 0; b < buckets; ++b)
-    bounds[b + 1] += bounds[b];
-  thread_local std::vector<Candidate> ordered;
-  thread_local std::vector<std::uint32_t> at;
-  ordered.resize(n);
-  at.assign(bounds.begin(), bounds.end() - 1);
-  for (const Candidate& c : cands)
-    ordered[at[bucket(c.key)]++] = c;
-  cands.swap(ordered);
-}
-
 // For every tile of `area`, the rank of the covering candidate with the
 // largest key (`largest`) or the smallest. Candidates are visited in that key
-// order, bucket by bucket (bucket_by_key), and each tile is settled by the
-// first candidate that covers it; with heavy overlap almost every tile is
-// settled after a few dozen sources. The few left (edge tiles that few
-// sources reach) are then settled in one pass over the remaining
+// order in growing batches (a selection, not a full sort) and each tile is
+// settled by the first candidate that covers it; with heavy overlap almost
+// every tile is settled after a few dozen sources. The few left (edge tiles
+// that few sources reach) are then settled in one pass over the remaining
 // candidates, each looking only at the unsettled tiles of its own rows.
 void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, bool largest,
                    std::size_t covered, std::vector<std::int32_t>& out) {
@@ -154,24 +123,23 @@ void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, 
   const auto first = [largest](const Candidate& a, const Candidate& b) {
     return largest ? a.key > b.key : a.key < b.key;
   };
-  constexpr std::size_t kFewLeft = 48;  // below this, one final pass beats more buckets
-  std::size_t settled = 0, begin = 0;
-  if (covered > 0 && !cands.empty()) {
-    thread_local std::vector<std::uint32_t> bounds;
-    bucket_by_key(cands, largest, bounds);
-    for (std::size_t b = 0;
-         b + 1 < bounds.size() && settled < covered && (b == 0 || covered - settled > kFewLeft);
-         ++b) {
-      const auto from = cands.begin() + bounds[b], to = cands.begin() + bounds[b + 1];
-      std::sort(from, to, first);
-      for (auto c = from; c != to && settled < covered; ++c)
-        for (std::int32_t y = c->span.ty0; y < c->span.ty1; ++y) {
-          std::int32_t* row = out.data() + static_cast<std::size_t>((y - area.ty0) * w);
-          for (std::int32_t x = c->span.tx0; x < c->span.tx1; ++x)
-            if (row[x - area.tx0] < 0) row[x - area.tx0] = c->rank, ++settled;
-        }
-      begin = bounds[b + 1];
-    }
+  constexpr std::size_t kFewLeft = 48;  // below this, one final pass beats more batches
+  std::size_t settled = 0, begin = 0, batch = 32;
+  while (settled < covered && begin < cands.size() &&
+         (begin == 0 || covered - settled > kFewLeft)) {
+    const std::size_t end = std::min(cands.size(), begin + batch);
+    const auto b = cands.begin() + static_cast<std::ptrdiff_t>(begin);
+    const auto e = cands.begin() + static_cast<std::ptrdiff_t>(end);
+    if (end < cands.size()) std::nth_element(b, e, cands.end(), first);
+    std::sort(b, e, first);
+    for (auto c = b; c != e && settled < covered; ++c)
+      for (std::int32_t y = c->span.ty0; y < c->span.ty1; ++y) {
+        std::int32_t* row = out.data() + static_cast<std::size_t>((y - area.ty0) * w);
+        for (std::int32_t x = c->span.tx0; x < c->span.tx1; ++x)
+          if (row[x - area.tx0] < 0) row[x - area.tx0] = c->rank, ++settled;
+      }
+    begin = end;
+    batch *= 2;
   }
   if (settled == covered || begin >= cands.size()) return;
 
