@@ -147,7 +147,8 @@ class Pipeline {
 
   const FrameStats& stats() const noexcept { return stats_; }
   const PipelineConfig& config() const noexcept { return config_; }
-  // The layout of the last frame (sources from the exchanged records).
+  // The layout of the last frame (sources from the exchanged records); not
+  // while a declared frame is pending (declare() rewrites it on its thread).
   const Layout& layout() const noexcept { return layout_; }
   std::size_t packet_bytes() const noexcept { return config_.packet_bytes; }
   // The record exchange the job runs (tree or dissemination).
