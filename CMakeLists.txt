@@ -52,3 +52,10 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/tilewireConfigVersi
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tilewireConfig.cmake
   ${CMAKE_CURRENT_BINARY_DIR}/tilewireConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tilewire)
+# And for builds that are not CMake: `pkg-config --cflags --libs tilewire`.
+# Relocatable: the prefix is found from the .pc file's own place, so
+# `cmake --install --prefix P` anywhere gives a working file.
+file(RELATIVE_PATH TW_PC_TO_PREFIX "/p/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/p")
+string(REGEX REPLACE "/$" "" TW_PC_TO_PREFIX "${TW_PC_TO_PREFIX}")
+configure_file(cmake/tilewire.pc.in ${CMAKE_CURRENT_BINARY_DIR}/tilewire.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tilewire.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

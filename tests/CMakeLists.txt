@@ -93,3 +93,13 @@ add_test(NAME demo.tw_demo_predicted
                  sh ${CMAKE_CURRENT_BINARY_DIR}/tw-demo-exchanged ${CMAKE_CURRENT_BINARY_DIR}/tw-demo-predicted
                  $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo>)
 set_tests_properties(demo.tw_demo_predicted PROPERTIES LABELS "host" TIMEOUT 300)
+
+# The installed package as a renderer's build sees it: install to a prefix,
+# build an out-of-tree program through find_package and through pkg-config,
+# run both on two ranks (exit status, a pixel checked). Not in sanitizer
+# builds: their libraries need the sanitizer's runtime in the consumer too.
+if(TW_SANITIZE STREQUAL "")
+  add_test(NAME install.consumers
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/consumer)
+  set_tests_properties(install.consumers PROPERTIES LABELS "host" TIMEOUT 300)
+endif()

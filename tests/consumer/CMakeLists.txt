@@ -1,0 +1,9 @@
+# An out-of-tree consumer of the installed package (tests/consumer/run.sh
+# builds it against an install prefix): what a renderer's build does.
+cmake_minimum_required(VERSION 3.25)
+project(tw_consumer LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+find_package(tilewire 0.1 REQUIRED)
+add_executable(tw_consumer main.cpp)
+target_link_libraries(tw_consumer PRIVATE tilewire::pipeline)

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Installs the build tree to a prefix, then builds the consumer beside it
+# twice, through find_package(tilewire) and through pkg-config, and runs
+# each on two ranks with the installed tw-run.
+#   tests/consumer/run.sh BUILD_DIR WORK_DIR
+set -euo pipefail
+build=$(cd "$1" && pwd)
+work=$2
+here=$(cd "$(dirname "$0")" && pwd)
+rm -rf "$work"
+mkdir -p "$work"
+prefix=$work/prefix
+cmake --install "$build" --prefix "$prefix" > "$work/install.log"
+
+# CMake: find_package(tilewire) from the prefix.
+cmake -S "$here" -B "$work/cmake" -G Ninja -DCMAKE_PREFIX_PATH="$prefix" > "$work/cmake.log"
+cmake --build "$work/cmake" > "$work/cmake-build.log"
+"$prefix/bin/tw-run" -n 2 "$work/cmake/tw_consumer"
+
+# pkg-config: the same program with the flags tilewire.pc gives.
+export PKG_CONFIG_PATH="$prefix/lib/pkgconfig${PKG_CONFIG_PATH:+:$PKG_CONFIG_PATH}"
+c++ -std=c++20 -O1 -o "$work/tw_consumer_pc" "$here/main.cpp" $(pkg-config --cflags --libs tilewire)
+"$prefix/bin/tw-run" -n 2 "$work/tw_consumer_pc"
+echo "consumers: find_package and pkg-config builds ran"
