@@ -127,8 +127,8 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
 bool DisseminationBarrier::needed(int peer) const noexcept {
   const int n = boot_.size(), me = boot_.rank();
   for (int j = round_; j < rounds_; ++j) {
-    const bool waiting = arrived_[slot_of(static_cast<std::uint32_t>(parity_),
-                                          static_cast<std::uint32_t>(j))] == 0;
+    const bool waiting =
+        arrived_[slot_of(static_cast<std::uint32_t>(parity_), static_cast<std::uint32_t>(j))] == 0;
     if (waiting && ((me - (1 << j)) % n + n) % n == peer) return true;
     if (j > round_ && (me + (1 << j)) % n == peer) return true;
   }

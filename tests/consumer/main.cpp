@@ -34,7 +34,8 @@ int main() {
     img.width = img.height = 128;
     img.color = rgba.data();
     img.layer = cfg.rank;
-    const pipeline::Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
+    const pipeline::Framebuffer* fb =
+        pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
     boot.barrier();  // every rank's last composite has returned
     if (fb == nullptr) return 0;
     // Front to back: the largest layer first, each next one under it.
