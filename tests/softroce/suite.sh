@@ -21,8 +21,9 @@ export TW_TEST_SCALE=0.01 GTEST_COLOR=no
 "$build/tests/tw_tests_barrier" --gtest_filter='Ranks/TreeBarrierN.*/1:Ranks/TreeBarrierN.*/2:Ranks/DisseminationExchangeN.*/3:DisseminationBarrier.*:TreeBarrier.*:TreeShape.*:ExchangeChoice.*-TreeBarrier.SegmentedTableForwardedAsItArrives:TreeBarrier.GroupedTreeExchangesAndRankZeroDecides:DisseminationBarrier.KilledRankIsNamedByEveryOtherRank'
 # The pipeline end to end on ibverbs, small: two and three ranks, the
 # integer formats, every operator at N = 3 in rgba8, a mismatched format,
-# both record exchanges and a declared frame.
-"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.MismatchedFormatIsNamed:PipelineExchange.*:PipelineDeclare.DeclaredFramesAreTheOneCallFramesBitForBit'
+# both record exchanges, a declared frame, a predicted layout and what a
+# rank holds for the transport.
+"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.MismatchedFormatIsNamed:PipelineExchange.*:PipelineDeclare.DeclaredFramesAreTheOneCallFramesBitForBit:PipelinePredict.PredictedFramesAreTheExchangedFramesBitForBit:PipelineFootprint.*'
 # Device open by name and by auto, with the GID chosen automatically.
 "$build/tools/tw-info" --json > /tmp/tw-info.json
 grep -q '"available":true' /tmp/tw-info.json || { echo "tw-info sees no RDMA device in the guest" >&2; exit 1; }
