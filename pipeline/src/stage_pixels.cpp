@@ -16,6 +16,16 @@ namespace {
 // Below this many pixels a packet is composited on the progress thread: the
 // fork-join would cost more than the share it saves.
 constexpr std::size_t kParallelPixels = 8192;
+
+// A packet's rows are independent: a large packet's are shared out among
+// the pool's threads, a small one's stay on this one.
+template <typename F>
+void share_rows(WorkerPool& pool, std::int32_t rows, std::size_t width, const F& rows_of) {
+  if (pool.size() > 1 && static_cast<std::size_t>(rows) * width >= kParallelPixels)
+    pool.run(rows, rows_of);
+  else
+    rows_of(0, 0, rows);
+}
 }  // namespace
 
 using compositor::bytes_per_pixel;
@@ -102,10 +112,7 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
       composite_span(w, s, sp, scratch);
     }
   };
-  if (pool_->size() > 1 && static_cast<std::size_t>(rows) * tw >= kParallelPixels)
-    pool_->run(rows, rows_of);
-  else
-    rows_of(0, 0, rows);
+  share_rows(*pool_, rows, tw, rows_of);
 }
 
 // Packed rows: the zr plane (rows x tile width uint32), then the gb plane
@@ -179,10 +186,7 @@ void StageEngine::produce_packed(const FrameWork& w, Stage& s, int packet,
     }
     scratch_[static_cast<std::size_t>(worker)].depth24_inexact += inexact;
   };
-  if (pool_->size() > 1 && static_cast<std::size_t>(rows) * tw >= kParallelPixels)
-    pool_->run(rows, rows_of);
-  else
-    rows_of(0, 0, rows);
+  share_rows(*pool_, rows, tw, rows_of);
 }
 
 // This rank's span composited with upstream's. RGBA8 sources with an RGBA16
