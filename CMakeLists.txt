@@ -29,6 +29,11 @@ add_subdirectory(pipeline)
 add_subdirectory(support)
 add_subdirectory(tools)
 add_subdirectory(examples)
+# The frame model's library: for tw-model and for its tests (also in the
+# sanitizer builds, which leave out the benchmarks).
+if(TW_BUILD_BENCH OR TW_BUILD_TESTS)
+  add_subdirectory(bench/model)
+endif()
 if(TW_BUILD_BENCH)
   add_subdirectory(bench)
 endif()

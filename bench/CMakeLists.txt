@@ -69,3 +69,8 @@ if(TW_WITH_MPI)
     message(STATUS "tilewire: IceT ${ICET_VERSION} found; building the icet_peer benchmark")
   endif()
 endif()
+
+# tw-model: the frame-latency model (its library: bench/model/CMakeLists.txt).
+add_executable(tw-model model/tw_model.cpp model/paper_report.cpp model/validation.cpp model/plot.cpp)
+target_link_libraries(tw-model PRIVATE tw_frame_model tw_bench_canvas CLI11::CLI11 fmt::fmt tw_build_flags)
+install(TARGETS tw-model)

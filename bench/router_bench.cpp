@@ -6,6 +6,7 @@
 #include <benchmark/benchmark.h>
 
 #include <random>
+#include <vector>
 
 #include "tilewire/routing/router.hpp"
 
@@ -50,6 +51,21 @@ void BM_RouteOneRank(benchmark::State& st) {
     route_for(l, Order::front_to_back, rank, mine);
     benchmark::DoNotOptimize(mine.stages.data());
   }
+  // The (tile, source) pairs the rank's tiles hold: what route_for walks
+  // beside its pass over every source (tw-model's routing cost).
+  const Routes all = route(l, Order::front_to_back);
+  std::vector<bool> seen(static_cast<std::size_t>(all.tiles));
+  double overlaps = 0;
+  const auto count = [&](std::int32_t t) {
+    if (seen[static_cast<std::size_t>(t)]) return;
+    seen[static_cast<std::size_t>(t)] = true;
+    overlaps += static_cast<double>(all.stages(t).size());
+  };
+  for (const StageRoute& s : mine.stages)
+    count(s.tile);
+  for (const DisplayTile& d : mine.display_tiles)
+    count(d.tile);
+  st.counters["overlaps"] = overlaps;
   st.counters["own_stages"] = static_cast<double>(mine.stages.size());
   st.counters["display_tiles"] = static_cast<double>(mine.display_tiles.size());
 }

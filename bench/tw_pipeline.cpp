@@ -113,7 +113,11 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                 : pipeline::Declaration{
                       bench::placement(a.layout, r, n, cfg.vds_width, cfg.vds_height), r};
     };
+  // Set-up: connecting every peer and registering the rings (the first
+  // frame's cost; tw-model's connect_us is this over the peers).
+  const std::int64_t setup_start = now_ns();
   pipeline::Pipeline p(dev, boot, config);
+  const double setup_us = static_cast<double>(now_ns() - setup_start) / 1e3;
   const pipeline::Rect at = bench::placement(a.layout, me, n, cfg.vds_width, cfg.vds_height);
   const bench::ScenePixels px = bench::scene_pixels(me, at.w, at.h, depth);
   pipeline::SourceImage img;
@@ -168,6 +172,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                          {"depth_wire", depth_wire},
                          {"exchange", barrier::exchange_name(p.exchange_kind())},
                          {"depth24_inexact", inexact},
+                         {"setup_us", setup_us},
                          {"connected_peers_max", most.connected_peers},
                          {"queue_pairs_max", most.queue_pairs},
                          {"registered_bytes_max", most.registered_bytes},
@@ -198,6 +203,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                          {"pixels_composited", composited},
                          {"intermediate", compositor::format_name(last.intermediate)},
                          {"error_bound_lsb", last.error_bound_lsb},
+                         {"budget_lsb", cfg.error_budget_lsb},
                          {"empty_frame_us_median", e.median},
                          {"empty_exchange_us_median", median(empty, &Sample::exchange_us)},
                          {"empty_display_us_median", median(empty, &Sample::display_us)}});

@@ -1,8 +1,7 @@
 # support/: what the tools and the benchmarks share and the library does not
 # need: the hwloc topology, core binding, a free loopback port and a job of
 # forked ranks started from one command, test scenes with their float64
-# reference
-# (tw_support, not installed).
-add_library(tw_support STATIC topology.cpp loopback_port.cpp local_job.cpp scenes.cpp)
+# reference, layout files (tw_support, not installed).
+add_library(tw_support STATIC topology.cpp loopback_port.cpp local_job.cpp scenes.cpp layout_file.cpp)
 target_include_directories(tw_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(tw_support PUBLIC tilewire::core tilewire::verbs tilewire::compositor PkgConfig::HWLOC PRIVATE tw_build_flags)
+target_link_libraries(tw_support PUBLIC tilewire::core tilewire::verbs tilewire::compositor tilewire::routing nlohmann_json::nlohmann_json PkgConfig::HWLOC PRIVATE tw_build_flags)

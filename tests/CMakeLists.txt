@@ -103,3 +103,20 @@ if(TW_SANITIZE STREQUAL "")
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/consumer)
   set_tests_properties(install.consumers PROPERTIES LABELS "host" TIMEOUT 300)
 endif()
+
+# tw-model's arithmetic, its readers and its fit, and the program itself
+# (with the benchmarks, where the model lives).
+if(TARGET tw_frame_model)
+  add_executable(tw_tests_model test_frame_model.cpp)
+  target_link_libraries(tw_tests_model PRIVATE tw_frame_model GTest::gtest_main tw_build_flags)
+  gtest_discover_tests(tw_tests_model DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "model;host")
+endif()
+if(TARGET tw-model)
+  add_test(NAME model.tw_model COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/model_cli.sh $<TARGET_FILE:tw-model>)
+  set_tests_properties(model.tw_model PROPERTIES LABELS "model;host" TIMEOUT 120)
+  # The demo's first frame's layout, written and read back by tw-model.
+  add_test(NAME model.demo_layout
+           COMMAND sh -c "rm -rf \"$1\" && \"$2\" -n 4 --timeout 120 \"$3\" --size 320x240 --voxels 48 --frames 1 --displays 2x2 --out \"$1\" --layout-out \"$1/layout.json\" && \"$4\" --layout \"$1/layout.json\" --json > \"$1/model.json\" && grep -q '\"ranks\":4' \"$1/model.json\" && grep -q '\"peers_max\"' \"$1/model.json\""
+                   sh ${CMAKE_CURRENT_BINARY_DIR}/tw-demo-layout $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo> $<TARGET_FILE:tw-model>)
+  set_tests_properties(model.demo_layout PROPERTIES LABELS "model;host" TIMEOUT 300)
+endif()

@@ -10,5 +10,5 @@ target_link_libraries(tw-run PRIVATE tw_support CLI11::CLI11 fmt::fmt tw_build_f
 install(TARGETS tw-info tw-run)
 
 add_executable(tw-demo tw-demo/main.cpp tw-demo/scene.cpp)
-target_link_libraries(tw-demo PRIVATE tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-demo PRIVATE tilewire::pipeline tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-demo)

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "layout_file.hpp"
 #include "scene.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
@@ -77,6 +78,7 @@ double median(std::vector<double> v) {
 
 int main(int argc, char** argv) {
   CLI::App app{"tw-demo: ray-cast a synthetic volume on N ranks and composite it through tilewire"};
+  std::string layout_out;
   std::string size = "1024x768", mode_name = "volume", walls = "1x1", out = "tw-demo-out",
               format_name = "auto";
   int frames = 1, tile = 256, voxels = 128, timeout_s = 60;
@@ -105,6 +107,9 @@ int main(int argc, char** argv) {
   app.add_option("--azimuth", azimuth, "camera azimuth of the first frame, degrees")
       ->capture_default_str();
   app.add_option("--elevation", elevation, "camera elevation, degrees")->capture_default_str();
+  app.add_option("--layout-out", layout_out,
+                 "write the first frame's layout (the exchanged placements) as JSON, for "
+                 "tw-model --layout");
   app.add_option("--timeout", timeout_s, "deadline of each frame, seconds")->capture_default_str();
   app.add_flag("--predict", predict,
                "every rank predicts every brick's footprint and layer from the camera: frames "
@@ -203,6 +208,10 @@ int main(int argc, char** argv) {
       img.y = fp.y;
       img.layer = layer;
       pipeline.composite(img, tw::Deadline::after(std::chrono::seconds(timeout_s)));
+      if (f == 0 && me == 0 && !layout_out.empty()) {
+        tw::support::write_layout(layout_out, pipeline.layout());
+        fmt::print("tw-demo: wrote the first frame's layout to {}\n", layout_out);
+      }
 
       // Whole-job view of the frame for the progress line.
       const tw::pipeline::FrameStats& st = pipeline.stats();

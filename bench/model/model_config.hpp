@@ -1,0 +1,34 @@
+// tw-model's inputs and outputs as JSON: a machine file (what
+// bench/model_measure.sh writes from this host's benchmarks, or a cluster
+// described by hand) and a prediction as a JSON row (layout files:
+// support/layout_file.hpp). Every reader is strict: an unknown key, a
+// value of the wrong type or out of range throws tw::Error naming it.
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include <nlohmann/json.hpp>
+
+#include "frame_model.hpp"
+#include "layout_file.hpp"
+
+namespace tw::model {
+
+using Json = nlohmann::ordered_json;
+
+// Presets: "cluster" (the projected cluster: 200 Gb/s links, a
+// 1.5 us hop, one core's compositing rate); anything else throws.
+Machine machine_preset(std::string_view name);
+// Keys as in machine_json(); keys absent keep `base`'s values.
+Machine machine_from_json(const Json& j, Machine base);
+Machine read_machine(const std::string& path, const Machine& base);
+Json machine_json(const Machine& m);
+
+Json prediction_json(const Prediction& p);
+
+using support::layout_from_json;
+using support::layout_json;
+using support::read_layout;
+
+}  // namespace tw::model
