@@ -1,8 +1,8 @@
 # Warning flags and sanitizers shared by every tilewire target.
 add_library(tw_build_flags INTERFACE)
 target_compile_options(tw_build_flags INTERFACE
-  -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
-  -Woverloaded-virtual -Wformat=2 -Wimplicit-fallthrough)
+  -Wall -Wextra -Wpedantic -Wshadow -Wcast-align -Wformat=2 -Wimplicit-fallthrough
+  $<$<COMPILE_LANGUAGE:CXX>:-Wnon-virtual-dtor -Wold-style-cast -Woverloaded-virtual>)
 if(TW_WERROR)
   target_compile_options(tw_build_flags INTERFACE -Werror)
 endif()

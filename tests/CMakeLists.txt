@@ -120,3 +120,22 @@ if(TARGET tw-model)
                    sh ${CMAKE_CURRENT_BINARY_DIR}/tw-demo-layout $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo> $<TARGET_FILE:tw-model>)
   set_tests_properties(model.demo_layout PROPERTIES LABELS "model;host" TIMEOUT 300)
 endif()
+
+# The C interface from C, on three ranks (exit status and pixels checked).
+add_executable(tw_test_capi capi/test_capi.c)
+set_target_properties(tw_test_capi PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+target_link_libraries(tw_test_capi PRIVATE tilewire::c m tw_build_flags)
+add_test(NAME capi.c COMMAND $<TARGET_FILE:tw-run> -n 3 --timeout 120 $<TARGET_FILE:tw_test_capi>)
+set_tests_properties(capi.c PROPERTIES LABELS "capi;host" TIMEOUT 180)
+# The example programs of the C interface: C, and Python through ctypes
+# (Debian's python3 with numpy; not in sanitizer builds, whose runtime
+# would have to be preloaded into the interpreter).
+add_test(NAME capi.example_c COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 120 $<TARGET_FILE:composite_c>)
+set_tests_properties(capi.example_c PROPERTIES LABELS "capi;host" TIMEOUT 180)
+if(NOT TW_SANITIZE)
+  add_test(NAME capi.python
+           COMMAND ${CMAKE_COMMAND} -E env TILEWIRE_C_LIB=$<TARGET_FILE:tilewire_c>
+                   $<TARGET_FILE:tw-run> -n 3 --timeout 120 /usr/bin/python3
+                   ${PROJECT_SOURCE_DIR}/examples/python/composite.py)
+  set_tests_properties(capi.python PROPERTIES LABELS "capi;host" TIMEOUT 180)
+endif()

@@ -1,9 +1,16 @@
 # An out-of-tree consumer of the installed package (tests/consumer/run.sh
 # builds it against an install prefix): what a renderer's build does.
 cmake_minimum_required(VERSION 3.25)
-project(tw_consumer LANGUAGES CXX)
+project(tw_consumer LANGUAGES C CXX)
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 find_package(tilewire 0.1 REQUIRED)
 add_executable(tw_consumer main.cpp)
 target_link_libraries(tw_consumer PRIVATE tilewire::pipeline)
+
+# The C interface: the C example, linked to the shared tilewire::c.
+if(DEFINED TW_C_EXAMPLE)
+  add_executable(tw_consumer_c ${TW_C_EXAMPLE})
+  set_target_properties(tw_consumer_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+  target_link_libraries(tw_consumer_c PRIVATE tilewire::c)
+endif()

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Installs the build tree to a prefix, then builds the consumer beside it
 # twice, through find_package(tilewire) and through pkg-config, and runs
-# each on two ranks with the installed tw-run.
+# each on two ranks with the installed tw-run; likewise the C example
+# against the installed libtilewire_c.so, and the Python example through
+# ctypes with it.
 #   tests/consumer/run.sh BUILD_DIR WORK_DIR
 set -euo pipefail
 build=$(cd "$1" && pwd)
@@ -13,12 +15,21 @@ prefix=$work/prefix
 cmake --install "$build" --prefix "$prefix" > "$work/install.log"
 
 # CMake: find_package(tilewire) from the prefix.
-cmake -S "$here" -B "$work/cmake" -G Ninja -DCMAKE_PREFIX_PATH="$prefix" > "$work/cmake.log"
+examples=$(cd "$here/../../examples" && pwd)
+cmake -S "$here" -B "$work/cmake" -G Ninja -DCMAKE_PREFIX_PATH="$prefix" \
+  -DTW_C_EXAMPLE="$examples/c/composite.c" > "$work/cmake.log"
 cmake --build "$work/cmake" > "$work/cmake-build.log"
 "$prefix/bin/tw-run" -n 2 "$work/cmake/tw_consumer"
+"$prefix/bin/tw-run" -n 2 "$work/cmake/tw_consumer_c"
 
 # pkg-config: the same program with the flags tilewire.pc gives.
 export PKG_CONFIG_PATH="$prefix/lib/pkgconfig${PKG_CONFIG_PATH:+:$PKG_CONFIG_PATH}"
 c++ -std=c++20 -O1 -o "$work/tw_consumer_pc" "$here/main.cpp" $(pkg-config --cflags --libs tilewire)
 "$prefix/bin/tw-run" -n 2 "$work/tw_consumer_pc"
-echo "consumers: find_package and pkg-config builds ran"
+cc -std=c99 -O1 -o "$work/tw_consumer_c_pc" "$examples/c/composite.c" $(pkg-config --cflags --libs tilewire-c)
+LD_LIBRARY_PATH="$prefix/lib" "$prefix/bin/tw-run" -n 2 "$work/tw_consumer_c_pc"
+
+# Python: ctypes and numpy with the installed library (Debian's python3).
+TILEWIRE_C_LIB="$prefix/lib/libtilewire_c.so" "$prefix/bin/tw-run" -n 2 /usr/bin/python3 \
+  "$examples/python/composite.py"
+echo "consumers: find_package and pkg-config builds (C++ and C) and the Python example ran"

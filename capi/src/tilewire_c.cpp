@@ -1,0 +1,332 @@
+// The C interface (tilewire/tilewire.h) over the frame API: each call
+// checks its arguments, runs the C++ inside one try block and turns an
+// exception into a status and this thread's message, so nothing throws
+// across the boundary.
+#include "tilewire/tilewire.h"
+
+#include <chrono>
+#include <cstring>
+#include <exception>
+#include <memory>
+#include <new>
+#include <string>
+#include <string_view>
+#include <type_traits>
+
+#include "tilewire/core/clock.hpp"
+#include "tilewire/core/error.hpp"
+#include "tilewire/pipeline/pipeline.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/device.hpp"
+
+struct tw_context {
+  tw::verbs::BootstrapConfig config;
+  std::unique_ptr<tw::verbs::Bootstrap> boot;
+  std::unique_ptr<tw::verbs::Device> device;
+  std::string description;
+};
+
+struct tw_pipeline {
+  tw_context* ctx = nullptr;
+  std::unique_ptr<tw::pipeline::Pipeline> pipeline;
+  const tw::pipeline::Framebuffer* framebuffer = nullptr;  // of the last frame
+};
+
+namespace {
+
+using tw::compositor::Operator;
+using tw::compositor::PixelFormat;
+
+thread_local std::string last_error;
+
+tw_status fail(tw_status s, std::string message) {
+  last_error = std::move(message);
+  return s;
+}
+
+// tw::Error carries no code; its messages name the failure in fixed words
+// (verbs/src/status.cpp, bootstrap.cpp, channel.cpp, stage_engine.cpp).
+tw_status classify(std::string_view what) {
+  const auto has = [&](std::string_view w) { return what.find(w) != std::string_view::npos; };
+  if (has("deadline passed") || has("timed out")) return TW_ERROR_DEADLINE;
+  if (has("peer lost") || has(" was lost") || has("lost rank") || has("closed the connection"))
+    return TW_ERROR_PEER_LOST;
+  if (what.starts_with("bootstrap") || what.starts_with("ibverbs") || what.starts_with("shm") ||
+      has("transport") || has("device"))
+    return TW_ERROR_TRANSPORT;
+  return TW_ERROR_CONFIG;
+}
+
+// Runs `body`, returning TW_OK or the status its exception stands for.
+template <class F>
+tw_status guarded(F&& body) noexcept {
+  try {
+    body();
+    last_error.clear();
+    return TW_OK;
+  } catch (const std::bad_alloc&) {
+    return fail(TW_ERROR_NO_MEMORY, "out of memory");
+  } catch (const tw::Error& e) {
+    return fail(classify(e.what()), e.what());
+  } catch (const std::exception& e) {
+    return fail(TW_ERROR_INTERNAL, std::string("internal error: ") + e.what());
+  } catch (...) {
+    return fail(TW_ERROR_INTERNAL, "internal error: an unknown exception");
+  }
+}
+
+// A C caller may store any integer in an enum field, a value C++ may not
+// load as the enum: read its bytes as the underlying integer first.
+template <class E>
+std::underlying_type_t<E> raw(const E& field) {
+  std::underlying_type_t<E> v;
+  static_assert(sizeof v == sizeof field);
+  std::memcpy(&v, &field, sizeof v);
+  return v;
+}
+
+bool format_of(const tw_format& field, PixelFormat& out) {
+  switch (raw(field)) {
+    case TW_FORMAT_RGBA8:
+      out = PixelFormat::rgba8;
+      return true;
+    case TW_FORMAT_RGBA16:
+      out = PixelFormat::rgba16;
+      return true;
+    case TW_FORMAT_RGBA32F:
+      out = PixelFormat::rgba32f;
+      return true;
+  }
+  return false;
+}
+
+tw_format format_to_c(PixelFormat f) {
+  switch (f) {
+    case PixelFormat::rgba16:
+      return TW_FORMAT_RGBA16;
+    case PixelFormat::rgba32f:
+      return TW_FORMAT_RGBA32F;
+    default:
+      return TW_FORMAT_RGBA8;
+  }
+}
+
+bool operator_of(const tw_operator& field, Operator& out) {
+  switch (raw(field)) {
+    case TW_OP_UNDER:
+      out = Operator::under;
+      return true;
+    case TW_OP_OVER:
+      out = Operator::over;
+      return true;
+    case TW_OP_DEPTH:
+      out = Operator::depth;
+      return true;
+    case TW_OP_MAX:
+      out = Operator::max;
+      return true;
+    case TW_OP_ADD:
+      out = Operator::add;
+      return true;
+  }
+  return false;
+}
+
+tw::Deadline deadline_of(double seconds) {
+  if (!(seconds > 0)) return tw::Deadline::after(std::chrono::nanoseconds(0));
+  if (seconds > 1e9) return tw::Deadline::never();
+  return tw::Deadline::after(std::chrono::nanoseconds(static_cast<std::int64_t>(seconds * 1e9)));
+}
+
+double ms(std::int64_t ns) {
+  return static_cast<double>(ns) / 1e6;
+}
+
+}  // namespace
+
+extern "C" {
+
+const char* tw_last_error(void) {
+  return last_error.c_str();
+}
+
+const char* tw_status_name(tw_status status) {
+  switch (status) {
+    case TW_OK:
+      return "ok";
+    case TW_ERROR_ARGUMENT:
+      return "invalid argument";
+    case TW_ERROR_CONFIG:
+      return "refused configuration or image";
+    case TW_ERROR_TRANSPORT:
+      return "transport failure";
+    case TW_ERROR_PEER_LOST:
+      return "peer lost";
+    case TW_ERROR_DEADLINE:
+      return "deadline passed";
+    case TW_ERROR_NO_MEMORY:
+      return "out of memory";
+    case TW_ERROR_INTERNAL:
+      return "internal error";
+  }
+  return "unknown status";
+}
+
+tw_status tw_context_open(const char* transport, tw_context** out) {
+  if (out == nullptr) return fail(TW_ERROR_ARGUMENT, "tw_context_open: out is NULL");
+  *out = nullptr;
+  auto ctx = std::make_unique<tw_context>();
+  const tw_status s = guarded([&] {
+    ctx->config = tw::verbs::BootstrapConfig::from_environment();
+    ctx->boot = std::make_unique<tw::verbs::Bootstrap>(ctx->config);
+    ctx->device =
+        tw::verbs::Device::open(transport != nullptr ? transport : "",
+                                tw::verbs::DeviceOptions{ctx->config.rank, ctx->config.job_key});
+    ctx->description = ctx->device->describe();
+  });
+  if (s == TW_OK) *out = ctx.release();
+  return s;
+}
+
+int tw_context_rank(const tw_context* ctx) {
+  return ctx != nullptr ? ctx->config.rank : -1;
+}
+int tw_context_size(const tw_context* ctx) {
+  return ctx != nullptr ? ctx->config.size : 0;
+}
+const char* tw_context_describe(const tw_context* ctx) {
+  return ctx != nullptr ? ctx->description.c_str() : "";
+}
+
+tw_status tw_context_barrier(tw_context* ctx) {
+  if (ctx == nullptr) return fail(TW_ERROR_ARGUMENT, "tw_context_barrier: ctx is NULL");
+  return guarded([&] { ctx->boot->barrier(); });
+}
+
+void tw_context_close(tw_context* ctx) {
+  delete ctx;
+}
+
+void tw_pipeline_config_init(tw_pipeline_config* cfg) {
+  if (cfg == nullptr) return;
+  const tw::pipeline::PipelineConfig d;
+  *cfg = tw_pipeline_config{};
+  cfg->tile_width = d.tile_width;
+  cfg->tile_height = d.tile_height;
+  cfg->op = TW_OP_UNDER;
+  cfg->format = TW_FORMAT_RGBA8;
+  cfg->error_budget_lsb = d.error_budget_lsb;
+}
+
+tw_status tw_pipeline_create(tw_context* ctx, const tw_pipeline_config* cfg, tw_pipeline** out) {
+  if (out == nullptr) return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: out is NULL");
+  *out = nullptr;
+  if (ctx == nullptr || cfg == nullptr)
+    return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: ctx or cfg is NULL");
+  tw::pipeline::PipelineConfig pc;
+  if (!operator_of(cfg->op, pc.op))
+    return fail(TW_ERROR_ARGUMENT,
+                "tw_pipeline_create: operator " + std::to_string(raw(cfg->op)) + " is unknown");
+  if (!format_of(cfg->format, pc.format))
+    return fail(TW_ERROR_ARGUMENT,
+                "tw_pipeline_create: format " + std::to_string(raw(cfg->format)) + " is unknown");
+  if (cfg->display_count < 0 || (cfg->display_count > 0 && cfg->displays == nullptr))
+    return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: display_count " +
+                                       std::to_string(cfg->display_count) + " with displays " +
+                                       (cfg->displays == nullptr ? "NULL" : "set"));
+  pc.vds_width = cfg->vds_width;
+  pc.vds_height = cfg->vds_height;
+  pc.tile_width = cfg->tile_width;
+  pc.tile_height = cfg->tile_height;
+  pc.error_budget_lsb =
+      cfg->error_budget_lsb < 0 ? tw::pipeline::PipelineConfig::kSpeedFirst : cfg->error_budget_lsb;
+  pc.packet_bytes = cfg->packet_bytes;
+  auto p = std::make_unique<tw_pipeline>();
+  p->ctx = ctx;
+  const tw_status s = guarded([&] {
+    for (int32_t i = 0; i < cfg->display_count; ++i) {
+      const tw_display& d = cfg->displays[i];
+      pc.displays.push_back({d.rank, {d.x, d.y, d.w, d.h}});
+    }
+    if (pc.packet_bytes == 0) pc.packet_bytes = tw::pipeline::packet_bytes_from_env();
+    p->pipeline = std::make_unique<tw::pipeline::Pipeline>(*ctx->device, *ctx->boot, pc);
+  });
+  if (s == TW_OK) *out = p.release();
+  return s;
+}
+
+void tw_pipeline_destroy(tw_pipeline* p) {
+  delete p;
+}
+
+tw_status tw_composite(tw_pipeline* p, const tw_image* image, double timeout_seconds) {
+  if (p == nullptr || image == nullptr)
+    return fail(TW_ERROR_ARGUMENT, "tw_composite: pipeline or image is NULL");
+  tw::pipeline::SourceImage img;
+  if (!format_of(image->format, img.format))
+    return fail(TW_ERROR_ARGUMENT,
+                "tw_composite: image format " + std::to_string(raw(image->format)) + " is unknown");
+  if (image->width < 0 || image->height < 0 ||
+      (image->color == nullptr && image->width > 0 && image->height > 0))
+    return fail(TW_ERROR_ARGUMENT, "tw_composite: an image of " + std::to_string(image->width) +
+                                       "x" + std::to_string(image->height) +
+                                       " needs its colour pixels (color is NULL)");
+  img.width = image->width;
+  img.height = image->height;
+  img.stride = image->stride;
+  img.color = image->color;
+  img.depth = image->depth;
+  img.x = image->x;
+  img.y = image->y;
+  img.layer = image->layer;
+  p->framebuffer = nullptr;
+  return guarded(
+      [&] { p->framebuffer = p->pipeline->composite(img, deadline_of(timeout_seconds)); });
+}
+
+tw_status tw_framebuffer_get(const tw_pipeline* p, tw_framebuffer* out) {
+  if (p == nullptr || out == nullptr)
+    return fail(TW_ERROR_ARGUMENT, "tw_framebuffer_get: pipeline or out is NULL");
+  *out = tw_framebuffer{};
+  if (const tw::pipeline::Framebuffer* fb = p->framebuffer) {
+    out->format = format_to_c(fb->format);
+    out->display = fb->display;
+    out->x = fb->rect.x;
+    out->y = fb->rect.y;
+    out->w = fb->rect.w;
+    out->h = fb->rect.h;
+    out->stride = fb->stride();
+    out->color = fb->color.data();
+    out->depth = fb->depth.empty() ? nullptr : fb->depth.data();
+  }
+  last_error.clear();
+  return TW_OK;
+}
+
+tw_status tw_frame_stats_get(const tw_pipeline* p, tw_frame_stats* out) {
+  if (p == nullptr || out == nullptr)
+    return fail(TW_ERROR_ARGUMENT, "tw_frame_stats_get: pipeline or out is NULL");
+  const tw::pipeline::FrameStats& s = p->pipeline->stats();
+  *out = tw_frame_stats{};
+  out->frame = s.frame;
+  out->total_ms = ms(s.total_ns);
+  out->exchange_ms = ms(s.exchange_ns);
+  out->route_ms = ms(s.route_ns);
+  out->composite_ms = ms(s.composite_ns);
+  out->display_ms = ms(s.display_ns);
+  out->stages = s.stages;
+  out->display_tiles = s.display_tiles;
+  out->packets_sent = s.packets_sent;
+  out->bytes_sent = s.bytes_sent;
+  out->bytes_received = s.bytes_received;
+  out->pixels_composited = s.pixels_composited;
+  out->intermediate = format_to_c(s.intermediate);
+  out->error_bound_lsb = s.error_bound_lsb;
+  out->connected_peers = s.connected_peers;
+  out->queue_pairs = s.queue_pairs;
+  out->registered_bytes = s.registered_bytes;
+  last_error.clear();
+  return TW_OK;
+}
+
+}  // extern "C"

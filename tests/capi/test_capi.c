@@ -1,0 +1,145 @@
+/* The C interface end to end (tw-run -n 3 tw_test_capi): every rank hands
+ * in a full-VDS layer of its own colour; rank 0's framebuffer is checked
+ * pixel by pixel against a float64 `under` of the layers; the statistics
+ * are read; bad arguments and a refused image give the status and a
+ * message that names them, and the pipeline composites again after a
+ * refused image. Exit status 0 only when every check held. */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tilewire/tilewire.h"
+
+static int failures = 0;
+static int rank = -1;
+
+#define CHECK(cond, ...)                                                        \
+  do {                                                                          \
+    if (!(cond)) {                                                              \
+      fprintf(stderr, "test_capi: rank %d: %s:%d: ", rank, __FILE__, __LINE__); \
+      fprintf(stderr, __VA_ARGS__);                                             \
+      fprintf(stderr, "\n");                                                    \
+      ++failures;                                                               \
+    }                                                                           \
+  } while (0)
+
+enum { W = 96, H = 64 };
+
+/* Rank r's premultiplied layer: a colour that changes along x, alpha by rank. */
+static void layer_pixel(int r, int x, uint8_t out[4]) {
+  const int a = 60 + 50 * r;
+  out[0] = (uint8_t)(a * (x % 7) / 6);
+  out[1] = (uint8_t)(a * r / 3);
+  out[2] = (uint8_t)(a / 2);
+  out[3] = (uint8_t)a;
+}
+
+int main(void) {
+  tw_context* ctx = NULL;
+  tw_status s = tw_context_open(NULL, &ctx);
+  if (s != TW_OK) {
+    fprintf(stderr, "test_capi: tw_context_open: %s: %s\n", tw_status_name(s), tw_last_error());
+    return 1;
+  }
+  rank = tw_context_rank(ctx);
+  const int size = tw_context_size(ctx);
+  CHECK(size >= 2, "run under tw-run -n 2 or more (size %d)", size);
+
+  /* Arguments the C layer refuses, with a message naming them. */
+  CHECK(tw_context_open(NULL, NULL) == TW_ERROR_ARGUMENT, "NULL out accepted");
+  CHECK(strstr(tw_last_error(), "out is NULL") != NULL, "message '%s'", tw_last_error());
+  CHECK(tw_composite(NULL, NULL, 1.0) == TW_ERROR_ARGUMENT, "NULL pipeline accepted");
+  CHECK(strstr(tw_last_error(), "NULL") != NULL, "message '%s'", tw_last_error());
+  tw_pipeline_config cfg;
+  tw_pipeline_config_init(&cfg);
+  CHECK(cfg.tile_width == 256 && cfg.op == TW_OP_UNDER && fabs(cfg.error_budget_lsb - 0.55) < 1e-12,
+        "defaults");
+  tw_pipeline* p = NULL;
+  cfg.op = (tw_operator)42;
+  CHECK(tw_pipeline_create(ctx, &cfg, &p) == TW_ERROR_ARGUMENT && p == NULL,
+        "operator 42 accepted");
+  CHECK(strstr(tw_last_error(), "operator 42") != NULL, "message '%s'", tw_last_error());
+  /* A VDS of 0x0: refused by the library on every rank alike. */
+  tw_pipeline_config_init(&cfg);
+  s = tw_pipeline_create(ctx, &cfg, &p);
+  CHECK(s == TW_ERROR_CONFIG && p == NULL, "a 0x0 VDS gave %s", tw_status_name(s));
+  CHECK(strlen(tw_last_error()) > 0, "no message for a 0x0 VDS");
+
+  cfg.vds_width = W;
+  cfg.vds_height = H;
+  cfg.tile_width = cfg.tile_height = 32;
+  s = tw_pipeline_create(ctx, &cfg, &p);
+  CHECK(s == TW_OK, "tw_pipeline_create: %s", tw_last_error());
+  if (s != TW_OK) return 1;
+  CHECK(strlen(tw_last_error()) == 0, "a success left a message");
+
+  uint8_t* rgba = malloc((size_t)W * H * 4);
+  if (rgba == NULL) return 1;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      layer_pixel(rank, x, rgba + ((size_t)y * W + (size_t)x) * 4);
+  tw_image img;
+  memset(&img, 0, sizeof img);
+  img.format = TW_FORMAT_RGBA16; /* not the pipeline's format: refused on every rank */
+  img.width = W;
+  img.height = H;
+  img.color = rgba;
+  img.layer = rank;
+  s = tw_composite(p, &img, 30.0);
+  CHECK(s == TW_ERROR_CONFIG, "an rgba16 image in an rgba8 pipeline gave %s", tw_status_name(s));
+  CHECK(strstr(tw_last_error(), "rgba16") != NULL, "message '%s' does not name rgba16",
+        tw_last_error());
+
+  img.format = TW_FORMAT_RGBA8;
+  for (int frame = 0; frame < 2; ++frame) {
+    s = tw_composite(p, &img, 30.0);
+    CHECK(s == TW_OK, "frame %d: %s: %s", frame, tw_status_name(s), tw_last_error());
+  }
+  tw_framebuffer fb;
+  CHECK(tw_framebuffer_get(p, &fb) == TW_OK, "tw_framebuffer_get");
+  tw_frame_stats st;
+  CHECK(tw_frame_stats_get(p, &st) == TW_OK, "tw_frame_stats_get");
+  CHECK(st.frame >= 1 && st.total_ms > 0, "stats: frame %u total %.3f ms", st.frame, st.total_ms);
+  CHECK(st.connected_peers == (uint32_t)(size - 1), "connected peers %u", st.connected_peers);
+  if (rank != 0) {
+    CHECK(fb.color == NULL, "rank %d has a framebuffer", rank);
+  } else {
+    CHECK(fb.color != NULL && fb.w == W && fb.h == H && fb.stride == (size_t)W * 4,
+          "framebuffer %dx%d stride %zu", fb.w, fb.h, fb.stride);
+    CHECK(st.bytes_received > 0, "rank 0 received nothing");
+    /* float64 under, nearest layer first (the largest). */
+    double worst = 0;
+    for (int y = 0; fb.color != NULL && y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        double acc[4] = {0, 0, 0, 0};
+        for (int r = size - 1; r >= 0; --r) {
+          uint8_t px[4];
+          layer_pixel(r, x, px);
+          const double t = 1 - acc[3];
+          for (int c = 0; c < 4; ++c)
+            acc[c] += t * px[c] / 255.0;
+        }
+        const uint8_t* got = (const uint8_t*)fb.color + (size_t)y * fb.stride + (size_t)x * 4;
+        for (int c = 0; c < 4; ++c) {
+          const double e = fabs(got[c] - acc[c] * 255.0);
+          if (e > worst) worst = e;
+        }
+      }
+    CHECK(worst <= st.error_bound_lsb + 1e-9 && worst < 1.0,
+          "worst error %.4f LSB against float64 (bound %.4f)", worst, st.error_bound_lsb);
+    printf(
+        "test_capi: %d ranks, %dx%d composited through the C interface, worst error %.4f LSB "
+        "(bound %.4f)\n",
+        size, W, H, worst, st.error_bound_lsb);
+  }
+  free(rgba);
+  CHECK(tw_context_barrier(ctx) == TW_OK, "barrier: %s", tw_last_error());
+  tw_pipeline_destroy(p);
+  tw_context_close(ctx);
+  tw_pipeline_destroy(NULL);
+  tw_context_close(NULL);
+  if (failures > 0) fprintf(stderr, "test_capi: rank %d: %d checks failed\n", rank, failures);
+  return failures > 0 ? 1 : 0;
+}
