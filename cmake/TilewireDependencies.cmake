@@ -58,3 +58,11 @@ option(TW_WITH_MPI "Build the MPI side-by-side benchmarks" ${MPI_C_FOUND})
 if(TW_WITH_MPI AND NOT MPI_C_FOUND)
   message(FATAL_ERROR "TW_WITH_MPI=ON but MPI was not found: apt-get install libopenmpi-dev openmpi-bin")
 endif()
+
+# PMIx: where the launcher (Open MPI's mpirun, srun --mpi=pmix) says where
+# the bootstrap root is. Optional; Debian's libpmix-dev.
+pkg_check_modules(PMIX QUIET IMPORTED_TARGET GLOBAL pmix)
+option(TW_WITH_PMIX "Find the bootstrap root through the launcher's PMIx server" ${PMIX_FOUND})
+if(TW_WITH_PMIX AND NOT PMIX_FOUND)
+  message(FATAL_ERROR "TW_WITH_PMIX=ON but PMIx was not found: apt-get install libpmix-dev")
+endif()

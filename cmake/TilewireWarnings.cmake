@@ -13,9 +13,13 @@ if(TW_SANITIZE)
 endif()
 install(TARGETS tw_build_flags EXPORT tilewireTargets)
 
-# tw_add_layer(<name> SOURCES ... DEPS ...): one layer library, tilewire::<name>.
+# tw_add_layer(<name> SOURCES ... DEPS ... [EXPORT set]): one layer library,
+# tilewire::<name>, installed in the export set (default tilewireTargets).
 function(tw_add_layer name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "EXPORT" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  if(NOT ARG_EXPORT)
+    set(ARG_EXPORT tilewireTargets)
+  endif()
   add_library(tw_${name} ${ARG_SOURCES})
   add_library(tilewire::${name} ALIAS tw_${name})
   set_target_properties(tw_${name} PROPERTIES EXPORT_NAME ${name} OUTPUT_NAME tilewire_${name})
@@ -23,6 +27,6 @@ function(tw_add_layer name)
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(tw_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS} tw_build_flags)
-  install(TARGETS tw_${name} EXPORT tilewireTargets)
+  install(TARGETS tw_${name} EXPORT ${ARG_EXPORT})
   install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 endfunction()

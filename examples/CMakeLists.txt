@@ -9,3 +9,10 @@ target_link_libraries(composite_image PRIVATE tilewire::pipeline tw_build_flags)
 add_executable(composite_c c/composite.c)
 set_target_properties(composite_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 target_link_libraries(composite_c PRIVATE tilewire::c tw_build_flags)
+
+# tilewire inside an MPI program: a Bootstrap over a communicator
+# (README, "Use from an MPI program").
+if(TARGET tilewire::mpi)
+  add_executable(mpi_composite mpi_composite.cpp)
+  target_link_libraries(mpi_composite PRIVATE tilewire::mpi tilewire::pipeline tw_build_flags)
+endif()

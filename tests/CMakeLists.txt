@@ -139,3 +139,29 @@ if(NOT TW_SANITIZE)
                    ${PROJECT_SOURCE_DIR}/examples/python/composite.py)
   set_tests_properties(capi.python PROPERTIES LABELS "capi;host" TIMEOUT 180)
 endif()
+
+# Launchers with no TW_* variable: Open MPI's mpirun (the root through
+# PMIx), srun's variables, and an MPI program over its own communicators
+# (tilewire::mpi). Not in sanitizer builds: Open MPI's own allocations are
+# not the sanitizers' business.
+if(NOT TW_SANITIZE)
+  set(TW_LAUNCH ${CMAKE_CURRENT_SOURCE_DIR}/launchers/launch.sh)
+  add_test(NAME launch.slurm_variables
+           COMMAND ${TW_LAUNCH} slurm 3 $<TARGET_FILE:composite_image> ${CMAKE_CURRENT_BINARY_DIR}/launch-slurm.png)
+  set_tests_properties(launch.slurm_variables PROPERTIES LABELS "launch;host" TIMEOUT 180)
+  if(TW_WITH_PMIX AND TW_WITH_MPI)
+    add_test(NAME launch.mpirun_without_tw
+             COMMAND ${TW_LAUNCH} mpirun 3 $<TARGET_FILE:composite_image> ${CMAKE_CURRENT_BINARY_DIR}/launch-mpirun.png)
+    add_test(NAME launch.mpirun_c_example COMMAND ${TW_LAUNCH} mpirun 2 $<TARGET_FILE:composite_c>)
+    set_tests_properties(launch.mpirun_without_tw launch.mpirun_c_example PROPERTIES LABELS "launch;host" TIMEOUT 180)
+  endif()
+  if(TARGET mpi_composite)
+    add_test(NAME launch.mpi_communicators COMMAND ${TW_LAUNCH} mpirun 4 $<TARGET_FILE:mpi_composite>)
+    # The C interface over communicators (tw_context_open_mpi).
+    add_executable(tw_test_capi_mpi capi/test_capi_mpi.c)
+    set_target_properties(tw_test_capi_mpi PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+    target_link_libraries(tw_test_capi_mpi PRIVATE tilewire::c MPI::MPI_C m tw_build_flags)
+    add_test(NAME launch.capi_mpi_communicators COMMAND ${TW_LAUNCH} mpirun 4 $<TARGET_FILE:tw_test_capi_mpi>)
+    set_tests_properties(launch.mpi_communicators launch.capi_mpi_communicators PROPERTIES LABELS "launch;capi;host" TIMEOUT 180)
+  endif()
+endif()

@@ -91,5 +91,73 @@ TEST(Bootstrap, EnvironmentOfTwRunAndMpirun) {
   EXPECT_EQ(c.size, 1);
 }
 
+TEST(Bootstrap, FirstHostOfASlurmHostlist) {
+  EXPECT_EQ(first_host_of("node[03-05,07],login1"), "node03");
+  EXPECT_EQ(first_host_of("node[7]"), "node7");
+  EXPECT_EQ(first_host_of("a,b"), "a");
+  EXPECT_EQ(first_host_of("localhost"), "localhost");
+  EXPECT_THROW(first_host_of("node[03"), Error);
+}
+
+// srun's variables without TW_ROOT: every rank of a step finds the same
+// root (its first node, a port from the job and step), another step another.
+TEST(Bootstrap, SlurmStepGivesTheRoot) {
+  setenv("SLURM_JOB_ID", "4711", 1);
+  setenv("SLURM_STEP_ID", "2", 1);
+  setenv("SLURM_NTASKS", "3", 1);
+  setenv("SLURM_STEP_NODELIST", "node[03-05]", 1);
+  setenv("SLURM_PROCID", "1", 1);
+  const BootstrapConfig a = BootstrapConfig::from_environment();
+  setenv("SLURM_PROCID", "2", 1);
+  const BootstrapConfig b = BootstrapConfig::from_environment();
+  setenv("SLURM_STEP_ID", "3", 1);
+  const BootstrapConfig c = BootstrapConfig::from_environment();
+  for (const char* v :
+       {"SLURM_JOB_ID", "SLURM_STEP_ID", "SLURM_NTASKS", "SLURM_STEP_NODELIST", "SLURM_PROCID"})
+    unsetenv(v);
+  EXPECT_EQ(a.rank, 1);
+  EXPECT_EQ(b.rank, 2);
+  EXPECT_EQ(a.size, 3);
+  EXPECT_EQ(a.root_host, "node03");
+  EXPECT_EQ(a.root_port, b.root_port);
+  EXPECT_GE(a.root_port, 20000);
+  EXPECT_LT(a.root_port, 32000);
+  EXPECT_EQ(a.job_key, "slurm-4711.2");
+  EXPECT_EQ(a.job_key, b.job_key);
+  EXPECT_NE(c.job_key, a.job_key);
+}
+
+// A launcher's own collectives carry every call; nothing listens.
+TEST(Bootstrap, GivenCollectivesCarryTheCalls) {
+  struct Echo final : BootstrapCollectives {
+    int* calls;
+    explicit Echo(int* c) : calls(c) {}
+    std::vector<Blob> allgather(std::span<const std::byte> mine) override {
+      ++*calls;
+      return {Blob(mine.begin(), mine.end())};
+    }
+    std::vector<Blob> alltoall(const std::vector<Blob>& to_peer) override {
+      ++*calls;
+      return to_peer;
+    }
+    void barrier() override { ++*calls; }
+  };
+  int calls = 0;
+  BootstrapConfig one;
+  one.job_key = "given";
+  Bootstrap b(one, std::make_unique<Echo>(&calls));
+  const Blob x{std::byte{7}};
+  EXPECT_EQ(b.allgather(x).at(0), x);
+  EXPECT_EQ(b.alltoall({x}).at(0), x);
+  b.barrier();
+  EXPECT_EQ(calls, 3);
+  EXPECT_EQ(b.job_key(), "given");
+  EXPECT_THROW(Bootstrap(one, nullptr), Error);
+  BootstrapConfig wrong;
+  wrong.rank = 3;
+  wrong.size = 2;
+  EXPECT_THROW(Bootstrap(wrong, std::make_unique<Echo>(&calls)), Error);
+}
+
 }  // namespace
 }  // namespace tw::verbs

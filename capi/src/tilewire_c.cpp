@@ -5,85 +5,24 @@
 #include "tilewire/tilewire.h"
 
 #include <chrono>
-#include <cstring>
-#include <exception>
-#include <memory>
-#include <new>
 #include <string>
-#include <string_view>
-#include <type_traits>
 
+#include "handles.hpp"
 #include "tilewire/core/clock.hpp"
-#include "tilewire/core/error.hpp"
-#include "tilewire/pipeline/pipeline.hpp"
-#include "tilewire/verbs/bootstrap.hpp"
-#include "tilewire/verbs/device.hpp"
 
-struct tw_context {
-  tw::verbs::BootstrapConfig config;
-  std::unique_ptr<tw::verbs::Bootstrap> boot;
-  std::unique_ptr<tw::verbs::Device> device;
-  std::string description;
-};
-
-struct tw_pipeline {
-  tw_context* ctx = nullptr;
-  std::unique_ptr<tw::pipeline::Pipeline> pipeline;
-  const tw::pipeline::Framebuffer* framebuffer = nullptr;  // of the last frame
-};
+std::string& tw::capi::last_error() {
+  thread_local std::string message;
+  return message;
+}
 
 namespace {
 
+using tw::capi::fail;
+using tw::capi::guarded;
+using tw::capi::last_error;
+using tw::capi::raw;
 using tw::compositor::Operator;
 using tw::compositor::PixelFormat;
-
-thread_local std::string last_error;
-
-tw_status fail(tw_status s, std::string message) {
-  last_error = std::move(message);
-  return s;
-}
-
-// tw::Error carries no code; its messages name the failure in fixed words
-// (verbs/src/status.cpp, bootstrap.cpp, channel.cpp, stage_engine.cpp).
-tw_status classify(std::string_view what) {
-  const auto has = [&](std::string_view w) { return what.find(w) != std::string_view::npos; };
-  if (has("deadline passed") || has("timed out")) return TW_ERROR_DEADLINE;
-  if (has("peer lost") || has(" was lost") || has("lost rank") || has("closed the connection"))
-    return TW_ERROR_PEER_LOST;
-  if (what.starts_with("bootstrap") || what.starts_with("ibverbs") || what.starts_with("shm") ||
-      has("transport") || has("device"))
-    return TW_ERROR_TRANSPORT;
-  return TW_ERROR_CONFIG;
-}
-
-// Runs `body`, returning TW_OK or the status its exception stands for.
-template <class F>
-tw_status guarded(F&& body) noexcept {
-  try {
-    body();
-    last_error.clear();
-    return TW_OK;
-  } catch (const std::bad_alloc&) {
-    return fail(TW_ERROR_NO_MEMORY, "out of memory");
-  } catch (const tw::Error& e) {
-    return fail(classify(e.what()), e.what());
-  } catch (const std::exception& e) {
-    return fail(TW_ERROR_INTERNAL, std::string("internal error: ") + e.what());
-  } catch (...) {
-    return fail(TW_ERROR_INTERNAL, "internal error: an unknown exception");
-  }
-}
-
-// A C caller may store any integer in an enum field, a value C++ may not
-// load as the enum: read its bytes as the underlying integer first.
-template <class E>
-std::underlying_type_t<E> raw(const E& field) {
-  std::underlying_type_t<E> v;
-  static_assert(sizeof v == sizeof field);
-  std::memcpy(&v, &field, sizeof v);
-  return v;
-}
 
 bool format_of(const tw_format& field, PixelFormat& out) {
   switch (raw(field)) {
@@ -147,7 +86,7 @@ double ms(std::int64_t ns) {
 extern "C" {
 
 const char* tw_last_error(void) {
-  return last_error.c_str();
+  return last_error().c_str();
 }
 
 const char* tw_status_name(tw_status status) {
@@ -299,7 +238,7 @@ tw_status tw_framebuffer_get(const tw_pipeline* p, tw_framebuffer* out) {
     out->color = fb->color.data();
     out->depth = fb->depth.empty() ? nullptr : fb->depth.data();
   }
-  last_error.clear();
+  last_error().clear();
   return TW_OK;
 }
 
@@ -325,7 +264,7 @@ tw_status tw_frame_stats_get(const tw_pipeline* p, tw_frame_stats* out) {
   out->connected_peers = s.connected_peers;
   out->queue_pairs = s.queue_pairs;
   out->registered_bytes = s.registered_bytes;
-  last_error.clear();
+  last_error().clear();
   return TW_OK;
 }
 

@@ -14,3 +14,10 @@ if(DEFINED TW_C_EXAMPLE)
   set_target_properties(tw_consumer_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
   target_link_libraries(tw_consumer_c PRIVATE tilewire::c)
 endif()
+
+# An MPI program: find_package(tilewire COMPONENTS mpi) and tilewire::mpi.
+if(DEFINED TW_MPI_EXAMPLE)
+  find_package(tilewire 0.1 REQUIRED COMPONENTS mpi)
+  add_executable(tw_consumer_mpi ${TW_MPI_EXAMPLE})
+  target_link_libraries(tw_consumer_mpi PRIVATE tilewire::mpi tilewire::pipeline)
+endif()

@@ -16,11 +16,19 @@ cmake --install "$build" --prefix "$prefix" > "$work/install.log"
 
 # CMake: find_package(tilewire) from the prefix.
 examples=$(cd "$here/../../examples" && pwd)
+# With MPI installed: the MPI example through COMPONENTS mpi, under mpirun.
+mpi=()
+if [ -f "$prefix/lib/cmake/tilewire/tilewireMpiTargets.cmake" ] && command -v mpirun >/dev/null; then
+  mpi=(-DTW_MPI_EXAMPLE="$examples/mpi_composite.cpp")
+fi
 cmake -S "$here" -B "$work/cmake" -G Ninja -DCMAKE_PREFIX_PATH="$prefix" \
-  -DTW_C_EXAMPLE="$examples/c/composite.c" > "$work/cmake.log"
+  -DTW_C_EXAMPLE="$examples/c/composite.c" "${mpi[@]}" > "$work/cmake.log"
 cmake --build "$work/cmake" > "$work/cmake-build.log"
 "$prefix/bin/tw-run" -n 2 "$work/cmake/tw_consumer"
 "$prefix/bin/tw-run" -n 2 "$work/cmake/tw_consumer_c"
+if [ ${#mpi[@]} -gt 0 ]; then
+  "$here/../launchers/launch.sh" mpirun 4 "$work/cmake/tw_consumer_mpi"
+fi
 
 # pkg-config: the same program with the flags tilewire.pc gives.
 export PKG_CONFIG_PATH="$prefix/lib/pkgconfig${PKG_CONFIG_PATH:+:$PKG_CONFIG_PATH}"
@@ -32,4 +40,4 @@ LD_LIBRARY_PATH="$prefix/lib" "$prefix/bin/tw-run" -n 2 "$work/tw_consumer_c_pc"
 # Python: ctypes and numpy with the installed library (Debian's python3).
 TILEWIRE_C_LIB="$prefix/lib/libtilewire_c.so" "$prefix/bin/tw-run" -n 2 /usr/bin/python3 \
   "$examples/python/composite.py"
-echo "consumers: find_package and pkg-config builds (C++ and C) and the Python example ran"
+echo "consumers: find_package (C++, C${mpi:+, MPI}) and pkg-config (C++, C) builds and the Python example ran"

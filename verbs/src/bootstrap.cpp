@@ -16,6 +16,7 @@
 #include <string>
 
 #include "backends.hpp"
+#include "launcher_root.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/status.hpp"
@@ -152,15 +153,22 @@ BootstrapConfig BootstrapConfig::from_environment() {
     if (port < 1 || port > 65535)
       throw Error(std::string("bootstrap: TW_ROOT='") + root + "': bad port");
     c.root_port = static_cast<std::uint16_t>(port);
-  } else if (c.size > 1) {
-    throw Error("bootstrap: " + std::to_string(c.size) +
-                " ranks but no TW_ROOT=host:port for the rendezvous (tw-run sets it; with mpirun "
-                "pass -x TW_ROOT=<host of rank 0>:<free port>)");
+  }
+  if (const auto ms = core::knob_count("TW_BOOTSTRAP_TIMEOUT_MS"))
+    c.timeout = std::chrono::milliseconds(*ms);
+  if (c.size > 1 && c.root_port == 0) {
+    const auto from = detail::launcher_root(c.rank, c.timeout);
+    if (!from)
+      throw Error("bootstrap: " + std::to_string(c.size) +
+                  " ranks but no TW_ROOT=host:port for the rendezvous, and no launcher that "
+                  "says where rank 0 is (tw-run sets TW_ROOT; mpirun and srun --mpi=pmix need "
+                  "tilewire built with PMIx; srun gives SLURM_JOB_ID and SLURM_STEP_NODELIST)");
+    c.root_host = from->host;
+    c.root_port = from->port;
+    c.job_key = from->job_key;
   }
   if (auto key = core::knob_text("TW_JOB_KEY")) c.job_key = std::move(*key);
   if (c.job_key.empty() && c.size > 1) c.job_key = "port-" + std::to_string(c.root_port);
-  if (const auto ms = core::knob_count("TW_BOOTSTRAP_TIMEOUT_MS"))
-    c.timeout = std::chrono::milliseconds(*ms);
   return c;
 }
 
@@ -276,6 +284,14 @@ void Bootstrap::join_root(const sockaddr_storage& addr, socklen_t addr_len, Dead
   sockets_.push_back(std::move(s));
 }
 
+Bootstrap::Bootstrap(BootstrapConfig config, std::unique_ptr<BootstrapCollectives> collectives)
+    : config_(std::move(config)), collectives_(std::move(collectives)) {
+  if (!collectives_) throw Error("bootstrap: no collectives given");
+  if (config_.size < 1 || config_.rank < 0 || config_.rank >= config_.size)
+    throw Error("bootstrap: rank " + std::to_string(config_.rank) + " of " +
+                std::to_string(config_.size) + " is not a rank of the job");
+}
+
 Bootstrap::~Bootstrap() = default;
 
 void Bootstrap::send_frame(int sock, std::span<const std::byte> data, int peer, Deadline d) {
@@ -294,6 +310,7 @@ Blob Bootstrap::recv_frame(int sock, int peer, Deadline d) {
 }
 
 std::vector<Blob> Bootstrap::allgather(std::span<const std::byte> mine) {
+  if (collectives_) return collectives_->allgather(mine);
   const auto n = static_cast<std::size_t>(config_.size);
   std::vector<Blob> all(n);
   if (n == 1) {
@@ -320,6 +337,7 @@ std::vector<Blob> Bootstrap::allgather(std::span<const std::byte> mine) {
 std::vector<Blob> Bootstrap::alltoall(const std::vector<Blob>& to_peer) {
   const auto n = static_cast<std::size_t>(config_.size);
   if (to_peer.size() != n) throw Error("bootstrap alltoall: need one blob per rank");
+  if (collectives_) return collectives_->alltoall(to_peer);
   if (n == 1) return to_peer;
   const Deadline d = Deadline::after(config_.timeout);
   if (config_.rank == 0) {
@@ -349,6 +367,7 @@ std::vector<Blob> Bootstrap::alltoall(const std::vector<Blob>& to_peer) {
 }
 
 void Bootstrap::barrier() {
+  if (collectives_) return collectives_->barrier();
   allgather({});
 }
 

@@ -1,12 +1,15 @@
 // Bootstrap: rank, size and a TCP rendezvous on the root rank, for exchanging
-// endpoint addresses and memory keys before any RDMA traffic.
+// endpoint addresses and memory keys before any RDMA traffic; or, given
+// collectives of the launcher's (an MPI communicator: tilewire/mpi), those.
 #pragma once
 
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <sys/socket.h>
@@ -28,14 +31,34 @@ struct BootstrapConfig {
   // From TW_RANK/TW_SIZE/TW_ROOT=host:port/TW_JOB_KEY, or the variables of
   // Open MPI's mpirun (OMPI_COMM_WORLD_RANK/SIZE), PMI (PMI_RANK/PMI_SIZE) or
   // Slurm's srun (SLURM_PROCID/SLURM_NTASKS). No variables: one rank alone.
+  // Without TW_ROOT the root's address comes from the launcher: PMIx (Open
+  // MPI's mpirun, srun --mpi=pmix) where tilewire was built with it, else
+  // Slurm's step (its first node, a port from the job and step ids).
   static BootstrapConfig from_environment();
 };
 
 using Blob = std::vector<std::byte>;
 
+// The first host of a Slurm hostlist ("node[03-05,07],login1" gives
+// "node03"): the node srun puts rank 0 on. Throws tw::Error on a bad list.
+std::string first_host_of(std::string_view slurm_hostlist);
+
+// What a Bootstrap's collectives run over when not its own TCP rendezvous:
+// every rank of the job calls each collective in the same order.
+class BootstrapCollectives {
+ public:
+  virtual ~BootstrapCollectives() = default;
+  virtual std::vector<Blob> allgather(std::span<const std::byte> mine) = 0;
+  virtual std::vector<Blob> alltoall(const std::vector<Blob>& to_peer) = 0;
+  virtual void barrier() = 0;
+};
+
 class Bootstrap {
  public:
   explicit Bootstrap(BootstrapConfig config);
+  // The collectives given (rank, size and job key from `config`; its root
+  // address is not used): no TCP rendezvous.
+  Bootstrap(BootstrapConfig config, std::unique_ptr<BootstrapCollectives> collectives);
   ~Bootstrap();
   Bootstrap(const Bootstrap&) = delete;
   Bootstrap& operator=(const Bootstrap&) = delete;
@@ -52,6 +75,7 @@ class Bootstrap {
 
  private:
   BootstrapConfig config_;
+  std::unique_ptr<BootstrapCollectives> collectives_;
   std::vector<UniqueFd> sockets_;  // root: one per rank (index = rank); others: [0] = root
   void accept_ranks(const sockaddr_storage& addr, socklen_t addr_len, Deadline d);
   void join_root(const sockaddr_storage& addr, socklen_t addr_len, Deadline d);
