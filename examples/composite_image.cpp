@@ -46,6 +46,24 @@ int main(int argc, char** argv) {
     if (fb != nullptr) {
       const auto* c = reinterpret_cast<const std::uint8_t*>(fb->color.data());
       const std::size_t mid = (256 * 512 + 256) * 4;  // the VDS centre
+      // The centre in float64: every rank's disc that covers it, nearest first.
+      double want[4] = {0, 0, 0, 0};
+      for (int r = cfg.size - 1; r >= 0; --r) {
+        const int px = 256 - (60 + 70 * r), py = 256 - (60 + 50 * r);
+        if (px < 0 || py < 0 || px >= 200 || py >= 200 || std::hypot(px - 99.5, py - 99.5) > 100)
+          continue;
+        const double a = 160 / 255.0, rgb[3] = {(r & 1) ? 1 : 0.2, (r & 2) ? 1 : 0.2, 0.6};
+        const double t = 1 - want[3];
+        for (int k = 0; k < 3; ++k)
+          want[k] += t * static_cast<std::uint8_t>(160 * rgb[k]) / 255.0;
+        want[3] += t * a;
+      }
+      for (int k = 0; k < 4; ++k)
+        if (std::abs(c[mid + k] - want[k] * 255) >= 1) {
+          std::fprintf(stderr, "composite_image: centre channel %d is %u, float64 says %.2f\n", k,
+                       c[mid + k], want[k] * 255);
+          return 1;
+        }
       std::printf(
           "composite_image: %d ranks composited on %s into %dx%d; centre pixel (%u, %u, %u, %u); "
           "wrote %s\n",

@@ -12,6 +12,8 @@
 #include <random>
 #include <thread>
 
+#include <unistd.h>
+
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
 #include "scenes.hpp"
@@ -19,6 +21,7 @@
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 #include "tilewire/routing/router.hpp"
+#include "tilewire/verbs/host.hpp"
 
 namespace tw::pipeline {
 namespace {
@@ -642,6 +645,47 @@ TEST(PipelineFootprint, StatsCountPeersQueuePairsAndRings) {
     EXPECT_LT(st.receive_bytes, rings + 4096);
     EXPECT_GE(st.registered_bytes, 2 * rings);  // the senders' staging copies too
     ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
+}
+
+// The oversubscribed mode (TW_LOCAL_SIZE above the host's CPUs: waits do
+// not spin, the barrier is one flat group on the host) composites the same
+// frame; rank 0's queue pairs show the flat group (all five others) where
+// the tree of fan-out 2 gives it two children.
+TEST(PipelineOversubscribed, FlatBarrierAndNoSpinGiveTheSameFrame) {
+  constexpr int kRanks = 6;
+  const long cpus = sysconf(_SC_NPROCESSORS_ONLN);
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = cfg.vds_height = 128;
+    cfg.tile_width = cfg.tile_height = 64;
+    cfg.barrier_fanout = 2;
+    cfg.exchange = barrier::ExchangeKind::tree;  // the automatic pick differs between the modes
+    TestImage img;
+    make_image(img, 11, c.rank, 0, cfg.format, cfg.op, 128, 128);
+    std::vector<std::byte> frame[2];
+    std::uint32_t queue_pairs[2] = {0, 0};
+    bool over[2] = {false, false};
+    for (int mode = 0; mode < 2; ++mode) {
+      if (mode == 1) setenv("TW_LOCAL_SIZE", std::to_string(4 * cpus + kRanks).c_str(), 1);
+      over[mode] = verbs::oversubscribed();
+      Pipeline pipe(*ctx.device, ctx.boot, cfg);
+      const Framebuffer* fb = pipe.composite(img.view, Deadline::after(std::chrono::seconds(60)));
+      if (fb != nullptr) frame[mode] = fb->color;
+      queue_pairs[mode] = pipe.stats().queue_pairs;
+      ctx.boot.barrier();
+    }
+    unsetenv("TW_LOCAL_SIZE");
+    EXPECT_FALSE(over[0]);
+    EXPECT_TRUE(over[1]);
+    if (c.rank == 0) {
+      ASSERT_FALSE(frame[0].empty());
+      EXPECT_EQ(frame[0], frame[1]);
+      EXPECT_EQ(queue_pairs[0], static_cast<std::uint32_t>((kRanks - 1) + 2));
+      EXPECT_EQ(queue_pairs[1], static_cast<std::uint32_t>((kRanks - 1) + (kRanks - 1)));
+    }
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }

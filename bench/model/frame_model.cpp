@@ -288,14 +288,19 @@ Prediction predict(const Machine& m, const Scene& s, const LayoutShape& sh) {
   // The transport: a channel each way per peer, once as the receiver's
   // ring and once as the sender's staging; the barrier's neighbours and
   // its two tables of N records.
-  int rounds = 0;
-  while ((1 << rounds) < n)
-    ++rounds;
+  // The dissemination rounds' distinct partners: r +- 2^j (mod N).
+  std::vector<int> partners;
+  for (int j = 0; (1 << j) < n; ++j)
+    for (const int q : {(1 << j) % n, (n - (1 << j) % n) % n})
+      if (q != 0) partners.push_back(q);
+  std::sort(partners.begin(), partners.end());
+  const int rounds_peers =
+      static_cast<int>(std::unique(partners.begin(), partners.end()) - partners.begin());
   // A flat group's leader holds a queue pair to each member, beside its
   // tree neighbours among the leaders.
   const int group = barrier::model_group(n, m.net);
   const int barrier_qps =
-      tree ? std::min(n - 1, (group - 1) + (n > group ? m.fanout + 1 : 0)) : 2 * rounds;
+      tree ? std::min(n - 1, (group - 1) + (n > group ? m.fanout + 1 : 0)) : rounds_peers;
   const double per_peer = 2.0 * double(m.slots) * double(slot_bytes(s.packet_bytes));
   const double tables = 2.0 * n * m.net.record_bytes;
   p.qps_mesh = (n - 1) + barrier_qps;
