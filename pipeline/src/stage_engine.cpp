@@ -7,6 +7,7 @@
 #include <cstring>
 #include <string>
 
+#include "packet_check.hpp"
 #include "tilewire/compositor/convert.hpp"
 #include "tilewire/compositor/depth24.hpp"
 #include "tilewire/compositor/kernels.hpp"
@@ -37,12 +38,6 @@ struct StageEngine::Link {
 namespace {
 
 constexpr std::size_t kOverhead = sizeof(verbs::SlotHeader) + sizeof(PacketHeader);
-
-// Bytes of one pixel in `format`, with its depth.
-std::size_t pixel_bytes(const FrameWork& w, compositor::PixelFormat format) {
-  const bool depth_plane = w.op == Operator::depth && format != compositor::PixelFormat::rgb8_z24;
-  return bytes_per_pixel(format) + (depth_plane ? sizeof(float) : 0);
-}
 
 // Bytes of one pixel at its widest: what a tile's packet grid and buffers
 // are sized by.
@@ -266,73 +261,19 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
     while (auto m = l.rx.peek()) {
       any = true;
       stats.bytes_received += m->payload.size();
-      PacketHeader h;
-      if (m->payload.size() < sizeof(h)) fail(w, "a packet shorter than its header arrived", p);
-      std::memcpy(&h, m->payload.data(), sizeof(h));
-      if ((h.flags & kPacketAbort) != 0) {
+      PacketView v;
+      if (std::string why = check_packet(w, m->payload, v); !why.empty()) fail(w, why, p);
+      const PacketHeader& h = v.header;
+      if (v.abort) {
         const int lost = static_cast<int>(h.tile);
         lost_ = lost;
         throw Error("pipeline frame " + std::to_string(w.frame) + " on rank " +
                     std::to_string(boot_.rank()) + ": rank " + std::to_string(lost) +
                     " was lost (reported by rank " + std::to_string(p) + ")");
       }
-      if (h.version != kPacketVersion)
-        fail(w,
-             "a packet of version " + std::to_string(h.version) + " arrived (this build speaks " +
-                 std::to_string(kPacketVersion) + ")",
-             p);
-      if (h.frame != w.frame)
-        fail(w, "a packet of frame " + std::to_string(h.frame) + " arrived", p);
-      if (h.layout != w.layout_checksum)
-        fail(w,
-             "a packet for tile " + std::to_string(h.tile) +
-                 " routed by another layout (checksum " + std::to_string(h.layout) +
-                 ", this rank's " + std::to_string(w.layout_checksum) +
-                 "): the ranks' predicted layouts disagree",
-             p);
-      if (h.tile >= static_cast<std::uint32_t>(w.layout->tile_count()))
-        fail(w,
-             "a packet for tile " + std::to_string(h.tile) + " (the layout has " +
-                 std::to_string(w.layout->tile_count()) + ")",
-             p);
-      const Rect tile = w.layout->tile_rect(static_cast<std::int32_t>(h.tile));
-      const bool empty = (h.flags & kPacketEmpty) != 0;
-      const bool to_display = (h.flags & kPacketToDisplay) != 0;
-      const unsigned format_value = routing::packet_format(h.flags);
-      const auto format = static_cast<compositor::PixelFormat>(format_value);
-      // Displays get the sources' format; stages that, or their tile's
-      // intermediate (no wider than the frame's widest; checked exactly
-      // below, once the stage is known). A packed depth frame: only packed.
-      const bool packed = w.wire == compositor::PixelFormat::rgb8_z24;
-      if (!empty && (format_value > static_cast<unsigned>(compositor::PixelFormat::rgb8_z24) ||
-                     (packed && format != w.wire) ||
-                     (!packed && format != w.format &&
-                      (to_display || bytes_per_pixel(format) > bytes_per_pixel(w.wire)))))
-        fail(w,
-             "a packet for tile " + std::to_string(h.tile) + " in format " +
-                 std::to_string(format_value) + " (this frame sends " +
-                 (packed ? std::string(compositor::format_name(w.wire)) + " only"
-                         : std::string(compositor::format_name(w.format)) +
-                               (w.wire != w.format
-                                    ? " and up to " + std::string(compositor::format_name(w.wire))
-                                    : std::string()) +
-                               (to_display ? " to stages, " +
-                                                 std::string(compositor::format_name(w.format)) +
-                                                 " to displays"
-                                           : std::string())) +
-                 ")",
-             p);
-      const std::size_t want = empty
-                                   ? 0
-                                   : static_cast<std::size_t>(h.rows) *
-                                         static_cast<std::size_t>(tile.w) * pixel_bytes(w, format);
-      if (h.rows == 0 || h.row0 + h.rows > tile.h || m->payload.size() != sizeof(h) + want)
-        fail(w,
-             "a malformed packet for tile " + std::to_string(h.tile) + " (rows " +
-                 std::to_string(h.row0) + "+" + std::to_string(h.rows) + ", " +
-                 std::to_string(m->payload.size()) + " bytes)",
-             p);
-      const std::byte* pixels = empty ? nullptr : m->payload.data() + sizeof(h);
+      const bool empty = v.empty, to_display = v.to_display;
+      const compositor::PixelFormat format = v.format;
+      const std::byte* pixels = v.pixels;
       if (to_display) {
         const std::int32_t di = plan_.display_of_tile[h.tile];
         if (di < 0 || w.routes->display_tiles[static_cast<std::size_t>(di)].tail != p)

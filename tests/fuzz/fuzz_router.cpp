@@ -1,35 +1,68 @@
 // libFuzzer target: layout validation and the router. Bytes become a layout
 // (sizes and positions from small ranges so the VDS stays cheap to route);
-// a layout validate() accepts must route without crashing, and every rank's
-// share (route_for) must agree with the whole table (route). A disagreement
-// traps, which libFuzzer reports with the input that caused it.
+// a layout validate() accepts must route without crashing, the whole table
+// (route) must equal an oracle written from the definitions alone (each
+// tile's sources by plain rectangle overlap, sorted by layer and rank; its
+// displays by overlap, in layout order), and every rank's share
+// (route_for) must agree with the table. A disagreement traps, which
+// libFuzzer reports with the input that caused it.
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <vector>
 
+#include "fuzz_input.hpp"
 #include "route_agreement.hpp"
 #include "tilewire/core/error.hpp"
 #include "tilewire/routing/router.hpp"
 
 namespace {
 
-struct Reader {
-  const std::uint8_t* p;
-  std::size_t n;
-  std::int32_t next(std::int32_t lo, std::int32_t hi) {  // in [lo, hi]
-    std::uint16_t v = 0;
-    if (n >= 2) {
-      std::memcpy(&v, p, 2);
-      p += 2, n -= 2;
-    } else if (n == 1) {
-      v = *p++, n = 0;
-    }
-    return lo + static_cast<std::int32_t>(v % static_cast<std::uint32_t>(hi - lo + 1));
-  }
-};
+using tw::fuzz::check;
+using tw::fuzz::Reader;
 
-void check(bool ok) {
-  if (!ok) __builtin_trap();
+// The oracle's overlap: both rectangles non-empty and sharing a pixel.
+bool overlaps(const tw::routing::Rect& a, const tw::routing::Rect& b) {
+  return a.w > 0 && a.h > 0 && b.w > 0 && b.h > 0 && a.x < b.x + b.w && b.x < a.x + a.w &&
+         a.y < b.y + b.h && b.y < a.y + a.h;
+}
+
+// The routes from the definitions, independent of the router's keys and
+// tile spans: true when `all` lists exactly them.
+bool matches_oracle(const tw::routing::Layout& l, const tw::routing::Routes& all,
+                    tw::routing::Order o) {
+  using namespace tw::routing;
+  const Rect vds{0, 0, l.vds_width, l.vds_height};
+  for (std::int32_t t = 0; t < all.tiles; ++t) {
+    const std::int32_t tx = t % l.tiles_x(), ty = t / l.tiles_x();
+    const Rect tile{tx * l.tile_width, ty * l.tile_height,
+                    std::min(l.tile_width, l.vds_width - tx * l.tile_width),
+                    std::min(l.tile_height, l.vds_height - ty * l.tile_height)};
+    std::vector<Source> in;
+    for (const Source& s : l.sources) {
+      // The part of the image on the VDS, then the tile.
+      const std::int32_t x0 = std::max(s.rect.x, 0), y0 = std::max(s.rect.y, 0);
+      const std::int32_t x1 = std::min(s.rect.x + s.rect.w, vds.w);
+      const std::int32_t y1 = std::min(s.rect.y + s.rect.h, vds.h);
+      if (overlaps(Rect{x0, y0, x1 - x0, y1 - y0}, tile)) in.push_back(s);
+    }
+    // Front to back: the larger layer first, equal layers the smaller rank.
+    std::sort(in.begin(), in.end(), [](const Source& a, const Source& b) {
+      return a.layer != b.layer ? a.layer > b.layer : a.rank < b.rank;
+    });
+    if (o == Order::back_to_front) std::reverse(in.begin(), in.end());
+    const auto stages = all.stages(t);
+    if (stages.size() != in.size()) return false;
+    for (std::size_t i = 0; i < in.size(); ++i)
+      if (stages[i] != in[i].rank) return false;
+    std::vector<std::int32_t> shown;
+    for (const Display& d : l.displays)
+      if (overlaps(d.rect, tile)) shown.push_back(d.rank);
+    const auto ds = all.displays(t);
+    if (!std::equal(ds.begin(), ds.end(), shown.begin(), shown.end())) return false;
+  }
+  return true;
 }
 
 }  // namespace
@@ -64,6 +97,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   for (Order o : {Order::front_to_back, Order::back_to_front}) {
     const Routes all = route(l, o);
     check(all.tiles == l.tile_count());
+    check(matches_oracle(l, all, o));
     LocalRoutes mine;
     for (int r = 0; r < ranks; ++r) {
       route_for(l, o, r, mine);
