@@ -66,9 +66,10 @@ LayoutChoice layout_of_report(const Json& j) {
 LayoutShape shape_for(const LayoutChoice& c, int n, const Scene& s) {
   if (c.from_file) return shape_of(c.file, s);
   const bench::LayoutKind kind = bench::layout_kind(c.name);
-  const double tiles = double((s.width + s.tile - 1) / s.tile) * ((s.height + s.tile - 1) / s.tile);
+  const std::int64_t tiles =
+      std::int64_t{(s.width + s.tile - 1) / s.tile} * ((s.height + s.tile - 1) / s.tile);
   if (kind == bench::LayoutKind::full && c.display_cols * c.display_rows == 1 &&
-      tiles * n > kMaxRoutedPairs)
+      static_cast<double>(tiles) * n > kMaxRoutedPairs)
     return full_overlap_shape(n, s);
   return shape_of(generated(kind, n, c.display_cols, c.display_rows, s), s);
 }

@@ -61,11 +61,13 @@ std::vector<Validation> validate(const std::string& path, const Machine& m) {
   if (groups.empty())
     throw Error("tw-model: the validation file '" + path + "' has no frame report");
   std::vector<Validation> out;
-  for (const auto& [key, runs] : groups) {
+  for (const auto& group : groups) {
+    const std::vector<Json>& runs = group.second;  // (a lambda may not capture a binding)
     const Json& j = runs.front();
     const int line = j["line"].get<int>();
     const auto median = [&](const char* f) {
       std::vector<double> v;
+      v.reserve(runs.size());
       for (const Json& r : runs)
         v.push_back(r[f].get<double>());
       std::sort(v.begin(), v.end());

@@ -37,6 +37,7 @@
 extern "C" {
 #endif
 
+/* NOLINTBEGIN(modernize-use-using): C99 names its types with typedef. */
 typedef enum tw_status {
   TW_OK = 0,
   TW_ERROR_ARGUMENT = 1,  /* a null handle or pointer, an unknown enum value */
@@ -158,6 +159,7 @@ typedef struct tw_frame_stats {
   uint64_t registered_bytes;
 } tw_frame_stats;
 TW_API tw_status tw_frame_stats_get(const tw_pipeline* p, tw_frame_stats* out);
+/* NOLINTEND(modernize-use-using) */
 
 #ifdef __cplusplus
 }
