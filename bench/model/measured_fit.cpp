@@ -16,29 +16,11 @@ namespace {
 
 double median(std::vector<double> v, const std::string& what) {
   if (v.empty()) throw Error("tw-model --fit: no figure for " + what);
-  std::sort(v.begin(), v.end());
-  return v.size() % 2 ? v[v.size() / 2] : (v[v.size() / 2 - 1] + v[v.size() / 2]) / 2;
+  return median_of(std::move(v));
 }
 
-// Every JSON document of a file of reports (one a line, after tw-run's
-// "[r] " prefix; lines without a '{' are skipped).
 std::vector<Json> reports(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw Error("tw-model --fit: cannot read '" + path + "'");
-  std::vector<Json> out;
-  std::string line;
-  for (int k = 1; std::getline(in, line); ++k) {
-    const auto brace = line.find('{');
-    if (brace == std::string::npos) continue;
-    try {
-      out.push_back(Json::parse(line.substr(brace)));
-    } catch (const Json::parse_error& e) {
-      throw Error("tw-model --fit: line " + std::to_string(k) + " of '" + path +
-                  "' is not JSON: " + e.what());
-    }
-  }
-  if (out.empty()) throw Error("tw-model --fit: '" + path + "' holds no report");
-  return out;
+  return read_reports(path, "tw-model --fit");
 }
 
 // The wake-up of ranks that outnumber the cores: from the full overlap

@@ -1,6 +1,7 @@
 // tw-model's JSON inputs and outputs (model_config.hpp).
 #include "model_config.hpp"
 
+#include <algorithm>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -137,6 +138,32 @@ Json machine_json(const Machine& m) {
               {"handoff_us", m.handoff_us},
               {"fanout", m.fanout},
               {"slots", m.slots}};
+}
+
+std::vector<Json> read_reports(const std::string& path, const std::string& who) {
+  std::ifstream in(path);
+  if (!in) throw Error(who + ": cannot read '" + path + "'");
+  std::vector<Json> out;
+  std::string text;
+  for (int line = 1; std::getline(in, text); ++line) {
+    const auto brace = text.find('{');
+    if (brace == std::string::npos) continue;  // tw-run's other lines
+    try {
+      out.push_back(Json::parse(text.substr(brace)));
+    } catch (const Json::parse_error& e) {
+      throw Error(who + ": line " + std::to_string(line) + " of '" + path +
+                  "' is not JSON: " + e.what());
+    }
+    out.back()["line"] = line;
+  }
+  if (out.empty()) throw Error(who + ": '" + path + "' holds no report");
+  return out;
+}
+
+double median_of(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : (v[m - 1] + v[m]) / 2;
 }
 
 Json prediction_json(const Prediction& p) {

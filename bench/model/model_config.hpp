@@ -7,6 +7,7 @@
 
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -26,6 +27,14 @@ Machine read_machine(const std::string& path, const Machine& base);
 Json machine_json(const Machine& m);
 
 Json prediction_json(const Prediction& p);
+
+// Every JSON document of a file of benchmark reports, one a line (after
+// tw-run's "[r] " prefix; lines without a '{' are skipped), each given its
+// line number as "line". `who` names the reader in messages. Throws
+// tw::Error naming the file and the line.
+std::vector<Json> read_reports(const std::string& path, const std::string& who);
+// The median of `v` (the mean of the middle two for an even count); not empty.
+double median_of(std::vector<double> v);
 
 using support::layout_from_json;
 using support::layout_json;

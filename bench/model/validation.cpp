@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <fstream>
 #include <utility>
 
 #include "tilewire/core/error.hpp"
@@ -23,21 +22,10 @@ double field(const Json& j, const char* key, int line) {
 }  // namespace
 
 std::vector<Validation> validate(const std::string& path, const Machine& m) {
-  std::ifstream in(path);
-  if (!in) throw Error("tw-model: cannot read the validation file '" + path + "'");
   // Launches of one configuration are grouped; the model meets their medians.
   std::vector<std::pair<std::string, std::vector<Json>>> groups;
-  std::string text;
-  for (int line = 1; std::getline(in, text); ++line) {
-    const auto brace = text.find('{');
-    if (brace == std::string::npos) continue;  // tw-run's other lines
-    Json j;
-    try {
-      j = Json::parse(text.substr(brace));
-    } catch (const Json::parse_error& e) {
-      throw Error(
-          fmt::format("tw-model: validation line {} of {} is not JSON: {}", line, path, e.what()));
-    }
+  for (Json& j : read_reports(path, "tw-model --validate")) {
+    const int line = j["line"].get<int>();
     if (j.value("program", "") != "tw-pipeline" || j.value("mode", "") != "frame")
       throw Error(
           fmt::format("tw-model: validation line {} of {} is not a tw-pipeline frame "
@@ -47,7 +35,6 @@ std::vector<Validation> validate(const std::string& path, const Machine& m) {
                             "exchange_us_median", "empty_exchange_us_median", "route_us_median",
                             "composite_us_median", "display_us_median"})
       (void)field(j, key, line);
-    j["line"] = line;
     const std::string key = fmt::format(
         "{} {} {} {} {} {} {} {} {} {}", j["ranks"].get<double>(), j.value("layout", "full"),
         j.value("displays", "1x1"), j.value("op", "under"), j.value("depth_wire", ""),
@@ -58,8 +45,6 @@ std::vector<Validation> validate(const std::string& path, const Machine& m) {
     if (it == groups.end()) it = groups.insert(groups.end(), {key, {}});
     it->second.push_back(std::move(j));
   }
-  if (groups.empty())
-    throw Error("tw-model: the validation file '" + path + "' has no frame report");
   std::vector<Validation> out;
   for (const auto& group : groups) {
     const std::vector<Json>& runs = group.second;  // (a lambda may not capture a binding)
@@ -70,8 +55,7 @@ std::vector<Validation> validate(const std::string& path, const Machine& m) {
       v.reserve(runs.size());
       for (const Json& r : runs)
         v.push_back(r[f].get<double>());
-      std::sort(v.begin(), v.end());
-      return v.size() % 2 ? v[v.size() / 2] : (v[v.size() / 2 - 1] + v[v.size() / 2]) / 2;
+      return median_of(std::move(v));
     };
     Scene s;
     LayoutChoice c;
