@@ -5,6 +5,10 @@ target_link_libraries(tile_stream PRIVATE tilewire::verbs tilewire::compositor t
 add_executable(composite_image composite_image.cpp)
 target_link_libraries(composite_image PRIVATE tilewire::pipeline tw_build_flags)
 
+# User-defined operators (README, "Custom operators").
+add_executable(custom_operators custom_operators.cpp)
+target_link_libraries(custom_operators PRIVATE tilewire::pipeline tw_build_flags)
+
 # The C interface from C (README, "Use from C").
 add_executable(composite_c c/composite.c)
 set_target_properties(composite_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

@@ -64,7 +64,8 @@ target_include_directories(tw_tests_frame_plan PRIVATE ${CMAKE_CURRENT_SOURCE_DI
 target_link_libraries(tw_tests_frame_plan PRIVATE tilewire::routing GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_frame_plan DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 
-add_executable(tw_tests_pipeline test_pipeline.cpp test_pipeline_depth24.cpp test_pipeline_declare.cpp test_pipeline_predict.cpp)
+add_executable(tw_tests_pipeline test_pipeline.cpp test_pipeline_depth24.cpp test_pipeline_declare.cpp test_pipeline_predict.cpp
+                                 test_pipeline_user_operator.cpp)
 target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_pipeline DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 
@@ -82,6 +83,10 @@ endif()
 add_test(NAME example.composite_image
          COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 60 $<TARGET_FILE:composite_image> ${CMAKE_CURRENT_BINARY_DIR}/composite_image.png)
 set_tests_properties(example.composite_image PROPERTIES LABELS "host")
+# Both operators checked pixel by pixel against the volume in one piece.
+add_test(NAME example.custom_operators
+         COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 120 $<TARGET_FILE:custom_operators> ${CMAKE_CURRENT_BINARY_DIR}/custom_operators)
+set_tests_properties(example.custom_operators PROPERTIES LABELS "host" TIMEOUT 180)
 # Exit status and every display's PNG of the last frame.
 add_test(NAME demo.tw_demo_wall
          COMMAND sh -c "rm -rf \"$1\" && \"$2\" -n 4 --timeout 120 \"$3\" --size 320x240 --voxels 48 --frames 2 --mode iso --displays 2x2 --out \"$1\" && for d in 0 1 2 3; do test -s \"$1/frame-0001-d$d.png\" || { echo \"no $1/frame-0001-d$d.png\"; exit 1; }; done"

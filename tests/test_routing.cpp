@@ -107,6 +107,10 @@ TEST(Router, OrdersByLayerThenRankAndReversesForOver) {
   const Routes b2f = route(l, Order::back_to_front);
   const std::vector<std::int32_t> rev{1, 2, 0, 3};
   EXPECT_EQ(std::vector<std::int32_t>(b2f.stages(0).begin(), b2f.stages(0).end()), rev);
+  // A commutative operator's chain: rank order, whatever the layers.
+  const Routes by_rank = route(l, Order::by_rank);
+  const std::vector<std::int32_t> ranks{0, 1, 2, 3};
+  EXPECT_EQ(std::vector<std::int32_t>(by_rank.stages(0).begin(), by_rank.stages(0).end()), ranks);
   EXPECT_EQ(f2b.displays(0).size(), 1U);
   LocalRoutes mine;
   route_for(l, Order::front_to_back, 0, mine);
@@ -127,7 +131,7 @@ TEST(Router, EachRanksShareAgreesWithTheWholeTable) {
     const int displays = 1 + static_cast<int>(rng() % std::min(4, ranks));
     const Layout l = random_layout(rng, ranks, displays);
     l.validate(ranks);
-    for (Order o : {Order::front_to_back, Order::back_to_front}) {
+    for (Order o : {Order::front_to_back, Order::back_to_front, Order::by_rank}) {
       const Routes all = route(l, o);
       LocalRoutes mine;
       for (int r = 0; r < ranks; ++r) {

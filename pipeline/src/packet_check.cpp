@@ -9,7 +9,7 @@ using compositor::PixelFormat;
 using routing::kPacketVersion;
 
 std::size_t pixel_bytes(const FrameWork& w, PixelFormat format) noexcept {
-  const bool depth_plane = w.op == compositor::Operator::depth && format != PixelFormat::rgb8_z24;
+  const bool depth_plane = w.depth && format != PixelFormat::rgb8_z24;
   return bytes_per_pixel(format) + (depth_plane ? sizeof(float) : 0);
 }
 

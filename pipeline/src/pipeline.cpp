@@ -26,6 +26,26 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
     : boot_(boot), config_(std::move(config)) {
   if (config_.packet_bytes == 0) config_.packet_bytes = packet_bytes_from_env();
   (void)compositor::configured_kernel_level();  // a bad TW_KERNEL_LEVEL fails here, not in a kernel
+  std::string op_problem;
+  if (const compositor::UserOperator* user = config_.user_operator.get()) {
+    op_problem = user->check();
+    if (op_problem.empty() && !user->accepts(config_.format))
+      op_problem = "user operator " + user->describe() + " does not accept the pipeline's " +
+                   std::string(format_name(config_.format));
+    if (op_problem.empty() && config_.depth_wire != DepthWire::float32)
+      op_problem = "depth_wire opaque24 packs the depth operator's frames, not user operator '" +
+                   user->name + "'s";
+    record_op_ = routing::kUserOperator;
+    order_ = user->commutative                                     ? routing::Order::by_rank
+             : user->order == compositor::UserOrder::back_to_front ? routing::Order::back_to_front
+                                                                   : routing::Order::front_to_back;
+    depth_planes_ = user->uses_depth;
+  } else {
+    record_op_ = config_.op;
+    order_ = routing::order_for(config_.op);
+    depth_planes_ = config_.op == Operator::depth;
+  }
+  agree_on_operator(op_problem);
   if (config_.displays.empty())
     config_.displays.push_back(Display{0, Rect{0, 0, config_.vds_width, config_.vds_height}});
   layout_.vds_width = config_.vds_width;
@@ -45,14 +65,13 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
         "config composites " +
         std::string(compositor::operator_name(config_.op)) + " on " +
         std::string(format_name(config_.format)) + ")");
-  const std::size_t px = compositor::bytes_per_pixel(config_.format) +
-                         (config_.op == Operator::depth ? sizeof(float) : 0);
+  const std::size_t px =
+      compositor::bytes_per_pixel(config_.format) + (depth_planes_ ? sizeof(float) : 0);
   if (static_cast<std::size_t>(config_.tile_width) * px > config_.packet_bytes)
     throw Error("pipeline: a tile row of " +
                 std::to_string(static_cast<std::size_t>(config_.tile_width) * px) +
                 " bytes (tile width " + std::to_string(config_.tile_width) + ", " +
-                std::string(format_name(config_.format)) +
-                (config_.op == Operator::depth ? " + depth" : "") +
+                std::string(format_name(config_.format)) + (depth_planes_ ? " + depth" : "") +
                 ") is larger than a packet of " + std::to_string(config_.packet_bytes) +
                 " bytes: raise packet_bytes (TW_PACKET_BYTES) or use narrower tiles");
   barrier::MadeExchange made = barrier::make_exchange(device, boot, sizeof(routing::RoutingRecord),
@@ -66,8 +85,32 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
     if (layout_.displays[i].rank != boot.rank()) continue;
     framebuffer_ = std::make_unique<Framebuffer>();
     framebuffer_->reset(config_.format, layout_.displays[i].rect, static_cast<std::int32_t>(i),
-                        config_.op == Operator::depth);
+                        depth_planes_);
   }
+}
+
+// Before anything is connected, so a disagreement leaves no rank waiting:
+// each rank sends its operator's description (or what is wrong with its
+// own), and every rank throws the same error naming the first that differs.
+void Pipeline::agree_on_operator(const std::string& local_problem) {
+  std::string mine;
+  if (!local_problem.empty())
+    mine = "!" + local_problem;
+  else if (const compositor::UserOperator* user = config_.user_operator.get())
+    mine = "user operator " + user->describe();
+  else
+    mine = "built-in operator " + std::string(compositor::operator_name(config_.op));
+  const std::vector<verbs::Blob> all = boot_.allgather(std::as_bytes(std::span(mine)));
+  const auto text = [&](std::size_t r) {
+    return std::string(reinterpret_cast<const char*>(all[r].data()), all[r].size());
+  };
+  for (std::size_t r = 0; r < all.size(); ++r)
+    if (const std::string t = text(r); !t.empty() && t[0] == '!')
+      throw Error("pipeline: rank " + std::to_string(r) + ": " + t.substr(1));
+  for (std::size_t r = 1; r < all.size(); ++r)
+    if (all[r] != all[0])
+      throw Error("pipeline: rank " + std::to_string(r) + " composites with " + text(r) +
+                  ", rank 0 with " + text(0) + ": every rank must register the same operator");
 }
 
 Pipeline::~Pipeline() = default;
@@ -97,8 +140,11 @@ void Pipeline::check_image(const SourceImage& image) const {
                 std::to_string(image.height) + " is negative");
   const bool has_pixels = image.width > 0 && image.height > 0;
   if (has_pixels && image.color == nullptr) throw Error(who() + "the image has no colour plane");
-  if (has_pixels && config_.op == Operator::depth && image.depth == nullptr)
-    throw Error(who() + "the depth operator needs the image's depth plane");
+  if (has_pixels && depth_planes_ && image.depth == nullptr)
+    throw Error(who() +
+                (config_.user_operator ? "user operator '" + config_.user_operator->name + "'"
+                                       : std::string("the depth operator")) +
+                " needs the image's depth plane");
   if (image.stride != 0 && image.stride < static_cast<std::size_t>(image.width) *
                                               compositor::bytes_per_pixel(image.format))
     throw Error(who() + "image stride " + std::to_string(image.stride) + " is shorter than a row");
@@ -109,9 +155,20 @@ Rect Pipeline::active_rect(const SourceImage& image) const {
   const bool has_pixels = image.width > 0 && image.height > 0;
   const Rect whole{image.x, image.y, image.width, image.height};
   if (!has_pixels || !config_.trim_to_active) return whole;
-  const compositor::Bounds b =
-      compositor::active_bounds(config_.op, image.format, image.color, image.depth, image.width,
-                                image.height, image.row_bytes());
+  const auto bounds = [&](Operator op) {
+    return compositor::active_bounds(op, image.format, image.color, image.depth, image.width,
+                                     image.height, image.row_bytes());
+  };
+  // A user operator's pixel is active when any colour bit is set (the colour
+  // operators' rule) or, when it uses depth, its depth is finite.
+  compositor::Bounds b = bounds(config_.user_operator ? Operator::add : config_.op);
+  if (config_.user_operator && depth_planes_) {
+    const compositor::Bounds z = bounds(Operator::depth);
+    if (b.empty())
+      b = z;
+    else if (!z.empty())
+      b = {std::min(b.x0, z.x0), std::min(b.y0, z.y0), std::max(b.x1, z.x1), std::max(b.y1, z.y1)};
+  }
   return b.empty() ? Rect{image.x, image.y, 0, 0}
                    : Rect{image.x + b.x0, image.y + b.y0, b.width(), b.height()};
 }
@@ -120,7 +177,7 @@ Rect Pipeline::active_rect(const SourceImage& image) const {
 std::span<const std::byte> Pipeline::exchange(const Rect& declared, std::int32_t layer,
                                               Deadline deadline) {
   const routing::RoutingRecord mine =
-      routing::make_record(boot_.rank(), frame_, declared, layer, config_.format, config_.op);
+      routing::make_record(boot_.rank(), frame_, declared, layer, config_.format, record_op_);
   return barrier_->exchange(std::as_bytes(std::span(&mine, 1)), deadline);
 }
 
@@ -130,18 +187,20 @@ void Pipeline::solve_routes(std::span<const std::byte> table) {
   for (int r = 0; r < boot_.size(); ++r) {
     routing::RoutingRecord rec;
     std::memcpy(&rec, table.data() + static_cast<std::size_t>(r) * sizeof(rec), sizeof(rec));
-    if (const std::string bad = routing::check_record(rec, r, frame_, config_.format, config_.op);
+    if (const std::string bad = routing::check_record(rec, r, frame_, config_.format, record_op_);
         !bad.empty())
       throw Error(who() + bad);
     if (routing::record_has_pixels(rec)) layout_.sources.push_back(routing::source_of(rec));
   }
-  routing::route_for(layout_, routing::order_for(config_.op), boot_.rank(), routes_);
+  routing::route_for(layout_, order_, boot_.rank(), routes_);
 }
 
 // The intermediate of a tile of `layers` layers. The same on every rank of
 // the tile's chain: the layer count comes from the exchanged records.
 compositor::IntermediateChoice Pipeline::intermediate(int layers) const {
-  const std::size_t depth = config_.op == Operator::depth ? sizeof(float) : 0;
+  // A user operator's rounding is its kernel's: nothing to widen against.
+  if (config_.user_operator) return {config_.format, 0.0, true};
+  const std::size_t depth = depth_planes_ ? sizeof(float) : 0;
   const std::size_t row_fits =
       config_.packet_bytes / static_cast<std::size_t>(config_.tile_width) - depth;
   return compositor::choose_intermediate(config_.op, config_.format, std::max(1, layers),
@@ -174,6 +233,8 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
   FrameWork work;
   work.frame = frame_;
   work.op = config_.op;
+  work.user = config_.user_operator.get();
+  work.depth = depth_planes_;
   work.format = config_.format;
   work.wire = widest.intermediate;
   work.stage_wire = stage_wire_;
@@ -249,7 +310,7 @@ std::span<const std::byte> Pipeline::predict(std::uint32_t& checksum) {
                   std::to_string(d.rect.w) + "x" + std::to_string(d.rect.h));
     predicted_records_[r] = routing::make_record(static_cast<std::int32_t>(r), frame_,
                                                  d.rect.empty() ? Rect{0, 0, 0, 0} : d.rect,
-                                                 d.layer, config_.format, config_.op);
+                                                 d.layer, config_.format, record_op_);
   }
   const std::span<const std::byte> table = std::as_bytes(std::span(predicted_records_));
   checksum = layout_checksum(table);
@@ -261,6 +322,7 @@ const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadli
   st.frame = frame_;
   st.format = config_.format;
   st.op = config_.op;
+  st.user_operator = config_.user_operator != nullptr;
   const std::int64_t t0 = now_ns();
   Rect declared;
   std::int64_t t1 = 0, t2 = 0, t3 = 0;

@@ -147,7 +147,7 @@ void deliver(const FrameWork& w, const Rect& tile, std::int32_t row0, std::int32
     }
     std::memcpy(fb.color.data() + to * bpp, pixels + from * bpp,
                 static_cast<std::size_t>(o.w) * bpp);
-    if (w.op == Operator::depth) {
+    if (w.depth) {
       std::memcpy(fb.depth.data() + to, pixels + color_bytes + from * sizeof(float),
                   static_cast<std::size_t>(o.w) * sizeof(float));
     }
@@ -453,6 +453,14 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     for (Scratch& sc : scratch_)
       for (auto* v : {&sc.widened, &sc.upstream_row, &sc.wide_row})
         if (v->size() < row) v->resize(row);
+  }
+  if (w.user != nullptr) {
+    const auto tw = static_cast<std::size_t>(layout.tile_width);
+    for (Scratch& sc : scratch_) {
+      if (sc.background.size() < tw * bytes_per_pixel(w.format))
+        sc.background.assign(tw * bytes_per_pixel(w.format), std::byte{0});
+      if (sc.background_depth.size() < tw) sc.background_depth.assign(tw, INFINITY);
+    }
   }
   stages_.clear();
   for (std::size_t i = 0; i < plan_.stages.size(); ++i) {

@@ -17,6 +17,7 @@
 
 #include "frame_plan.hpp"
 #include "tilewire/compositor/pixel.hpp"
+#include "tilewire/compositor/user_operator.hpp"
 #include "tilewire/pipeline/frame_stats.hpp"
 #include "tilewire/pipeline/image.hpp"
 #include "tilewire/routing/layout.hpp"
@@ -42,6 +43,10 @@ using routing::StageRoute;
 struct FrameWork {
   std::uint32_t frame = 0;
   compositor::Operator op = compositor::Operator::under;
+  // Set: every stage composites with it (op is not used); its partial
+  // composites travel in `format` (wire == format).
+  const compositor::UserOperator* user = nullptr;
+  bool depth = false;  // depth planes travel beside the colour (Operator::depth, a user's)
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;  // sources and displays
   // Partial composites between middle stages: `format`, or a wider one. A
   // head sends its own pixels in `format`; a tile's last stage rounds once
@@ -130,9 +135,13 @@ class StageEngine {
   // upstream pixels widened, a row composited wide before it is rounded.
   struct Scratch {
     std::vector<std::byte> widened, upstream_row, wide_row;
+    // A user operator's dst at a tile's head: a row of background.
+    std::vector<std::byte> background;
+    std::vector<float> background_depth;
     std::uint64_t depth24_inexact = 0;  // this frame's own pixels not packed exactly
   };
   void composite_span(const FrameWork& w, const Stage& s, const Span& sp, Scratch& scratch) const;
+  static void user_span(const FrameWork& w, const Span& sp, const Scratch& scratch) noexcept;
   // The format a stage's packets leave in (see FrameWork::wire).
   static compositor::PixelFormat out_format(const FrameWork& w, const Stage& s) noexcept;
   Output packet_output(const FrameWork& w, const Stage& s, int packet, std::byte* at) const;

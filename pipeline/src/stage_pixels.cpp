@@ -55,7 +55,7 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
   const std::size_t up_bpp = bytes_per_pixel(up_format), out_bpp = bytes_per_pixel(of);
   const std::size_t src_bpp = bytes_per_pixel(w.format);  // this rank's image
   const auto tw = static_cast<std::size_t>(s.tile.w);
-  const bool depth = w.op == Operator::depth;
+  const bool depth = w.depth;
   const float* up_depth =
       upstream != nullptr && depth
           ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * up_bpp)
@@ -196,6 +196,7 @@ void StageEngine::produce_packed(const FrameWork& w, Stage& s, int packet,
 void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span& sp,
                                  Scratch& scratch) const {
   using compositor::PixelFormat;
+  if (w.user != nullptr) return user_span(w, sp, scratch);
   const auto* s8 = reinterpret_cast<const std::uint8_t*>(sp.src);
   const bool over = w.op == Operator::over;
   if (s.wire == PixelFormat::rgba16 && w.format == PixelFormat::rgba8 &&
@@ -253,6 +254,24 @@ void StageEngine::composite_span(const FrameWork& w, const Stage& s, const Span&
   }
   if (oc != sp.out)
     compositor::convert_pixels(cf, sp.out_format, oc, sp.out, sp.n);  // the rounding
+}
+
+// A user operator's span: its partial composites travel in the sources'
+// format, so all three sides are `format`; a head composites over a row of
+// background, as a built-in operator does.
+void StageEngine::user_span(const FrameWork& w, const Span& sp, const Scratch& scratch) noexcept {
+  compositor::UserSpan u;
+  u.format = w.format;
+  u.out = sp.out;
+  u.out_depth = sp.out_depth;
+  u.dst = sp.up != nullptr ? static_cast<const void*>(sp.up) : scratch.background.data();
+  u.dst_depth = !w.depth           ? nullptr
+                : sp.up != nullptr ? sp.up_depth
+                                   : scratch.background_depth.data();
+  u.src = sp.src;
+  u.src_depth = sp.src_depth;
+  u.n = sp.n;
+  w.user->kernel(u);
 }
 
 StageEngine::Output StageEngine::packet_output(const FrameWork& w, const Stage& s, int packet,

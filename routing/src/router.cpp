@@ -9,6 +9,7 @@
 namespace tw::routing {
 
 std::uint64_t order_key(const Source& s, Order o) noexcept {
+  if (o == Order::by_rank) return static_cast<std::uint32_t>(s.rank);
   // Front to back: larger layer first, then smaller rank. Flipping the sign
   // bit maps int32 to uint32 in order; the complement puts larger first.
   const std::uint32_t layer = ~(static_cast<std::uint32_t>(s.layer) ^ 0x8000'0000U);

@@ -4,7 +4,12 @@
 namespace tw::routing {
 
 using compositor::format_name;
-using compositor::operator_name;
+
+namespace {
+std::string operator_label(compositor::Operator op) {
+  return op == kUserOperator ? "a user operator" : std::string(compositor::operator_name(op));
+}
+}  // namespace
 
 RoutingRecord make_record(std::int32_t rank, std::uint32_t frame, const Rect& declared,
                           std::int32_t layer, compositor::PixelFormat format,
@@ -29,8 +34,8 @@ std::string check_record(const RoutingRecord& rec, std::int32_t r, std::uint32_t
            std::to_string(rec.rank);
   if (record_format(rec) != format || record_operator(rec) != op)
     return who + " composites " + std::string(format_name(record_format(rec))) + " with " +
-           std::string(operator_name(record_operator(rec))) + ", this rank " +
-           std::string(format_name(format)) + " with " + std::string(operator_name(op)) +
+           operator_label(record_operator(rec)) + ", this rank " +
+           std::string(format_name(format)) + " with " + operator_label(op) +
            " (every rank must use the same config)";
   if (rec.frame != frame) return who + " is at frame " + std::to_string(rec.frame);
   return {};

@@ -36,6 +36,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   Reader in{data, size};
   FrameWork w;
   w.op = in.next(0, 1) == 0 ? Operator::under : Operator::depth;
+  w.depth = w.op == Operator::depth;
   w.format = static_cast<PixelFormat>(in.next(0, 2));
   switch (in.next(0, 3)) {
     case 0:

@@ -48,7 +48,8 @@ bool matches_oracle(const tw::routing::Layout& l, const tw::routing::Routes& all
       if (overlaps(Rect{x0, y0, x1 - x0, y1 - y0}, tile)) in.push_back(s);
     }
     // Front to back: the larger layer first, equal layers the smaller rank.
-    std::sort(in.begin(), in.end(), [](const Source& a, const Source& b) {
+    std::sort(in.begin(), in.end(), [o](const Source& a, const Source& b) {
+      if (o == Order::by_rank) return a.rank < b.rank;
       return a.layer != b.layer ? a.layer > b.layer : a.rank < b.rank;
     });
     if (o == Order::back_to_front) std::reverse(in.begin(), in.end());
@@ -94,7 +95,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   // Keep each input cheap: the grid must stay small.
   if (l.tile_count() > 4096) return 0;
-  for (Order o : {Order::front_to_back, Order::back_to_front}) {
+  for (Order o : {Order::front_to_back, Order::back_to_front, Order::by_rank}) {
     const Routes all = route(l, o);
     check(all.tiles == l.tile_count());
     check(matches_oracle(l, all, o));

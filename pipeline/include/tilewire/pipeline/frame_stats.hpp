@@ -12,6 +12,7 @@ struct FrameStats {
   std::uint32_t frame = 0;
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
   compositor::Operator op = compositor::Operator::under;
+  bool user_operator = false;  // composited with PipelineConfig::user_operator (op not used)
   std::int64_t bounds_ns = 0;     // active bounding box of the own image
   std::int64_t exchange_ns = 0;   // routing-record exchange (the tree barrier)
   std::int64_t route_ns = 0;      // local route solve
@@ -41,7 +42,8 @@ struct FrameStats {
   std::uint64_t registered_bytes = 0;
   std::uint64_t receive_bytes = 0;
   // Mixed precision: the format partial composites travelled in, the bound
-  // of the frame's result against float64 (8-bit LSB), and pixel bytes sent
+  // of the frame's result against float64 (8-bit LSB; a user operator's: 0,
+  // the pipeline adds no rounding to its kernel's), and pixel bytes sent
   // by format (index: PixelFormat).
   compositor::PixelFormat intermediate = compositor::PixelFormat::rgba8;
   double error_bound_lsb = 0;

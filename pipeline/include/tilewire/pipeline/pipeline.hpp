@@ -34,6 +34,7 @@
 #include "tilewire/barrier/tree_barrier.hpp"
 #include "tilewire/compositor/pixel.hpp"
 #include "tilewire/compositor/precision.hpp"
+#include "tilewire/compositor/user_operator.hpp"
 #include "tilewire/pipeline/display_sink.hpp"
 #include "tilewire/pipeline/frame_stats.hpp"
 #include "tilewire/pipeline/image.hpp"
@@ -79,6 +80,12 @@ using LayoutPredictor = std::function<void(std::uint32_t frame, std::span<Declar
 
 struct PipelineConfig {
   compositor::Operator op = compositor::Operator::under;
+  // Set: the frame composites with this operator instead of `op` (which is
+  // then not used). Every rank must register the same one (name, formats,
+  // properties); the constructor names a rank that differs. `format` must be
+  // one it accepts; partial composites travel in `format` (the error budget
+  // and depth_wire do not apply: the kernel's rounding is its own).
+  std::shared_ptr<const compositor::UserOperator> user_operator;
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
   std::int32_t vds_width = 0, vds_height = 0;
   std::int32_t tile_width = 256, tile_height = 256;
@@ -119,6 +126,7 @@ class Pipeline {
  public:
   // Collective over all ranks of `boot`; every rank passes the same config.
   // Connects every pair of ranks (channels both ways) and the barrier.
+  // Throws tw::Error on every rank when one rank's operator differs (named).
   Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config);
   // Closes this rank's channels: destroy it once every rank's last composite
   // has returned (a Bootstrap barrier), or a peer still in that frame's
@@ -171,10 +179,16 @@ class Pipeline {
   void run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
                   Deadline deadline);
   std::string who() const;
+  // Construction: every rank's operator against rank 0's (a collective).
+  void agree_on_operator(const std::string& local_problem);
   // The intermediate for a tile of `layers` layers (all sources with
   // pixels: the frame's widest, which sizes every tile's packet grid).
   compositor::IntermediateChoice intermediate(int layers) const;
 
+  // What the operator implies, fixed at construction.
+  compositor::Operator record_op_ = compositor::Operator::under;  // or routing::kUserOperator
+  routing::Order order_ = routing::Order::front_to_back;
+  bool depth_planes_ = false;  // depth travels beside the colour
   routing::LocalRoutes routes_;
   std::vector<compositor::PixelFormat> stage_wire_;  // by routes_.stages
   std::unique_ptr<barrier::RecordExchange> barrier_;

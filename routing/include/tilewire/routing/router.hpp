@@ -5,7 +5,7 @@
 // A tile's pipeline lists the sources that overlap it in pipeline order.
 // Front to back (under, depth, max, add): larger layer first, equal layers by
 // smaller rank first; back to front (over) is exactly the reverse, so both
-// reach the same image. The last stage sends the tile to every display whose
+// reach the same image; by rank (a commutative user operator) ignores layers. The last stage sends the tile to every display whose
 // rectangle the tile touches.
 #pragma once
 
@@ -18,7 +18,7 @@
 
 namespace tw::routing {
 
-enum class Order : std::uint8_t { front_to_back, back_to_front };
+enum class Order : std::uint8_t { front_to_back, back_to_front, by_rank };
 // `over` composites back to front; every other operator front to back (for
 // depth, the earlier stage holds a tie, so the nearer one by (layer, rank) wins).
 constexpr Order order_for(compositor::Operator op) noexcept {

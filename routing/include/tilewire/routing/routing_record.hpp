@@ -33,6 +33,11 @@ static_assert(sizeof(RoutingRecord) == 32 && alignof(RoutingRecord) == 4);
 static_assert(std::is_trivially_copyable_v<RoutingRecord>);
 
 inline constexpr std::uint16_t kRecordNoPixels = 1U << 0;
+// The operator bits of a pipeline that composites with a user-defined
+// operator. The operator itself (name, formats, properties) is too long for
+// the record and never changes during a pipeline's life: the ranks compare
+// it once, when the pipeline is built (pipeline.cpp, agree_on_operator).
+inline constexpr auto kUserOperator = static_cast<compositor::Operator>(0xF);
 
 constexpr std::uint16_t record_flags(compositor::PixelFormat f, compositor::Operator op,
                                      bool no_pixels) noexcept {
