@@ -9,7 +9,9 @@
 
 namespace tw::testing {
 
-inline routing::Layout random_layout(std::mt19937& rng, int ranks, int displays) {
+// max_images > 1: each rank holds 0..max_images images (several blocks).
+inline routing::Layout random_layout(std::mt19937& rng, int ranks, int displays,
+                                     int max_images = 1) {
   routing::Layout l;
   l.vds_width = 200 + static_cast<int>(rng() % 800);
   l.vds_height = 200 + static_cast<int>(rng() % 600);
@@ -17,11 +19,15 @@ inline routing::Layout random_layout(std::mt19937& rng, int ranks, int displays)
   l.tile_height = 16 + static_cast<int>(rng() % 180);
   for (int r = 0; r < ranks; ++r) {
     if (rng() % 8 == 0) continue;  // a rank without pixels this frame
-    const int w = static_cast<int>(rng() % 500), h = static_cast<int>(rng() % 400);
-    l.sources.push_back(
-        {r,
-         {static_cast<int>(rng() % 1000) - 200, static_cast<int>(rng() % 800) - 200, w, h},
-         static_cast<int>(rng() % 4)});  // few layers: many ties
+    const int images = max_images > 1 ? static_cast<int>(rng() % (max_images + 1)) : 1;
+    for (int i = 0; i < images; ++i) {
+      const int w = static_cast<int>(rng() % 500), h = static_cast<int>(rng() % 400);
+      l.sources.push_back(
+          {r,
+           {static_cast<int>(rng() % 1000) - 200, static_cast<int>(rng() % 800) - 200, w, h},
+           static_cast<int>(rng() % 4),  // few layers: many ties
+           i});
+    }
   }
   // A wall: `displays` columns side by side (any rank may own one).
   const int cols = displays;

@@ -219,7 +219,9 @@ TEST(TreeBarrier, RecordLargerThanTheSlotIsRefused) {
       TreeBarrier tb(*ctx.device, ctx.boot, kMaxRecordBytes + 1);
       ADD_FAILURE() << "accepted a record larger than the slot";
     } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("larger than the 64-byte slot"), std::string::npos)
+      EXPECT_NE(std::string(e.what()).find("larger than the " + std::to_string(kMaxRecordBytes) +
+                                           "-byte slot"),
+                std::string::npos)
           << e.what();
     }
   };
@@ -278,7 +280,9 @@ TEST(DisseminationBarrier, RecordLargerThanTheSlotIsRefused) {
       DisseminationBarrier db(*ctx.device, ctx.boot, kMaxRecordBytes + 1);
       ADD_FAILURE() << "accepted a record larger than the slot";
     } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("larger than the 64-byte slot"), std::string::npos)
+      EXPECT_NE(std::string(e.what()).find("larger than the " + std::to_string(kMaxRecordBytes) +
+                                           "-byte slot"),
+                std::string::npos)
           << e.what();
     }
   };

@@ -87,6 +87,15 @@ TEST(Layout, MalformedLayoutsAreRefusedNamingTheProblem) {
   expect_invalid(l, "negative size");
   l = small_layout();
   expect_invalid(l, "rank outside 0..0", 1);
+  l = small_layout();
+  l.sources[1].image = kMaxImagesPerRank;
+  expect_invalid(l, "image index outside 0..127");
+  l = small_layout();
+  l.sources[1].rank = 0;
+  l.sources[1].image = 1;  // a second image of rank 0 is fine
+  l.validate();
+  l.sources.push_back({0, {0, 0, 5, 5}, 0, 1});
+  expect_invalid(l, "rank 0 has two sources with image index 1");
 }
 
 // ---- router ----------------------------------------------------------------
@@ -124,12 +133,56 @@ TEST(Router, OrdersByLayerThenRankAndReversesForOver) {
   EXPECT_EQ(mine.stages[0].downstream, -1);
 }
 
+TEST(Router, ARanksImagesInARowAreOneStageAndApartAreTwo) {
+  Layout l;
+  l.vds_width = l.vds_height = 256;
+  l.tile_width = l.tile_height = 256;
+  // Front to back: rank 0 image 1 (layer 9), rank 0 image 0 (layer 8), rank 1
+  // (layer 5), rank 0 image 2 (layer 2).
+  l.sources = {{0, {0, 0, 10, 10}, 8, 0},
+               {1, {0, 0, 10, 10}, 5, 0},
+               {0, {0, 0, 10, 10}, 2, 2},
+               {0, {0, 0, 10, 10}, 9, 1}};
+  l.displays = {{1, {0, 0, 256, 256}}};
+  l.validate(2);
+  const Routes all = route(l, Order::front_to_back);
+  EXPECT_EQ(std::vector<std::int32_t>(all.stages(0).begin(), all.stages(0).end()),
+            (std::vector<std::int32_t>{0, 0, 1, 0}));
+  EXPECT_EQ(all.stage_image, (std::vector<std::int32_t>{1, 0, 0, 2}));
+  LocalRoutes mine;
+  route_for(l, Order::front_to_back, 0, mine);
+  ASSERT_EQ(mine.stages.size(), 2U);
+  const StageRoute& head = mine.stages[0];
+  EXPECT_EQ(head.position, 0);
+  EXPECT_EQ(head.upstream, -1);
+  EXPECT_EQ(head.downstream, 1);
+  EXPECT_EQ(head.images, 2);
+  EXPECT_EQ(head.layers, 4);
+  EXPECT_EQ(mine.stage_images[head.image_begin], 1);
+  EXPECT_EQ(mine.stage_images[head.image_begin + 1], 0);
+  const StageRoute& last = mine.stages[1];
+  EXPECT_EQ(last.position, 3);
+  EXPECT_EQ(last.upstream, 1);
+  EXPECT_EQ(last.downstream, -1);
+  EXPECT_EQ(last.images, 1);
+  EXPECT_EQ(mine.stage_images[last.image_begin], 2);
+  EXPECT_EQ(tw::testing::share_disagreement(l, all, 0, mine), "");
+  route_for(l, Order::front_to_back, 1, mine);
+  ASSERT_EQ(mine.stages.size(), 1U);
+  EXPECT_EQ(mine.stages[0].position, 2);
+  EXPECT_EQ(mine.stages[0].upstream, 0);
+  EXPECT_EQ(mine.stages[0].downstream, 0);
+  ASSERT_EQ(mine.display_tiles.size(), 1U);
+  EXPECT_EQ(mine.display_tiles[0].tail, 0);
+}
+
 TEST(Router, EachRanksShareAgreesWithTheWholeTable) {
   std::mt19937 rng(7);
   for (int iter = 0; iter < 300; ++iter) {
     const int ranks = 1 + static_cast<int>(rng() % 16);
     const int displays = 1 + static_cast<int>(rng() % std::min(4, ranks));
-    const Layout l = random_layout(rng, ranks, displays);
+    // Every third layout: ranks with several images (several blocks each).
+    const Layout l = random_layout(rng, ranks, displays, iter % 3 == 0 ? 4 : 1);
     l.validate(ranks);
     for (Order o : {Order::front_to_back, Order::back_to_front, Order::by_rank}) {
       const Routes all = route(l, o);

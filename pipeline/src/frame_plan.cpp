@@ -55,8 +55,13 @@ void plan_frame(const Layout& layout, const routing::LocalRoutes& routes, int me
     out.buffer_bytes += static_cast<std::size_t>(s.packets) *
                         static_cast<std::size_t>(s.rows_per_packet) *
                         static_cast<std::size_t>(s.tile.w) * pixel_bytes;
-    out.stage_of_tile[static_cast<std::size_t>(r.tile)] =
-        static_cast<std::int32_t>(out.stages.size());
+    // Stages come by tile, then position: a second stage of a tile (another
+    // of this rank's images, further down the chain) follows the first.
+    std::int32_t& first = out.stage_of_tile[static_cast<std::size_t>(r.tile)];
+    if (first < 0)
+      first = static_cast<std::int32_t>(out.stages.size());
+    else
+      out.stages.back().next_in_tile = static_cast<std::int32_t>(out.stages.size());
     if (r.upstream < 0) {
       out.heads.push_back(static_cast<std::int32_t>(out.stages.size()));
       out.to_produce += static_cast<std::size_t>(s.packets);

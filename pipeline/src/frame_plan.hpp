@@ -21,15 +21,16 @@ struct StagePlan {
   std::uint32_t dest_begin = 0, dest_count = 0;  // range in FramePlan::dests
   std::size_t packet_base = 0;                   // index of packet 0 among all stage packets
   std::size_t buffer_offset = 0;                 // bytes into the stages' tile buffers
-  bool direct = false;          // one remote destination: produce straight into its slot
-  bool to_framebuffer = false;  // only destination is this rank's display, which holds the tile
+  std::int32_t next_in_tile = -1;  // this rank's next stage of the same tile (several images)
+  bool direct = false;             // one remote destination: produce straight into its slot
+  bool to_framebuffer = false;     // only destination is this rank's display, which holds the tile
 };
 
 struct FramePlan {
   std::vector<StagePlan> stages;                 // by tile, as the routes list them
   std::vector<std::int32_t> dests;               // destination ranks of every stage
   std::vector<std::int32_t> heads;               // stages that start a pipeline (no upstream)
-  std::vector<std::int32_t> stage_of_tile;       // tile -> index in stages, -1: not ours
+  std::vector<std::int32_t> stage_of_tile;       // tile -> its first stage here, -1: not ours
   std::vector<std::int32_t> display_of_tile;     // tile -> index in routes.display_tiles, -1
   std::vector<std::uint32_t> display_packets;    // by display tile
   std::vector<std::size_t> display_packet_base;  // index of its packet 0 among display packets

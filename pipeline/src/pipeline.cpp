@@ -74,8 +74,19 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
                 std::string(format_name(config_.format)) + (depth_planes_ ? " + depth" : "") +
                 ") is larger than a packet of " + std::to_string(config_.packet_bytes) +
                 " bytes: raise packet_bytes (TW_PACKET_BYTES) or use narrower tiles");
-  barrier::MadeExchange made = barrier::make_exchange(device, boot, sizeof(routing::RoutingRecord),
-                                                      config_.barrier_fanout, config_.exchange);
+  if (config_.max_images_per_rank < 1 || config_.max_images_per_rank > routing::kMaxImagesPerRank)
+    throw Error("pipeline: max_images_per_rank " + std::to_string(config_.max_images_per_rank) +
+                " is outside 1.." + std::to_string(routing::kMaxImagesPerRank));
+  if (config_.max_images_per_rank > 1 && config_.depth_wire == DepthWire::opaque24)
+    throw Error("pipeline: depth_wire opaque24 packs one image a rank (max_images_per_rank is " +
+                std::to_string(config_.max_images_per_rank) + ")");
+  if (config_.max_images_per_rank > 1 && config_.predictor)
+    throw Error("pipeline: a layout predictor declares one image a rank (max_images_per_rank is " +
+                std::to_string(config_.max_images_per_rank) + ")");
+  barrier::MadeExchange made = barrier::make_exchange(
+      device, boot,
+      sizeof(routing::RoutingRecord) * static_cast<std::size_t>(config_.max_images_per_rank),
+      config_.barrier_fanout, config_.exchange);
   barrier_ = std::move(made.exchange);
   exchange_kind_ = made.kind;
   engine_ =
@@ -120,15 +131,37 @@ std::string Pipeline::who() const {
          ": ";
 }
 
-// A declared (or predicted) rectangle must lie inside the image handed in.
-void Pipeline::covers(const SourceImage& image, const Rect& declared) const {
-  const Rect whole{image.x, image.y, image.width, image.height};
-  if (!declared.empty() && intersect(declared, whole) != declared)
-    throw Error(who() + "the image " + std::to_string(whole.w) + "x" + std::to_string(whole.h) +
-                "+" + std::to_string(whole.x) + "+" + std::to_string(whole.y) +
-                " does not cover the declared " + std::to_string(declared.w) + "x" +
-                std::to_string(declared.h) + "+" + std::to_string(declared.x) + "+" +
-                std::to_string(declared.y));
+// A declared (or predicted) rectangle must lie inside the image handed in,
+// one image for each declaration.
+void Pipeline::covers(std::span<const SourceImage> images,
+                      std::span<const Declaration> declared) const {
+  if (images.size() != declared.size())
+    throw Error(who() + std::to_string(images.size()) + " images for " +
+                std::to_string(declared.size()) + " declared");
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    const SourceImage& image = images[i];
+    const Rect& d = declared[i].rect;
+    const Rect whole{image.x, image.y, image.width, image.height};
+    if (!d.empty() && intersect(d, whole) != d)
+      throw Error(who() + "the image " + (images.size() > 1 ? std::to_string(i) + " " : "") +
+                  std::to_string(whole.w) + "x" + std::to_string(whole.h) + "+" +
+                  std::to_string(whole.x) + "+" + std::to_string(whole.y) +
+                  " does not cover the declared " + std::to_string(d.w) + "x" +
+                  std::to_string(d.h) + "+" + std::to_string(d.x) + "+" + std::to_string(d.y));
+  }
+}
+
+void Pipeline::check_images(std::span<const SourceImage> images) const {
+  if (images.size() > static_cast<std::size_t>(config_.max_images_per_rank))
+    throw Error(who() + std::to_string(images.size()) + " images handed in, more than " +
+                "max_images_per_rank " + std::to_string(config_.max_images_per_rank));
+  for (std::size_t i = 0; i < images.size(); ++i)
+    try {
+      check_image(images[i]);
+    } catch (const Error& e) {
+      if (images.size() == 1) throw;
+      throw Error(std::string(e.what()) + " (image " + std::to_string(i) + ")");
+    }
 }
 
 void Pipeline::check_image(const SourceImage& image) const {
@@ -174,24 +207,35 @@ Rect Pipeline::active_rect(const SourceImage& image) const {
 }
 
 // Every rank's routing record, in rank order, through the tree barrier.
-std::span<const std::byte> Pipeline::exchange(const Rect& declared, std::int32_t layer,
+std::span<const std::byte> Pipeline::exchange(std::span<const Declaration> mine,
                                               Deadline deadline) {
-  const routing::RoutingRecord mine =
-      routing::make_record(boot_.rank(), frame_, declared, layer, config_.format, record_op_);
-  return barrier_->exchange(std::as_bytes(std::span(&mine, 1)), deadline);
+  const auto k = static_cast<std::size_t>(config_.max_images_per_rank);
+  my_records_.resize(k);
+  for (std::size_t i = 0; i < k; ++i) {
+    const Rect r = i < mine.size() && !mine[i].rect.empty() ? mine[i].rect : Rect{0, 0, 0, 0};
+    my_records_[i] =
+        routing::make_record(boot_.rank(), frame_, r, i < mine.size() ? mine[i].layer : 0,
+                             config_.format, record_op_, static_cast<std::int32_t>(i));
+  }
+  return barrier_->exchange(std::as_bytes(std::span(my_records_)), deadline);
 }
 
 // The frame's layout from the records, then this rank's share of the routes.
 void Pipeline::solve_routes(std::span<const std::byte> table) {
   layout_.sources.clear();
-  for (int r = 0; r < boot_.size(); ++r) {
-    routing::RoutingRecord rec;
-    std::memcpy(&rec, table.data() + static_cast<std::size_t>(r) * sizeof(rec), sizeof(rec));
-    if (const std::string bad = routing::check_record(rec, r, frame_, config_.format, record_op_);
-        !bad.empty())
-      throw Error(who() + bad);
-    if (routing::record_has_pixels(rec)) layout_.sources.push_back(routing::source_of(rec));
-  }
+  const std::size_t k = table.size() / sizeof(routing::RoutingRecord) /
+                        static_cast<std::size_t>(boot_.size());  // records a rank
+  for (int r = 0; r < boot_.size(); ++r)
+    for (std::size_t i = 0; i < k; ++i) {
+      routing::RoutingRecord rec;
+      std::memcpy(&rec, table.data() + (static_cast<std::size_t>(r) * k + i) * sizeof(rec),
+                  sizeof(rec));
+      if (const std::string bad = routing::check_record(rec, r, frame_, config_.format, record_op_,
+                                                        static_cast<std::int32_t>(i));
+          !bad.empty())
+        throw Error(who() + bad);
+      if (routing::record_has_pixels(rec)) layout_.sources.push_back(routing::source_of(rec));
+    }
   routing::route_for(layout_, order_, boot_.rank(), routes_);
 }
 
@@ -207,7 +251,8 @@ compositor::IntermediateChoice Pipeline::intermediate(int layers) const {
                                          config_.error_budget_lsb, row_fits);
 }
 
-void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
+void Pipeline::run_stages(std::span<const SourceImage> images,
+                          std::span<const Declaration> declared, FrameStats& st,
                           Deadline deadline) {
   // No tile has more layers than there are sources: that choice is the
   // widest, and sizes the packet grid; each tile then takes its own.
@@ -240,8 +285,11 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
   work.stage_wire = stage_wire_;
   work.layout = &layout_;
   work.routes = &routes_;
-  work.image = &image;
-  work.declared = declared;
+  frame_rects_.clear();
+  for (const Declaration& d : declared)
+    frame_rects_.push_back(d.rect);
+  work.images = images;
+  work.declared = frame_rects_;
   work.framebuffer = framebuffer_.get();
   work.layout_checksum = layout_checksum_;
   try {
@@ -253,17 +301,22 @@ void Pipeline::run_stages(const SourceImage& image, const Rect& declared, FrameS
   }
 }
 
-void Pipeline::declare(const Declaration& declaration, Deadline deadline) {
+void Pipeline::declare(std::span<const Declaration> declarations, Deadline deadline) {
   if (config_.predictor)
     throw Error(who() + "declare() with a layout predictor: the predictor declares every rank");
   if (declared_)
     throw Error(who() + "declare() called again before composite() took the declared frame");
-  if (declaration.rect.w < 0 || declaration.rect.h < 0)
-    throw Error(who() + "declared rectangle " + std::to_string(declaration.rect.w) + "x" +
-                std::to_string(declaration.rect.h) + " is negative");
+  if (declarations.size() > static_cast<std::size_t>(config_.max_images_per_rank))
+    throw Error(who() + std::to_string(declarations.size()) + " declarations, more than " +
+                "max_images_per_rank " + std::to_string(config_.max_images_per_rank));
+  for (const Declaration& d : declarations)
+    if (d.rect.w < 0 || d.rect.h < 0)
+      throw Error(who() + "declared rectangle " + std::to_string(d.rect.w) + "x" +
+                  std::to_string(d.rect.h) + " is negative");
   if (!ahead_) ahead_ = std::make_unique<AheadThread>([this] { run_ahead(); });
-  declaration_ = declaration;
-  if (declaration_.rect.empty()) declaration_.rect = Rect{0, 0, 0, 0};
+  declaration_.assign(declarations.begin(), declarations.end());
+  for (Declaration& d : declaration_)
+    if (d.rect.empty()) d.rect = Rect{0, 0, 0, 0};
   ahead_deadline_ = deadline;
   declared_ = true;
   ahead_->start();
@@ -273,8 +326,7 @@ void Pipeline::declare(const Declaration& declaration, Deadline deadline) {
 // composite() has finished() it.
 void Pipeline::run_ahead() {
   const std::int64_t t0 = now_ns();
-  const std::span<const std::byte> table =
-      exchange(declaration_.rect, declaration_.layer, ahead_deadline_);
+  const std::span<const std::byte> table = exchange(declaration_, ahead_deadline_);
   const std::int64_t t1 = now_ns();
   solve_routes(table);
   ahead_exchange_ns_ = t1 - t0;
@@ -317,43 +369,46 @@ std::span<const std::byte> Pipeline::predict(std::uint32_t& checksum) {
   return table;
 }
 
-const Framebuffer* Pipeline::composite(const SourceImage& image, Deadline deadline) {
+const Framebuffer* Pipeline::composite(std::span<const SourceImage> images, Deadline deadline) {
   FrameStats st;
   st.frame = frame_;
   st.format = config_.format;
   st.op = config_.op;
   st.user_operator = config_.user_operator != nullptr;
   const std::int64_t t0 = now_ns();
-  Rect declared;
   std::int64_t t1 = 0, t2 = 0, t3 = 0;
   layout_checksum_ = 0;
   if (config_.predictor) {
-    check_image(image);
+    check_images(images);
     t1 = t2 = now_ns();
     solve_routes(predict(layout_checksum_));
     t3 = now_ns();
     st.predicted = true;
-    declared = predicted_[static_cast<std::size_t>(boot_.rank())].rect;
-    covers(image, declared);
+    // One image a rank; none is fine where the predictor gave this rank none.
+    const Declaration& mine = predicted_[static_cast<std::size_t>(boot_.rank())];
+    frame_decl_.assign(images.empty() && mine.rect.empty() ? 0 : 1, mine);
+    covers(images, frame_decl_);
   } else if (declared_) {
     declared_ = false;
     ahead_->finish();  // rethrows the exchange's or the routes' error
     t1 = t2 = t3 = now_ns();
     st.declared = true;
     st.declared_wait_ns = t3 - t0;
-    check_image(image);
-    declared = declaration_.rect;
-    covers(image, declared);
+    check_images(images);
+    frame_decl_ = declaration_;
+    covers(images, frame_decl_);
   } else {
-    check_image(image);
-    declared = active_rect(image);
+    check_images(images);
+    frame_decl_.clear();
+    for (const SourceImage& image : images)
+      frame_decl_.push_back({active_rect(image), image.layer});
     t1 = now_ns();
-    const std::span<const std::byte> table = exchange(declared, image.layer, deadline);
+    const std::span<const std::byte> table = exchange(frame_decl_, deadline);
     t2 = now_ns();
     solve_routes(table);
     t3 = now_ns();
   }
-  run_stages(image, declared, st, deadline);
+  run_stages(images, frame_decl_, st, deadline);
   const std::int64_t t4 = now_ns();
   barrier_->wait(deadline);  // the display barrier ends the frame
   const std::int64_t t5 = now_ns();

@@ -164,6 +164,8 @@ PacketHeader StageEngine::header_of(const FrameWork& w, const Stage& s, int pack
   h.row0 = static_cast<std::uint16_t>(row0);
   h.rows = static_cast<std::uint16_t>(std::min(s.rows_per_packet, s.tile.h - row0));
   h.layout = w.layout_checksum;
+  if (s.route.downstream >= 0)
+    h.stage = static_cast<std::uint32_t>(s.route.position + s.route.images);
   return h;
 }
 
@@ -205,9 +207,9 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
                           FrameStats& stats) {
   const int packet = h.row0 / s.rows_per_packet;
   const Rect band{s.tile.x, s.tile.y + h.row0, s.tile.w, h.rows};
-  const Rect own = intersect(band, w.declared);
-  const bool empty = pixels == nullptr && own.empty();
-  stats.pixels_composited += static_cast<std::uint64_t>(own.area());
+  const std::int64_t own = own_pixels(w, s, band);
+  const bool empty = pixels == nullptr && own == 0;
+  stats.pixels_composited += static_cast<std::uint64_t>(own);
   const std::int32_t* dests = plan_.dests.data() + s.dest_begin;
   if (s.direct && !links_[static_cast<std::size_t>(dests[0])]->backlog() &&
       send_packet(w, s, packet, dests[0], empty ? Payload::empty : Payload::composite, pixels,
@@ -280,11 +282,14 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
           fail(w, "an unexpected display packet for tile " + std::to_string(h.tile), p);
         on_display_packet(w, h, pixels, format);
       } else {
-        const std::int32_t si = plan_.stage_of_tile[h.tile];
+        std::int32_t si = plan_.stage_of_tile[h.tile];
+        while (si >= 0 && stages_[static_cast<std::size_t>(si)].route.position !=
+                              static_cast<std::int32_t>(h.stage))
+          si = stages_[static_cast<std::size_t>(si)].next_in_tile;
         if (si < 0 || stages_[static_cast<std::size_t>(si)].route.upstream != p)
           fail(w,
-               "an unexpected packet for tile " + std::to_string(h.tile) +
-                   " (not our upstream there)",
+               "an unexpected packet for tile " + std::to_string(h.tile) + " stage " +
+                   std::to_string(h.stage) + " (not our upstream there)",
                p);
         Stage& s = stages_[static_cast<std::size_t>(si)];
         if (!empty && format != w.format && format != s.wire)
@@ -453,6 +458,16 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     for (Scratch& sc : scratch_)
       for (auto* v : {&sc.widened, &sc.upstream_row, &sc.wide_row})
         if (v->size() < row) v->resize(row);
+  }
+  if (routes.stage_images.size() > routes.stages.size()) {  // a stage of several images
+    const auto tw = static_cast<std::size_t>(layout.tile_width);
+    const std::size_t row = tw * bytes_per_pixel(w.wire);
+    for (Scratch& sc : scratch_) {
+      for (auto* v : {&sc.row, &sc.row_out})
+        if (v->size() < row) v->resize(row);
+      for (auto* v : {&sc.row_depth, &sc.row_out_depth})
+        if (v->size() < tw) v->resize(tw);
+    }
   }
   if (w.user != nullptr) {
     const auto tw = static_cast<std::size_t>(layout.tile_width);

@@ -59,8 +59,10 @@ struct FrameWork {
   std::span<const compositor::PixelFormat> stage_wire;
   const Layout* layout = nullptr;
   const LocalRoutes* routes = nullptr;
-  const SourceImage* image = nullptr;  // this rank's pixels (null: no source)
-  Rect declared;                       // the rectangle this rank declared (inside the image)
+  // This rank's images by index (empty: none) and beside them the rectangle
+  // each declared (inside it); a stage's images are routes->stage_images.
+  std::span<const SourceImage> images;
+  std::span<const Rect> declared;
   Framebuffer* framebuffer = nullptr;  // this rank's display, or null
   std::uint32_t layout_checksum = 0;   // a predicted layout's (0: exchanged)
 };
@@ -114,6 +116,12 @@ class StageEngine {
   };
   void produce(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
                compositor::PixelFormat upstream_format, const Output& out) const;
+  // produce() for a stage of several images: each row composited in the
+  // stage's intermediate, image after image, and converted once as it leaves.
+  void produce_several(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
+                       compositor::PixelFormat upstream_format, const Output& out) const;
+  // The pixels of the stage's images in `band` (0: none there).
+  static std::int64_t own_pixels(const FrameWork& w, const Stage& s, const Rect& band) noexcept;
   // produce() for a depth frame packed on the wire (rgb8_z24): packed rows
   // in, packed rows or the framebuffer out.
   void produce_packed(const FrameWork& w, Stage& s, int packet, const std::byte* upstream,
@@ -138,6 +146,10 @@ class StageEngine {
     // A user operator's dst at a tile's head: a row of background.
     std::vector<std::byte> background;
     std::vector<float> background_depth;
+    // A stage of several images: the row being composited (and, for a user
+    // operator, whose kernel may not write in place, its result).
+    std::vector<std::byte> row, row_out;
+    std::vector<float> row_depth, row_out_depth;
     std::uint64_t depth24_inexact = 0;  // this frame's own pixels not packed exactly
   };
   void composite_span(const FrameWork& w, const Stage& s, const Span& sp, Scratch& scratch) const;

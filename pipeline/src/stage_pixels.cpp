@@ -33,8 +33,21 @@ using compositor::Operator;
 
 compositor::PixelFormat StageEngine::out_format(const FrameWork& w, const Stage& s) noexcept {
   if (w.wire == compositor::PixelFormat::rgb8_z24) return w.wire;
-  const bool head = s.route.upstream < 0, last = s.route.downstream < 0;
+  // A head of several images has composited already: its rows leave wide,
+  // as a middle stage's would, and are rounded once, at the tile's end.
+  const bool head = s.route.upstream < 0 && s.route.images == 1, last = s.route.downstream < 0;
   return head || last ? w.format : s.wire;
+}
+
+std::int64_t StageEngine::own_pixels(const FrameWork& w, const Stage& s,
+                                     const Rect& band) noexcept {
+  std::int64_t n = 0;
+  for (std::int32_t j = 0; j < s.route.images; ++j) {
+    const std::int32_t image =
+        w.routes->stage_images[s.route.image_begin + static_cast<std::uint32_t>(j)];
+    n += intersect(band, w.declared[static_cast<std::size_t>(image)]).area();
+  }
+  return n;
 }
 
 // Fills one packet's rows at `out` (in the stage's out_format): the upstream
@@ -49,6 +62,10 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
   if (w.wire == compositor::PixelFormat::rgb8_z24 &&
       (upstream != nullptr || out.format == compositor::PixelFormat::rgb8_z24))
     return produce_packed(w, s, packet, upstream, out);
+  if (s.route.images > 1) return produce_several(w, s, packet, upstream, up_format, out);
+  const std::int32_t image = w.routes->stage_images[s.route.image_begin];
+  const Rect& declared = w.declared[static_cast<std::size_t>(image)];
+  const SourceImage& img = w.images[static_cast<std::size_t>(image)];
   const std::int32_t row0 = packet * s.rows_per_packet;
   const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
   const compositor::PixelFormat of = out.format;
@@ -61,8 +78,7 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
           ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * up_bpp)
           : nullptr;
   const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
-  const Rect o = intersect(band, w.declared);
-  const SourceImage& img = *w.image;
+  const Rect o = intersect(band, declared);
   const std::size_t stride = img.row_bytes();
   // Rows are independent: a large packet's rows are shared out among the
   // pool's threads (each with its own scratch), a small one stays here.
@@ -115,6 +131,78 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
   share_rows(*pool_, rows, tw, rows_of);
 }
 
+// Each row starts as upstream's (or background) in the stage's intermediate,
+// takes the stage's images one after another, as the stages of one image
+// each would (the same kernels, so the same bits), and leaves converted once.
+void StageEngine::produce_several(const FrameWork& w, Stage& s, int packet,
+                                  const std::byte* upstream, compositor::PixelFormat up_format,
+                                  const Output& out) const {
+  const std::int32_t row0 = packet * s.rows_per_packet;
+  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
+  const compositor::PixelFormat cf = s.wire, of = out.format;
+  const std::size_t up_bpp = bytes_per_pixel(up_format), cf_bpp = bytes_per_pixel(cf);
+  const std::size_t src_bpp = bytes_per_pixel(w.format);
+  const auto tw = static_cast<std::size_t>(s.tile.w);
+  const bool depth = w.depth;
+  const float* up_depth =
+      upstream != nullptr && depth
+          ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * up_bpp)
+          : nullptr;
+  const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
+  const std::int32_t* images = w.routes->stage_images.data() + s.route.image_begin;
+  const auto rows_of = [&](int worker, int r_begin, int r_end) {
+    Scratch& scratch = scratch_[static_cast<std::size_t>(worker)];
+    std::byte* acc = scratch.row.data();
+    float* acc_z = depth ? scratch.row_depth.data() : nullptr;
+    for (std::int32_t r = r_begin; r < r_end; ++r) {
+      const std::int32_t y = band.y + r;
+      if (upstream != nullptr) {
+        compositor::convert_pixels(up_format, cf,
+                                   upstream + static_cast<std::size_t>(r) * tw * up_bpp, acc, tw);
+        if (depth) std::memcpy(acc_z, up_depth + static_cast<std::size_t>(r) * tw, tw * 4);
+      } else {
+        std::memset(acc, 0, tw * cf_bpp);
+        if (depth) std::fill(acc_z, acc_z + tw, INFINITY);
+      }
+      for (std::int32_t j = 0; j < s.route.images; ++j) {
+        const auto image = static_cast<std::size_t>(images[j]);
+        const Rect o = intersect(band, w.declared[image]);
+        if (o.empty() || y < o.y || y >= o.bottom()) continue;
+        const SourceImage& img = w.images[image];
+        const auto x0 = static_cast<std::size_t>(o.x - s.tile.x);
+        Span sp;
+        sp.n = static_cast<std::size_t>(o.w);
+        sp.up = acc + x0 * cf_bpp;
+        sp.up_depth = depth ? acc_z + x0 : nullptr;
+        sp.up_format = sp.out_format = cf;
+        // A user kernel writes beside its inputs; the built-in ones in place.
+        const bool aside = w.user != nullptr;
+        sp.out = aside ? scratch.row_out.data() : acc + x0 * cf_bpp;
+        sp.out_depth = !depth ? nullptr : aside ? scratch.row_out_depth.data() : acc_z + x0;
+        sp.src = static_cast<const std::byte*>(img.color) +
+                 static_cast<std::size_t>(y - img.y) * img.row_bytes() +
+                 static_cast<std::size_t>(o.x - img.x) * src_bpp;
+        sp.src_depth =
+            depth ? img.depth +
+                        static_cast<std::size_t>(y - img.y) * static_cast<std::size_t>(img.width) +
+                        static_cast<std::size_t>(o.x - img.x)
+                  : nullptr;
+        composite_span(w, s, sp, scratch);
+        if (aside) {
+          std::memcpy(acc + x0 * cf_bpp, sp.out, sp.n * cf_bpp);
+          if (depth) std::memcpy(acc_z + x0, sp.out_depth, sp.n * sizeof(float));
+        }
+      }
+      compositor::convert_pixels(cf, of, acc,
+                                 out.color + static_cast<std::size_t>(r) * out.color_stride, tw);
+      if (depth)
+        std::memcpy(out.depth + static_cast<std::size_t>(r) * out.depth_stride, acc_z,
+                    tw * sizeof(float));
+    }
+  };
+  share_rows(*pool_, rows, tw, rows_of);
+}
+
 // Packed rows: the zr plane (rows x tile width uint32), then the gb plane
 // (uint16). Upstream is always packed here; where this rank has no pixels
 // it is copied (or unpacked into the framebuffer), where it has, the depth
@@ -132,8 +220,10 @@ void StageEngine::produce_packed(const FrameWork& w, Stage& s, int packet,
                                                                   sizeof(std::uint32_t))
           : nullptr;
   const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
-  const Rect o = intersect(band, w.declared);
-  const SourceImage& img = *w.image;
+  // One image a stage: the pipeline packs depth only for one image a rank.
+  const std::int32_t image = w.routes->stage_images[s.route.image_begin];
+  const Rect o = intersect(band, w.declared[static_cast<std::size_t>(image)]);
+  const SourceImage& img = w.images[static_cast<std::size_t>(image)];
   const std::size_t stride = img.row_bytes();
   const auto rows_of = [&](int worker, int r_begin, int r_end) {
     std::uint64_t inexact = 0;

@@ -36,19 +36,23 @@ void Layout::validate(int ranks) const {
     bad("tile size " + std::to_string(tile_width) + "x" + std::to_string(tile_height) +
         " cuts the VDS into " + std::to_string(std::int64_t{tiles_x()} * tiles_y()) +
         " tiles, more than " + std::to_string(kMaxTiles));
-  std::unordered_set<std::int32_t> seen;
+  std::unordered_set<std::int64_t> seen_images;
   for (std::size_t i = 0; i < sources.size(); ++i) {
     const Source& s = sources[i];
-    const std::string who =
-        "source " + std::to_string(i) + " (rank " + std::to_string(s.rank) + ")";
-    if (s.rank < 0 || (ranks > 0 && s.rank >= ranks))
-      bad(who + ": rank outside 0.." + std::to_string(ranks - 1));
+    const std::string who = "source " + std::to_string(i) + " (rank " + std::to_string(s.rank) +
+                            (s.image != 0 ? " image " + std::to_string(s.image) : "") + ")";
+    if (s.rank < 0 || (ranks > 0 && s.rank >= ranks) || s.rank >= kMaxRanks)
+      bad(who + ": rank outside 0.." +
+          std::to_string((ranks > 0 ? std::min(ranks, kMaxRanks) : kMaxRanks) - 1));
+    if (s.image < 0 || s.image >= kMaxImagesPerRank)
+      bad(who + ": image index outside 0.." + std::to_string(kMaxImagesPerRank - 1));
     if (s.rect.w < 0 || s.rect.h < 0) bad(who + ": negative size " + str(s.rect));
     if (!fits(s.rect)) bad(who + ": rectangle " + str(s.rect) + " overflows the coordinate range");
-    if (!seen.insert(s.rank).second)
-      bad(who + ": rank " + std::to_string(s.rank) + " has two sources");
+    if (!seen_images.insert(std::int64_t{s.rank} * kMaxImagesPerRank + s.image).second)
+      bad(who + ": rank " + std::to_string(s.rank) + " has two sources with image index " +
+          std::to_string(s.image));
   }
-  seen.clear();
+  std::unordered_set<std::int32_t> seen;
   for (std::size_t i = 0; i < displays.size(); ++i) {
     const Display& d = displays[i];
     const std::string who =

@@ -9,11 +9,14 @@
 namespace tw::routing {
 
 std::uint64_t order_key(const Source& s, Order o) noexcept {
-  if (o == Order::by_rank) return static_cast<std::uint32_t>(s.rank);
-  // Front to back: larger layer first, then smaller rank. Flipping the sign
-  // bit maps int32 to uint32 in order; the complement puts larger first.
+  // Rank and image in the low 32 bits (the layout holds rank < 2^24, image
+  // < 2^7); above them the layer, larger first: flipping the sign bit maps
+  // int32 to uint32 in order, the complement puts larger first.
+  const std::uint32_t who =
+      (static_cast<std::uint32_t>(s.rank) << 8) | (static_cast<std::uint32_t>(s.image) & 0xFFU);
+  if (o == Order::by_rank) return who;
   const std::uint32_t layer = ~(static_cast<std::uint32_t>(s.layer) ^ 0x8000'0000U);
-  const std::uint64_t k = (std::uint64_t{layer} << 32) | static_cast<std::uint32_t>(s.rank);
+  const std::uint64_t k = (std::uint64_t{layer} << 32) | who;
   return o == Order::front_to_back ? k : ~k;
 }
 
@@ -39,12 +42,16 @@ Routes route(const Layout& layout, Order order) {
   }
   std::partial_sum(r.stage_offset.begin(), r.stage_offset.end(), r.stage_offset.begin());
   r.stage_rank.resize(r.stage_offset.back());
+  r.stage_image.resize(r.stage_offset.back());
   std::vector<std::uint32_t> cursor(r.stage_offset.begin(), r.stage_offset.end() - 1);
   for (const std::uint32_t i : by_order) {
     const Layout::TileSpan& sp = spans[i];
     for (std::int32_t ty = sp.ty0; ty < sp.ty1; ++ty)
-      for (std::int32_t x = sp.tx0; x < sp.tx1; ++x)
-        r.stage_rank[cursor[static_cast<std::size_t>(ty * tx + x)]++] = layout.sources[i].rank;
+      for (std::int32_t x = sp.tx0; x < sp.tx1; ++x) {
+        const std::uint32_t at = cursor[static_cast<std::size_t>(ty * tx + x)]++;
+        r.stage_rank[at] = layout.sources[i].rank;
+        r.stage_image[at] = layout.sources[i].image;
+      }
   }
 
   r.display_offset.assign(tiles + 1, 0);
@@ -192,24 +199,33 @@ inline bool touches(const Rect& a, const Rect& b) noexcept {
 
 void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes& out) {
   out.stages.clear();
+  out.stage_images.clear();
   out.display_tiles.clear();
   const std::int32_t tx = layout.tiles_x();
   thread_local std::vector<Candidate> before, after;
   thread_local std::vector<std::int32_t> count_before, count_after, up, down;
 
-  // Own stages: in each of my tiles, upstream is the covering source just
-  // before me (largest key below mine), downstream the one just after.
-  const Source* me = nullptr;
-  for (const Source& s : layout.sources)
-    if (s.rank == rank) me = &s;
-  const Layout::TileSpan mine = me != nullptr ? layout.tiles_of(me->rect) : Layout::TileSpan{};
-  if (!mine.empty()) {
-    const std::uint64_t my_key = order_key(*me, order);
+  // Own stages: for each of my images, in each of its tiles, upstream is the
+  // covering source just before it (largest key below its own), downstream
+  // the one just after (either may be another image of mine).
+  struct Entry {
+    std::uint64_t key;
+    StageRoute route;  // image_begin holds the image index until the merge
+  };
+  thread_local std::vector<Entry> own;
+  own.clear();
+  int own_sources = 0;
+  for (const Source& me : layout.sources) {
+    if (me.rank != rank) continue;
+    const Layout::TileSpan mine = layout.tiles_of(me.rect);
+    if (mine.empty()) continue;
+    ++own_sources;
+    const std::uint64_t my_key = order_key(me, order);
     before.clear();
     after.clear();
     const Rect area = pixels_of(layout, mine);
     for (const Source& s : layout.sources) {
-      if (&s == me || !touches(s.rect, area)) continue;
+      if (&s == &me || !touches(s.rect, area)) continue;
       const Layout::TileSpan o = overlap(layout.tiles_of(s.rect), mine);
       if (o.empty()) continue;
       const std::uint64_t k = order_key(s, order);
@@ -222,9 +238,28 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
       for (std::int32_t x = 0; x < w; ++x) {
         const auto i = static_cast<std::size_t>(y * w + x);
         const auto c = static_cast<std::size_t>(y * (w + 1) + x);
-        out.stages.push_back(StageRoute{(mine.ty0 + y) * tx + mine.tx0 + x, count_before[c], up[i],
-                                        down[i], count_before[c] + 1 + count_after[c]});
+        own.push_back(Entry{my_key, StageRoute{(mine.ty0 + y) * tx + mine.tx0 + x, count_before[c],
+                                               up[i], down[i], count_before[c] + 1 + count_after[c],
+                                               static_cast<std::uint32_t>(me.image), 1}});
       }
+  }
+  // By tile, then chain order (one image's entries already are); an image
+  // whose upstream is mine follows my previous one directly: one stage.
+  if (own_sources > 1)
+    std::sort(own.begin(), own.end(), [](const Entry& a, const Entry& b) {
+      return a.route.tile != b.route.tile ? a.route.tile < b.route.tile : a.key < b.key;
+    });
+  for (const Entry& e : own) {
+    const auto image = static_cast<std::int32_t>(e.route.image_begin);
+    if (!out.stages.empty() && out.stages.back().tile == e.route.tile && e.route.upstream == rank) {
+      StageRoute& merged = out.stages.back();
+      merged.downstream = e.route.downstream;
+      ++merged.images;
+    } else {
+      out.stages.push_back(e.route);
+      out.stages.back().image_begin = static_cast<std::uint32_t>(out.stage_images.size());
+    }
+    out.stage_images.push_back(image);
   }
 
   // Displayed tiles: the last source of each tile sends it.

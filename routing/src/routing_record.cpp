@@ -13,9 +13,9 @@ std::string operator_label(compositor::Operator op) {
 
 RoutingRecord make_record(std::int32_t rank, std::uint32_t frame, const Rect& declared,
                           std::int32_t layer, compositor::PixelFormat format,
-                          compositor::Operator op) noexcept {
+                          compositor::Operator op, std::int32_t image) noexcept {
   RoutingRecord r;
-  r.flags = record_flags(format, op, declared.empty());
+  r.flags = record_flags(format, op, declared.empty(), image);
   r.rank = rank;
   r.x = declared.x;
   r.y = declared.y;
@@ -27,11 +27,13 @@ RoutingRecord make_record(std::int32_t rank, std::uint32_t frame, const Rect& de
 }
 
 std::string check_record(const RoutingRecord& rec, std::int32_t r, std::uint32_t frame,
-                         compositor::PixelFormat format, compositor::Operator op) {
+                         compositor::PixelFormat format, compositor::Operator op,
+                         std::int32_t image) {
   const std::string who = "rank " + std::to_string(r);
-  if (rec.version != kRecordVersion || rec.rank != r)
+  if (rec.version != kRecordVersion || rec.rank != r || record_image(rec) != image)
     return who + " sent a routing record of version " + std::to_string(rec.version) + " for rank " +
-           std::to_string(rec.rank);
+           std::to_string(rec.rank) + " image " + std::to_string(record_image(rec)) +
+           " where image " + std::to_string(image) + " was due";
   if (record_format(rec) != format || record_operator(rec) != op)
     return who + " composites " + std::string(format_name(record_format(rec))) + " with " +
            operator_label(record_operator(rec)) + ", this rank " +

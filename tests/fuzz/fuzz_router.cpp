@@ -49,14 +49,15 @@ bool matches_oracle(const tw::routing::Layout& l, const tw::routing::Routes& all
     }
     // Front to back: the larger layer first, equal layers the smaller rank.
     std::sort(in.begin(), in.end(), [o](const Source& a, const Source& b) {
-      if (o == Order::by_rank) return a.rank < b.rank;
-      return a.layer != b.layer ? a.layer > b.layer : a.rank < b.rank;
+      if (o != Order::by_rank && a.layer != b.layer) return a.layer > b.layer;
+      return a.rank != b.rank ? a.rank < b.rank : a.image < b.image;
     });
     if (o == Order::back_to_front) std::reverse(in.begin(), in.end());
     const auto stages = all.stages(t);
     if (stages.size() != in.size()) return false;
     for (std::size_t i = 0; i < in.size(); ++i)
-      if (stages[i] != in[i].rank) return false;
+      if (stages[i] != in[i].rank || all.stage_image[all.stage_offset[t] + i] != in[i].image)
+        return false;
     std::vector<std::int32_t> shown;
     for (const Display& d : l.displays)
       if (overlaps(d.rect, tile)) shown.push_back(d.rank);
@@ -88,6 +89,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     l.displays.push_back(
         {in.next(-1, 25),
          {in.next(-10, 2048), in.next(-10, 2048), in.next(-2, 2048), in.next(-2, 2048)}});
+  // Image indices last, so a short input (the seeds) has one image a rank.
+  for (Source& s : l.sources)
+    s.image = in.next(0, 3);
   try {
     l.validate(ranks);
   } catch (const tw::Error&) {

@@ -7,8 +7,9 @@
 
 namespace tw::barrier {
 
-// 64 bytes: a routing record (32) fits twice, and a table of 4096 ranks is
-// 256 KiB, which the down phase streams in segments.
-inline constexpr std::size_t kMaxRecordBytes = 64;
+// 4 KiB: a rank with 128 images sends 128 routing records of 32 bytes. The
+// table is what N ranks send (4096 ranks of one image: 128 KiB), which the
+// down phase streams in segments.
+inline constexpr std::size_t kMaxRecordBytes = 4096;
 
 }  // namespace tw::barrier

@@ -12,7 +12,7 @@ struct FrameStats {
   std::uint32_t frame = 0;
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
   compositor::Operator op = compositor::Operator::under;
-  bool user_operator = false;  // composited with PipelineConfig::user_operator (op not used)
+  bool user_operator = false;     // composited with PipelineConfig::user_operator (op not used)
   std::int64_t bounds_ns = 0;     // active bounding box of the own image
   std::int64_t exchange_ns = 0;   // routing-record exchange (the tree barrier)
   std::int64_t route_ns = 0;      // local route solve

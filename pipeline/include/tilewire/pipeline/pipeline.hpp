@@ -20,6 +20,12 @@
 //   p.declare({rect, layer}, deadline);   // collective, before rendering
 //   render(image);                        // the exchange runs meanwhile
 //   p.composite(image, deadline);
+//
+// A rank that holds several blocks hands in a list of images, each with its
+// own place and layer (up to PipelineConfig::max_images_per_rank):
+//
+//   const SourceImage blocks[] = {a, b, c};
+//   p.composite(blocks, deadline);
 #pragma once
 
 #include <cstddef>
@@ -112,6 +118,10 @@ struct PipelineConfig {
   // Set: each frame's layout comes from it, not from an exchange; the
   // image must cover this rank's predicted rectangle.
   LayoutPredictor predictor;
+  // The most images a rank hands in to one frame (several blocks of a
+  // volume, each with its own bounds and layer), 1..routing::kMaxImagesPerRank:
+  // each rank sends this many routing records a frame (32 bytes each).
+  int max_images_per_rank = 1;
   // Threads this rank composites on (the progress loop is one of them; a
   // large packet's rows are shared out). 0: TW_THREADS, else the CPUs of
   // the rank's affinity mask shared among the host's ranks, 1 when the
@@ -139,7 +149,13 @@ class Pipeline {
   // (valid until the next call) or nullptr when the rank shows no display.
   // Throws tw::Error naming the rank at fault: a mismatched format or
   // operator, an image of the wrong format, a lost rank, a missed deadline.
-  const Framebuffer* composite(const SourceImage& image, Deadline deadline);
+  const Framebuffer* composite(const SourceImage& image, Deadline deadline) {
+    return composite(std::span(&image, 1), deadline);
+  }
+  // Several images of this rank (0 .. max_images_per_rank of them), each
+  // placed and layered on its own; list index i is the image's index in the
+  // layout (equal layers are ordered by rank, then index).
+  const Framebuffer* composite(std::span<const SourceImage> images, Deadline deadline);
 
   // Collective, before rendering a frame: exchanges the declaration and
   // solves the routes on a thread of the pipeline's own (asleep otherwise)
@@ -148,7 +164,11 @@ class Pipeline {
   // the declared rectangle (pixels outside it are not shown; no bounding
   // box is taken). Throws tw::Error when a declaration is already pending;
   // the exchange's own errors surface from composite().
-  void declare(const Declaration& declaration, Deadline deadline);
+  void declare(const Declaration& declaration, Deadline deadline) {
+    declare(std::span(&declaration, 1), deadline);
+  }
+  // Several images' declarations; composite() then takes as many images.
+  void declare(std::span<const Declaration> declarations, Deadline deadline);
 
   // Display sinks on this rank, called after each frame (not owned).
   void add_sink(DisplaySink& sink) { sinks_.push_back(&sink); }
@@ -168,16 +188,18 @@ class Pipeline {
   Layout layout_;
   // The steps of composite(), in order.
   void check_image(const SourceImage& image) const;
-  void covers(const SourceImage& image, const Rect& declared) const;
-  Rect active_rect(const SourceImage& image) const;  // after check_image()
-  std::span<const std::byte> exchange(const Rect& declared, std::int32_t layer, Deadline deadline);
+  void check_images(std::span<const SourceImage> images) const;
+  void covers(std::span<const SourceImage> images, std::span<const Declaration> declared) const;
+  Rect active_rect(const SourceImage& image) const;  // after check_images()
+  // Every rank's records (max_images_per_rank a rank; unused ones empty).
+  std::span<const std::byte> exchange(std::span<const Declaration> mine, Deadline deadline);
   void solve_routes(std::span<const std::byte> table);
   // declare()'s work, on ahead_: exchange and routes of declaration_.
   void run_ahead();
   // The frame's records from config_.predictor; returns their checksum.
   std::span<const std::byte> predict(std::uint32_t& checksum);
-  void run_stages(const SourceImage& image, const Rect& declared, FrameStats& st,
-                  Deadline deadline);
+  void run_stages(std::span<const SourceImage> images, std::span<const Declaration> declared,
+                  FrameStats& st, Deadline deadline);
   std::string who() const;
   // Construction: every rank's operator against rank 0's (a collective).
   void agree_on_operator(const std::string& local_problem);
@@ -198,9 +220,13 @@ class Pipeline {
   std::vector<DisplaySink*> sinks_;
   FrameStats stats_;
   std::uint32_t frame_ = 0;
-  // declare(): the pending declaration, and what its exchange and routes took.
+  // This frame's declarations (one an image) and the records they make.
+  std::vector<Declaration> frame_decl_;
+  std::vector<Rect> frame_rects_;
+  std::vector<routing::RoutingRecord> my_records_;
+  // declare(): the pending declarations, and what their exchange and routes took.
   bool declared_ = false;
-  Declaration declaration_;
+  std::vector<Declaration> declaration_;
   Deadline ahead_deadline_ = Deadline::never();
   std::int64_t ahead_exchange_ns_ = 0, ahead_route_ns_ = 0;
   std::unique_ptr<AheadThread> ahead_;  // started by the first declare()

@@ -30,12 +30,19 @@ inline Rect intersect(const Rect& a, const Rect& b) noexcept {
   return Rect{x0, y0, x1 - x0, y1 - y0};
 }
 
+// Images one rank may hand in per frame (several blocks of a volume): the
+// index travels in 7 bits of the routing record and 8 of the order key.
+inline constexpr std::int32_t kMaxImagesPerRank = 128;
+// Ranks a layout addresses: the order key keeps 24 bits of the rank.
+inline constexpr std::int32_t kMaxRanks = 1 << 24;
+
 // One image source: the rank that renders it, where its image lies on the VDS
 // and its stacking height (`layer`: larger is nearer the viewer).
 struct Source {
   std::int32_t rank = 0;
   Rect rect;               // the image, or only its active bounding box
   std::int32_t layer = 0;  // the "height" of (x, y, height)
+  std::int32_t image = 0;  // which of the rank's images, 0..kMaxImagesPerRank-1
 };
 
 // One display: the rank that owns its framebuffer and the part of the VDS it
@@ -53,9 +60,10 @@ struct Layout {
 
   // Throws tw::Error naming the first problem: a zero or negative size, a
   // tile larger than the VDS or too many tiles, a display rectangle that is
-  // not inside the VDS, a rank outside [0, ranks) (ranks > 0) or listed
-  // twice among sources or among displays. Sources partly or wholly off the
-  // VDS are fine (they are clipped); a source of size 0 has no pixels.
+  // not inside the VDS, a rank outside [0, ranks) (ranks > 0) or beyond
+  // kMaxRanks, an image index outside [0, kMaxImagesPerRank), the same
+  // (rank, image) twice among sources or a rank twice among displays. Sources partly or wholly off
+  // the VDS are fine (they are clipped); a source of size 0 has no pixels.
   void validate(int ranks = 0) const;
 
   // The tile grid: tiles_x() * tiles_y() tiles in row-major order; the last

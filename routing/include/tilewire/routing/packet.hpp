@@ -11,7 +11,9 @@ namespace tw::routing {
 // Version 2: the rows' pixel format travels in the flags (mixed precision).
 // Version 3: the sender's layout checksum (predicted layouts), and 32 bytes,
 // so the rows after the slot header stay 32-byte aligned.
-inline constexpr std::uint16_t kPacketVersion = 3;
+// Version 4: the receiving stage's chain position (a rank with several
+// images may run several stages of one tile).
+inline constexpr std::uint16_t kPacketVersion = 4;
 inline constexpr std::uint16_t kPacketEmpty = 1U << 0;      // no pixels follow: all background
 inline constexpr std::uint16_t kPacketToDisplay = 1U << 1;  // from a tile's last stage to a display
 // The sender gave up on the frame because rank `tile` was lost: the receiver
@@ -41,7 +43,10 @@ struct PacketHeader {
   // predicted layout; 0 for an exchanged one, the same everywhere by
   // construction): a receiver whose own differs names the disagreement.
   std::uint32_t layout = 0;
-  std::uint32_t reserved[3] = {0, 0, 0};
+  // Stage packets: the chain position of the stage they are for (the
+  // sender's position plus its image count). Display packets: 0.
+  std::uint32_t stage = 0;
+  std::uint32_t reserved[2] = {0, 0};
 };
 static_assert(sizeof(PacketHeader) == 32 && alignof(PacketHeader) == 4);
 static_assert(std::is_trivially_copyable_v<PacketHeader>);

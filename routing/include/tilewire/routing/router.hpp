@@ -4,9 +4,11 @@
 //
 // A tile's pipeline lists the sources that overlap it in pipeline order.
 // Front to back (under, depth, max, add): larger layer first, equal layers by
-// smaller rank first; back to front (over) is exactly the reverse, so both
-// reach the same image; by rank (a commutative user operator) ignores layers. The last stage sends the tile to every display whose
-// rectangle the tile touches.
+// smaller rank, then smaller image index, first; back to front (over) is
+// exactly the reverse, so both reach the same image; by rank (a commutative
+// user operator) ignores layers. A rank's images that follow each other in a
+// chain are one stage of that rank (no packet between them). The last stage sends the tile to every
+// display whose rectangle the tile touches.
 #pragma once
 
 #include <cstdint>
@@ -24,7 +26,7 @@ enum class Order : std::uint8_t { front_to_back, back_to_front, by_rank };
 constexpr Order order_for(compositor::Operator op) noexcept {
   return op == compositor::Operator::over ? Order::back_to_front : Order::front_to_back;
 }
-// Sort key: ascending key is pipeline order.
+// Sort key: ascending key is pipeline order (layer, then rank, then image).
 std::uint64_t order_key(const Source& s, Order o) noexcept;
 
 // Every tile's pipeline and displays (compressed rows). For tests, tools and
@@ -33,6 +35,7 @@ struct Routes {
   std::int32_t tiles = 0;
   std::vector<std::uint32_t> stage_offset;  // tiles + 1
   std::vector<std::int32_t> stage_rank;     // pipeline order within each tile
+  std::vector<std::int32_t> stage_image;    // beside stage_rank: which of the rank's images
   std::vector<std::uint32_t> display_offset;
   std::vector<std::int32_t> display_rank;
 
@@ -49,13 +52,17 @@ Routes route(const Layout& layout, Order order);
 
 // One stage this rank runs: its place in a tile's pipeline and its neighbours
 // (-1: none, i.e. the head has no upstream and the last stage sends to the
-// tile's displays).
+// tile's displays). A stage composites one of the rank's images, or several
+// that follow each other in the chain.
 struct StageRoute {
   std::int32_t tile = 0;
-  std::int32_t position = 0;  // 0 at the head
+  std::int32_t position = 0;  // chain index of its first image; 0 at the head
   std::int32_t upstream = -1;
   std::int32_t downstream = -1;
-  std::int32_t layers = 1;  // stages in the tile's chain (its intermediate depends on it)
+  std::int32_t layers = 1;  // sources in the tile's chain (its intermediate depends on it)
+  // Its images, in chain order: LocalRoutes::stage_images[image_begin, +images).
+  std::uint32_t image_begin = 0;
+  std::int32_t images = 1;
 };
 // One tile this rank shows: which display of the layout, and the rank of the
 // tile's last stage (the sender).
@@ -65,7 +72,8 @@ struct DisplayTile {
   std::int32_t tail = -1;
 };
 struct LocalRoutes {
-  std::vector<StageRoute> stages;          // by tile
+  std::vector<StageRoute> stages;          // by tile, then position
+  std::vector<std::int32_t> stage_images;  // image indices of the stages, in chain order
   std::vector<DisplayTile> display_tiles;  // by display, then tile; tiles with no source omitted
 };
 // This rank's share of route(): O(S + overlaps with this rank's own tiles and

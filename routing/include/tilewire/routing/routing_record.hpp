@@ -17,9 +17,10 @@ inline constexpr std::uint16_t kRecordVersion = 1;
 
 struct RoutingRecord {
   std::uint16_t version = kRecordVersion;  // layout version of this record
-  // bit 0: no active pixels this frame; bits 8-11: pixel format; bits
-  // 12-15: operator (so a rank configured differently is named before any
-  // pixel moves). See record_flags().
+  // bit 0: no active pixels this frame; bits 1-7: which of the rank's
+  // images; bits 8-11: pixel format; bits 12-15: operator (so a rank
+  // configured differently is named before any pixel moves). See
+  // record_flags().
   std::uint16_t flags = 0;
   std::int32_t rank = -1;  // who declares it
   std::int32_t x = 0;      // VDS position of the image's upper-left corner, pixels
@@ -40,10 +41,13 @@ inline constexpr std::uint16_t kRecordNoPixels = 1U << 0;
 inline constexpr auto kUserOperator = static_cast<compositor::Operator>(0xF);
 
 constexpr std::uint16_t record_flags(compositor::PixelFormat f, compositor::Operator op,
-                                     bool no_pixels) noexcept {
-  return static_cast<std::uint16_t>((no_pixels ? kRecordNoPixels : 0) |
-                                    (static_cast<unsigned>(f) << 8) |
-                                    (static_cast<unsigned>(op) << 12));
+                                     bool no_pixels, std::int32_t image = 0) noexcept {
+  return static_cast<std::uint16_t>(
+      (no_pixels ? kRecordNoPixels : 0) | ((static_cast<unsigned>(image) & 0x7FU) << 1) |
+      (static_cast<unsigned>(f) << 8) | (static_cast<unsigned>(op) << 12));
+}
+constexpr std::int32_t record_image(const RoutingRecord& r) noexcept {
+  return static_cast<std::int32_t>((r.flags >> 1) & 0x7FU);
 }
 constexpr compositor::PixelFormat record_format(const RoutingRecord& r) noexcept {
   return static_cast<compositor::PixelFormat>((r.flags >> 8) & 0xF);
@@ -55,23 +59,26 @@ constexpr bool record_has_pixels(const RoutingRecord& r) noexcept {
   return (r.flags & kRecordNoPixels) == 0;
 }
 
-// This rank's record for a frame: `declared` is the active bounding box (or
-// the whole image; empty when the rank has nothing to show).
+// This rank's record of image `image` for a frame: `declared` is the active
+// bounding box (or the whole image; empty when the rank has nothing to show
+// there).
 RoutingRecord make_record(std::int32_t rank, std::uint32_t frame, const Rect& declared,
                           std::int32_t layer, compositor::PixelFormat format,
-                          compositor::Operator op) noexcept;
+                          compositor::Operator op, std::int32_t image = 0) noexcept;
 
-// Checks rank r's record against what this rank expects (version, rank,
-// format and operator, frame); returns "" or the reason, naming rank r.
+// Checks rank r's record of image `image` against what this rank expects
+// (version, rank and image, format and operator, frame); returns "" or the
+// reason, naming rank r.
 std::string check_record(const RoutingRecord& rec, std::int32_t r, std::uint32_t frame,
-                         compositor::PixelFormat format, compositor::Operator op);
+                         compositor::PixelFormat format, compositor::Operator op,
+                         std::int32_t image = 0);
 
 // The source a record declares (only for records with pixels).
 inline Source source_of(const RoutingRecord& rec) noexcept {
   return Source{rec.rank,
                 Rect{rec.x, rec.y, static_cast<std::int32_t>(rec.width),
                      static_cast<std::int32_t>(rec.height)},
-                rec.layer};
+                rec.layer, record_image(rec)};
 }
 
 }  // namespace tw::routing
