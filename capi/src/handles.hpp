@@ -11,6 +11,7 @@
 #include <string>
 #include <string_view>
 #include <type_traits>
+#include <vector>
 
 #include "tilewire/core/error.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
@@ -29,6 +30,7 @@ struct tw_pipeline {
   tw_context* ctx = nullptr;
   std::unique_ptr<tw::pipeline::Pipeline> pipeline;
   const tw::pipeline::Framebuffer* framebuffer = nullptr;  // of the last frame
+  std::vector<tw::pipeline::SourceImage> images;            // tw_composite_images' (reused)
 };
 
 namespace tw::capi {

@@ -155,7 +155,44 @@ void tw_pipeline_config_init(tw_pipeline_config* cfg) {
   cfg->op = TW_OP_UNDER;
   cfg->format = TW_FORMAT_RGBA8;
   cfg->error_budget_lsb = d.error_budget_lsb;
+  cfg->max_images_per_rank = d.max_images_per_rank;
 }
+
+namespace {
+
+// The C operator as the pipeline's: the kernel is called through a span
+// that mirrors tw_span field for field.
+tw_status user_operator_of(const tw_user_operator& c, tw::compositor::UserOperator& op) {
+  if (c.name == nullptr) return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator name is NULL");
+  op.name = c.name;
+  if (c.format_count < 0 || (c.format_count > 0 && c.formats == nullptr))
+    return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator '" + op.name + "': format_count " +
+                                       std::to_string(c.format_count) + " with formats " +
+                                       (c.formats == nullptr ? "NULL" : "set"));
+  for (int32_t i = 0; i < c.format_count; ++i) {
+    tw::compositor::PixelFormat f{};
+    if (!format_of(c.formats[i], f))
+      return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator '" + op.name + "': format " +
+                                         std::to_string(raw(c.formats[i])) + " is unknown");
+    op.formats.push_back(f);
+  }
+  if (c.order != TW_ORDER_FRONT_TO_BACK && c.order != TW_ORDER_BACK_TO_FRONT)
+    return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator '" + op.name + "': order " +
+                                       std::to_string(raw(c.order)) + " is unknown");
+  op.commutative = c.commutative != 0;
+  op.order = c.order == TW_ORDER_BACK_TO_FRONT ? tw::compositor::UserOrder::back_to_front
+                                               : tw::compositor::UserOrder::front_to_back;
+  op.uses_depth = c.uses_depth != 0;
+  if (c.kernel != nullptr)  // else the pipeline names the missing kernel
+    op.kernel = [kernel = c.kernel, data = c.user_data](const tw::compositor::UserSpan& s) {
+      const tw_span span{format_to_c(s.format), s.out, s.out_depth, s.dst, s.dst_depth,
+                         s.src,                 s.src_depth, s.n};
+      kernel(&span, data);
+    };
+  return TW_OK;
+}
+
+}  // namespace
 
 tw_status tw_pipeline_create(tw_context* ctx, const tw_pipeline_config* cfg, tw_pipeline** out) {
   if (out == nullptr) return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: out is NULL");
@@ -180,6 +217,13 @@ tw_status tw_pipeline_create(tw_context* ctx, const tw_pipeline_config* cfg, tw_
   pc.error_budget_lsb =
       cfg->error_budget_lsb < 0 ? tw::pipeline::PipelineConfig::kSpeedFirst : cfg->error_budget_lsb;
   pc.packet_bytes = cfg->packet_bytes;
+  // 0: a config from before the field (or zero-filled): one image a rank.
+  pc.max_images_per_rank = cfg->max_images_per_rank == 0 ? 1 : cfg->max_images_per_rank;
+  if (cfg->user_operator != nullptr) {
+    auto op = std::make_shared<tw::compositor::UserOperator>();
+    if (const tw_status s = user_operator_of(*cfg->user_operator, *op); s != TW_OK) return s;
+    pc.user_operator = std::move(op);
+  }
   auto p = std::make_unique<tw_pipeline>();
   p->ctx = ctx;
   const tw_status s = guarded([&] {
@@ -198,29 +242,57 @@ void tw_pipeline_destroy(tw_pipeline* p) {
   delete p;
 }
 
+namespace {
+
+tw_status image_of(const char* call, const tw_image& image, tw::pipeline::SourceImage& img) {
+  if (!format_of(image.format, img.format))
+    return fail(TW_ERROR_ARGUMENT, std::string(call) + ": image format " +
+                                       std::to_string(raw(image.format)) + " is unknown");
+  if (image.width < 0 || image.height < 0 ||
+      (image.color == nullptr && image.width > 0 && image.height > 0))
+    return fail(TW_ERROR_ARGUMENT, std::string(call) + ": an image of " +
+                                       std::to_string(image.width) + "x" +
+                                       std::to_string(image.height) +
+                                       " needs its colour pixels (color is NULL)");
+  img.width = image.width;
+  img.height = image.height;
+  img.stride = image.stride;
+  img.color = image.color;
+  img.depth = image.depth;
+  img.x = image.x;
+  img.y = image.y;
+  img.layer = image.layer;
+  return TW_OK;
+}
+
+}  // namespace
+
 tw_status tw_composite(tw_pipeline* p, const tw_image* image, double timeout_seconds) {
   if (p == nullptr || image == nullptr)
     return fail(TW_ERROR_ARGUMENT, "tw_composite: pipeline or image is NULL");
   tw::pipeline::SourceImage img;
-  if (!format_of(image->format, img.format))
-    return fail(TW_ERROR_ARGUMENT,
-                "tw_composite: image format " + std::to_string(raw(image->format)) + " is unknown");
-  if (image->width < 0 || image->height < 0 ||
-      (image->color == nullptr && image->width > 0 && image->height > 0))
-    return fail(TW_ERROR_ARGUMENT, "tw_composite: an image of " + std::to_string(image->width) +
-                                       "x" + std::to_string(image->height) +
-                                       " needs its colour pixels (color is NULL)");
-  img.width = image->width;
-  img.height = image->height;
-  img.stride = image->stride;
-  img.color = image->color;
-  img.depth = image->depth;
-  img.x = image->x;
-  img.y = image->y;
-  img.layer = image->layer;
+  if (const tw_status s = image_of("tw_composite", *image, img); s != TW_OK) return s;
   p->framebuffer = nullptr;
   return guarded(
       [&] { p->framebuffer = p->pipeline->composite(img, deadline_of(timeout_seconds)); });
+}
+
+tw_status tw_composite_images(tw_pipeline* p, const tw_image* images, int32_t count,
+                              double timeout_seconds) {
+  if (p == nullptr || count < 0 || (count > 0 && images == nullptr))
+    return fail(TW_ERROR_ARGUMENT, "tw_composite_images: pipeline NULL, or " +
+                                       std::to_string(count) + " images at " +
+                                       (images == nullptr ? "NULL" : "an address"));
+  p->images.resize(static_cast<std::size_t>(count));
+  for (int32_t i = 0; i < count; ++i)
+    if (const tw_status s = image_of("tw_composite_images", images[i],
+                                     p->images[static_cast<std::size_t>(i)]);
+        s != TW_OK)
+      return s;
+  p->framebuffer = nullptr;
+  return guarded([&] {
+    p->framebuffer = p->pipeline->composite(p->images, deadline_of(timeout_seconds));
+  });
 }
 
 tw_status tw_framebuffer_get(const tw_pipeline* p, tw_framebuffer* out) {

@@ -31,7 +31,8 @@ class PipelineConfig(ctypes.Structure):
                 ("op", ctypes.c_int), ("format", ctypes.c_int),
                 ("error_budget_lsb", ctypes.c_double),
                 ("displays", ctypes.POINTER(Display)), ("display_count", ctypes.c_int32),
-                ("packet_bytes", ctypes.c_size_t)]
+                ("packet_bytes", ctypes.c_size_t),
+                ("user_operator", ctypes.c_void_p), ("max_images_per_rank", ctypes.c_int32)]
 
 
 class Image(ctypes.Structure):

@@ -36,6 +36,70 @@ static void layer_pixel(int r, int x, uint8_t out[4]) {
   out[3] = (uint8_t)a;
 }
 
+/* A user operator from C: each channel's maximum (the built-in max again),
+ * counting its calls through user_data. */
+static void channel_max(const tw_span* s, void* user_data) {
+  const uint8_t* d = (const uint8_t*)s->dst;
+  const uint8_t* x = (const uint8_t*)s->src;
+  uint8_t* o = (uint8_t*)s->out;
+  for (size_t i = 0; i < 4 * s->n; ++i)
+    o[i] = d[i] > x[i] ? d[i] : x[i];
+  __atomic_add_fetch((long*)user_data, 1, __ATOMIC_RELAXED);
+}
+
+/* Two images a rank through tw_composite_images, composited with the C
+ * operator and with the built-in max: the same frame. */
+static void user_operator_and_several_images(tw_context* ctx, int size) {
+  static long calls = 0;
+  const tw_format formats[] = {TW_FORMAT_RGBA8};
+  tw_user_operator op = {"channel_max", formats, 1, 1, TW_ORDER_FRONT_TO_BACK, 0,
+                         channel_max, &calls};
+  tw_pipeline_config cfg;
+  tw_pipeline_config_init(&cfg);
+  CHECK(cfg.max_images_per_rank == 1, "default max_images_per_rank %d", cfg.max_images_per_rank);
+  cfg.vds_width = W;
+  cfg.vds_height = H;
+  cfg.tile_width = cfg.tile_height = 32;
+  cfg.max_images_per_rank = 2;
+  cfg.op = TW_OP_MAX;
+  tw_pipeline *builtin = NULL, *user = NULL;
+  CHECK(tw_pipeline_create(ctx, &cfg, &builtin) == TW_OK, "built-in max: %s", tw_last_error());
+  cfg.user_operator = &op;
+  CHECK(tw_pipeline_create(ctx, &cfg, &user) == TW_OK, "user max: %s", tw_last_error());
+  if (builtin == NULL || user == NULL) return;
+  uint8_t* px = malloc((size_t)2 * 40 * 30 * 4);
+  for (int i = 0; i < 2 * 40 * 30; ++i)
+    layer_pixel(rank + size * (i / (40 * 30)), i % 40, px + 4 * i);
+  const tw_image images[3] = {
+      {TW_FORMAT_RGBA8, 40, 30, 0, px, NULL, 5 * rank, 3 * rank, rank},
+      {TW_FORMAT_RGBA8, 40, 30, 0, px + 40 * 30 * 4, NULL, 50 - 4 * rank, 30 - rank, -rank},
+      {TW_FORMAT_RGBA8, 40, 30, 0, px, NULL, 0, 0, 0}}; /* one too many */
+  /* Refused on every rank before anything is exchanged. */
+  CHECK(tw_composite_images(user, images, 3, 30.0) == TW_ERROR_CONFIG, "3 images accepted");
+  CHECK(strstr(tw_last_error(), "max_images_per_rank 2") != NULL, "message '%s'",
+        tw_last_error());
+  CHECK(tw_composite_images(builtin, images, 2, 30.0) == TW_OK, "built-in: %s", tw_last_error());
+  CHECK(tw_composite_images(user, images, 2, 30.0) == TW_OK, "user: %s", tw_last_error());
+  tw_framebuffer a, b;
+  CHECK(tw_framebuffer_get(builtin, &a) == TW_OK && tw_framebuffer_get(user, &b) == TW_OK,
+        "tw_framebuffer_get");
+  if (rank == 0) {
+    CHECK(a.color != NULL && b.color != NULL &&
+              memcmp(a.color, b.color, (size_t)a.h * a.stride) == 0,
+          "the C operator's frame differs from the built-in max's");
+    CHECK(calls > 0, "the C kernel was never called");
+  }
+  free(px);
+  CHECK(tw_context_barrier(ctx) == TW_OK, "barrier: %s", tw_last_error());
+  tw_pipeline_destroy(user);
+  tw_pipeline_destroy(builtin);
+  /* Refused before any collective: a user operator without a name. */
+  op.name = NULL;
+  tw_pipeline* none = NULL;
+  CHECK(tw_pipeline_create(ctx, &cfg, &none) == TW_ERROR_ARGUMENT && none == NULL,
+        "a nameless operator was accepted");
+}
+
 int main(void) {
   tw_context* ctx = NULL;
   tw_status s = tw_context_open(NULL, &ctx);
@@ -137,6 +201,7 @@ int main(void) {
   free(rgba);
   CHECK(tw_context_barrier(ctx) == TW_OK, "barrier: %s", tw_last_error());
   tw_pipeline_destroy(p);
+  user_operator_and_several_images(ctx, size);
   tw_context_close(ctx);
   tw_pipeline_destroy(NULL);
   tw_context_close(NULL);

@@ -94,6 +94,41 @@ typedef struct tw_display {
   int32_t x, y, w, h; /* the part of the VDS it shows */
 } tw_display;
 
+/* A user-defined operator (README, "Custom operators"). The kernel composites
+ * one span, out = op(dst, src): n pixels of `format`, dst the partial
+ * composite from upstream (background at a tile's head), src this rank's own;
+ * out aliases neither; the depth planes are set when the operator uses depth.
+ * It runs on the pipeline's threads, several spans at once: thread-safe, and
+ * it must return (no longjmp out of it). A background source pixel (zero
+ * colour, depth +inf) must change nothing: op(x, background) == x. */
+typedef struct tw_span {
+  tw_format format;
+  void* out;
+  float* out_depth;
+  const void* dst;
+  const float* dst_depth;
+  const void* src;
+  const float* src_depth;
+  size_t n;
+} tw_span;
+typedef void (*tw_span_kernel)(const tw_span* span, void* user_data);
+
+typedef enum tw_order {
+  TW_ORDER_FRONT_TO_BACK = 0, /* dst is in front of src */
+  TW_ORDER_BACK_TO_FRONT = 1  /* dst is behind src */
+} tw_order;
+
+typedef struct tw_user_operator {
+  const char* name; /* every rank registers the same (1-47 printable characters) */
+  const tw_format* formats; /* those the kernel accepts */
+  int32_t format_count;
+  int commutative; /* nonzero: chains run in rank order, `order` unused */
+  tw_order order;
+  int uses_depth; /* nonzero: depth planes travel and reach the kernel */
+  tw_span_kernel kernel;
+  void* user_data; /* passed to every call; must outlive the pipeline */
+} tw_user_operator;
+
 /* A negative budget (or TW_SPEED_FIRST) keeps `format` throughout. */
 #define TW_SPEED_FIRST (-1.0)
 
@@ -106,6 +141,9 @@ typedef struct tw_pipeline_config {
   const tw_display* displays;      /* copied; NULL: rank 0 shows the whole VDS */
   int32_t display_count;
   size_t packet_bytes; /* 0: TW_PACKET_BYTES, else 64 KiB */
+  /* Set: composite with it instead of `op` (copied at tw_pipeline_create). */
+  const tw_user_operator* user_operator;
+  int32_t max_images_per_rank; /* images a rank may hand in a frame, default 1 */
 } tw_pipeline_config;
 
 /* The defaults above (sizes 0: set the VDS). */
@@ -134,6 +172,10 @@ typedef struct tw_image {
 
 /* Collective: composites one frame. */
 TW_API tw_status tw_composite(tw_pipeline* p, const tw_image* image, double timeout_seconds);
+/* The same with `count` images of this rank (0 .. max_images_per_rank), each
+ * with its own place and layer (several blocks of a volume). */
+TW_API tw_status tw_composite_images(tw_pipeline* p, const tw_image* images, int32_t count,
+                                     double timeout_seconds);
 
 /* This rank's display after the last tw_composite: color is NULL on a rank
  * that shows none. The pixels stay valid until the next tw_composite. */
