@@ -14,6 +14,17 @@ add_executable(composite_c c/composite.c)
 set_target_properties(composite_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 target_link_libraries(composite_c PRIVATE tilewire::c tw_build_flags)
 
+# The C interface from Fortran through ISO_C_BINDING (README, "Use from
+# Fortran"), where a Fortran compiler is installed.
+include(CheckLanguage)
+check_language(Fortran)
+if(CMAKE_Fortran_COMPILER)
+  enable_language(Fortran)
+  add_executable(composite_fortran fortran/composite.f90)
+  target_link_libraries(composite_fortran PRIVATE tilewire::c)
+  set_target_properties(composite_fortran PROPERTIES LINKER_LANGUAGE Fortran)
+endif()
+
 # tilewire inside an MPI program: a Bootstrap over a communicator
 # (README, "Use from an MPI program").
 if(TARGET tilewire::mpi)

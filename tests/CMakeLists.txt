@@ -138,6 +138,10 @@ set_tests_properties(capi.c PROPERTIES LABELS "capi;host" TIMEOUT 180)
 # would have to be preloaded into the interpreter).
 add_test(NAME capi.example_c COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 120 $<TARGET_FILE:composite_c>)
 set_tests_properties(capi.example_c PROPERTIES LABELS "capi;host" TIMEOUT 180)
+if(TARGET composite_fortran)
+  add_test(NAME capi.example_fortran COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 120 $<TARGET_FILE:composite_fortran>)
+  set_tests_properties(capi.example_fortran PROPERTIES LABELS "capi;host" TIMEOUT 180)
+endif()
 if(NOT TW_SANITIZE)
   add_test(NAME capi.python
            COMMAND ${CMAKE_COMMAND} -E env TILEWIRE_C_LIB=$<TARGET_FILE:tilewire_c>
