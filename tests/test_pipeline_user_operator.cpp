@@ -38,9 +38,9 @@ Placement placement(int rank, int frame) {
           90 + 7 * rank, (rank * 2 + frame) % 3};
 }
 std::uint32_t noise(int rank, int x, int y) {
-  std::uint32_t h = static_cast<std::uint32_t>(rank * 73856093) ^
-                    static_cast<std::uint32_t>(x * 19349663) ^
-                    static_cast<std::uint32_t>(y * 83492791);
+  std::uint32_t h = static_cast<std::uint32_t>(rank) * 73856093U ^
+                    static_cast<std::uint32_t>(x) * 19349663U ^
+                    static_cast<std::uint32_t>(y) * 83492791U;
   h ^= h >> 13;
   h *= 0x5bd1e995U;
   return h ^ (h >> 15);
