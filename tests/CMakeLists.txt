@@ -65,7 +65,7 @@ target_link_libraries(tw_tests_frame_plan PRIVATE tilewire::routing GTest::gtest
 gtest_discover_tests(tw_tests_frame_plan DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 
 add_executable(tw_tests_pipeline test_pipeline.cpp test_pipeline_depth24.cpp test_pipeline_declare.cpp test_pipeline_predict.cpp
-                                 test_pipeline_user_operator.cpp test_pipeline_images.cpp)
+                                 test_pipeline_user_operator.cpp test_pipeline_images.cpp test_liveness.cpp)
 target_link_libraries(tw_tests_pipeline PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_pipeline DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "pipeline;host")
 

@@ -302,17 +302,22 @@ TEST(Transport, KilledPeerIsNamedWithinTheDeadline) {
     cfg.slots = 8;
     cfg.slot_bytes = 1024;
     ChannelHub hub(*ctx.cq);
+    hub.watch(ctx.boot);  // the job's liveness: rxe reports nothing for a killed peer
     std::vector<std::byte> payload(512, std::byte{1});
     if (c.rank == 0) {
       ChannelSender tx(*ctx.device, ep, cfg);
       tx.connect(ctx.boot.alltoall({{}, tx.blob()})[1]);
       hub.attach(tx);
+      const Deadline deadline = Deadline::after(std::chrono::seconds(20));
       try {
         for (int i = 0; i < 1'000'000; ++i)
-          hub.send(tx, 0, payload, Deadline::after(std::chrono::seconds(20)));
+          hub.send(tx, 0, payload, deadline);
         ADD_FAILURE() << "a million sends to a dead peer succeeded";
       } catch (const Error& e) {
+        // Named as lost (the transport's error or the liveness), not at the deadline.
         EXPECT_NE(std::string(e.what()).find("rank 1"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("peer lost"), std::string::npos) << e.what();
+        EXPECT_FALSE(deadline.expired()) << e.what();
       }
     } else {
       ChannelReceiver rx(*ctx.device, ep, cfg);

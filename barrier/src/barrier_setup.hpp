@@ -1,5 +1,6 @@
 // Setup steps the tree and the dissemination barrier share: receives kept
-// posted per neighbour, and every rank's address of a table.
+// posted per neighbour, every rank's address of a table, and the wait
+// slice after which a wait looks at the job's liveness.
 #pragma once
 
 #include <string>
@@ -10,6 +11,14 @@
 #include "tilewire/verbs/mesh.hpp"
 
 namespace tw::barrier::detail {
+
+// A wait sleeps until the deadline or one liveness slice, whichever is
+// first, so a rank lost without an RDMA error is named within the slice
+// (Bootstrap::lost_rank) instead of at the deadline.
+inline Deadline liveness_slice(Deadline deadline) noexcept {
+  const Deadline slice = Deadline::after(verbs::kLivenessSlice);
+  return slice.at_ns() < deadline.at_ns() ? slice : deadline;
+}
 
 // Receives kept posted per neighbour: one message per epoch and direction
 // is in flight at most, plus an abort; 8 leaves room.

@@ -110,10 +110,13 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
     int& slot = arrived_[slot_of(static_cast<std::uint32_t>(par), static_cast<std::uint32_t>(j))];
     while (slot == 0) {
       Completion batch[16];
-      const int got = cq_->wait(batch, deadline);
-      if (got == 0)
-        abort(from, "no signal from rank " + std::to_string(from) + " in round " +
-                        std::to_string(j) + " by the deadline");
+      const int got = cq_->wait(batch, detail::liveness_slice(deadline));
+      if (got == 0 && boot_.lost_rank() >= 0) abort(boot_.lost_rank(), boot_.lost_reason());
+      if (got == 0 && deadline.expired())
+        abort(from,
+              "no signal from rank " + std::to_string(from) + " in round " + std::to_string(j) +
+                  " by the deadline",
+              true);
       for (int i = 0; i < got; ++i)
         take(batch[i]);
     }
@@ -154,7 +157,7 @@ void DisseminationBarrier::take(const Completion& c) {
 
 // Every rank tells the ranks it sends to, once: from any rank the rounds'
 // links r -> r + 2^j reach every other within ceil(log2 N) hops.
-void DisseminationBarrier::abort(int lost, const std::string& why) {
+void DisseminationBarrier::abort(int lost, const std::string& why, bool timed_out) {
   const int n = boot_.size(), me = boot_.rank();
   if (!aborted_) {
     aborted_ = true;
@@ -168,7 +171,8 @@ void DisseminationBarrier::abort(int lost, const std::string& why) {
     }
   }
   throw Error("dissemination barrier, epoch " + std::to_string(epoch_) + " on rank " +
-              std::to_string(me) + ": rank " + std::to_string(lost) + " was lost (" + why + ")");
+              std::to_string(me) + ": " + (timed_out ? "" : "peer lost: ") + "rank " +
+              std::to_string(lost) + " was lost (" + why + ")");
 }
 
 void DisseminationBarrier::wait(Deadline deadline) {

@@ -180,7 +180,7 @@ int TreeBarrier::neighbour_index(int rank) const noexcept {
   return it == neighbours_.end() ? -1 : static_cast<int>(it - neighbours_.begin());
 }
 
-void TreeBarrier::abort(int lost, const std::string& why) {
+void TreeBarrier::abort(int lost, const std::string& why, bool timed_out) {
   // Tell the neighbours, so ranks that are not next to the lost one learn
   // its name too instead of waiting for their own deadline.
   for (int p : mesh_->peers()) {
@@ -189,8 +189,8 @@ void TreeBarrier::abort(int lost, const std::string& why) {
                                 kAbort | (static_cast<std::uint32_t>(lost) & kLowMask), false);
   }
   throw Error("tree barrier, epoch " + std::to_string(epoch_) + " on rank " +
-              std::to_string(boot_.rank()) + ": rank " + std::to_string(lost) + " was lost (" +
-              why + ")");
+              std::to_string(boot_.rank()) + ": " + (timed_out ? "" : "peer lost: ") + "rank " +
+              std::to_string(lost) + " was lost (" + why + ")");
 }
 
 std::uint64_t TreeBarrier::arrived(int k) const noexcept {
@@ -213,10 +213,13 @@ void TreeBarrier::take(std::span<const Completion> batch) {
 
 void TreeBarrier::progress(int awaited, Deadline expire) {
   Completion batch[16];
-  const int n = cq_->wait(batch, expire);
-  if (n == 0)
-    abort(awaited, "no message from rank " + std::to_string(awaited) + " by the deadline");
-  take({batch, static_cast<std::size_t>(n)});
+  for (;;) {
+    const int n = cq_->wait(batch, detail::liveness_slice(expire));
+    if (n > 0) return take({batch, static_cast<std::size_t>(n)});
+    if (const int lost = boot_.lost_rank(); lost >= 0) abort(lost, boot_.lost_reason());
+    if (expire.expired())
+      abort(awaited, "no message from rank " + std::to_string(awaited) + " by the deadline", true);
+  }
 }
 
 void TreeBarrier::send(int k, const verbs::MemoryRegion& buf, std::size_t off, std::size_t len,

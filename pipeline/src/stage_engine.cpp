@@ -270,7 +270,7 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
         const int lost = static_cast<int>(h.tile);
         lost_ = lost;
         throw Error("pipeline frame " + std::to_string(w.frame) + " on rank " +
-                    std::to_string(boot_.rank()) + ": rank " + std::to_string(lost) +
+                    std::to_string(boot_.rank()) + ": peer lost: rank " + std::to_string(lost) +
                     " was lost (reported by rank " + std::to_string(p) + ")");
       }
       const bool empty = v.empty, to_display = v.to_display;
@@ -501,21 +501,28 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   stats.display_tiles = static_cast<std::uint32_t>(routes.display_tiles.size());
 
   // The progress loop.
+  std::int64_t last_probe = 0;
   while (expected_ > 0 || to_produce_ > 0 || pending_ > 0) {
     if (const Status st = hub_->progress(); st != Status::ok)
       fail(w, verbs::describe(hub_->error()), hub_->error().peer);
     bool progressed = pump_receivers(w, stats);
     progressed = pump_sends(w, stats) || progressed;
     if (progressed) continue;
-    const Deadline slice = Deadline::after(verbs::kProbeInterval);
+    const Deadline slice = Deadline::after(verbs::kLivenessSlice);
     const Status st = hub_->wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
     if (st == Status::ok) continue;
     if (st != Status::timeout) fail(w, verbs::describe(hub_->error()), hub_->error().peer);
+    // A rank the job's liveness knows lost (rxe reports no error for it).
+    if (const int lost = boot_.lost_rank(); lost >= 0)
+      fail(w, "peer lost: " + boot_.lost_reason(), lost);
     if (deadline.expired()) {
       const Awaited a = awaited(w);
       fail(w, "deadline passed waiting for " + a.what, a.peer);
     }
     // Nothing for a probe interval: probe every peer; a dead one fails its probe.
+    const std::int64_t now = now_ns();
+    if (now - last_probe < std::chrono::nanoseconds(verbs::kProbeInterval).count()) continue;
+    last_probe = now;
     for (int p : mesh_->peers()) {
       const Status ps = hub_->probe(links_[static_cast<std::size_t>(p)]->tx);
       if (ps != Status::ok && ps != Status::busy)

@@ -15,15 +15,15 @@ esac
 export TW_TEST_SCALE=0.01 GTEST_COLOR=no
 # The device-facing tests: probe, every transport and channel test.
 "$build/tests/tw_tests_verbs" --gtest_filter='Probe.*:Device.*:Transport.*:Channel.*'
-# The barriers on ibverbs, small N.
-# (A killed rank goes unnoticed by rxe until the deadline, so the
-# dissemination test that asserts detection before it stays on the host.)
-"$build/tests/tw_tests_barrier" --gtest_filter='Ranks/TreeBarrierN.*/1:Ranks/TreeBarrierN.*/2:Ranks/DisseminationExchangeN.*/3:DisseminationBarrier.*:TreeBarrier.*:TreeShape.*:ExchangeChoice.*-TreeBarrier.SegmentedTableForwardedAsItArrives:TreeBarrier.GroupedTreeExchangesAndRankZeroDecides:DisseminationBarrier.KilledRankIsNamedByEveryOtherRank'
+# The barriers on ibverbs, small N. (rxe reports nothing for a killed rank:
+# the killed-rank tests pass through the job's liveness connections.)
+"$build/tests/tw_tests_barrier" --gtest_filter='Ranks/TreeBarrierN.*/1:Ranks/TreeBarrierN.*/2:Ranks/DisseminationExchangeN.*/3:DisseminationBarrier.*:TreeBarrier.*:TreeShape.*:ExchangeChoice.*-TreeBarrier.SegmentedTableForwardedAsItArrives:TreeBarrier.GroupedTreeExchangesAndRankZeroDecides'
 # The pipeline end to end on ibverbs, small: two and three ranks, the
 # integer formats, every operator at N = 3 in rgba8, a mismatched format,
-# both record exchanges, a declared frame, a predicted layout and what a
-# rank holds for the transport.
-"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.MismatchedFormatIsNamed:PipelineExchange.*:PipelineDeclare.DeclaredFramesAreTheOneCallFramesBitForBit:PipelinePredict.PredictedFramesAreTheExchangedFramesBitForBit:PipelineFootprint.*'
+# both record exchanges, a declared frame, a predicted layout, what a rank
+# holds for the transport, and a killed rank named by every survivor in
+# each place it can die (Liveness.*: the detection times are printed).
+"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.MismatchedFormatIsNamed:PipelineExchange.*:PipelineDeclare.DeclaredFramesAreTheOneCallFramesBitForBit:PipelinePredict.PredictedFramesAreTheExchangedFramesBitForBit:PipelineFootprint.*:Liveness.*'
 # Device open by name and by auto, with the GID chosen automatically.
 "$build/tools/tw-info" --json > /tmp/tw-info.json
 grep -q '"available":true' /tmp/tw-info.json || { echo "tw-info sees no RDMA device in the guest" >&2; exit 1; }

@@ -17,6 +17,7 @@
 
 #include "backends.hpp"
 #include "launcher_root.hpp"
+#include "liveness.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/status.hpp"
@@ -64,24 +65,33 @@ void set_nodelay(int fd) {
   setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof(one));
 }
 
-// Wait for `events` on fd, or throw naming the peer when the deadline passes.
-void wait_fd(int fd, short events, Deadline d, int peer, const char* what) {
+// Wait for `events` on fd, or throw naming the peer when the deadline
+// passes; with the job's liveness, name a rank lost meanwhile (a collective
+// waits on the root, which may be waiting on the dead rank).
+void wait_fd(int fd, short events, Deadline d, int peer, const char* what,
+             const Liveness* live = nullptr) {
   pollfd p{fd, events, 0};
   for (;;) {
-    const int r = ::poll(&p, 1, d.poll_timeout_ms());
+    const Deadline slice = Deadline::after(kLivenessSlice);
+    const Deadline until = live != nullptr && slice.at_ns() < d.at_ns() ? slice : d;
+    const int r = ::poll(&p, 1, until.poll_timeout_ms());
     if (r > 0) return;
-    if (r == 0) {
+    if (r == 0 && live != nullptr && live->lost() >= 0)
+      throw Error("bootstrap: peer lost: " + live->reason() + " (while " + what + " " +
+                  peer_name(peer) + ")");
+    if (r == 0 && d.expired()) {
       throw Error(std::string("bootstrap: timed out ") + what + " " + peer_name(peer) +
                   " (raise TW_BOOTSTRAP_TIMEOUT_MS, or is that rank alive?)");
     }
-    if (errno != EINTR) throw_errno("poll", errno, "(bootstrap)");
+    if (r < 0 && errno != EINTR) throw_errno("poll", errno, "(bootstrap)");
   }
 }
 
-void send_all(int fd, const void* data, std::size_t len, Deadline d, int peer) {
+void send_all(int fd, const void* data, std::size_t len, Deadline d, int peer,
+              const Liveness* live = nullptr) {
   const auto* p = static_cast<const char*>(data);
   while (len > 0) {
-    wait_fd(fd, POLLOUT, d, peer, "sending to");
+    wait_fd(fd, POLLOUT, d, peer, "sending to", live);
     const ssize_t n = ::send(fd, p, len, MSG_NOSIGNAL);
     if (n < 0) {
       if (errno == EINTR || errno == EAGAIN) continue;
@@ -93,13 +103,15 @@ void send_all(int fd, const void* data, std::size_t len, Deadline d, int peer) {
   }
 }
 
-void recv_all(int fd, void* data, std::size_t len, Deadline d, int peer) {
+void recv_all(int fd, void* data, std::size_t len, Deadline d, int peer,
+              const Liveness* live = nullptr) {
   auto* p = static_cast<char*>(data);
   while (len > 0) {
-    wait_fd(fd, POLLIN, d, peer, "waiting for");
+    wait_fd(fd, POLLIN, d, peer, "waiting for", live);
     const ssize_t n = ::recv(fd, p, len, 0);
     if (n == 0)
-      throw Error("bootstrap: " + peer_name(peer) + " closed its connection (did it exit or die?)");
+      throw Error("bootstrap: peer lost: " + peer_name(peer) +
+                  " closed its connection (did it exit or die?)");
     if (n < 0) {
       if (errno == EINTR || errno == EAGAIN) continue;
       throw Error("bootstrap: connection to " + peer_name(peer) +
@@ -192,6 +204,43 @@ Bootstrap::Bootstrap(BootstrapConfig config) : config_(std::move(config)) {
     accept_ranks(addr, addr_len, d);
   else
     join_root(addr, addr_len, d);
+  start_liveness(addr, addr_len, d);
+}
+
+// The root listens on the bootstrap's address with a port of the kernel's
+// choosing and sends it to every rank, which connects (liveness.hpp).
+void Bootstrap::start_liveness(const sockaddr_storage& addr, socklen_t addr_len, Deadline d) {
+  const std::uint64_t job_hash = hello_of(config_).job_hash;
+  sockaddr_storage at = addr;
+  auto* in = reinterpret_cast<sockaddr_in*>(&at);
+  if (config_.rank == 0) {
+    UniqueFd ls(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
+    if (!ls) throw_errno("socket", errno, "(bootstrap liveness)");
+    in->sin_port = 0;
+    if (bind(ls.get(), reinterpret_cast<const sockaddr*>(&at), addr_len) != 0 ||
+        listen(ls.get(), 1024) != 0)
+      throw_errno("bind/listen", errno, "(bootstrap liveness on " + config_.root_host + ")");
+    socklen_t len = addr_len;
+    getsockname(ls.get(), reinterpret_cast<sockaddr*>(&at), &len);
+    const std::uint16_t port = in->sin_port;  // network order, as it travels
+    for (int r = 1; r < config_.size; ++r)
+      send_frame(sockets_[static_cast<std::size_t>(r)].get(), std::as_bytes(std::span(&port, 1)), r,
+                 d);
+    liveness_ = Liveness::accept(std::move(ls), config_.size, job_hash, d);
+    return;
+  }
+  const Blob port = recv_frame(sockets_[0].get(), 0, d);
+  if (port.size() != sizeof(in->sin_port)) throw Error("bootstrap: a malformed liveness port");
+  std::memcpy(&in->sin_port, port.data(), sizeof(in->sin_port));
+  liveness_ = Liveness::join(at, addr_len, config_.rank, job_hash, d);
+}
+
+int Bootstrap::lost_rank() const noexcept {
+  return liveness_ ? liveness_->lost() : -1;
+}
+
+std::string Bootstrap::lost_reason() const {
+  return liveness_ ? liveness_->reason() : std::string();
 }
 
 // The root: listen, then take one hello per rank until all have joined.
@@ -296,16 +345,16 @@ Bootstrap::~Bootstrap() = default;
 
 void Bootstrap::send_frame(int sock, std::span<const std::byte> data, int peer, Deadline d) {
   const std::uint64_t len = data.size();
-  send_all(sock, &len, sizeof(len), d, peer);
-  if (len > 0) send_all(sock, data.data(), data.size(), d, peer);
+  send_all(sock, &len, sizeof(len), d, peer, liveness_.get());
+  if (len > 0) send_all(sock, data.data(), data.size(), d, peer, liveness_.get());
 }
 
 Blob Bootstrap::recv_frame(int sock, int peer, Deadline d) {
   std::uint64_t len = 0;
-  recv_all(sock, &len, sizeof(len), d, peer);
+  recv_all(sock, &len, sizeof(len), d, peer, liveness_.get());
   if (len > (1ULL << 32)) throw Error("bootstrap: oversized frame from " + peer_name(peer));
   Blob b(len);
-  if (len > 0) recv_all(sock, b.data(), b.size(), d, peer);
+  if (len > 0) recv_all(sock, b.data(), b.size(), d, peer, liveness_.get());
   return b;
 }
 

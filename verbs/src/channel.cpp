@@ -221,10 +221,14 @@ namespace {
 // interval without a completion.
 template <typename Side>
 Status wait_probing(ChannelHub& hub, Side& side, Deadline deadline) {
+  std::int64_t probed = now_ns();
   for (;;) {
-    const Deadline slice = Deadline::after(kProbeInterval);
+    const Deadline slice = Deadline::after(kLivenessSlice);
     const Status st = hub.wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
+    if (st == Status::timeout && hub.lost(side.peer())) return Status::peer_lost;
     if (st != Status::timeout || deadline.expired()) return st;
+    if (now_ns() - probed < std::chrono::nanoseconds(kProbeInterval).count()) continue;
+    probed = now_ns();
     const Status p = hub.probe(side);
     if (p != Status::ok && p != Status::busy) return p;
   }

@@ -58,7 +58,9 @@ class DisseminationBarrier final : public RecordExchange {
   void run(std::span<const std::byte> mine, Deadline deadline);
   void take(const verbs::Completion& c);
   bool needed(int peer) const noexcept;
-  [[noreturn]] void abort(int lost, const std::string& why);
+  // Tells the neighbours and throws: "peer lost: rank `lost` was lost (why)",
+  // or without "peer lost" when this rank only gave up at its deadline.
+  [[noreturn]] void abort(int lost, const std::string& why, bool timed_out = false);
 
   verbs::Bootstrap& boot_;
   std::size_t record_bytes_;

@@ -93,7 +93,9 @@ class TreeBarrier final : public RecordExchange {
   // named) and takes them: counts, aborts, lost peers.
   void progress(int awaited, Deadline expire);
   void take(std::span<const verbs::Completion> batch);
-  [[noreturn]] void abort(int lost, const std::string& why);
+  // Tells the neighbours and throws: "peer lost: rank `lost` was lost (why)",
+  // or without "peer lost" when this rank only gave up at its deadline.
+  [[noreturn]] void abort(int lost, const std::string& why, bool timed_out = false);
 
   verbs::Bootstrap& boot_;
   std::size_t record_bytes_;

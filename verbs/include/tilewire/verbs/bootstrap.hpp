@@ -39,6 +39,13 @@ struct BootstrapConfig {
 
 using Blob = std::vector<std::byte>;
 
+// How long a wait sleeps before it looks at Bootstrap::lost_rank() again:
+// a rank waiting for a dead one names it within about this (plus the
+// moment the root takes to tell it).
+inline constexpr std::chrono::milliseconds kLivenessSlice{100};
+
+class Liveness;
+
 // The first host of a Slurm hostlist ("node[03-05,07],login1" gives
 // "node03"): the node srun puts rank 0 on. Throws tw::Error on a bad list.
 std::string first_host_of(std::string_view slurm_hostlist);
@@ -73,10 +80,19 @@ class Bootstrap {
   std::vector<Blob> alltoall(const std::vector<Blob>& to_peer);
   void barrier();
 
+  // A rank of the job whose process ended without leaving (killed, crashed),
+  // or -1, learnt from the liveness connections (verbs/src/liveness.hpp)
+  // within milliseconds whatever the transport reports; and what was seen.
+  // Only the TCP rendezvous has them (a launcher's collectives: always -1).
+  int lost_rank() const noexcept;
+  std::string lost_reason() const;
+
  private:
   BootstrapConfig config_;
   std::unique_ptr<BootstrapCollectives> collectives_;
   std::vector<UniqueFd> sockets_;  // root: one per rank (index = rank); others: [0] = root
+  std::unique_ptr<Liveness> liveness_;
+  void start_liveness(const sockaddr_storage& addr, socklen_t addr_len, Deadline d);
   void accept_ranks(const sockaddr_storage& addr, socklen_t addr_len, Deadline d);
   void join_root(const sockaddr_storage& addr, socklen_t addr_len, Deadline d);
   void send_frame(int sock, std::span<const std::byte> data, int peer, Deadline d);

@@ -151,6 +151,12 @@ class ChannelHub {
   Status probe(ChannelSender& s) noexcept;
   Status probe(ChannelReceiver& r) noexcept;
 
+  // The blocking helpers also fail as soon as the job's liveness knows the
+  // peer lost (a killed peer on rxe fails no probe): Status::peer_lost.
+  void watch(const Bootstrap& boot) noexcept { boot_ = &boot; }
+  // The rank `peer` known lost by the watched job.
+  bool lost(int peer) const noexcept { return boot_ != nullptr && boot_->lost_rank() == peer; }
+
   // Blocking helpers for simple users; they throw tw::Error naming the peer.
   // They probe the peer every kProbeInterval without progress.
   void send(ChannelSender& s, std::uint32_t tag, std::span<const std::byte> payload,
@@ -167,6 +173,7 @@ class ChannelHub {
   CompletionQueue& cq_;
   std::vector<Route> routes_;  // by peer rank
   Completion error_{};
+  const Bootstrap* boot_ = nullptr;  // watch()
 };
 
 }  // namespace tw::verbs

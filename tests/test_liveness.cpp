@@ -1,0 +1,220 @@
+// A killed rank is named by every survivor as "peer lost", long before any
+// deadline, wherever the survivors wait: in a bootstrap collective, in each
+// barrier, in a frame's record exchange and in the middle of a frame's
+// stages. On rxe the device reports nothing for a killed peer; the job's
+// liveness connections (verbs/src/liveness.hpp) do. Each test prints how
+// long after the victim's death each survivor knew (ctest -R Liveness -V).
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <string>
+#include <thread>
+
+#include "multiprocess.hpp"
+#include "rank_context.hpp"
+#include "tilewire/barrier/dissemination_barrier.hpp"
+#include "tilewire/barrier/tree_barrier.hpp"
+#include "tilewire/pipeline/pipeline.hpp"
+
+namespace tw {
+namespace {
+
+constexpr int kMaxRanks = 8;
+
+// Shared by the forked ranks: when the victim died, and what each survivor
+// saw and when.
+struct Losses {
+  std::atomic<std::int64_t> died_ns;
+  std::atomic<int> reported;
+  std::int64_t seen_ns[kMaxRanks];
+  bool expired[kMaxRanks];
+  char text[kMaxRanks][400];
+};
+
+class LossJob {
+ public:
+  LossJob(int ranks, int victim) : ranks_(ranks), victim_(victim) {
+    void* mem =
+        mmap(nullptr, sizeof(Losses), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+    losses_ = new (mem) Losses{};
+  }
+  ~LossJob() { munmap(losses_, sizeof(Losses)); }
+  LossJob(const LossJob&) = delete;
+  LossJob& operator=(const LossJob&) = delete;
+
+  bool is_victim(int rank) const { return rank == victim_; }
+  [[noreturn]] void die() {
+    losses_->died_ns.store(now_ns());
+    std::raise(SIGKILL);
+    std::abort();
+  }
+  // A survivor's error: must say "peer lost", name the victim, and come
+  // before the deadline. Then it stays until every survivor has reported,
+  // so no survivor's exit looks like a second death to the others.
+  void saw(int rank, const std::string& what, const Deadline& deadline) {
+    losses_->seen_ns[rank] = now_ns();
+    losses_->expired[rank] = deadline.expired();
+    std::snprintf(losses_->text[rank], sizeof(losses_->text[rank]), "%s", what.c_str());
+    EXPECT_NE(what.find("peer lost"), std::string::npos) << what;
+    EXPECT_NE(what.find("rank " + std::to_string(victim_)), std::string::npos) << what;
+    EXPECT_FALSE(deadline.expired()) << "named only at the deadline: " << what;
+    losses_->reported.fetch_add(1);
+    const Deadline stay = Deadline::after(std::chrono::seconds(60));
+    while (losses_->reported.load() < ranks_ - 1 && !stay.expired())
+      std::this_thread::yield();
+  }
+  void run(const tw::testing::RankBody& body) {
+    const auto results = tw::testing::run_ranks(ranks_, body, {std::chrono::seconds(180), {}});
+    double worst_ms = 0;
+    for (const auto& r : results) {
+      if (r.rank == victim_) {
+        EXPECT_EQ(r.signal, SIGKILL) << r.describe();
+        continue;
+      }
+      EXPECT_TRUE(r.ok()) << r.describe() << ": " << losses_->text[r.rank];
+      const double ms =
+          static_cast<double>(losses_->seen_ns[r.rank] - losses_->died_ns.load()) / 1e6;
+      worst_ms = std::max(worst_ms, ms);
+      std::printf("rank %d knew %.1f ms after rank %d died: %s\n", r.rank, ms, victim_,
+                  losses_->text[r.rank]);
+    }
+    std::printf("slowest survivor: %.1f ms\n", worst_ms);
+    ::testing::Test::RecordProperty("slowest_survivor_ms", std::to_string(worst_ms));
+  }
+
+ private:
+  int ranks_, victim_;
+  Losses* losses_ = nullptr;
+};
+
+TEST(Liveness, AKilledRankIsNamedInABootstrapCollective) {
+  LossJob job(4, 3);
+  job.run([&](const verbs::BootstrapConfig& c) {
+    verbs::Bootstrap boot(c);
+    if (job.is_victim(c.rank)) job.die();
+    const Deadline deadline = Deadline::after(c.timeout);
+    try {
+      for (int i = 0; i < 1000; ++i)
+        (void)boot.allgather(std::as_bytes(std::span(&i, 1)));
+      ADD_FAILURE() << "1000 allgathers completed without rank 3";
+    } catch (const Error& e) {
+      job.saw(c.rank, e.what(), deadline);
+    }
+  });
+}
+
+TEST(Liveness, AKilledRankIsNamedInTheTreeBarrier) {
+  LossJob job(5, 3);
+  job.run([&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    barrier::TreeBarrier tb(*ctx.device, ctx.boot, 0, 2);
+    const Deadline deadline = Deadline::after(std::chrono::seconds(30));
+    try {
+      for (int e = 0; e < 100'000; ++e) {
+        if (job.is_victim(c.rank) && e == 20) job.die();
+        tb.wait(deadline);
+      }
+      ADD_FAILURE() << "the barriers completed without rank 3";
+    } catch (const Error& e) {
+      job.saw(c.rank, e.what(), deadline);
+    }
+  });
+}
+
+TEST(Liveness, AKilledRankIsNamedInTheDisseminationExchange) {
+  LossJob job(5, 3);
+  job.run([&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    barrier::DisseminationBarrier db(*ctx.device, ctx.boot, 8);
+    const Deadline deadline = Deadline::after(std::chrono::seconds(30));
+    try {
+      for (std::uint64_t e = 0; e < 100'000; ++e) {
+        if (job.is_victim(c.rank) && e == 20) job.die();
+        (void)db.exchange(std::as_bytes(std::span(&e, 1)), deadline);
+      }
+      ADD_FAILURE() << "the exchanges completed without rank 3";
+    } catch (const Error& e) {
+      job.saw(c.rank, e.what(), deadline);
+    }
+  });
+}
+
+pipeline::PipelineConfig frame_config() {
+  pipeline::PipelineConfig cfg;
+  cfg.vds_width = 256;
+  cfg.vds_height = 128;
+  cfg.tile_width = cfg.tile_height = 64;
+  cfg.packet_bytes = 4096;
+  return cfg;
+}
+
+// Every rank's whole-VDS image: every tile's chain passes every rank.
+std::vector<std::uint8_t> frame_pixels(int rank) {
+  return std::vector<std::uint8_t>(256 * 128 * 4, static_cast<std::uint8_t>(40 + 10 * rank));
+}
+
+// The victim dies before its third frame's exchange: the survivors wait in
+// the record exchange.
+TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
+  LossJob job(4, 2);
+  job.run([&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    pipeline::Pipeline pipe(*ctx.device, ctx.boot, frame_config());
+    const std::vector<std::uint8_t> px = frame_pixels(c.rank);
+    pipeline::SourceImage img;
+    img.width = 256;
+    img.height = 128;
+    img.color = px.data();
+    img.layer = c.rank;
+    const Deadline deadline = Deadline::after(std::chrono::seconds(30));
+    try {
+      for (int f = 0; f < 1000; ++f) {
+        if (job.is_victim(c.rank) && f == 2) job.die();
+        (void)pipe.composite(img, deadline);
+      }
+      ADD_FAILURE() << "the frames went on without rank 2";
+    } catch (const Error& e) {
+      job.saw(c.rank, e.what(), deadline);
+    }
+  });
+}
+
+// With a predicted layout there is no exchange: the survivors are already
+// waiting for the victim's packets when it dies (in its predictor, the
+// first thing its frame does).
+TEST(Liveness, AKilledRankIsNamedInTheMiddleOfAFrame) {
+  LossJob job(4, 2);
+  job.run([&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    pipeline::PipelineConfig cfg = frame_config();
+    const bool victim = job.is_victim(c.rank);
+    cfg.predictor = [&job, victim](std::uint32_t frame, std::span<pipeline::Declaration> out) {
+      if (victim && frame == 2) job.die();
+      for (std::size_t r = 0; r < out.size(); ++r)
+        out[r] = {{0, 0, 256, 128}, static_cast<std::int32_t>(r)};
+    };
+    pipeline::Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    const std::vector<std::uint8_t> px = frame_pixels(c.rank);
+    pipeline::SourceImage img;
+    img.width = 256;
+    img.height = 128;
+    img.color = px.data();
+    img.layer = c.rank;
+    const Deadline deadline = Deadline::after(std::chrono::seconds(30));
+    try {
+      for (int f = 0; f < 1000; ++f)
+        (void)pipe.composite(img, deadline);
+      ADD_FAILURE() << "the frames went on without rank 2";
+    } catch (const Error& e) {
+      job.saw(c.rank, e.what(), deadline);
+    }
+  });
+}
+
+}  // namespace
+}  // namespace tw
