@@ -109,6 +109,11 @@ void recv_all(int fd, void* data, std::size_t len, Deadline d, int peer,
   while (len > 0) {
     wait_fd(fd, POLLIN, d, peer, "waiting for", live);
     const ssize_t n = ::recv(fd, p, len, 0);
+    // The root closes when it gave up on a rank that died: its liveness
+    // message said which, before the close.
+    if (n == 0 && live != nullptr && live->lost() >= 0 && live->lost() != peer)
+      throw Error("bootstrap: peer lost: " + live->reason() + " (then " + peer_name(peer) +
+                  " closed its connection)");
     if (n == 0)
       throw Error("bootstrap: peer lost: " + peer_name(peer) +
                   " closed its connection (did it exit or die?)");
