@@ -291,6 +291,27 @@ TEST(Transport, FullMeshOfEightUnderOversubscription) {
   tw::testing::expect_all_ok(run_ranks(kRanks, body));
 }
 
+// A process whose device carries another job's key (the bootstrap is the
+// same job's, so the addresses do arrive): shm refuses to connect it, on
+// both sides, naming the key. (shm only: ibverbs has no job key on the wire.)
+TEST(ShmJob, AProcessOfAnotherJobIsRefusedAtTheHandshake) {
+  auto body = [&](const BootstrapConfig& c) {
+    Bootstrap boot(c);
+    auto device = Device::open("shm", DeviceOptions{c.rank, c.rank == 1 ? "another-job" : c.job_key});
+    auto cq = device->create_completion_queue(64);
+    try {
+      Mesh mesh(*device, *cq, boot, Mesh::all_peers(boot));
+      ADD_FAILURE() << "rank " << c.rank << " connected to another job's process";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("another job (TW_JOB_KEY differs)"), std::string::npos)
+          << e.what();
+    }
+  };
+  const auto results = run_ranks(2, body);
+  for (const auto& r : results)
+    EXPECT_TRUE(r.ok()) << r.describe();
+}
+
 // kill -9 of the receiver mid-stream: the sender gets an error naming it
 // within its deadline instead of hanging.
 TEST(Transport, KilledPeerIsNamedWithinTheDeadline) {
