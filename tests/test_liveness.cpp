@@ -68,6 +68,17 @@ class LossJob {
     while (losses_->reported.load() < ranks_ - 1 && !stay.expired())
       std::this_thread::yield();
   }
+  // Runs `work` (which should never end while every rank lives) and
+  // expects it to throw the loss, as saw() checks it.
+  template <typename Work>
+  void expect_loss(int rank, const Deadline& deadline, Work&& work) {
+    try {
+      work();
+      ADD_FAILURE() << "rank " << rank << " went on without rank " << victim_;
+    } catch (const Error& e) {
+      saw(rank, e.what(), deadline);
+    }
+  }
   void run(const tw::testing::RankBody& body) {
     const auto results = tw::testing::run_ranks(ranks_, body, {std::chrono::seconds(180), {}});
     double worst_ms = 0;
@@ -98,13 +109,10 @@ TEST(Liveness, AKilledRankIsNamedInABootstrapCollective) {
     verbs::Bootstrap boot(c);
     if (job.is_victim(c.rank)) job.die();
     const Deadline deadline = Deadline::after(c.timeout);
-    try {
+    job.expect_loss(c.rank, deadline, [&] {
       for (int i = 0; i < 1000; ++i)
         (void)boot.allgather(std::as_bytes(std::span(&i, 1)));
-      ADD_FAILURE() << "1000 allgathers completed without rank 3";
-    } catch (const Error& e) {
-      job.saw(c.rank, e.what(), deadline);
-    }
+    });
   });
 }
 
@@ -114,15 +122,12 @@ TEST(Liveness, AKilledRankIsNamedInTheTreeBarrier) {
     tw::testing::RankContext ctx(c, 64);
     barrier::TreeBarrier tb(*ctx.device, ctx.boot, 0, 2);
     const Deadline deadline = Deadline::after(std::chrono::seconds(30));
-    try {
+    job.expect_loss(c.rank, deadline, [&] {
       for (int e = 0; e < 100'000; ++e) {
         if (job.is_victim(c.rank) && e == 20) job.die();
         tb.wait(deadline);
       }
-      ADD_FAILURE() << "the barriers completed without rank 3";
-    } catch (const Error& e) {
-      job.saw(c.rank, e.what(), deadline);
-    }
+    });
   });
 }
 
@@ -132,15 +137,12 @@ TEST(Liveness, AKilledRankIsNamedInTheDisseminationExchange) {
     tw::testing::RankContext ctx(c, 64);
     barrier::DisseminationBarrier db(*ctx.device, ctx.boot, 8);
     const Deadline deadline = Deadline::after(std::chrono::seconds(30));
-    try {
+    job.expect_loss(c.rank, deadline, [&] {
       for (std::uint64_t e = 0; e < 100'000; ++e) {
         if (job.is_victim(c.rank) && e == 20) job.die();
         (void)db.exchange(std::as_bytes(std::span(&e, 1)), deadline);
       }
-      ADD_FAILURE() << "the exchanges completed without rank 3";
-    } catch (const Error& e) {
-      job.saw(c.rank, e.what(), deadline);
-    }
+    });
   });
 }
 
@@ -172,15 +174,12 @@ TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
     img.color = px.data();
     img.layer = c.rank;
     const Deadline deadline = Deadline::after(std::chrono::seconds(30));
-    try {
+    job.expect_loss(c.rank, deadline, [&] {
       for (int f = 0; f < 1000; ++f) {
         if (job.is_victim(c.rank) && f == 2) job.die();
         (void)pipe.composite(img, deadline);
       }
-      ADD_FAILURE() << "the frames went on without rank 2";
-    } catch (const Error& e) {
-      job.saw(c.rank, e.what(), deadline);
-    }
+    });
   });
 }
 
@@ -206,13 +205,10 @@ TEST(Liveness, AKilledRankIsNamedInTheMiddleOfAFrame) {
     img.color = px.data();
     img.layer = c.rank;
     const Deadline deadline = Deadline::after(std::chrono::seconds(30));
-    try {
+    job.expect_loss(c.rank, deadline, [&] {
       for (int f = 0; f < 1000; ++f)
         (void)pipe.composite(img, deadline);
-      ADD_FAILURE() << "the frames went on without rank 2";
-    } catch (const Error& e) {
-      job.saw(c.rank, e.what(), deadline);
-    }
+    });
   });
 }
 

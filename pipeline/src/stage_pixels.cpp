@@ -26,6 +26,25 @@ void share_rows(WorkerPool& pool, std::int32_t rows, std::size_t width, const F&
   else
     rows_of(0, 0, rows);
 }
+// One packet's rows of a stage's tile, and where upstream's depth plane
+// starts (after its colour rows; null without depth or upstream).
+struct PacketRows {
+  std::int32_t rows = 0;
+  std::size_t tw = 0;  // tile width
+  Rect band;           // the rows on the VDS
+  const float* up_depth = nullptr;
+};
+PacketRows packet_rows(const StagePlan& s, int packet, const std::byte* upstream,
+                       std::size_t up_bpp, bool depth) noexcept {
+  const std::int32_t row0 = packet * s.rows_per_packet;
+  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
+  const auto tw = static_cast<std::size_t>(s.tile.w);
+  return {
+      rows, tw, Rect{s.tile.x, s.tile.y + row0, s.tile.w, rows},
+      upstream != nullptr && depth
+          ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * up_bpp)
+          : nullptr};
+}
 }  // namespace
 
 using compositor::bytes_per_pixel;
@@ -66,18 +85,16 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
   const std::int32_t image = w.routes->stage_images[s.route.image_begin];
   const Rect& declared = w.declared[static_cast<std::size_t>(image)];
   const SourceImage& img = w.images[static_cast<std::size_t>(image)];
-  const std::int32_t row0 = packet * s.rows_per_packet;
-  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
   const compositor::PixelFormat of = out.format;
   const std::size_t up_bpp = bytes_per_pixel(up_format), out_bpp = bytes_per_pixel(of);
   const std::size_t src_bpp = bytes_per_pixel(w.format);  // this rank's image
-  const auto tw = static_cast<std::size_t>(s.tile.w);
   const bool depth = w.depth;
-  const float* up_depth =
-      upstream != nullptr && depth
-          ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * up_bpp)
-          : nullptr;
-  const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
+  // Named copies, not a structured binding: the row lambdas capture them.
+  const PacketRows pr = packet_rows(s, packet, upstream, up_bpp, depth);
+  const std::int32_t rows = pr.rows;
+  const std::size_t tw = pr.tw;
+  const Rect band = pr.band;
+  const float* const up_depth = pr.up_depth;
   const Rect o = intersect(band, declared);
   const std::size_t stride = img.row_bytes();
   // Rows are independent: a large packet's rows are shared out among the
@@ -137,18 +154,16 @@ void StageEngine::produce(const FrameWork& w, Stage& s, int packet, const std::b
 void StageEngine::produce_several(const FrameWork& w, Stage& s, int packet,
                                   const std::byte* upstream, compositor::PixelFormat up_format,
                                   const Output& out) const {
-  const std::int32_t row0 = packet * s.rows_per_packet;
-  const std::int32_t rows = std::min(s.rows_per_packet, s.tile.h - row0);
   const compositor::PixelFormat cf = s.wire, of = out.format;
   const std::size_t up_bpp = bytes_per_pixel(up_format), cf_bpp = bytes_per_pixel(cf);
   const std::size_t src_bpp = bytes_per_pixel(w.format);
-  const auto tw = static_cast<std::size_t>(s.tile.w);
   const bool depth = w.depth;
-  const float* up_depth =
-      upstream != nullptr && depth
-          ? reinterpret_cast<const float*>(upstream + static_cast<std::size_t>(rows) * tw * up_bpp)
-          : nullptr;
-  const Rect band{s.tile.x, s.tile.y + row0, s.tile.w, rows};
+  // Named copies, not a structured binding: the row lambdas capture them.
+  const PacketRows pr = packet_rows(s, packet, upstream, up_bpp, depth);
+  const std::int32_t rows = pr.rows;
+  const std::size_t tw = pr.tw;
+  const Rect band = pr.band;
+  const float* const up_depth = pr.up_depth;
   const std::int32_t* images = w.routes->stage_images.data() + s.route.image_begin;
   const auto rows_of = [&](int worker, int r_begin, int r_end) {
     Scratch& scratch = scratch_[static_cast<std::size_t>(worker)];
