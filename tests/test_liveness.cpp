@@ -156,9 +156,16 @@ pipeline::PipelineConfig frame_config() {
 }
 
 // Every rank's whole-VDS image: every tile's chain passes every rank.
-std::vector<std::uint8_t> frame_pixels(int rank) {
-  return std::vector<std::uint8_t>(256 * 128 * 4, static_cast<std::uint8_t>(40 + 10 * rank));
-}
+struct FrameImage {
+  std::vector<std::uint8_t> px;
+  pipeline::SourceImage view;
+  explicit FrameImage(int rank) : px(256 * 128 * 4, static_cast<std::uint8_t>(40 + 10 * rank)) {
+    view.width = 256;
+    view.height = 128;
+    view.color = px.data();
+    view.layer = rank;
+  }
+};
 
 // The victim dies before its third frame's exchange: the survivors wait in
 // the record exchange.
@@ -167,17 +174,12 @@ TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
   job.run([&](const verbs::BootstrapConfig& c) {
     tw::testing::RankContext ctx(c, 64);
     pipeline::Pipeline pipe(*ctx.device, ctx.boot, frame_config());
-    const std::vector<std::uint8_t> px = frame_pixels(c.rank);
-    pipeline::SourceImage img;
-    img.width = 256;
-    img.height = 128;
-    img.color = px.data();
-    img.layer = c.rank;
+    const FrameImage img(c.rank);
     const Deadline deadline = Deadline::after(std::chrono::seconds(30));
     job.expect_loss(c.rank, deadline, [&] {
       for (int f = 0; f < 1000; ++f) {
         if (job.is_victim(c.rank) && f == 2) job.die();
-        (void)pipe.composite(img, deadline);
+        (void)pipe.composite(img.view, deadline);
       }
     });
   });
@@ -198,16 +200,11 @@ TEST(Liveness, AKilledRankIsNamedInTheMiddleOfAFrame) {
         out[r] = {{0, 0, 256, 128}, static_cast<std::int32_t>(r)};
     };
     pipeline::Pipeline pipe(*ctx.device, ctx.boot, cfg);
-    const std::vector<std::uint8_t> px = frame_pixels(c.rank);
-    pipeline::SourceImage img;
-    img.width = 256;
-    img.height = 128;
-    img.color = px.data();
-    img.layer = c.rank;
+    const FrameImage img(c.rank);
     const Deadline deadline = Deadline::after(std::chrono::seconds(30));
     job.expect_loss(c.rank, deadline, [&] {
       for (int f = 0; f < 1000; ++f)
-        (void)pipe.composite(img, deadline);
+        (void)pipe.composite(img.view, deadline);
     });
   });
 }
