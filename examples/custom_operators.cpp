@@ -97,9 +97,10 @@ int run(const tw::verbs::BootstrapConfig& cfg, const std::string& out) {
       });
 
   // This rank's slab, rendered both ways.
-  std::vector<std::uint8_t> grey(kSize * kSize * 4, 0);
-  std::vector<float> depth(kSize * kSize, INFINITY);
-  std::vector<float> mean(kSize * kSize * 4, 0.0F);
+  constexpr std::size_t kPixels = std::size_t{kSize} * kSize;
+  std::vector<std::uint8_t> grey(kPixels * 4, 0);
+  std::vector<float> depth(kPixels, INFINITY);
+  std::vector<float> mean(kPixels * 4, 0.0F);
   for (int py = 0; py < kSize; ++py)
     for (int px = 0; px < kSize; ++px) {
       const std::size_t k = static_cast<std::size_t>(py) * kSize + static_cast<std::size_t>(px);

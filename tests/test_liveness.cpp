@@ -159,7 +159,8 @@ pipeline::PipelineConfig frame_config() {
 struct FrameImage {
   std::vector<std::uint8_t> px;
   pipeline::SourceImage view;
-  explicit FrameImage(int rank) : px(256 * 128 * 4, static_cast<std::uint8_t>(40 + 10 * rank)) {
+  explicit FrameImage(int rank)
+      : px(std::size_t{256} * 128 * 4, static_cast<std::uint8_t>(40 + 10 * rank)) {
     view.width = 256;
     view.height = 128;
     view.color = px.data();

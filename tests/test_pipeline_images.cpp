@@ -115,11 +115,13 @@ void run_job(Operator op, bool user, bool several, const std::string& tag) {
       for (const int b : blocks_of(c.rank, several))
         held.push_back(block_image(b, f));
       std::vector<SourceImage> views;
+      views.reserve(held.size());
       for (const BlockImage& h : held)
         views.push_back(h.view);
       const auto deadline = Deadline::after(std::chrono::seconds(60));
       if (f == 1) {
         std::vector<Declaration> decl;
+        decl.reserve(views.size());
         for (const SourceImage& v : views)
           decl.push_back({{v.x, v.y, v.width, v.height}, v.layer});
         p.declare(decl, deadline);

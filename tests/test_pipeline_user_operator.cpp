@@ -240,6 +240,7 @@ TEST(PipelineUserOperator, TransferFunctionFrontToBackMatchesFloat64) {
       std::stable_sort(order.begin(), order.end(),
                        [&](int a, int b) { return placement(a, f).layer > placement(b, f).layer; });
       std::vector<std::vector<float>> all;
+      all.reserve(static_cast<std::size_t>(c.size));
       for (int r = 0; r < c.size; ++r)
         all.push_back(samples(r, placement(r, f)));
       double worst = 0;
