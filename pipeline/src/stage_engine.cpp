@@ -16,7 +16,6 @@
 namespace tw::pipeline {
 
 using compositor::bytes_per_pixel;
-using compositor::Operator;
 using verbs::Status;
 using verbs::status_name;
 
