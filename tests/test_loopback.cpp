@@ -216,6 +216,58 @@ TEST(Loopback, ALostCompletionEndsAtTheDeadlineNamingThePeer) {
   EXPECT_NE(results[0].error.find("rank 1"), std::string::npos) << results[0].error;
 }
 
+// A receiver that takes messages but stops returning credit (a hung
+// consumer, alive): the sender fills the ring, and its deadline names the
+// receiver it waits for; the receiver is not reported lost, and nobody hangs.
+TEST(Loopback, AReceiverThatStopsReturningCreditIsNamedAtTheSendersDeadline) {
+  const std::string job = fresh_job_key();
+  verbs::ChannelConfig cfg;
+  cfg.slots = 8;
+  cfg.slot_bytes = 128;
+  cfg.credit_batch = 2;
+  std::vector<char> expired(2, 0);
+  std::uint64_t sent = 0;
+  const auto results = run_threads(2, job, [&](const verbs::BootstrapConfig& c) {
+    LoopRank ctx(c);
+    verbs::Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, verbs::Mesh::all_peers(ctx.boot));
+    verbs::ChannelHub hub(*ctx.cq);
+    hub.watch(ctx.boot);
+    const Deadline deadline = Deadline::after(std::chrono::milliseconds(300));
+    const std::uint64_t word = 7;
+    if (c.rank == 0) {
+      verbs::ChannelSender tx(*ctx.device, mesh.to(1), cfg);
+      tx.connect(ctx.boot.alltoall({{}, tx.blob()})[1]);
+      hub.attach(tx);
+      noting_expiry(deadline, expired[0], [&] {
+        for (;;) {
+          hub.send(tx, 0, std::as_bytes(std::span(&word, 1)), deadline);
+          ++sent;
+        }
+      });
+    } else {
+      verbs::ChannelReceiver rx(*ctx.device, mesh.to(0), cfg);
+      rx.connect(ctx.boot.alltoall({rx.blob(), {}})[0]);
+      hub.attach(rx);
+      for (std::uint32_t i = 0; i < cfg.slots; ++i)
+        (void)hub.receive(rx, Deadline::after(kDeadline));  // taken, never released
+      // Alive and holding the ring until the sender has given up: the
+      // bootstrap barrier ends when the sender's thread has left it.
+      try {
+        ctx.boot.barrier();
+      } catch (const Error&) {
+      }
+    }
+  });
+  EXPECT_EQ(sent, cfg.slots) << "the sender wrote past the credit it had";
+  ASSERT_FALSE(results[0].ok());
+  EXPECT_NE(results[0].error.find("channel to rank 1: deadline passed"), std::string::npos)
+      << results[0].error;
+  EXPECT_TRUE(expired[0]) << "the sender failed before its deadline: " << results[0].error;
+  EXPECT_EQ(results[0].error.find("peer lost"), std::string::npos)
+      << "a live receiver was reported lost: " << results[0].error;
+  EXPECT_TRUE(results[1].ok()) << results[1].error;
+}
+
 // ---- tree barrier -------------------------------------------------------------
 
 struct Record {

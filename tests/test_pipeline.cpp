@@ -741,6 +741,51 @@ TEST(PipelineErrors, TileRowLargerThanAPacketIsRefused) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(1, body));
 }
 
+// A display that takes 150 ms a frame (a slow monitor, a busy viewer, a
+// sink that compresses): the other ranks wait for it in the next frame's
+// barriers, nobody is reported lost or times out, and every frame is the
+// frame a prompt display gets, bit for bit.
+TEST(PipelineFaults, ASlowDisplayDelaysTheFramesButLosesNothing) {
+  struct SlowSink : DisplaySink {
+    int frames = 0;
+    void present(const Framebuffer&, const FrameStats&) override {
+      // Fault injection, not synchronisation: a display this slow.
+      std::this_thread::sleep_for(std::chrono::milliseconds(150));
+      ++frames;
+    }
+  };
+  constexpr int kRanks = 3, kFrames = 4;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = 256;
+    cfg.vds_height = 192;
+    cfg.tile_width = cfg.tile_height = 64;
+    Pipeline prompt(*ctx.device, ctx.boot, cfg);
+    Pipeline slow(*ctx.device, ctx.boot, cfg);
+    SlowSink sink;
+    if (c.rank == 0) slow.add_sink(sink);
+    for (int f = 0; f < kFrames; ++f) {
+      TestImage img;
+      make_image(img, 5, c.rank, f, cfg.format, cfg.op, 256, 192);
+      const auto deadline = Deadline::after(std::chrono::seconds(30));
+      const Framebuffer* want = prompt.composite(img.view, deadline);
+      std::vector<std::byte> want_color;
+      if (want != nullptr) want_color = want->color;
+      const Framebuffer* got = slow.composite(img.view, deadline);
+      ASSERT_EQ(got != nullptr, want != nullptr);
+      if (got != nullptr) {
+        EXPECT_TRUE(got->color == want_color) << "frame " << f;
+      }
+    }
+    if (c.rank == 0) {
+      EXPECT_EQ(sink.frames, kFrames);
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
+}
+
 // Shared by the forked ranks: who has reported an error, and its text.
 struct Reports {
   std::atomic<int> reported;
