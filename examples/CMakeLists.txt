@@ -23,6 +23,12 @@ if(CMAKE_Fortran_COMPILER)
   add_executable(composite_fortran fortran/composite.f90)
   target_link_libraries(composite_fortran PRIVATE tilewire::c)
   set_target_properties(composite_fortran PROPERTIES LINKER_LANGUAGE Fortran)
+  # The sanitizers' runtime must be linked into the program itself (the C
+  # library is instrumented); the C++ warning flags do not apply to Fortran.
+  if(TW_SANITIZE)
+    target_compile_options(composite_fortran PRIVATE -fsanitize=${TW_SANITIZE} -fno-omit-frame-pointer)
+    target_link_options(composite_fortran PRIVATE -fsanitize=${TW_SANITIZE})
+  endif()
 endif()
 
 # tilewire inside an MPI program: a Bootstrap over a communicator

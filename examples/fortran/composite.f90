@@ -180,6 +180,7 @@ program composite_fortran
   if (tw_context_barrier(ctx) /= TW_OK) call fail('tw_context_barrier')
   call tw_pipeline_destroy(pipe)
   call tw_context_close(ctx)
+  deallocate(rgba)  ! the main program's arrays live to the end: free it ourselves
 
 contains
 
