@@ -297,7 +297,8 @@ TEST(Transport, FullMeshOfEightUnderOversubscription) {
 TEST(ShmJob, AProcessOfAnotherJobIsRefusedAtTheHandshake) {
   auto body = [&](const BootstrapConfig& c) {
     Bootstrap boot(c);
-    auto device = Device::open("shm", DeviceOptions{c.rank, c.rank == 1 ? "another-job" : c.job_key});
+    auto device =
+        Device::open("shm", DeviceOptions{c.rank, c.rank == 1 ? "another-job" : c.job_key});
     auto cq = device->create_completion_queue(64);
     try {
       Mesh mesh(*device, *cq, boot, Mesh::all_peers(boot));

@@ -30,7 +30,7 @@ struct tw_pipeline {
   tw_context* ctx = nullptr;
   std::unique_ptr<tw::pipeline::Pipeline> pipeline;
   const tw::pipeline::Framebuffer* framebuffer = nullptr;  // of the last frame
-  std::vector<tw::pipeline::SourceImage> images;            // tw_composite_images' (reused)
+  std::vector<tw::pipeline::SourceImage> images;           // tw_composite_images' (reused)
 };
 
 namespace tw::capi {

@@ -163,17 +163,19 @@ namespace {
 // The C operator as the pipeline's: the kernel is called through a span
 // that mirrors tw_span field for field.
 tw_status user_operator_of(const tw_user_operator& c, tw::compositor::UserOperator& op) {
-  if (c.name == nullptr) return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator name is NULL");
+  if (c.name == nullptr)
+    return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator name is NULL");
   op.name = c.name;
   if (c.format_count < 0 || (c.format_count > 0 && c.formats == nullptr))
-    return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator '" + op.name + "': format_count " +
-                                       std::to_string(c.format_count) + " with formats " +
-                                       (c.formats == nullptr ? "NULL" : "set"));
+    return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator '" + op.name +
+                                       "': format_count " + std::to_string(c.format_count) +
+                                       " with formats " + (c.formats == nullptr ? "NULL" : "set"));
   for (int32_t i = 0; i < c.format_count; ++i) {
     tw::compositor::PixelFormat f{};
     if (!format_of(c.formats[i], f))
-      return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator '" + op.name + "': format " +
-                                         std::to_string(raw(c.formats[i])) + " is unknown");
+      return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: user operator '" + op.name +
+                                         "': format " + std::to_string(raw(c.formats[i])) +
+                                         " is unknown");
     op.formats.push_back(f);
   }
   if (c.order != TW_ORDER_FRONT_TO_BACK && c.order != TW_ORDER_BACK_TO_FRONT)
@@ -185,8 +187,8 @@ tw_status user_operator_of(const tw_user_operator& c, tw::compositor::UserOperat
   op.uses_depth = c.uses_depth != 0;
   if (c.kernel != nullptr)  // else the pipeline names the missing kernel
     op.kernel = [kernel = c.kernel, data = c.user_data](const tw::compositor::UserSpan& s) {
-      const tw_span span{format_to_c(s.format), s.out, s.out_depth, s.dst, s.dst_depth,
-                         s.src,                 s.src_depth, s.n};
+      const tw_span span{format_to_c(s.format), s.out, s.out_depth, s.dst,
+                         s.dst_depth,           s.src, s.src_depth, s.n};
       kernel(&span, data);
     };
   return TW_OK;
@@ -250,10 +252,9 @@ tw_status image_of(const char* call, const tw_image& image, tw::pipeline::Source
                                        std::to_string(raw(image.format)) + " is unknown");
   if (image.width < 0 || image.height < 0 ||
       (image.color == nullptr && image.width > 0 && image.height > 0))
-    return fail(TW_ERROR_ARGUMENT, std::string(call) + ": an image of " +
-                                       std::to_string(image.width) + "x" +
-                                       std::to_string(image.height) +
-                                       " needs its colour pixels (color is NULL)");
+    return fail(TW_ERROR_ARGUMENT,
+                std::string(call) + ": an image of " + std::to_string(image.width) + "x" +
+                    std::to_string(image.height) + " needs its colour pixels (color is NULL)");
   img.width = image.width;
   img.height = image.height;
   img.stride = image.stride;
@@ -285,14 +286,13 @@ tw_status tw_composite_images(tw_pipeline* p, const tw_image* images, int32_t co
                                        (images == nullptr ? "NULL" : "an address"));
   p->images.resize(static_cast<std::size_t>(count));
   for (int32_t i = 0; i < count; ++i)
-    if (const tw_status s = image_of("tw_composite_images", images[i],
-                                     p->images[static_cast<std::size_t>(i)]);
+    if (const tw_status s =
+            image_of("tw_composite_images", images[i], p->images[static_cast<std::size_t>(i)]);
         s != TW_OK)
       return s;
   p->framebuffer = nullptr;
-  return guarded([&] {
-    p->framebuffer = p->pipeline->composite(p->images, deadline_of(timeout_seconds));
-  });
+  return guarded(
+      [&] { p->framebuffer = p->pipeline->composite(p->images, deadline_of(timeout_seconds)); });
 }
 
 tw_status tw_framebuffer_get(const tw_pipeline* p, tw_framebuffer* out) {

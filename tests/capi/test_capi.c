@@ -52,8 +52,8 @@ static void channel_max(const tw_span* s, void* user_data) {
 static void user_operator_and_several_images(tw_context* ctx, int size) {
   static long calls = 0;
   const tw_format formats[] = {TW_FORMAT_RGBA8};
-  tw_user_operator op = {"channel_max", formats, 1, 1, TW_ORDER_FRONT_TO_BACK, 0,
-                         channel_max, &calls};
+  tw_user_operator op = {"channel_max",          formats, 1,           1,
+                         TW_ORDER_FRONT_TO_BACK, 0,       channel_max, &calls};
   tw_pipeline_config cfg;
   tw_pipeline_config_init(&cfg);
   CHECK(cfg.max_images_per_rank == 1, "default max_images_per_rank %d", cfg.max_images_per_rank);
@@ -76,17 +76,16 @@ static void user_operator_and_several_images(tw_context* ctx, int size) {
       {TW_FORMAT_RGBA8, 40, 30, 0, px, NULL, 0, 0, 0}}; /* one too many */
   /* Refused on every rank before anything is exchanged. */
   CHECK(tw_composite_images(user, images, 3, 30.0) == TW_ERROR_CONFIG, "3 images accepted");
-  CHECK(strstr(tw_last_error(), "max_images_per_rank 2") != NULL, "message '%s'",
-        tw_last_error());
+  CHECK(strstr(tw_last_error(), "max_images_per_rank 2") != NULL, "message '%s'", tw_last_error());
   CHECK(tw_composite_images(builtin, images, 2, 30.0) == TW_OK, "built-in: %s", tw_last_error());
   CHECK(tw_composite_images(user, images, 2, 30.0) == TW_OK, "user: %s", tw_last_error());
   tw_framebuffer a, b;
   CHECK(tw_framebuffer_get(builtin, &a) == TW_OK && tw_framebuffer_get(user, &b) == TW_OK,
         "tw_framebuffer_get");
   if (rank == 0) {
-    CHECK(a.color != NULL && b.color != NULL &&
-              memcmp(a.color, b.color, (size_t)a.h * a.stride) == 0,
-          "the C operator's frame differs from the built-in max's");
+    CHECK(
+        a.color != NULL && b.color != NULL && memcmp(a.color, b.color, (size_t)a.h * a.stride) == 0,
+        "the C operator's frame differs from the built-in max's");
     CHECK(calls > 0, "the C kernel was never called");
   }
   free(px);

@@ -219,9 +219,7 @@ class IbvDevice final : public Device {
   // No remote read: tilewire only writes into peers (rings, credit words,
   // barrier tables), so no key it hands out lets a peer read this memory.
   MrHandle reg(void* p, std::size_t len) {
-    MrHandle mr(
-        ibv_reg_mr(pd_.get(), p, len,
-                   IBV_ACCESS_LOCAL_WRITE | IBV_ACCESS_REMOTE_WRITE));
+    MrHandle mr(ibv_reg_mr(pd_.get(), p, len, IBV_ACCESS_LOCAL_WRITE | IBV_ACCESS_REMOTE_WRITE));
     if (!mr)
       throw_errno("ibv_reg_mr", errno, "on " + name() + " (" + std::to_string(len) + " bytes)");
     return mr;

@@ -119,7 +119,7 @@ typedef enum tw_order {
 } tw_order;
 
 typedef struct tw_user_operator {
-  const char* name; /* every rank registers the same (1-47 printable characters) */
+  const char* name;         /* every rank registers the same (1-47 printable characters) */
   const tw_format* formats; /* those the kernel accepts */
   int32_t format_count;
   int commutative; /* nonzero: chains run in rank order, `order` unused */
