@@ -113,8 +113,8 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                 : pipeline::Declaration{
                       bench::placement(a.layout, r, n, cfg.vds_width, cfg.vds_height), r};
     };
-  // Set-up: connecting every peer and registering the rings (the first
-  // frame's cost; tw-model's connect_us is this over the peers).
+  // Set-up: the pipeline, its barrier and the rendezvous address book
+  // (peers connect in the first frame that needs them).
   const std::int64_t setup_start = now_ns();
   pipeline::Pipeline p(dev, boot, config);
   const double setup_us = static_cast<double>(now_ns() - setup_start) / 1e3;
@@ -128,6 +128,11 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   img.color = px.color.data();
   img.depth = depth ? px.depth.data() : nullptr;
   img.layer = me;
+  // The first frame connects the peers its routes need (connections on
+  // demand): timed apart from the steady frames.
+  const std::int64_t first_start = now_ns();
+  (void)p.composite(img, Deadline::after(std::chrono::seconds(120)));
+  const double first_frame_us = static_cast<double>(now_ns() - first_start) / 1e3;
   const auto samples = run_frames(p, img, a.frames, a.warmup, a.drive);
   const pipeline::FrameStats last = p.stats();
   const bench::RankWork mine{last.bytes_received,   last.bytes_sent,      last.pixels_composited,
@@ -148,7 +153,9 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   const bench::Stats e = stats_of(empty, &Sample::total_us);
   std::uint64_t sent = 0, received = 0, composited = 0, inexact = 0;
   bench::RankWork most;  // the largest transport footprint of any rank
+  double peers_mean = 0;
   for (const bench::RankWork& w : work) {
+    peers_mean += static_cast<double>(w.connected_peers) / static_cast<double>(work.size());
     sent += w.bytes_sent;
     received += w.bytes_received;
     composited += w.pixels_composited;
@@ -173,7 +180,9 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                          {"exchange", barrier::exchange_name(p.exchange_kind())},
                          {"depth24_inexact", inexact},
                          {"setup_us", setup_us},
+                         {"first_frame_us", first_frame_us},
                          {"connected_peers_max", most.connected_peers},
+                         {"connected_peers_mean", peers_mean},
                          {"queue_pairs_max", most.queue_pairs},
                          {"registered_bytes_max", most.registered_bytes},
                          {"receive_bytes_max", most.receive_bytes},
@@ -249,10 +258,12 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
       sent / 1e6, received / 1e6, composited / 1e6, compositor::format_name(last.intermediate),
       last.error_bound_lsb);
   fmt::print(
-      "  transport per rank (largest): {} connected peers, {} queue pairs, {:.1f} MiB registered "
-      "({:.1f} MiB receive rings)\n",
-      most.connected_peers, most.queue_pairs, most.registered_bytes / 1048576.0,
-      most.receive_bytes / 1048576.0);
+      "  transport per rank (largest): {} connected peers (mean {:.1f}), {} queue pairs, {:.1f} "
+      "MiB "
+      "registered ({:.1f} MiB receive rings); set-up {:.0f} us, first frame (connecting) {:.0f} "
+      "us\n",
+      most.connected_peers, peers_mean, most.queue_pairs, most.registered_bytes / 1048576.0,
+      most.receive_bytes / 1048576.0, setup_us, first_frame_us);
   if (packed)
     fmt::print("  24-bit packing: {} pixels not carried exactly (all ranks, last frame)\n",
                inexact);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <sys/mman.h>
 
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -622,11 +623,17 @@ TEST(PipelineThreads, ThreeThreadsGiveTheBitsOfOne) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
-// What a rank holds for the transport is in its FrameStats: today every pair
-// of ranks is connected (a channel each way), so it grows with N.
-TEST(PipelineFootprint, StatsCountPeersQueuePairsAndRings) {
-  constexpr int kRanks = 3;
+// What a rank holds for the transport is in its FrameStats, and follows its
+// routes (connections on demand): four ranks each draw one tile of a 2x2
+// VDS that rank 0 shows, so ranks 1-3 connect to rank 0 alone and rank 0 to
+// the three of them; frames that need no pair keep the links for
+// TW_IDLE_FRAMES frames, then every rank closes them in the same frame; a
+// frame that needs them again connects anew and composites the same image.
+TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
+  constexpr int kRanks = 4;
+  constexpr int kIdle = 2;
   auto body = [&](const verbs::BootstrapConfig& c) {
+    setenv("TW_IDLE_FRAMES", std::to_string(kIdle).c_str(), 1);
     tw::testing::RankContext ctx(c, 64);
     PipelineConfig cfg;
     cfg.vds_width = cfg.vds_height = 128;
@@ -634,16 +641,47 @@ TEST(PipelineFootprint, StatsCountPeersQueuePairsAndRings) {
     cfg.packet_bytes = 16384;
     cfg.channel_slots = 8;
     Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    unsetenv("TW_IDLE_FRAMES");
+    const std::array<std::uint8_t, 4> px{static_cast<std::uint8_t>(40 * (c.rank + 1)), 7, 9, 255};
+    std::vector<std::uint8_t> pixels(64 * 64 * 4);
+    for (std::size_t i = 0; i < pixels.size(); ++i)
+      pixels[i] = px[i % 4];
+    SourceImage tile;
+    tile.width = tile.height = 64;
+    tile.color = pixels.data();
+    tile.x = (c.rank % 2) * 64;
+    tile.y = (c.rank / 2) * 64;
     SourceImage none;
-    (void)pipe.composite(none, Deadline::after(std::chrono::seconds(60)));
-    const FrameStats& st = pipe.stats();
-    EXPECT_EQ(st.connected_peers, static_cast<std::uint32_t>(kRanks - 1));
-    EXPECT_GT(st.queue_pairs, st.connected_peers);  // and the barrier's
     // Slots of 16 KiB + headers, rounded up to 32 KiB; 8 of them per peer.
-    const std::uint64_t rings = (kRanks - 1) * 8ULL * 32768;
-    EXPECT_GE(st.receive_bytes, rings);
-    EXPECT_LT(st.receive_bytes, rings + 4096);
-    EXPECT_GE(st.registered_bytes, 2 * rings);  // the senders' staging copies too
+    constexpr std::uint64_t kRing = 8ULL * 32768;
+    const std::uint32_t peers = c.rank == 0 ? kRanks - 1 : 1;
+    const auto check_frame = [&](const Framebuffer* fb) {
+      if (c.rank != 0) return;
+      ASSERT_NE(fb, nullptr);
+      for (int r = 0; r < kRanks; ++r) {
+        const std::size_t at = (static_cast<std::size_t>((r / 2) * 64 + 10) * 128 +
+                                static_cast<std::size_t>((r % 2) * 64 + 10)) *
+                               4;
+        EXPECT_EQ(static_cast<int>(fb->color[at]), 40 * (r + 1)) << "tile of rank " << r;
+      }
+    };
+    const Deadline d = Deadline::after(std::chrono::seconds(60));
+    check_frame(pipe.composite(tile, d));
+    const FrameStats& st = pipe.stats();
+    EXPECT_EQ(st.connected_peers, peers);
+    EXPECT_GT(st.queue_pairs, st.connected_peers);  // and the barrier's
+    EXPECT_GE(st.receive_bytes, peers * kRing);
+    EXPECT_LT(st.receive_bytes, peers * (kRing + 4096));
+    EXPECT_GE(st.registered_bytes, 2 * peers * kRing);  // the senders' staging copies too
+    for (int f = 1; f <= kIdle; ++f) {                  // idle, but not for long enough
+      (void)pipe.composite(none, d);
+      EXPECT_EQ(pipe.stats().connected_peers, peers) << "frame " << f;
+    }
+    (void)pipe.composite(none, d);
+    EXPECT_EQ(pipe.stats().connected_peers, 0U);
+    EXPECT_EQ(pipe.stats().receive_bytes, 0U);
+    check_frame(pipe.composite(tile, d));
+    EXPECT_EQ(pipe.stats().connected_peers, peers);
     ctx.boot.barrier();
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
@@ -652,7 +690,7 @@ TEST(PipelineFootprint, StatsCountPeersQueuePairsAndRings) {
 // The oversubscribed mode (TW_LOCAL_SIZE above the host's CPUs: waits do
 // not spin, the barrier is one flat group on the host) composites the same
 // frame; rank 0's queue pairs show the flat group (all five others) where
-// the tree of fan-out 2 gives it two children.
+// the tree of fan-out 2 gives it two children, beside the engine's links.
 TEST(PipelineOversubscribed, FlatBarrierAndNoSpinGiveTheSameFrame) {
   constexpr int kRanks = 6;
   const long cpus = sysconf(_SC_NPROCESSORS_ONLN);
@@ -683,8 +721,8 @@ TEST(PipelineOversubscribed, FlatBarrierAndNoSpinGiveTheSameFrame) {
     if (c.rank == 0) {
       ASSERT_FALSE(frame[0].empty());
       EXPECT_EQ(frame[0], frame[1]);
-      EXPECT_EQ(queue_pairs[0], static_cast<std::uint32_t>((kRanks - 1) + 2));
-      EXPECT_EQ(queue_pairs[1], static_cast<std::uint32_t>((kRanks - 1) + (kRanks - 1)));
+      // The engine's links are the same in both modes (the same routes).
+      EXPECT_EQ(queue_pairs[1] - queue_pairs[0], static_cast<std::uint32_t>((kRanks - 1) - 2));
     }
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));

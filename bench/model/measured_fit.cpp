@@ -119,7 +119,11 @@ Machine fit_machine(const FitInputs& in) {
     if (r.contains("copy_gbs")) copy.push_back(r["copy_gbs"].get<double>());
     const double peers = r.value("connected_peers_max", 0.0);
     if (peers <= 0 || !r.contains("setup_us")) continue;
-    const double y = r["setup_us"].get<double>();
+    // Peers connect in the first frame that needs them: its excess over a
+    // steady frame is connection set-up too.
+    const double y =
+        r["setup_us"].get<double>() +
+        std::max(0.0, r.value("first_frame_us", 0.0) - r.value("frame_us_median", 0.0));
     n += 1, sx += peers, sy += y, sxx += peers * peers, sxy += peers * y;
   }
   (void)median(dt, "dt (latency.jsonl: tw-pipeline --mode latency --json)");

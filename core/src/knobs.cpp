@@ -55,6 +55,10 @@ constexpr Knob kKnobs[] = {
   {"TW_KERNEL_LEVEL", KnobKind::choice, 0, 0, "scalar|avx2|avx512bw", "widest the CPU has; avx2 on AMD", "compositor",
    "SIMD level of the RGBA8 kernels (capped at what the CPU supports)"},
   // Pipeline.
+  {"TW_MAX_PEERS", KnobKind::count, 1, kInt32Max, {}, "256 (at most the job's other ranks)", "pipeline",
+   "peers a rank's stage engine may hold connections to at once (sizes its completion queue)"},
+  {"TW_IDLE_FRAMES", KnobKind::count, 0, kInt32Max, {}, "16", "pipeline",
+   "frames a connected pair no route needs stays open before both ends close it"},
   {"TW_THREADS", KnobKind::count, 1, 256, {}, "the rank's CPUs, shared among the host's ranks; 1 when unknown or oversubscribed", "pipeline",
    "threads a rank composites on (the progress loop is one of them)"},
   {"TW_PACKET_BYTES", KnobKind::bytes, 64, 64ULL << 20, {}, "65536", "pipeline",

@@ -261,10 +261,6 @@ void Pipeline::run_stages(std::span<const SourceImage> images,
   if (packed) widest = {compositor::PixelFormat::rgb8_z24, 0.0, true};
   st.intermediate = widest.intermediate;
   st.threads = static_cast<std::uint32_t>(engine_->threads());
-  st.connected_peers = static_cast<std::uint32_t>(engine_->connected_peers());
-  st.queue_pairs = static_cast<std::uint32_t>(engine_->connected_peers() + barrier_->queue_pairs());
-  st.registered_bytes = engine_->registered_bytes() + barrier_->registered_bytes();
-  st.receive_bytes = engine_->receive_bytes();
   st.error_bound_lsb = widest.bound_lsb;
   stage_wire_.clear();
   for (const routing::StageRoute& r : routes_.stages) {
@@ -294,6 +290,12 @@ void Pipeline::run_stages(std::span<const SourceImage> images,
   work.layout_checksum = layout_checksum_;
   try {
     engine_->run(work, st, deadline);
+    // What this frame's routes made the engine hold (connections on demand).
+    st.connected_peers = static_cast<std::uint32_t>(engine_->connected_peers());
+    st.queue_pairs =
+        static_cast<std::uint32_t>(engine_->connected_peers() + barrier_->queue_pairs());
+    st.registered_bytes = engine_->registered_bytes() + barrier_->registered_bytes();
+    st.receive_bytes = engine_->receive_bytes();
   } catch (const Error& e) {
     // Ranks already waiting in the display barrier learn who was lost.
     if (engine_->lost_rank() >= 0) barrier_->report_lost(engine_->lost_rank(), e.what());

@@ -19,21 +19,6 @@ using compositor::bytes_per_pixel;
 using verbs::Status;
 using verbs::status_name;
 
-struct StageEngine::Pending {
-  std::int32_t stage = 0;
-  std::int32_t packet = 0;
-};
-
-struct StageEngine::Link {
-  Link(verbs::Device& d, verbs::Endpoint& e, const verbs::ChannelConfig& c)
-      : tx(d, e, c), rx(d, e, c) {}
-  verbs::ChannelSender tx;
-  verbs::ChannelReceiver rx;
-  std::vector<Pending> pending;  // packets waiting for credit, oldest first from `head`
-  std::size_t head = 0;
-  bool backlog() const noexcept { return head < pending.size(); }
-};
-
 namespace {
 
 constexpr std::size_t kOverhead = sizeof(verbs::SlotHeader) + sizeof(PacketHeader);
@@ -56,44 +41,20 @@ StageEngine::StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::siz
   cc.slots = slots;
   cc.slot_bytes = static_cast<std::uint32_t>(std::bit_ceil(packet_bytes_ + kOverhead));
   cc.validate();
-  const int peers = boot.size() - 1;
-  cq_ = device.create_completion_queue(peers * static_cast<int>(2 * slots + 16) + 64);
   // Each endpoint carries one channel each way: `slots` data receives, the
-  // credit receives, and room for probes and abort packets.
+  // credit receives, and room for probes, abort packets and the close.
   verbs::EndpointOptions eo;
   eo.recv_depth = slots + slots / cc.batch() + 8;
   eo.send_depth = std::max<std::uint32_t>(eo.send_depth, slots + 16);
-  mesh_ = std::make_unique<verbs::Mesh>(device, *cq_, boot, verbs::Mesh::all_peers(boot), eo);
-  hub_ = std::make_unique<verbs::ChannelHub>(*cq_);
-  links_.resize(static_cast<std::size_t>(boot.size()));
-  std::vector<verbs::Blob> rx_blobs(links_.size()), tx_blobs(links_.size());
-  for (int p : mesh_->peers()) {
-    auto& l = links_[static_cast<std::size_t>(p)];
-    l = std::make_unique<Link>(device, mesh_->to(p), cc);
-    registered_bytes_ += l->tx.registered_bytes() + l->rx.registered_bytes();
-    receive_bytes_ += l->rx.registered_bytes();
-    rx_blobs[static_cast<std::size_t>(p)] = l->rx.blob();
-    tx_blobs[static_cast<std::size_t>(p)] = l->tx.blob();
-  }
-  // Our receiver's ring goes to the peer's sender, our sender's credit word
-  // to the peer's receiver.
-  const auto rings = boot.alltoall(rx_blobs);
-  const auto credit_words = boot.alltoall(tx_blobs);
-  for (int p : mesh_->peers()) {
-    auto& l = *links_[static_cast<std::size_t>(p)];
-    l.tx.connect(rings[static_cast<std::size_t>(p)]);
-    l.rx.connect(credit_words[static_cast<std::size_t>(p)]);
-    hub_->attach(l.tx);
-    hub_->attach(l.rx);
-  }
-  boot.barrier();  // every receive is posted before anyone sends
+  conns_ =
+      std::make_unique<Connections>(device, boot, cc, eo, ConnectionLimits::from_environment());
 }
 
 StageEngine::~StageEngine() = default;
 
 void StageEngine::tell_peers_lost(const FrameWork& w, int lost) noexcept {
-  for (int p : mesh_->peers()) {
-    Link& l = *links_[static_cast<std::size_t>(p)];
+  for (int p : conns_->peers()) {
+    Link& l = *conns_->find(p);
     // The one held responsible too: it may be alive and wrong (a layout it
     // predicted differently), and would wait for its deadline otherwise.
     if (!l.tx.has_credit()) continue;  // best effort: never wait here
@@ -171,7 +132,7 @@ PacketHeader StageEngine::header_of(const FrameWork& w, const Stage& s, int pack
 bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
                               const std::byte* src, compositor::PixelFormat up_format,
                               FrameStats& stats) {
-  Link& l = *links_[static_cast<std::size_t>(dest)];
+  Link& l = *conns_->find(dest);
   if (!l.tx.has_credit()) return false;
   PacketHeader h = header_of(w, s, packet);
   const compositor::PixelFormat of = out_format(w, s);
@@ -210,7 +171,7 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
   const bool empty = pixels == nullptr && own == 0;
   stats.pixels_composited += static_cast<std::uint64_t>(own);
   const std::int32_t* dests = plan_.dests.data() + s.dest_begin;
-  if (s.direct && !links_[static_cast<std::size_t>(dests[0])]->backlog() &&
+  if (s.direct && !conns_->find(dests[0])->backlog() &&
       send_packet(w, s, packet, dests[0], empty ? Payload::empty : Payload::composite, pixels,
                   format, stats))
     return;
@@ -234,10 +195,10 @@ void StageEngine::forward(const FrameWork& w, Stage& s, const PacketHeader& h,
       if (!empty) mark_written(s.route.tile, packet);
       continue;
     }
-    Link& l = *links_[static_cast<std::size_t>(d)];
+    Link& l = *conns_->find(d);
     if (l.backlog() ||
         !send_packet(w, s, packet, d, empty ? Payload::empty : Payload::copy, at, format, stats)) {
-      l.pending.push_back(Pending{static_cast<std::int32_t>(&s - stages_.data()), packet});
+      l.pending.push_back(PendingPacket{static_cast<std::int32_t>(&s - stages_.data()), packet});
       ++pending_;
       ++stats.deferred_packets;
     }
@@ -257,8 +218,8 @@ void StageEngine::on_display_packet(const FrameWork& w, const PacketHeader& h,
 
 bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
   bool any = false;
-  for (int p : mesh_->peers()) {
-    Link& l = *links_[static_cast<std::size_t>(p)];
+  for (int p : conns_->peers()) {
+    Link& l = *conns_->find(p);
     while (auto m = l.rx.peek()) {
       any = true;
       stats.bytes_received += m->payload.size();
@@ -315,10 +276,10 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
   bool any = false;
   const std::size_t px = pixel_bytes(w);
   // Backlogs first: they are older than anything a head could produce.
-  for (int p : mesh_->peers()) {
-    Link& l = *links_[static_cast<std::size_t>(p)];
+  for (int p : conns_->peers()) {
+    Link& l = *conns_->find(p);
     while (l.backlog()) {
-      const Pending& pd = l.pending[l.head];
+      const PendingPacket& pd = l.pending[l.head];
       Stage& s = stages_[static_cast<std::size_t>(pd.stage)];
       const std::size_t region =
           static_cast<std::size_t>(s.rows_per_packet) * static_cast<std::size_t>(s.tile.w) * px;
@@ -338,7 +299,7 @@ bool StageEngine::pump_sends(const FrameWork& w, FrameStats& stats) {
     while (s.produced < s.packets) {
       const PacketHeader h = header_of(w, s, s.produced);
       if (s.direct) {
-        Link& l = *links_[static_cast<std::size_t>(plan_.dests[s.dest_begin])];
+        Link& l = *conns_->find(plan_.dests[s.dest_begin]);
         if (l.backlog() || !l.tx.has_credit()) break;
       }
       // A head's packets are its own pixels over background: produced like a
@@ -431,13 +392,28 @@ StageEngine::Awaited StageEngine::awaited(const FrameWork& w) const {
                           std::to_string(plan_.display_packets[i]) + " packets from rank " +
                           std::to_string(d.tail)};
   }
-  for (int p : mesh_->peers()) {
-    const Link& l = *links_[static_cast<std::size_t>(p)];
+  for (int p : conns_->peers()) {
+    const Link& l = *conns_->find(p);
     if (l.backlog())
       return {p, "credit from rank " + std::to_string(p) + " for " +
                      std::to_string(l.pending.size() - l.head) + " packets"};
   }
   return {-1, "nothing"};
+}
+
+// The ranks this frame's routes exchange packets with: downstream and
+// display ranks, upstream ranks and the tails of the tiles shown here. The
+// relation is symmetric (both ends read it off the same layout).
+void StageEngine::frame_peers(const FrameWork& w, int me) {
+  peers_.clear();
+  for (const std::int32_t d : plan_.dests)
+    if (d != me) peers_.push_back(d);
+  for (const StageRoute& r : w.routes->stages)
+    if (r.upstream >= 0 && r.upstream != me) peers_.push_back(r.upstream);
+  for (const DisplayTile& d : w.routes->display_tiles)
+    if (d.tail >= 0 && d.tail != me) peers_.push_back(d.tail);
+  std::sort(peers_.begin(), peers_.end());
+  peers_.erase(std::unique(peers_.begin(), peers_.end()), peers_.end());
 }
 
 void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) {
@@ -452,6 +428,14 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   framebuffer_known_ = false;
   plan_frame(layout, routes, me, packet_bytes_, px,
              w.framebuffer != nullptr ? &w.framebuffer->rect : nullptr, plan_);
+  frame_peers(w, me);
+  try {
+    conns_->prepare(peers_, w.frame, deadline);
+  } catch (const Error& e) {
+    lost_ = boot_.lost_rank();
+    throw Error("pipeline frame " + std::to_string(w.frame) + " on rank " + std::to_string(me) +
+                ": " + e.what());
+  }
   if (w.wire != w.format) {  // grow once, then keep their capacity
     const std::size_t row = static_cast<std::size_t>(layout.tile_width) * bytes_per_pixel(w.wire);
     for (Scratch& sc : scratch_)
@@ -502,15 +486,16 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   // The progress loop.
   std::int64_t last_probe = 0;
   while (expected_ > 0 || to_produce_ > 0 || pending_ > 0) {
-    if (const Status st = hub_->progress(); st != Status::ok)
-      fail(w, verbs::describe(hub_->error()), hub_->error().peer);
+    if (const Status st = conns_->hub().progress(); st != Status::ok)
+      fail(w, verbs::describe(conns_->hub().error()), conns_->hub().error().peer);
     bool progressed = pump_receivers(w, stats);
     progressed = pump_sends(w, stats) || progressed;
     if (progressed) continue;
     const Deadline slice = Deadline::after(verbs::kLivenessSlice);
-    const Status st = hub_->wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
+    const Status st = conns_->hub().wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
     if (st == Status::ok) continue;
-    if (st != Status::timeout) fail(w, verbs::describe(hub_->error()), hub_->error().peer);
+    if (st != Status::timeout)
+      fail(w, verbs::describe(conns_->hub().error()), conns_->hub().error().peer);
     // A rank the job's liveness knows lost (rxe reports no error for it).
     if (const int lost = boot_.lost_rank(); lost >= 0)
       fail(w, "peer lost: " + boot_.lost_reason(), lost);
@@ -522,8 +507,8 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     const std::int64_t now = now_ns();
     if (now - last_probe < std::chrono::nanoseconds(verbs::kProbeInterval).count()) continue;
     last_probe = now;
-    for (int p : mesh_->peers()) {
-      const Status ps = hub_->probe(links_[static_cast<std::size_t>(p)]->tx);
+    for (int p : conns_->peers()) {
+      const Status ps = conns_->hub().probe(conns_->find(p)->tx);
       if (ps != Status::ok && ps != Status::busy)
         fail(w, "liveness probe failed: " + std::string(status_name(ps)), p);
     }

@@ -2,8 +2,9 @@
 // display tiles for one frame (docs/ARCHITECTURE.md, "Stage engine"). Internal to
 // the layer.
 //
-// Every ordered pair of ranks has one Channel; it carries the packets of all
-// pipelines between the two. A stage never holds a channel slot while it
+// Every pair of ranks whose routes meet has one Channel each way (made on
+// demand, see connections.hpp); it carries the packets of all pipelines
+// between the two. A stage never holds a channel slot while it
 // waits for credit downstream: it copies the packet into its tile buffer and
 // releases the slot, so two ranks that feed each other (different tiles,
 // opposite orders) cannot deadlock.
@@ -15,6 +16,7 @@
 #include <span>
 #include <vector>
 
+#include "connections.hpp"
 #include "frame_plan.hpp"
 #include "tilewire/compositor/pixel.hpp"
 #include "tilewire/compositor/user_operator.hpp"
@@ -26,7 +28,6 @@
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/channel.hpp"
 #include "tilewire/verbs/device.hpp"
-#include "tilewire/verbs/mesh.hpp"
 #include "worker_pool.hpp"
 
 namespace tw::pipeline {
@@ -69,7 +70,8 @@ struct FrameWork {
 
 class StageEngine {
  public:
-  // Collective: connects channels to every other rank. `packet_bytes` is the
+  // Collective (connects nothing: each frame connects the peers its routes
+  // need, see Connections). `packet_bytes` is the
   // pixel payload per packet (the caller has checked a tile row fits);
   // slots are sized to hold it.
   StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::size_t packet_bytes,
@@ -78,9 +80,10 @@ class StageEngine {
 
   int threads() const noexcept { return pool_->size(); }
   // What the channels hold on this rank (see FrameStats).
-  int connected_peers() const noexcept { return static_cast<int>(mesh_->peers().size()); }
-  std::size_t registered_bytes() const noexcept { return registered_bytes_; }
-  std::size_t receive_bytes() const noexcept { return receive_bytes_; }
+  int connected_peers() const noexcept { return static_cast<int>(conns_->peers().size()); }
+  std::size_t registered_bytes() const noexcept { return conns_->registered_bytes(); }
+  std::size_t receive_bytes() const noexcept { return conns_->receive_bytes(); }
+  const Connections& connections() const noexcept { return *conns_; }
   // Runs this rank's part of one frame; returns when its stages have sent
   // everything and its display tiles have all arrived. Throws tw::Error
   // naming the peer on a transport error or when the deadline passes.
@@ -93,8 +96,7 @@ class StageEngine {
 
  private:
   struct Stage;
-  struct Pending;
-  struct Link;
+  void frame_peers(const FrameWork& w, int me);
   bool pump_receivers(const FrameWork& w, FrameStats& stats);
   bool pump_sends(const FrameWork& w, FrameStats& stats);
   void forward(const FrameWork& w, Stage& s, const PacketHeader& h, const std::byte* pixels,
@@ -177,13 +179,9 @@ class StageEngine {
 
   verbs::Bootstrap& boot_;
   std::size_t packet_bytes_;
-  std::size_t registered_bytes_ = 0;  // staging and rings of every channel
-  std::size_t receive_bytes_ = 0;     // the rings alone
   int lost_ = -1;
-  std::unique_ptr<verbs::CompletionQueue> cq_;
-  std::unique_ptr<verbs::Mesh> mesh_;
-  std::unique_ptr<verbs::ChannelHub> hub_;
-  std::vector<std::unique_ptr<Link>> links_;  // by peer rank (null for self)
+  std::unique_ptr<Connections> conns_;
+  std::vector<std::int32_t> peers_;  // this frame's (frame_peers)
 
   // Per-frame state, capacity reused from frame to frame.
   FramePlan plan_;

@@ -165,7 +165,11 @@ int main(void) {
   tw_frame_stats st;
   CHECK(tw_frame_stats_get(p, &st) == TW_OK, "tw_frame_stats_get");
   CHECK(st.frame >= 1 && st.total_ms > 0, "stats: frame %u total %.3f ms", st.frame, st.total_ms);
-  CHECK(st.connected_peers == (uint32_t)(size - 1), "connected peers %u", st.connected_peers);
+  /* Peers connect as routes need them: every rank's image covers the VDS, so
+     each one's chain neighbours (one or two of them), never more than the others. */
+  CHECK(st.connected_peers >= 1 && st.connected_peers <= (uint32_t)(size - 1) &&
+            st.connected_peers <= 2,
+        "connected peers %u", st.connected_peers);
   if (rank != 0) {
     CHECK(fb.color == NULL, "rank %d has a framebuffer", rank);
   } else {

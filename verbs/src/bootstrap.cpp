@@ -348,6 +348,18 @@ Bootstrap::Bootstrap(BootstrapConfig config, std::unique_ptr<BootstrapCollective
 
 Bootstrap::~Bootstrap() = default;
 
+std::uint32_t Bootstrap::local_ipv4() const noexcept {
+  // The root's sockets_[0] is rank 0's own slot (no socket): any accepted one.
+  for (const UniqueFd& s : sockets_) {
+    if (!s) continue;
+    sockaddr_in a{};
+    socklen_t len = sizeof(a);
+    if (getsockname(s.get(), reinterpret_cast<sockaddr*>(&a), &len) == 0 && a.sin_family == AF_INET)
+      return a.sin_addr.s_addr;
+  }
+  return 0;
+}
+
 void Bootstrap::send_frame(int sock, std::span<const std::byte> data, int peer, Deadline d) {
   const std::uint64_t len = data.size();
   send_all(sock, &len, sizeof(len), d, peer, liveness_.get());

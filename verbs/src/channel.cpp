@@ -80,7 +80,7 @@ Status ChannelSender::commit(std::uint32_t tag, std::size_t length) noexcept {
   std::memcpy(staging_->data() + slot, &h, sizeof(h));
   const Status st =
       endpoint_.write_with_imm(0, *staging_, slot, sizeof(SlotHeader) + length, ring_, slot,
-                               static_cast<std::uint32_t>(sent_ & ~kCreditBit), false);
+                               static_cast<std::uint32_t>(sent_ & kCounterImmMask), false);
   if (st == Status::ok) ++sent_;
   return st;
 }
@@ -146,7 +146,7 @@ Status ChannelReceiver::release() noexcept {
   std::memcpy(ring_->data() + word, &consumed_, sizeof(consumed_));
   const Status st = endpoint_.write_with_imm(
       0, *ring_, word, sizeof(consumed_), credit_word_, 0,
-      kCreditBit | static_cast<std::uint32_t>(consumed_ & ~kCreditBit), false);
+      kCreditBit | static_cast<std::uint32_t>(consumed_ & kCounterImmMask), false);
   if (st == Status::ok) credited_ = consumed_;
   return st;
 }
@@ -158,6 +158,7 @@ void ChannelHub::attach(ChannelSender& s) {
   if (routes_.size() <= p) routes_.resize(p + 1);
   if (routes_[p].sender != nullptr)
     throw Error("ChannelHub: two senders to rank " + std::to_string(p));
+  if (routes_[p].detached) routes_[p] = Route{};
   routes_[p].sender = &s;
   routes_[p].endpoint = &s.endpoint_;
 }
@@ -167,21 +168,38 @@ void ChannelHub::attach(ChannelReceiver& r) {
   if (routes_.size() <= p) routes_.resize(p + 1);
   if (routes_[p].receiver != nullptr)
     throw Error("ChannelHub: two receivers from rank " + std::to_string(p));
+  if (routes_[p].detached) routes_[p] = Route{};
   routes_[p].receiver = &r;
   routes_[p].endpoint = &r.endpoint_;
 }
 
+void ChannelHub::detach(int peer) noexcept {
+  const auto p = static_cast<std::size_t>(peer);
+  if (p >= routes_.size()) return;
+  routes_[p] = Route{};
+  routes_[p].detached = true;
+}
+
+Status ChannelHub::close(ChannelSender& s) noexcept {
+  const auto p = static_cast<std::size_t>(s.peer());
+  if (p < routes_.size()) routes_[p].closing = true;
+  return s.endpoint_.write_with_imm(0, *s.staging_, 0, 0, s.ring_, 0, kCloseBit, false);
+}
+
 Status ChannelHub::handle(std::span<const Completion> batch) noexcept {
   for (const Completion& c : batch) {
+    const auto p = static_cast<std::size_t>(c.peer);
+    Route* r = c.peer >= 0 && p < routes_.size() ? &routes_[p] : nullptr;
     if (!c.ok()) {
+      if (r != nullptr && (r->detached || r->closing)) continue;  // a pair closing or closed
       error_ = c;
       return c.status;
     }
     if (c.opcode != Opcode::recv_rdma_with_imm) continue;  // our own signaled writes
-    const auto p = static_cast<std::size_t>(c.peer);
-    Route* r = p < routes_.size() ? &routes_[p] : nullptr;
     if (r == nullptr || r->endpoint == nullptr) continue;
-    if ((c.imm & kCreditBit) != 0) {
+    if ((c.imm & kCloseBit) != 0) {
+      r->peer_closed = true;  // its last message: nothing to re-post for
+    } else if ((c.imm & kCreditBit) != 0) {
       if (r->sender != nullptr) r->sender->on_credit();
       r->endpoint->post_recv(kCreditRecvId, nullptr, 0, 0);
     } else {

@@ -87,6 +87,12 @@ class Bootstrap {
   int lost_rank() const noexcept;
   std::string lost_reason() const;
 
+  // This rank's IPv4 address (network order) as its TCP rendezvous reaches
+  // the root, the interface other ranks reach it on; 0 without one (a
+  // launcher's collectives, one rank alone).
+  std::uint32_t local_ipv4() const noexcept;
+  std::chrono::milliseconds timeout() const noexcept { return config_.timeout; }
+
  private:
   BootstrapConfig config_;
   std::unique_ptr<BootstrapCollectives> collectives_;

@@ -45,6 +45,11 @@ struct SlotHeader {
 static_assert(sizeof(SlotHeader) == 16);
 
 inline constexpr std::uint32_t kCreditBit = 0x8000'0000U;
+// A zero-byte write_with_imm with this bit closes the pair: the peer writes
+// nothing after it (see ChannelHub::close). Data and credit immediates carry
+// the low 30 bits of their counters.
+inline constexpr std::uint32_t kCloseBit = 0x4000'0000U;
+inline constexpr std::uint32_t kCounterImmMask = 0x3FFF'FFFFU;
 // 250 ms: well above a round trip under software emulation (~20 us), short
 // enough that a dead peer (RC retry-exceeded after ~0.5 s) is named in about
 // a second.
@@ -145,6 +150,20 @@ class ChannelHub {
   // The completion that failed, for the caller's error message.
   const Completion& error() const noexcept { return error_; }
 
+  // A clean close both sides agree on: each calls close() on its sender to
+  // the peer, which writes nothing after it, then waits until closed_by()
+  // the peer (the peer's close arrives after everything it wrote before, so
+  // nothing is still on its way), then detach() both halves and destroys
+  // the endpoint. Errors the endpoint reports meanwhile (a shm or loopback
+  // peer that went first hangs up) are expected and not reported.
+  Status close(ChannelSender& s) noexcept;
+  bool closed_by(int peer) const noexcept {
+    return peer >= 0 && static_cast<std::size_t>(peer) < routes_.size() &&
+           routes_[static_cast<std::size_t>(peer)].peer_closed;
+  }
+  // Forgets the channels with `peer`; what its old endpoint still reports is ignored.
+  void detach(int peer) noexcept;
+
   // Liveness probe: a zero-byte signaled write to the peer. On RC a peer
   // whose process died fails it with retry-exceeded; a channel that only
   // waits for credit has nothing else in flight that could fail.
@@ -169,6 +188,9 @@ class ChannelHub {
     ChannelSender* sender = nullptr;
     ChannelReceiver* receiver = nullptr;
     Endpoint* endpoint = nullptr;
+    bool closing = false;      // close() sent
+    bool peer_closed = false;  // the peer's close arrived
+    bool detached = false;     // detach(): nothing of it is live
   };
   CompletionQueue& cq_;
   std::vector<Route> routes_;  // by peer rank

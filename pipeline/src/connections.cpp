@@ -1,0 +1,189 @@
+// Connections: connect on a route's first need, close together when idle.
+#include "connections.hpp"
+
+#include <algorithm>
+#include <cstring>
+#include <string>
+
+#include "tilewire/core/knobs.hpp"
+#include "tilewire/verbs/status.hpp"
+
+namespace tw::pipeline {
+namespace {
+
+// Rendezvous tags: a pair connects at most once a frame, in two steps
+// (endpoint addresses, then the channels' memory keys).
+std::uint64_t tag_of(std::uint32_t frame, std::uint32_t step) {
+  return (std::uint64_t{frame} << 1) | step;
+}
+
+verbs::Blob channel_blob(const Link& l) {
+  const verbs::Blob ring = l.rx.blob(), credit = l.tx.blob();
+  verbs::Blob out(sizeof(std::uint32_t) + ring.size() + credit.size());
+  const auto n = static_cast<std::uint32_t>(ring.size());
+  std::memcpy(out.data(), &n, sizeof(n));
+  std::copy(ring.begin(), ring.end(), out.begin() + sizeof(n));
+  std::copy(credit.begin(), credit.end(), out.begin() + sizeof(n) + ring.size());
+  return out;
+}
+
+}  // namespace
+
+ConnectionLimits ConnectionLimits::from_environment() {
+  ConnectionLimits l;
+  l.max_peers = static_cast<int>(std::max<std::uint64_t>(
+      1, core::knob_count_or("TW_MAX_PEERS", static_cast<std::uint64_t>(l.max_peers))));
+  l.idle_frames = static_cast<std::uint32_t>(core::knob_count_or("TW_IDLE_FRAMES", l.idle_frames));
+  return l;
+}
+
+Connections::Connections(verbs::Device& device, verbs::Bootstrap& boot,
+                         const verbs::ChannelConfig& channel,
+                         const verbs::EndpointOptions& endpoint, const ConnectionLimits& limits)
+    : device_(device),
+      boot_(boot),
+      channel_(channel),
+      endpoint_(endpoint),
+      limits_(limits),
+      by_rank_(static_cast<std::size_t>(boot.size()), nullptr) {
+  limits_.max_peers = std::max(1, std::min(limits_.max_peers, boot.size() - 1));
+  // Every link: its data and credit receives, its own signaled writes and room for probes.
+  cq_ = device.create_completion_queue(
+      limits_.max_peers * static_cast<int>(2 * channel_.slots + 16) + 64);
+  hub_ = std::make_unique<verbs::ChannelHub>(*cq_);
+  hub_->watch(boot);
+  rendezvous_ = std::make_unique<verbs::Rendezvous>(boot);
+}
+
+Connections::~Connections() = default;
+
+std::size_t Connections::registered_bytes() const noexcept {
+  std::size_t n = 0;
+  for (const auto& l : links_)
+    n += l->tx.registered_bytes() + l->rx.registered_bytes();
+  return n;
+}
+
+std::size_t Connections::receive_bytes() const noexcept {
+  std::size_t n = 0;
+  for (const auto& l : links_)
+    n += l->rx.registered_bytes();
+  return n;
+}
+
+void Connections::prepare(std::span<const std::int32_t> peers, std::uint32_t frame,
+                          Deadline deadline) {
+  fresh_.clear();
+  idle_.clear();
+  for (const std::int32_t p : peers) {
+    if (Link* l = find(p)) {
+      l->last_used = frame;
+    } else {
+      fresh_.push_back(p);
+    }
+  }
+  for (std::size_t i = 0; i < peers_.size(); ++i)
+    if (frame - links_[i]->last_used > limits_.idle_frames) idle_.push_back(peers_[i]);
+  if (peers_.size() - idle_.size() + fresh_.size() > static_cast<std::size_t>(limits_.max_peers))
+    throw Error("rank " + std::to_string(boot_.rank()) + " frame " + std::to_string(frame) +
+                ": its routes need " +
+                std::to_string(peers_.size() - idle_.size() + fresh_.size()) +
+                " connected peers, more than TW_MAX_PEERS = " + std::to_string(limits_.max_peers) +
+                " (raise it, or lower TW_IDLE_FRAMES)");
+  if (!idle_.empty()) close(idle_, deadline);
+  if (!fresh_.empty()) connect(fresh_, frame, deadline);
+}
+
+void Connections::wait(Deadline deadline, int peer, const char* what) {
+  const Deadline slice = Deadline::after(verbs::kLivenessSlice);
+  const verbs::Status st = hub_->wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
+  if (st != verbs::Status::ok && st != verbs::Status::timeout)
+    throw Error(std::string(what) + " rank " + std::to_string(peer) + ": " +
+                verbs::describe(hub_->error()));
+  if (st != verbs::Status::timeout) return;
+  if (hub_->lost(peer))
+    throw Error(std::string(what) + " rank " + std::to_string(peer) +
+                ": peer lost: " + boot_.lost_reason());
+  if (deadline.expired())
+    throw Error(std::string(what) + " rank " + std::to_string(peer) +
+                ": deadline passed (is that rank alive and in the same frame?)");
+}
+
+void Connections::close(std::span<const int> idle, Deadline deadline) {
+  for (const int p : idle) {
+    Link& l = *find(p);
+    if (const verbs::Status st = hub_->close(l.tx); st != verbs::Status::ok)
+      throw Error("closing the idle connection with rank " + std::to_string(p) + ": " +
+                  std::string(verbs::status_name(st)));
+  }
+  for (const int p : idle) {
+    while (!hub_->closed_by(p))
+      wait(deadline, p, "closing the idle connection with");
+  }
+  for (const int p : idle) {
+    hub_->detach(p);
+    by_rank_[static_cast<std::size_t>(p)] = nullptr;
+    const auto at = std::lower_bound(peers_.begin(), peers_.end(), p) - peers_.begin();
+    peers_.erase(peers_.begin() + at);
+    links_.erase(links_.begin() + at);  // destroys the channels, then the endpoint
+    ++closes_;
+  }
+  // What the closed endpoints queued before they went (a hang-up, a late
+  // completion) is drained now, while nothing of theirs is attached.
+  if (const verbs::Status st = hub_->progress(); st != verbs::Status::ok)
+    throw Error("after closing idle connections: " + verbs::describe(hub_->error()));
+}
+
+void Connections::connect(std::span<const int> fresh, std::uint32_t frame, Deadline deadline) {
+  // 1. Endpoints and their addresses, both ways; then each pair connects
+  // (the shm handshake waits for the peer, which is here too by then).
+  std::vector<std::unique_ptr<verbs::Endpoint>> eps;
+  eps.reserve(fresh.size());
+  for (const int p : fresh) {
+    eps.push_back(device_.create_endpoint(*cq_, p, endpoint_));
+    rendezvous_->post(p, tag_of(frame, 0), eps.back()->address(), deadline);
+  }
+  std::vector<verbs::Blob> addresses;
+  addresses.reserve(fresh.size());
+  for (const int p : fresh)
+    addresses.push_back(rendezvous_->take(p, tag_of(frame, 0), deadline));
+  for (std::size_t i = 0; i < fresh.size(); ++i)
+    eps[i]->connect(addresses[i]);
+
+  // 2. Channels: each side posts its receives before it hands out its ring,
+  // so whoever holds the ring may write at once.
+  std::vector<std::unique_ptr<Link>> made;
+  made.reserve(fresh.size());
+  for (std::size_t i = 0; i < fresh.size(); ++i) {
+    made.push_back(std::make_unique<Link>(device_, std::move(eps[i]), channel_));
+    rendezvous_->post(fresh[i], tag_of(frame, 1), channel_blob(*made.back()), deadline);
+  }
+  for (std::size_t i = 0; i < fresh.size(); ++i) {
+    const int p = fresh[i];
+    const verbs::Blob b = rendezvous_->take(p, tag_of(frame, 1), deadline);
+    std::uint32_t ring_bytes = 0;
+    if (b.size() >= sizeof(ring_bytes)) std::memcpy(&ring_bytes, b.data(), sizeof(ring_bytes));
+    if (b.size() < sizeof(ring_bytes) + ring_bytes)
+      throw Error("connecting to rank " + std::to_string(p) + ": a channel setup of " +
+                  std::to_string(b.size()) + " bytes is malformed");
+    const auto ring = std::span(b).subspan(sizeof(ring_bytes), ring_bytes);
+    const auto credit = std::span(b).subspan(sizeof(ring_bytes) + ring_bytes);
+    Link& l = *made[i];
+    l.tx.connect(ring);
+    l.rx.connect(credit);
+    l.last_used = frame;
+  }
+  for (std::size_t i = 0; i < fresh.size(); ++i) {
+    const int p = fresh[i];
+    Link& l = *made[i];
+    hub_->attach(l.tx);
+    hub_->attach(l.rx);
+    by_rank_[static_cast<std::size_t>(p)] = &l;
+    const auto at = std::lower_bound(peers_.begin(), peers_.end(), p) - peers_.begin();
+    peers_.insert(peers_.begin() + at, p);
+    links_.insert(links_.begin() + at, std::move(made[i]));
+    ++connects_;
+  }
+}
+
+}  // namespace tw::pipeline

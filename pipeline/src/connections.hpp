@@ -1,0 +1,102 @@
+// Connections: the stage engine's links to its peers, made the first frame a
+// route needs a peer and closed once the pair has been idle for a while
+// (docs/ARCHITECTURE.md, "Connections on demand"). Internal to the layer.
+//
+// Both ends of a pair see the same routes, so they need each other in the
+// same frames: they connect in the same frame (through the Rendezvous, not
+// the whole job) and agree without a message on when the pair has been idle
+// long enough to close, and then close it together (ChannelHub::close). What
+// a rank holds therefore follows its routes, not the size of the job.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "tilewire/core/clock.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/channel.hpp"
+#include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/rendezvous.hpp"
+
+namespace tw::pipeline {
+
+// A packet of a stage that waits in its tile buffer for credit.
+struct PendingPacket {
+  std::int32_t stage = 0;
+  std::int32_t packet = 0;
+};
+
+// One peer: an endpoint and a channel each way.
+struct Link {
+  Link(verbs::Device& d, std::unique_ptr<verbs::Endpoint> e, const verbs::ChannelConfig& c)
+      : endpoint(std::move(e)), tx(d, *endpoint, c), rx(d, *endpoint, c) {}
+  std::unique_ptr<verbs::Endpoint> endpoint;  // first: outlives the channels on it
+  verbs::ChannelSender tx;
+  verbs::ChannelReceiver rx;
+  std::vector<PendingPacket> pending;  // waiting for credit, oldest first from `head`
+  std::size_t head = 0;
+  std::uint32_t last_used = 0;  // the last frame whose routes named this peer
+  bool backlog() const noexcept { return head < pending.size(); }
+};
+
+struct ConnectionLimits {
+  // Links a rank may hold at once (its completion queue is sized by it).
+  // TW_MAX_PEERS.
+  int max_peers = 256;
+  // A pair no route has needed for this many frames is closed. TW_IDLE_FRAMES.
+  std::uint32_t idle_frames = 16;
+  static ConnectionLimits from_environment();
+};
+
+class Connections {
+ public:
+  // Collective (the Rendezvous's one all-gather); connects nothing yet.
+  Connections(verbs::Device& device, verbs::Bootstrap& boot, const verbs::ChannelConfig& channel,
+              const verbs::EndpointOptions& endpoint, const ConnectionLimits& limits);
+  ~Connections();
+
+  // Frame `frame` needs `peers` (ascending, without this rank): connects
+  // those not connected and closes the pairs idle for more than
+  // idle_frames. Every rank calls it once per frame, with frames counting
+  // up. Throws tw::Error naming the peer (a rendezvous or handshake that
+  // fails or passes the deadline) or the limit.
+  void prepare(std::span<const std::int32_t> peers, std::uint32_t frame, Deadline deadline);
+
+  // The link to `peer` (null: not connected).
+  Link* find(int peer) const noexcept {
+    return peer >= 0 && static_cast<std::size_t>(peer) < by_rank_.size()
+               ? by_rank_[static_cast<std::size_t>(peer)]
+               : nullptr;
+  }
+  const std::vector<int>& peers() const noexcept { return peers_; }  // connected, ascending
+  verbs::ChannelHub& hub() noexcept { return *hub_; }
+
+  std::size_t registered_bytes() const noexcept;                 // staging and rings of every link
+  std::size_t receive_bytes() const noexcept;                    // the rings alone
+  std::uint64_t connects() const noexcept { return connects_; }  // pairs made so far
+  std::uint64_t closes() const noexcept { return closes_; }      // pairs closed so far
+
+ private:
+  void connect(std::span<const int> fresh, std::uint32_t frame, Deadline deadline);
+  void close(std::span<const int> idle, Deadline deadline);
+  void wait(Deadline deadline, int peer, const char* what);
+
+  verbs::Device& device_;
+  verbs::Bootstrap& boot_;
+  verbs::ChannelConfig channel_;
+  verbs::EndpointOptions endpoint_;
+  ConnectionLimits limits_;
+  std::unique_ptr<verbs::CompletionQueue> cq_;
+  std::unique_ptr<verbs::ChannelHub> hub_;
+  std::unique_ptr<verbs::Rendezvous> rendezvous_;
+  std::vector<std::unique_ptr<Link>> links_;  // connected, in peers_ order
+  std::vector<int> peers_;
+  std::vector<Link*> by_rank_;     // 8 bytes a rank: the only per-rank state here
+  std::vector<int> fresh_, idle_;  // prepare()'s scratch
+  std::uint64_t connects_ = 0, closes_ = 0;
+};
+
+}  // namespace tw::pipeline
