@@ -81,8 +81,8 @@ void print_text(const Machine& m, const Scene& s, const std::string& layout,
     fmt::print("  {:>6} {:>24} {:>24} {:>24}\n", p.ranks, pct(p.serial_us, p.interval_us),
                pct(p.serial_declared_us, p.interval_us), pct(p.serial_predicted_us, p.interval_us));
   fmt::print(
-      "\nTransport per rank: every pair connected (today) / only the peers the routes "
-      "need (on demand)\n");
+      "\nTransport per rank: every pair connected (a full mesh) / only the peers the routes "
+      "need (connections on demand, what the stage engine does)\n");
   fmt::print("  {:>6} {:>6} {:>18} {:>26} {:>26}\n", "N", "peers", "queue pairs",
              "registered (pinned)", "first-frame set-up [ms]");
   for (std::size_t i = 0; i < ps.size(); ++i) {
