@@ -15,7 +15,7 @@ add_executable(tw_tests_loopback test_loopback.cpp)
 target_link_libraries(tw_tests_loopback PRIVATE tw_test_support tilewire::pipeline GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_loopback DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "loopback;host")
 
-add_executable(tw_tests_verbs test_uri_probe.cpp test_bootstrap.cpp test_transport.cpp test_channel.cpp)
+add_executable(tw_tests_verbs test_uri_probe.cpp test_bootstrap.cpp test_rendezvous.cpp test_transport.cpp test_channel.cpp)
 target_link_libraries(tw_tests_verbs PRIVATE tw_test_support tilewire::verbs tilewire::compositor GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_verbs DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "verbs;host")
 

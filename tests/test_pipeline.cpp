@@ -687,6 +687,44 @@ TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
+// A frame whose routes need more connected peers than TW_MAX_PEERS fails on
+// that rank naming the knob; the peers it was to connect to are told at
+// once (not at their deadline) and name it and the reason.
+TEST(PipelineFootprint, MorePeersThanTheLimitIsNamed) {
+  constexpr int kRanks = 3;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    setenv("TW_MAX_PEERS", "1", 1);
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = cfg.vds_height = 64;
+    cfg.tile_width = cfg.tile_height = 64;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    unsetenv("TW_MAX_PEERS");
+    std::vector<std::uint8_t> pixels(64 * 64 * 4, 100);
+    SourceImage img;  // every image covers the tile: the middle of the chain has two peers
+    img.width = img.height = 64;
+    img.color = pixels.data();
+    img.layer = c.rank;
+    const std::int64_t start = now_ns();
+    try {
+      (void)pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
+      ADD_FAILURE() << "rank " << c.rank << ": a frame over the peer limit composited";
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      if (c.rank == 1) {
+        EXPECT_NE(m.find("TW_MAX_PEERS"), std::string::npos) << m;
+      } else {
+        EXPECT_NE(m.find("rank 1 gave up"), std::string::npos) << m;
+        EXPECT_NE(m.find("TW_MAX_PEERS"), std::string::npos) << m;
+        EXPECT_LT(now_ns() - start, std::chrono::nanoseconds(std::chrono::seconds(20)).count())
+            << m;
+      }
+    }
+  };
+  const auto results = tw::testing::run_ranks(kRanks, body);
+  tw::testing::expect_all_ok(results);
+}
+
 // The oversubscribed mode (TW_LOCAL_SIZE above the host's CPUs: waits do
 // not spin, the barrier is one flat group on the host) composites the same
 // frame; rank 0's queue pairs show the flat group (all five others) where

@@ -11,6 +11,9 @@
 namespace tw::pipeline {
 namespace {
 
+// How long telling a peer of a failed connection may take (it may be gone).
+constexpr std::chrono::milliseconds kTellTimeout{500};
+
 // Rendezvous tags: a pair connects at most once a frame, in two steps
 // (endpoint addresses, then the channels' memory keys).
 std::uint64_t tag_of(std::uint32_t frame, std::uint32_t step) {
@@ -84,14 +87,29 @@ void Connections::prepare(std::span<const std::int32_t> peers, std::uint32_t fra
   }
   for (std::size_t i = 0; i < peers_.size(); ++i)
     if (frame - links_[i]->last_used > limits_.idle_frames) idle_.push_back(peers_[i]);
-  if (peers_.size() - idle_.size() + fresh_.size() > static_cast<std::size_t>(limits_.max_peers))
-    throw Error("rank " + std::to_string(boot_.rank()) + " frame " + std::to_string(frame) +
-                ": its routes need " +
-                std::to_string(peers_.size() - idle_.size() + fresh_.size()) +
-                " connected peers, more than TW_MAX_PEERS = " + std::to_string(limits_.max_peers) +
-                " (raise it, or lower TW_IDLE_FRAMES)");
+  if (peers_.size() - idle_.size() + fresh_.size() > static_cast<std::size_t>(limits_.max_peers)) {
+    const std::string why =
+        "rank " + std::to_string(boot_.rank()) + " frame " + std::to_string(frame) +
+        ": its routes need " + std::to_string(peers_.size() - idle_.size() + fresh_.size()) +
+        " connected peers, more than TW_MAX_PEERS = " + std::to_string(limits_.max_peers) +
+        " (raise it, or lower TW_IDLE_FRAMES)";
+    // The peers it was to connect to wait for its address: tell them now.
+    for (const int p : fresh_)
+      rendezvous_->post_failure(p, tag_of(frame, 0), why, Deadline::after(kTellTimeout));
+    throw Error(why);
+  }
   if (!idle_.empty()) close(idle_, deadline);
-  if (!fresh_.empty()) connect(fresh_, frame, deadline);
+  if (fresh_.empty()) return;
+  try {
+    connect(fresh_, frame, deadline);
+  } catch (const Error& e) {
+    // Whoever still waits for this rank's half of a connection hears why
+    // now, not at its deadline (a peer already past a step ignores the tag).
+    for (const int p : fresh_)
+      for (const std::uint32_t step : {0U, 1U})
+        rendezvous_->post_failure(p, tag_of(frame, step), e.what(), Deadline::after(kTellTimeout));
+    throw;
+  }
 }
 
 void Connections::wait(Deadline deadline, int peer, const char* what) {

@@ -21,7 +21,8 @@
 namespace tw::verbs {
 namespace {
 
-constexpr std::uint32_t kMagic = 0x54575256;  // "TWRV"
+constexpr std::uint32_t kMagic = 0x54575256;         // "TWRV": a blob
+constexpr std::uint32_t kFailureMagic = 0x54575246;  // "TWRF": the poster gave up; its reason
 constexpr std::uint32_t kVersion = 1;
 // A setup blob is an endpoint address or a few memory keys: anything far
 // larger is not ours.
@@ -143,6 +144,14 @@ std::uint64_t Rendezvous::refused() const {
   return refused_;
 }
 
+std::string Rendezvous::address(int rank) const {
+  if (rank < 0 || rank >= static_cast<int>(book_.size())) return "?";
+  const Address& a = book_[static_cast<std::size_t>(rank)];
+  char text[INET_ADDRSTRLEN] = {};
+  inet_ntop(AF_INET, &a.ipv4, text, sizeof(text));
+  return std::string(text) + ":" + std::to_string(ntohs(a.port));
+}
+
 void Rendezvous::serve() noexcept {
   for (;;) {
     pollfd p[2] = {{listen_.get(), POLLIN, 0}, {wake_.get(), POLLIN, 0}};
@@ -164,9 +173,10 @@ void Rendezvous::serve() noexcept {
 bool Rendezvous::serve_one(int conn) noexcept {
   const Deadline d = Deadline::after(kServeTimeout);
   Request h{};
-  bool ok = transfer(conn, &h, sizeof(h), d, false) == 0 && h.magic == kMagic &&
-            h.version == kVersion && h.job_hash == job_hash_ && h.from >= 0 &&
-            h.from < boot_.size() && h.length <= kMaxBlobBytes;
+  bool ok = transfer(conn, &h, sizeof(h), d, false) == 0 &&
+            (h.magic == kMagic || h.magic == kFailureMagic) && h.version == kVersion &&
+            h.job_hash == job_hash_ && h.from >= 0 && h.from < boot_.size() &&
+            h.length <= kMaxBlobBytes;
   Blob blob;
   if (ok) {
     blob.resize(h.length);
@@ -177,13 +187,27 @@ bool Rendezvous::serve_one(int conn) noexcept {
     ++refused_;
     return false;
   }
-  inbox_[{h.from, h.tag}] = std::move(blob);
+  inbox_[{h.from, h.tag}] = Posted{std::move(blob), h.magic == kFailureMagic};
   arrived_.notify_all();
   return true;
 }
 
 void Rendezvous::post(int peer, std::uint64_t tag, std::span<const std::byte> blob,
                       Deadline deadline) {
+  send(peer, kMagic, tag, blob, deadline);
+}
+
+void Rendezvous::post_failure(int peer, std::uint64_t tag, const std::string& why,
+                              Deadline deadline) noexcept {
+  try {
+    const std::string text = why.substr(0, kMaxBlobBytes);
+    send(peer, kFailureMagic, tag, std::as_bytes(std::span(text.data(), text.size())), deadline);
+  } catch (...) {  // the peer learns at its deadline instead
+  }
+}
+
+void Rendezvous::send(int peer, std::uint32_t magic, std::uint64_t tag,
+                      std::span<const std::byte> blob, Deadline deadline) {
   const std::string who = "rendezvous with rank " + std::to_string(peer);
   if (peer < 0 || peer >= static_cast<int>(book_.size()))
     throw Error(who + ": no such rank (0.." + std::to_string(book_.size() - 1) + ")");
@@ -197,14 +221,14 @@ void Rendezvous::post(int peer, std::uint64_t tag, std::span<const std::byte> bl
   if (::connect(s.get(), reinterpret_cast<const sockaddr*>(&a), sizeof(a)) != 0 &&
       errno != EINPROGRESS)
     throw Error(who + ": connect: " + std::strerror(errno) + " (did it exit?)");
-  Request h{kMagic, kVersion, job_hash_, boot_.rank(), static_cast<std::uint32_t>(blob.size()),
-            tag};
+  Request h{magic, kVersion, job_hash_, boot_.rank(), static_cast<std::uint32_t>(blob.size()), tag};
   int err = transfer(s.get(), &h, sizeof(h), deadline, true);
   if (err == 0 && !blob.empty())
     err = transfer(s.get(), const_cast<std::byte*>(blob.data()), blob.size(), deadline, true);
   std::uint8_t answer = 1;
   if (err == 0) err = transfer(s.get(), &answer, 1, deadline, false);
-  if (err == ETIMEDOUT) throw Error(who + ": deadline passed (is that rank alive?)");
+  if (err == ETIMEDOUT)
+    throw Error(who + " at " + address(peer) + ": deadline passed (is that rank alive?)");
   if (err == ECONNREFUSED || err == EPIPE || err == ECONNRESET)
     throw Error(who + ": peer lost: its listener is gone (" + std::strerror(err) + ")");
   if (err != 0) throw Error(who + ": " + std::strerror(err));
@@ -215,9 +239,13 @@ Blob Rendezvous::take(int peer, std::uint64_t tag, Deadline deadline) {
   std::unique_lock lock(mu_);
   for (;;) {
     if (auto it = inbox_.find({peer, tag}); it != inbox_.end()) {
-      Blob b = std::move(it->second);
+      Posted got = std::move(it->second);
       inbox_.erase(it);
-      return b;
+      if (got.failure)
+        throw Error("rendezvous with rank " + std::to_string(peer) + ": rank " +
+                    std::to_string(peer) + " gave up: " +
+                    std::string(reinterpret_cast<const char*>(got.blob.data()), got.blob.size()));
+      return std::move(got.blob);
     }
     if (boot_.lost_rank() == peer)
       throw Error("rendezvous with rank " + std::to_string(peer) +

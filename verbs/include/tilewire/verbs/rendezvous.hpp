@@ -11,6 +11,7 @@
 #include <map>
 #include <mutex>
 #include <span>
+#include <string>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -37,9 +38,15 @@ class Rendezvous {
   // tw::Error naming the peer at the deadline, or "peer lost" as soon as
   // the job's liveness knows it gone.
   Blob take(int peer, std::uint64_t tag, Deadline deadline);
+  // Tells rank `peer`, waiting in take(tag), that this rank gave up: its
+  // take() throws naming this rank and `why`. Best effort (never throws).
+  void post_failure(int peer, std::uint64_t tag, const std::string& why,
+                    Deadline deadline) noexcept;
 
   // Blobs refused by the listener (wrong magic, another job, malformed).
   std::uint64_t refused() const;
+  // Rank `rank`'s listener as "a.b.c.d:port" (messages, tests).
+  std::string address(int rank) const;
 
  private:
   struct Address {
@@ -48,6 +55,8 @@ class Rendezvous {
   };
   void serve() noexcept;
   bool serve_one(int conn) noexcept;
+  void send(int peer, std::uint32_t magic, std::uint64_t tag, std::span<const std::byte> blob,
+            Deadline deadline);
 
   const Bootstrap& boot_;
   std::uint64_t job_hash_ = 0;
@@ -56,7 +65,11 @@ class Rendezvous {
   std::vector<Address> book_;  // by rank
   mutable std::mutex mu_;
   std::condition_variable arrived_;
-  std::map<std::pair<int, std::uint64_t>, Blob> inbox_;  // (from rank, tag)
+  struct Posted {
+    Blob blob;
+    bool failure = false;  // blob holds the poster's reason
+  };
+  std::map<std::pair<int, std::uint64_t>, Posted> inbox_;  // (from rank, tag)
   std::uint64_t refused_ = 0;
   std::thread thread_;
 };
