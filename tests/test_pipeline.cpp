@@ -10,6 +10,8 @@
 #include <cmath>
 #include <csignal>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <random>
 #include <thread>
 
@@ -306,6 +308,116 @@ TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
     ctx.boot.barrier();
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(p.ranks, body));
+}
+
+// ---- soak -------------------------------------------------------------------
+
+// Open descriptors and resident bytes of this process.
+std::size_t open_fds() {
+  std::size_t n = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator("/proc/self/fd")) ++n;
+  return n;
+}
+std::size_t resident_bytes() {
+  std::ifstream f("/proc/self/statm");
+  std::size_t pages = 0, resident = 0;
+  f >> pages >> resident;
+  return resident * static_cast<std::size_t>(sysconf(_SC_PAGESIZE));
+}
+
+// Random pipelines (operator, format, tiles, packets, displays) one after
+// another at N = 4, each for a few frames of random layouts, every rank
+// late by a random 0-2 ms before each frame, pairs closing after one idle
+// frame (so the routes' churn connects and closes all the time); every
+// frame equals the serial reference bit for bit and is within its bound of
+// the independent one. Between pipelines every rank's open descriptors are
+// back to where they were and its resident memory stays flat. Short in the
+// suite; TW_TEST_SCALE=50 for a long run.
+TEST(Soak, RandomPipelinesFramesAndDelaysStayExactAndFlat) {
+  constexpr int kRanks = 4;
+  const int pipelines = static_cast<int>(std::max<long>(3, tw::testing::scaled(6)));
+  constexpr int kFrames = 6;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    setenv("TW_IDLE_FRAMES", "1", 1);
+    tw::testing::RankContext ctx(c, 64);
+    std::mt19937 delays(static_cast<unsigned>(c.rank) * 7919U + 17U);
+    std::size_t fds_base = 0, rss_base = 0;
+    std::uint64_t frames_checked = 0;
+    for (int e = 0; e < pipelines; ++e) {
+      std::mt19937 rng(static_cast<unsigned>(e) * 104729U + 5U);  // the same on every rank
+      const Operator ops[] = {Operator::under, Operator::over, Operator::depth, Operator::max,
+                              Operator::add};
+      const PixelFormat fmts[] = {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f};
+      PipelineConfig cfg;
+      cfg.op = ops[rng() % 5];
+      cfg.format = fmts[rng() % 3];
+      cfg.vds_width = 160 + static_cast<int>(rng() % 200);
+      cfg.vds_height = 120 + static_cast<int>(rng() % 120);
+      cfg.tile_width = 32 + static_cast<int>(rng() % 64);
+      cfg.tile_height = 32 + static_cast<int>(rng() % 64);
+      cfg.packet_bytes = 4096 * (1 + rng() % 3);
+      cfg.channel_slots = 8;
+      cfg.error_budget_lsb = PipelineConfig::kSpeedFirst;
+      const int displays = 1 + static_cast<int>(rng() % 2);
+      const int first_display = static_cast<int>(rng() % kRanks);
+      for (int d = 0; d < displays; ++d) {
+        const int x0 = cfg.vds_width * d / displays, x1 = cfg.vds_width * (d + 1) / displays;
+        cfg.displays.push_back({(first_display + d) % kRanks, {x0, 0, x1 - x0, cfg.vds_height}});
+      }
+      {
+        Pipeline pipe(*ctx.device, ctx.boot, cfg);
+        const std::uint32_t seed = 900 + static_cast<std::uint32_t>(e);
+        for (int f = 0; f < kFrames; ++f) {
+          TestImage img;
+          make_image(img, seed, c.rank, f, cfg.format, cfg.op, cfg.vds_width, cfg.vds_height);
+          // A perturbation, not a synchronisation: ranks arrive in a
+          // different order every frame.
+          std::this_thread::sleep_for(std::chrono::microseconds(delays() % 2000));
+          const Framebuffer* fb =
+              pipe.composite(img.view, Deadline::after(std::chrono::seconds(60)));
+          if (fb == nullptr) continue;
+          const Framebuffer want = reference(seed, kRanks, f, cfg, fb->rect);
+          ASSERT_EQ(want.color, fb->color)
+              << "pipeline " << e << " (" << compositor::operator_name(cfg.op) << ", "
+              << compositor::format_name(cfg.format) << ") frame " << f << ", display rank "
+              << c.rank;
+          ASSERT_EQ(std::memcmp(want.depth.data(), fb->depth.data(),
+                                want.depth.size() * sizeof(float)),
+                    0)
+              << "pipeline " << e << " frame " << f;
+          EXPECT_LE(excess_over_independent_reference(seed, kRanks, f, cfg, *fb), 1e-9)
+              << "pipeline " << e << " frame " << f;
+          ++frames_checked;
+        }
+        ctx.boot.barrier();  // no rank tears down while another is in the frame
+      }
+      ctx.boot.barrier();
+      if (e == 0) {
+        fds_base = open_fds();
+        rss_base = resident_bytes();
+        continue;
+      }
+      EXPECT_EQ(open_fds(), fds_base) << "after pipeline " << e;
+      EXPECT_LE(resident_bytes(), rss_base + (16U << 20)) << "after pipeline " << e;
+    }
+    unsetenv("TW_IDLE_FRAMES");
+    // Some rank displays in every pipeline: the frames were checked somewhere.
+    const auto counts = ctx.boot.allgather(std::as_bytes(std::span(&frames_checked, 1)));
+    std::uint64_t total = 0;
+    for (const auto& b : counts) {
+      std::uint64_t v = 0;
+      std::memcpy(&v, b.data(), sizeof(v));
+      total += v;
+    }
+    EXPECT_GE(total, static_cast<std::uint64_t>(pipelines * kFrames));
+    if (c.rank == 0)
+      std::printf("soak: %d pipelines, %llu frames checked; rank 0: %zu -> %zu descriptors, "
+                  "%.1f -> %.1f MiB resident\n",
+                  pipelines, static_cast<unsigned long long>(total), fds_base, open_fds(),
+                  static_cast<double>(rss_base) / 1048576.0,
+                  static_cast<double>(resident_bytes()) / 1048576.0);
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
 std::vector<E2E> e2e_cases() {

@@ -25,8 +25,8 @@ verbs::Blob channel_blob(const Link& l) {
   verbs::Blob out(sizeof(std::uint32_t) + ring.size() + credit.size());
   const auto n = static_cast<std::uint32_t>(ring.size());
   std::memcpy(out.data(), &n, sizeof(n));
-  std::copy(ring.begin(), ring.end(), out.begin() + sizeof(n));
-  std::copy(credit.begin(), credit.end(), out.begin() + sizeof(n) + ring.size());
+  std::memcpy(out.data() + sizeof(n), ring.data(), ring.size());
+  std::memcpy(out.data() + sizeof(n) + ring.size(), credit.data(), credit.size());
   return out;
 }
 
