@@ -79,6 +79,11 @@ int main(int argc, char** argv) {
                "latency with write_with_imm and a receive completion per message (default: plain "
                "writes, the "
                "receiver polls the last byte, as ib_write_lat does)");
+  bool idle_peers = false;
+  app.add_flag("--idle-peers", idle_peers,
+               "with more than 2 ranks: ranks 2.. connect to ranks 0 and 1 and then only wait "
+               "(blocked), so the ping-pong runs with that many idle peers on its completion "
+               "queue");
   app.add_option("--spin-us", spin_us,
                  "busy-poll this long before blocking (default: spin throughout; TW_SPIN_NS)");
   CLI11_PARSE(app, argc, argv);
@@ -86,12 +91,14 @@ int main(int argc, char** argv) {
 
   try {
     const BootstrapConfig cfg = BootstrapConfig::from_environment();
-    if (cfg.size != 2) {
+    if (cfg.size != 2 && !(idle_peers && cfg.size > 2)) {
       fmt::print(stderr,
-                 "tw-pingpong: needs exactly 2 ranks, got {} (run: tw-run -n 2 tw-pingpong ...)\n",
+                 "tw-pingpong: needs exactly 2 ranks, got {} (run: tw-run -n 2 tw-pingpong ...; "
+                 "more with --idle-peers)\n",
                  cfg.size);
       return 2;
     }
+    const bool idle = cfg.rank >= 2;  // --idle-peers: connected, never used
     Bootstrap boot(cfg);
     if (const auto comma = uri.find(','); comma != std::string::npos) {
       uri = cfg.rank == 0 ? uri.substr(0, comma) : uri.substr(comma + 1);
@@ -102,13 +109,25 @@ int main(int argc, char** argv) {
     // runs should pass --spin-us to give the core back.
     if (spin_us >= 0) {
       cq->set_spin_ns(static_cast<std::int64_t>(spin_us * 1000));
-    } else if (!tw::core::knob_count("TW_SPIN_NS") && !(bw && cfg.rank == 1)) {
+    } else if (!tw::core::knob_count("TW_SPIN_NS") && !(bw && cfg.rank == 1) && !idle) {
       // The passive side of a bandwidth run only waits for the final
       // immediate: it keeps the default (spin briefly, then block), so it
       // does not take a core from the device (rxe runs on the host's CPUs).
       cq->set_spin_ns(INT64_MAX / 4);
     }
-    Mesh mesh(*dev, *cq, boot, Mesh::all_peers(boot), EndpointOptions{window, kRecvDepth});
+    // Ranks 0 and 1 connect to everyone; idle ranks to those two.
+    Mesh mesh(*dev, *cq, boot, idle ? std::vector<int>{0, 1} : Mesh::all_peers(boot),
+              EndpointOptions{window, kRecvDepth});
+    if (idle) {  // the same collectives as the two that measure, then wait
+      const auto rb = dev->allocate(64)->remote().to_bytes();
+      (void)boot.allgather({rb.data(), rb.size()});
+      const std::string mine = tw::tools::current_binding();
+      (void)boot.allgather({reinterpret_cast<const std::byte*>(mine.data()), mine.size()});
+      const std::size_t rounds = all ? tw::bench::all_sizes().size() : 1;
+      for (std::size_t i = 0; i <= rounds; ++i)
+        boot.barrier();
+      return 0;
+    }
     Endpoint& ep = mesh.to(1 - cfg.rank);
     const std::vector<std::size_t> sizes =
         all ? tw::bench::all_sizes() : std::vector<std::size_t>{size};
@@ -142,6 +161,8 @@ int main(int argc, char** argv) {
     info.device = dev->describe();
     info.mtu = dev->limits().mtu != 0 ? std::to_string(dev->limits().mtu) : "- (shared memory)";
     info.binding = "rank 0: " + text(bindings[0]) + ", rank 1: " + text(bindings[1]);
+    if (cfg.size > 2)
+      info.binding += fmt::format("; {} idle peers on each side's completion queue", cfg.size - 2);
     info.extra =
         fmt::format("iterations {} (+{} warm-up dropped), {}, inline up to {} B", iters, warmup,
                     bw ? fmt::format("window {}", window) : std::string("spin then block"),
