@@ -30,3 +30,16 @@ add_test(NAME fuzz.packet
          COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
                  sh -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/corpus-packet' && mkdir -p '${CMAKE_CURRENT_BINARY_DIR}/corpus-packet' && exec '$<TARGET_FILE:tw_fuzz_packet>' -seed=1 -artifact_prefix='${CMAKE_CURRENT_BINARY_DIR}/packet-' -max_total_time=${TW_FUZZ_SECONDS} -print_final_stats=1 '${CMAKE_CURRENT_BINARY_DIR}/corpus-packet' '${CMAKE_CURRENT_SOURCE_DIR}/corpus/packet'")
 set_tests_properties(fuzz.packet PROPERTIES LABELS "fuzz" TIMEOUT 300)
+
+# A whole ring slot (header and packet) through the channel's receive path
+# on the loopback transport, then the packet check; seeds in
+# tests/fuzz/corpus/slot (the packet seeds in a slot, one with a length past it).
+add_executable(tw_fuzz_slot fuzz_slot.cpp ${PROJECT_SOURCE_DIR}/pipeline/src/packet_check.cpp)
+target_include_directories(tw_fuzz_slot PRIVATE ${PROJECT_SOURCE_DIR}/pipeline/src ${PROJECT_SOURCE_DIR}/pipeline/include)
+target_compile_options(tw_fuzz_slot PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all)
+target_link_options(tw_fuzz_slot PRIVATE -fsanitize=fuzzer,address,undefined)
+target_link_libraries(tw_fuzz_slot PRIVATE tilewire::routing tilewire::verbs tilewire::compositor tilewire::barrier tw_build_flags)
+add_test(NAME fuzz.slot
+         COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
+                 sh -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/corpus-slot' && mkdir -p '${CMAKE_CURRENT_BINARY_DIR}/corpus-slot' && exec '$<TARGET_FILE:tw_fuzz_slot>' -seed=1 -artifact_prefix='${CMAKE_CURRENT_BINARY_DIR}/slot-' -max_total_time=${TW_FUZZ_SECONDS} -print_final_stats=1 '${CMAKE_CURRENT_BINARY_DIR}/corpus-slot' '${CMAKE_CURRENT_SOURCE_DIR}/corpus/slot'")
+set_tests_properties(fuzz.slot PROPERTIES LABELS "fuzz" TIMEOUT 300)

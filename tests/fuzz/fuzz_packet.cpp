@@ -1,65 +1,22 @@
 // libFuzzer target: the receive path's packet check (pipeline/src/
 // packet_check.hpp), fed what a buggy or hostile peer could write into a
-// ring slot. The first bytes choose the frame (operator, formats in flight,
-// frame number, layout checksum, VDS and tile size); the rest is the
-// packet. Whatever the check accepts must be safe to use, as an oracle
-// written from the wire format says: a tile of the layout, rows inside it,
-// a format this frame may carry on that path, and exactly the bytes its
-// rows take. A packet that breaks one traps.
+// ring slot's payload. The first bytes choose the frame (fuzz_frame.hpp);
+// the rest is the packet. Whatever the check accepts must pass the oracle.
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <span>
 #include <string>
 
-#include "fuzz_input.hpp"
-#include "packet_check.hpp"
-
-namespace {
-
-using tw::compositor::Operator;
-using tw::compositor::PixelFormat;
-
-using tw::fuzz::check;
-using tw::fuzz::Reader;
-
-PixelFormat wider(PixelFormat f) {
-  return f == PixelFormat::rgba8 ? PixelFormat::rgba16 : PixelFormat::rgba32f;
-}
-
-}  // namespace
+#include "fuzz_frame.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace tw::pipeline;
-  Reader in{data, size};
+  tw::fuzz::Reader in{data, size};
   FrameWork w;
-  w.op = in.next(0, 1) == 0 ? Operator::under : Operator::depth;
-  w.depth = w.op == Operator::depth;
-  w.format = static_cast<PixelFormat>(in.next(0, 2));
-  switch (in.next(0, 3)) {
-    case 0:
-      w.wire = w.format;
-      break;
-    case 1:
-      w.wire = wider(w.format);
-      break;
-    case 2:
-      w.wire = PixelFormat::rgba32f;
-      break;
-    default:
-      w.wire = w.op == Operator::depth && w.format == PixelFormat::rgba8 ? PixelFormat::rgb8_z24
-                                                                         : w.format;
-  }
-  w.frame = static_cast<std::uint32_t>(in.next(0, 3));
-  w.layout_checksum = static_cast<std::uint32_t>(in.next(0, 3));
   Layout l;
-  l.vds_width = in.next(1, 600);
-  l.vds_height = in.next(1, 600);
-  l.tile_width = std::min(in.next(1, 256), l.vds_width);
-  l.tile_height = std::min(in.next(1, 256), l.vds_height);
-  w.layout = &l;
+  tw::fuzz::read_frame(in, w, l);
   const std::span<const std::byte> payload(reinterpret_cast<const std::byte*>(in.p), in.n);
 
   PacketView v;
@@ -68,46 +25,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static const bool verbose = std::getenv("TW_FUZZ_VERBOSE") != nullptr;
   if (verbose)
     std::fprintf(stderr, "fuzz_packet: %s\n", refused.empty() ? "accepted" : refused.c_str());
-  if (!refused.empty()) return 0;  // refused, with a message
-  check(payload.size() >= sizeof(tw::routing::PacketHeader));
-  if (v.abort) return 0;
-  const tw::routing::PacketHeader& h = v.header;
-  // The oracle, from the wire format's definition.
-  check(h.version == tw::routing::kPacketVersion);
-  check(h.frame == w.frame && h.layout == w.layout_checksum);
-  check(h.tile < static_cast<std::uint32_t>(l.tiles_x() * l.tiles_y()));
-  const std::int32_t tx = static_cast<std::int32_t>(h.tile) % l.tiles_x();
-  const std::int32_t ty = static_cast<std::int32_t>(h.tile) / l.tiles_x();
-  const std::int32_t tile_w = std::min(l.tile_width, l.vds_width - tx * l.tile_width);
-  const std::int32_t tile_h = std::min(l.tile_height, l.vds_height - ty * l.tile_height);
-  check(v.tile.w == tile_w && v.tile.h == tile_h && v.tile.x == tx * l.tile_width &&
-        v.tile.y == ty * l.tile_height);
-  check(h.rows >= 1 && h.row0 + h.rows <= tile_h);
-  if (v.empty) {
-    check(v.pixels == nullptr && payload.size() == sizeof(h));
-    return 0;
-  }
-  const unsigned f = (h.flags >> 8) & 3U;
-  check(static_cast<unsigned>(v.format) == f);
-  const bool packed = w.wire == PixelFormat::rgb8_z24;
-  const std::size_t colour[4] = {4, 8, 16, 6};
-  if (packed) {
-    check(f == 3);
-  } else {
-    check(f != 3);
-    check(f == static_cast<unsigned>(w.format) ||
-          (!v.to_display && colour[f] <= colour[static_cast<unsigned>(w.wire)]));
-  }
-  const std::size_t depth = w.op == Operator::depth && f != 3 ? 4 : 0;
-  const std::size_t rows_bytes =
-      static_cast<std::size_t>(h.rows) * static_cast<std::size_t>(tile_w) * (colour[f] + depth);
-  check(payload.size() == sizeof(h) + rows_bytes);
-  check(v.pixels == payload.data() + sizeof(h));
-  // Touch the rows as a stage would: ASan traps a byte outside the input.
-  std::uint8_t sum = 0;
-  for (std::size_t i = 0; i < rows_bytes; ++i)
-    sum = static_cast<std::uint8_t>(sum + static_cast<std::uint8_t>(v.pixels[i]));
-  volatile std::uint8_t sink = sum;
-  (void)sink;
+  if (refused.empty()) tw::fuzz::check_accepted(w, l, payload, v);
   return 0;
 }
