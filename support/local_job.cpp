@@ -39,16 +39,25 @@ verbs::BootstrapConfig local_job_config(int r, int n, int port, const std::strin
 
 LocalJob fork_local_job(int n, const RankMain& body, std::chrono::seconds timeout,
                         std::chrono::seconds rank_timeout, std::string job_key) {
-  const int port = free_loopback_port();
   if (job_key.empty()) {
     std::random_device rd;
     job_key = "job-" + std::to_string(getpid()) + "-" + std::to_string(rd());
   }
+  JobPart all{{}, "127.0.0.1", free_loopback_port()};
+  for (int r = 0; r < n; ++r)
+    all.ranks.push_back(r);
+  return fork_job_part(n, all, body, timeout, rank_timeout, job_key);
+}
+
+LocalJob fork_job_part(int n, const JobPart& part, const RankMain& body,
+                       std::chrono::seconds timeout, std::chrono::seconds rank_timeout,
+                       const std::string& job_key) {
+  const int port = part.port;
   std::fflush(stdout);  // or the children print the parent's buffer again
   std::fflush(stderr);
   LocalJob job;
   std::vector<pid_t> pids;
-  for (int r = 0; r < n; ++r) {
+  for (const int r : part.ranks) {
     const pid_t pid = fork();
     if (pid < 0) {
       std::fprintf(stderr, "fork_local_job: fork of rank %d failed: %s\n", r, std::strerror(errno));
@@ -60,7 +69,9 @@ LocalJob fork_local_job(int n, const RankMain& body, std::chrono::seconds timeou
     if (pid == 0) {
       int status = 0;
       try {
-        status = body(local_job_config(r, n, port, job_key, rank_timeout));
+        verbs::BootstrapConfig c = local_job_config(r, n, port, job_key, rank_timeout);
+        c.root_host = part.root_host;
+        status = body(c);
       } catch (const std::exception& e) {
         std::fprintf(stderr, "rank %d: exception: %s\n", r, e.what());
         status = 2;
@@ -92,7 +103,7 @@ LocalJob fork_local_job(int n, const RankMain& body, std::chrono::seconds timeou
       fds[i].fd = -1;
       --left;
       RankExit& e = job.ranks[i];
-      e.rank = static_cast<int>(i);
+      e.rank = part.ranks[i];
       e.exited = WIFEXITED(status);
       e.exit_status = WIFEXITED(status) ? WEXITSTATUS(status) : 0;
       e.signal = WIFSIGNALED(status) ? WTERMSIG(status) : 0;

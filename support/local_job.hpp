@@ -44,4 +44,16 @@ LocalJob fork_local_job(int n, const RankMain& body, std::chrono::seconds timeou
                         std::chrono::seconds rank_timeout = std::chrono::seconds(60),
                         std::string job_key = {});
 
+// This host's part of a job spread over several: the ranks listed, the
+// root (rank 0, wherever it runs) at root_host:port. The other hosts run
+// the same call with their ranks. RankExit::rank is the job's rank.
+struct JobPart {
+  std::vector<int> ranks;
+  std::string root_host;
+  int port = 0;
+};
+LocalJob fork_job_part(int n, const JobPart& part, const RankMain& body,
+                       std::chrono::seconds timeout, std::chrono::seconds rank_timeout,
+                       const std::string& job_key);
+
 }  // namespace tw::tools

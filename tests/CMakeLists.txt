@@ -28,6 +28,12 @@ foreach(mode two-devices loopback)
                    -- ${CMAKE_CURRENT_SOURCE_DIR}/softroce/suite.sh ${mode} ${CMAKE_BINARY_DIR})
   set_tests_properties(softroce.${mode} PROPERTIES LABELS "softroce" TIMEOUT 560)
 endforeach()
+# Two guests, two kernels, one rxe device each on an emulated wire: the
+# multi-rank tests with their ranks split between the guests, and the
+# benchmarks across them (tests/softroce/two-guests.sh).
+add_test(NAME softroce.two-guests
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/softroce/two-guests.sh ${TW_SOFTROCE_RUN} ${CMAKE_BINARY_DIR})
+set_tests_properties(softroce.two-guests PROPERTIES LABELS "softroce" TIMEOUT 560)
 # The harness's own failure paths, on the host.
 add_test(NAME softroce.harness.no_kernel
          COMMAND ${CMAKE_COMMAND} -E env TW_SOFTROCE_KERNEL=/nonexistent/vmlinuz-0.0 ${TW_SOFTROCE_RUN} true)

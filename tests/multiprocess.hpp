@@ -30,6 +30,11 @@ using RankBody = std::function<void(const verbs::BootstrapConfig&)>;
 
 std::vector<RankResult> run_ranks(int n, const RankBody& body, const RunOptions& options = {});
 
+// Whether run_ranks forks rank r on this host: always, unless the ranks are
+// split over several hosts (TW_TEST_SPLIT); what shares memory across a
+// fork (an arrival board) sees only these.
+bool rank_is_local(int r);
+
 // Expects every rank to succeed, naming the ones that did not.
 void expect_all_ok(const std::vector<RankResult>& results);
 

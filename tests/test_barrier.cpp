@@ -67,7 +67,8 @@ void check_exchanges(Barrier& b, int rank, int n, long epochs, Board* board, uns
     const auto table =
         b.exchange(std::as_bytes(std::span(&mine, 1)), Deadline::after(std::chrono::seconds(60)));
     for (int r = 0; r < n; ++r) {
-      if (board->arrived[r].load(std::memory_order_acquire) < static_cast<std::uint64_t>(e + 1))
+      if (tw::testing::rank_is_local(r) &&
+          board->arrived[r].load(std::memory_order_acquire) < static_cast<std::uint64_t>(e + 1))
         ++early;
       RoutingRecord got;
       std::memcpy(&got, table.data() + static_cast<std::size_t>(r) * sizeof(RoutingRecord),

@@ -64,6 +64,10 @@ constexpr Knob kKnobs[] = {
   {"TW_PACKET_BYTES", KnobKind::bytes, 64, 64ULL << 20, {}, "65536", "pipeline",
    "pipeline packet payload (whole tile rows per packet)"},
   // Tests.
+  {"TW_TEST_SPLIT", KnobKind::text, 0, 0, {}, "unset (every rank on this host)", "tests",
+   "i/h: this is host i of h running the same tests; its jobs fork the ranks r with r % h == i"},
+  {"TW_TEST_ROOT", KnobKind::text, 0, 0, {}, "unset", "tests",
+   "host:port of rank 0's root in a split test run (each job takes the next port)"},
   {"TW_TEST_TRANSPORT", KnobKind::text, 0, 0, {}, "shm", "tests",
    "transport URIs of the multi-process tests, comma-separated, rank r takes entry r % count"},
   {"TW_TEST_SCALE", KnobKind::real, 0, 1000, {}, "1", "tests",

@@ -51,7 +51,17 @@ IPB
     rdma link add rxe0 type rxe netdev veth0 || fail "rdma link add rxe0 on veth0 failed"
     rdma link add rxe1 type rxe netdev veth1 || fail "rdma link add rxe1 on veth1 failed"
     devs=(rxe0 rxe1); export TW_GUEST_IP0=192.0.2.1 TW_GUEST_IP1=192.0.2.2 ;;
-  *) fail "unknown --setup '$TW_GUEST_SETUP' (veth, lo or none)" ;;
+  nic)
+    # The network card to the other guest: rxe0 on it, this guest's address.
+    nic=""
+    for n in /sys/class/net/*; do n=${n##*/}; [ "$n" != lo ] && { nic=$n; break; }; done
+    [ -n "$nic" ] || fail "--setup nic: the guest has no network card (--nic missing?)"
+    [ -n "$TW_GUEST_IP" ] || fail "--setup nic needs --ip"
+    ip addr add "$TW_GUEST_IP/24" dev "$nic" || fail "ip addr add $TW_GUEST_IP on $nic failed"
+    ip link set "$nic" mtu "$TW_GUEST_MTU" up || fail "ip link set $nic up failed"
+    rdma link add rxe0 type rxe netdev "$nic" || fail "rdma link add rxe0 on $nic failed"
+    devs=(rxe0); export TW_GUEST_IP0=$TW_GUEST_IP ;;
+  *) fail "unknown --setup '$TW_GUEST_SETUP' (veth, lo, nic or none)" ;;
 esac
 for i in "${!devs[@]}"; do
   for _ in {1..200}; do ipv4_gid "${devs[$i]}" >/dev/null && break; sleep 0.1; done

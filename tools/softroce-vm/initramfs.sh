@@ -11,8 +11,8 @@ out=$2
 # virtio + 9p: the host root and the run directory; configfs: rdma_rxe's
 # netlink setup; crc32_generic: rxe's ICRC (nothing autoloads it); ib_uverbs
 # and rdma_ucm: userspace verbs and rdma_cm; rdma_rxe: soft-RoCE; veth: the
-# wire between the two devices.
-wanted=(virtio_pci 9pnet_virtio 9p configfs crc32_generic ib_uverbs rdma_ucm rdma_rxe veth)
+# wire between the two devices; virtio_net: the wire to another guest (--nic).
+wanted=(virtio_pci 9pnet_virtio 9p configfs crc32_generic ib_uverbs rdma_ucm rdma_rxe veth virtio_net)
 
 stage=$(mktemp -d /tmp/tw-initramfs.XXXXXX)
 trap 'rm -rf "$stage"' EXIT
