@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
-# tw-pingpong on shm beside its floor (shm_floor) and Open MPI (mpi_pingpong),
+# tw-pingpong on shm beside its floor (shm_floor), UCX (ucx_perftest,
+# UCX_TLS=sm,self: ucp_put_lat / ucp_put_bw) and Open MPI (mpi_pingpong),
 # interleaved over several launches because figures on a small VM swing 2-3x
-# between launches: 8 B latency and 4 MiB bandwidth, medians and ratios.
+# between launches: half round trip at 8 B, 4 KiB and 64 KiB (typical: the
+# median), bandwidth at 4 MiB; medians over launches and tilewire's ratio to
+# each. Every side is pinned to cores 0 and 1. A peer that is not installed
+# is reported missing.
 #
 #   bench/shm_side_by_side.sh [BUILD_DIR] [ROUNDS]
 set -euo pipefail
@@ -9,23 +13,53 @@ here=$(cd "$(dirname "$0")" && pwd)
 b=$(cd "${1:-$here/../build/default}" && pwd)
 rounds=${2:-5}
 lat_n=20000 bw_n=200 big=$((4 << 20))
+sizes=(8 4096 65536)
 mpi=(mpirun --allow-run-as-root --oversubscribe -np 2 --bind-to core)
+have_mpi=0; [ -x "$b/bench/mpi_pingpong" ] && command -v mpirun > /dev/null && have_mpi=1
+have_ucx=0; command -v ucx_perftest > /dev/null && have_ucx=1
 col() { awk -v s="$1" -v c="$2" '{sub(/^\[0\] /, "")} $1==s && NF>=c {print $c}' | tail -1; }
-declare -a fl tl ml fb tb mb
+# ucx_perftest: server on core 1, client on core 0; the figure is the
+# "Final:" row's column $1 (3: 50th percentile latency, 6: average MB/s).
+ucx() {
+  local test=$1 size=$2 iters=$3 column=$4 port
+  port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
+  UCX_TLS=sm,self taskset -c 1 ucx_perftest -p "$port" > /dev/null 2>&1 &
+  local server=$!
+  for _ in $(seq 1 100); do ss -ltnH "sport = :$port" | grep -q . && break; sleep 0.05; done
+  UCX_TLS=sm,self taskset -c 0 ucx_perftest -p "$port" 127.0.0.1 -t "$test" -s "$size" -n "$iters" 2>/dev/null |
+    awk -v c="$column" '$1=="Final:" {print $c}'
+  wait "$server" 2> /dev/null || true
+}
+median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
+declare -A fl tl ul ml
+declare -a fb tb ub mb
 for r in $(seq 1 "$rounds"); do
-  fl+=("$("$b/bench/shm_floor" -s 8 -n $lat_n | col 8 5)")
-  tl+=("$("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm -s 8 -n $lat_n 2>/dev/null | col 8 5)")
-  [ -x "$b/bench/mpi_pingpong" ] && ml+=("$("${mpi[@]}" "$b/bench/mpi_pingpong" -s 8 -n $lat_n 2>/dev/null | col 8 5)")
+  line="round $r:"
+  for s in "${sizes[@]}"; do
+    fl[$s]+=" $("$b/bench/shm_floor" -s "$s" -n $lat_n | col "$s" 5)"
+    tl[$s]+=" $("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm -s "$s" -n $lat_n 2>/dev/null | col "$s" 5)"
+    [ $have_ucx = 1 ] && ul[$s]+=" $(ucx ucp_put_lat "$s" $lat_n 3)"
+    [ $have_mpi = 1 ] && ml[$s]+=" $("${mpi[@]}" "$b/bench/mpi_pingpong" -s "$s" -n $lat_n 2>/dev/null | col "$s" 5)"
+    line+=" $s B [us] floor ${fl[$s]##* } tw ${tl[$s]##* } ucx ${ul[$s]:+${ul[$s]##* }} mpi ${ml[$s]:+${ml[$s]##* }} |"
+  done
   fb+=("$("$b/bench/shm_floor" --bw -s $big -n $bw_n | col $big 4)")
   tb+=("$("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm --bw -s $big -n $bw_n 2>/dev/null | col $big 4)")
-  [ -x "$b/bench/mpi_pingpong" ] && mb+=("$("${mpi[@]}" "$b/bench/mpi_pingpong" --bw -s $big -n $bw_n 2>/dev/null | col $big 4)")
-  echo "round $r: 8 B half RTT [us] floor ${fl[-1]} tw ${tl[-1]} mpi ${ml[-1]:-} | 4 MiB [GB/s] floor ${fb[-1]} tw ${tb[-1]} mpi ${mb[-1]:-}"
+  # ucx_perftest's MB/s are 2^20 bytes a second; GB/s here are 10^9, as tw-pingpong's.
+  [ $have_ucx = 1 ] && ub+=("$(ucx ucp_put_bw $big $bw_n 6 | awk '{printf "%.2f", $1 * 1048576 / 1e9}')")
+  [ $have_mpi = 1 ] && mb+=("$("${mpi[@]}" "$b/bench/mpi_pingpong" --bw -s $big -n $bw_n 2>/dev/null | col $big 4)")
+  echo "$line 4 MiB [GB/s] floor ${fb[-1]} tw ${tb[-1]} ucx ${ub[-1]:-} mpi ${mb[-1]:-}"
 done
-median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
-f=$(median "${fl[@]}") t=$(median "${tl[@]}") m=$(median "${ml[@]:-0}")
-F=$(median "${fb[@]}") T=$(median "${tb[@]}") M=$(median "${mb[@]:-0}")
-echo "medians of $rounds interleaved launches ($(nproc) CPUs):"
-printf '  8 B half round trip: floor %s us, tw-pingpong %s us, Open MPI %s us -> tw/floor %.2f, tw/MPI %.2f\n' \
-  "$f" "$t" "$m" "$(awk -v a="$t" -v b="$f" 'BEGIN{print a/b}')" "$(awk -v a="$t" -v b="$m" 'BEGIN{print (b>0)?a/b:0}')"
-printf '  4 MiB bandwidth: floor %s GB/s, tw-pingpong %s GB/s, Open MPI %s GB/s -> tw/floor %.2f, tw/MPI %.2f\n' \
-  "$F" "$T" "$M" "$(awk -v a="$T" -v b="$F" 'BEGIN{print a/b}')" "$(awk -v a="$T" -v b="$M" 'BEGIN{print (b>0)?a/b:0}')"
+ratio() { awk -v a="$1" -v b="$2" 'BEGIN{ if (b > 0) printf "%.2f", a / b; else printf "-" }'; }
+missing() { [ "$1" = 1 ] && echo "" || echo " (not installed)"; }
+shown() { [ "$1" = 0 ] && echo missing || echo "$1 $2"; }
+echo "medians of $rounds interleaved launches ($(nproc) CPUs, cores 0 and 1; UCX$(missing $have_ucx), Open MPI$(missing $have_mpi)):"
+echo "| size | floor | tw-pingpong | UCX put | Open MPI | tw/floor | tw/UCX | tw/MPI |"
+echo "|---|---|---|---|---|---|---|---|"
+for s in "${sizes[@]}"; do
+  f=$(median ${fl[$s]}) t=$(median ${tl[$s]})
+  u=$([ $have_ucx = 1 ] && median ${ul[$s]} || echo 0) m=$([ $have_mpi = 1 ] && median ${ml[$s]} || echo 0)
+  echo "| $s B half RTT | $f us | $t us | $(shown "$u" us) | $(shown "$m" us) | $(ratio "$t" "$f") | $(ratio "$t" "$u") | $(ratio "$t" "$m") |"
+done
+F=$(median "${fb[@]}") T=$(median "${tb[@]}")
+U=$([ $have_ucx = 1 ] && median "${ub[@]}" || echo 0) M=$([ $have_mpi = 1 ] && median "${mb[@]}" || echo 0)
+echo "| 4 MiB bandwidth | $F GB/s | $T GB/s | $(shown "$U" GB/s) | $(shown "$M" GB/s) | $(ratio "$T" "$F") | $(ratio "$T" "$U") | $(ratio "$T" "$M") |"
