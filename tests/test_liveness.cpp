@@ -1,7 +1,7 @@
 // A killed rank is named by every survivor as "peer lost", long before any
 // deadline, wherever the survivors wait: in a bootstrap collective, in each
-// barrier, in a frame's record exchange and in the middle of a frame's
-// stages. On rxe the device reports nothing for a killed peer; the job's
+// barrier, in a frame's record exchange, while peers connect and in the
+// middle of a frame's stages. On rxe the device reports nothing for a killed peer; the job's
 // liveness connections (verbs/src/liveness.hpp) do. Each test prints how
 // long after the victim's death each survivor knew (ctest -R Liveness -V).
 #include <gtest/gtest.h>
@@ -197,6 +197,30 @@ TEST(Liveness, AKilledRankIsNamedInTheMiddleOfAFrame) {
     const bool victim = job.is_victim(c.rank);
     cfg.predictor = [&job, victim](std::uint32_t frame, std::span<pipeline::Declaration> out) {
       if (victim && frame == 2) job.die();
+      for (std::size_t r = 0; r < out.size(); ++r)
+        out[r] = {{0, 0, 256, 128}, static_cast<std::int32_t>(r)};
+    };
+    pipeline::Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    const FrameImage img(c.rank);
+    const Deadline deadline = Deadline::after(std::chrono::seconds(30));
+    job.expect_loss(c.rank, deadline, [&] {
+      for (int f = 0; f < 1000; ++f)
+        (void)pipe.composite(img.view, deadline);
+    });
+  });
+}
+
+// Connections on demand: the victim dies before its first frame connects
+// (in its predictor, again with no exchange), so the survivors are in the
+// rendezvous for their first connections, or posting to its listener.
+TEST(Liveness, AKilledRankIsNamedWhileItsPeersConnect) {
+  LossJob job(4, 2);
+  job.run([&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    pipeline::PipelineConfig cfg = frame_config();
+    const bool victim = job.is_victim(c.rank);
+    cfg.predictor = [&job, victim](std::uint32_t, std::span<pipeline::Declaration> out) {
+      if (victim) job.die();
       for (std::size_t r = 0; r < out.size(); ++r)
         out[r] = {{0, 0, 256, 128}, static_cast<std::int32_t>(r)};
     };

@@ -50,6 +50,7 @@ Connections::Connections(verbs::Device& device, verbs::Bootstrap& boot,
       limits_(limits),
       by_rank_(static_cast<std::size_t>(boot.size()), nullptr) {
   limits_.max_peers = std::max(1, std::min(limits_.max_peers, boot.size() - 1));
+  endpoint_.liveness = &boot;  // a shm handshake with a rank that died ends at once
   // Every link: its data and credit receives, its own signaled writes and room for probes.
   cq_ = device.create_completion_queue(
       limits_.max_peers * static_cast<int>(2 * channel_.slots + 16) + 64);
@@ -155,18 +156,34 @@ void Connections::close(std::span<const int> idle, Deadline deadline) {
 void Connections::connect(std::span<const int> fresh, std::uint32_t frame, Deadline deadline) {
   // 1. Endpoints and their addresses, both ways; then each pair connects
   // (the shm handshake waits for the peer, which is here too by then).
+  // A peer that fails here (lost, or gave up) does not stop the handshakes
+  // with the others, which wait for ours: they finish, and then hear of the
+  // failure in step 2's rendezvous (prepare() tells them).
+  std::string failed;
+  const auto attempt = [&failed](auto&& step) {
+    try {
+      step();
+      return true;
+    } catch (const Error& e) {
+      if (failed.empty()) failed = e.what();
+      return false;
+    }
+  };
   std::vector<std::unique_ptr<verbs::Endpoint>> eps;
   eps.reserve(fresh.size());
-  for (const int p : fresh) {
-    eps.push_back(device_.create_endpoint(*cq_, p, endpoint_));
-    rendezvous_->post(p, tag_of(frame, 0), eps.back()->address(), deadline);
+  std::vector<verbs::Blob> addresses(fresh.size());
+  std::vector<std::uint8_t> posted(fresh.size(), 0);
+  for (std::size_t i = 0; i < fresh.size(); ++i) {
+    eps.push_back(device_.create_endpoint(*cq_, fresh[i], endpoint_));
+    posted[i] = attempt(
+        [&] { rendezvous_->post(fresh[i], tag_of(frame, 0), eps.back()->address(), deadline); });
   }
-  std::vector<verbs::Blob> addresses;
-  addresses.reserve(fresh.size());
-  for (const int p : fresh)
-    addresses.push_back(rendezvous_->take(p, tag_of(frame, 0), deadline));
   for (std::size_t i = 0; i < fresh.size(); ++i)
-    eps[i]->connect(addresses[i]);
+    if (posted[i] != 0)
+      attempt([&] { addresses[i] = rendezvous_->take(fresh[i], tag_of(frame, 0), deadline); });
+  for (std::size_t i = 0; i < fresh.size(); ++i)
+    if (!addresses[i].empty()) eps[i]->connect(addresses[i]);
+  if (!failed.empty()) throw Error(failed);
 
   // 2. Channels: each side posts its receives before it hands out its ring,
   // so whoever holds the ring may write at once.

@@ -194,7 +194,18 @@ bool Rendezvous::serve_one(int conn) noexcept {
 
 void Rendezvous::post(int peer, std::uint64_t tag, std::span<const std::byte> blob,
                       Deadline deadline) {
-  send(peer, kMagic, tag, blob, deadline);
+  try {
+    send(peer, kMagic, tag, blob, deadline);
+  } catch (const Error&) {
+    // A peer that gave up and left told us why first: that is the error.
+    std::lock_guard lock(mu_);
+    for (const auto& [key, got] : inbox_)
+      if (key.first == peer && got.failure)
+        throw Error("rendezvous with rank " + std::to_string(peer) + ": rank " +
+                    std::to_string(peer) + " gave up: " +
+                    std::string(reinterpret_cast<const char*>(got.blob.data()), got.blob.size()));
+    throw;
+  }
 }
 
 void Rendezvous::post_failure(int peer, std::uint64_t tag, const std::string& why,

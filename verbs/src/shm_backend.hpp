@@ -105,6 +105,7 @@ class ShmEndpoint final : public Endpoint {
                    std::size_t length) noexcept override;
 
   std::uint64_t id() const noexcept { return id_; }
+  const Bootstrap* liveness() const noexcept { return liveness_; }
   bool connected() const noexcept { return socket_.get() >= 0; }
   int socket() const noexcept { return socket_.get(); }
   int cq_eventfd() const noexcept { return cq_.eventfd(); }
@@ -137,7 +138,8 @@ class ShmEndpoint final : public Endpoint {
   UniqueFd socket_;
   std::uint64_t peer_endpoint_ = 0;
   std::atomic<bool> lost_{false};
-  bool asymmetric_fence_;  // asymmetric_fence_ready(), read once
+  const Bootstrap* liveness_;  // EndpointOptions::liveness
+  bool asymmetric_fence_;      // asymmetric_fence_ready(), read once
   // Cached counters of the posted-receive rings (see post_one, post_recv).
   std::uint64_t peer_posted_ = 0;        // peer's posted count as last read
   std::uint64_t peer_consumed_ = 0;      // how many of the peer's receives we used

@@ -23,6 +23,7 @@
 #include "backends.hpp"
 #include "shm_backend.hpp"
 #include "shm_fence.hpp"
+#include "tilewire/verbs/bootstrap.hpp"
 
 namespace tw::verbs::detail {
 
@@ -165,8 +166,13 @@ void ShmDevice::connect(ShmEndpoint& ep, const ShmAddress& addr) {
   while (!ep.connected()) {
     std::vector<pollfd> p{{listen_.get(), POLLIN, 0}};
     if (sock) p.push_back({sock.get(), POLLIN, 0});
-    const int r = ::poll(p.data(), p.size(), deadline.poll_timeout_ms());
+    // In liveness slices: a peer that died meanwhile is named within one.
+    const int slice = static_cast<int>(kLivenessSlice.count());
+    const int r = ::poll(p.data(), p.size(), std::min(deadline.poll_timeout_ms(), slice));
     if (r < 0 && errno != EINTR) throw_errno("poll", errno, "(shm connect to " + who + ")");
+    if (const Bootstrap* live = ep.liveness();
+        r == 0 && live != nullptr && live->lost_rank() == addr.rank)
+      throw Error("shm connect to " + who + ": peer lost: " + live->lost_reason());
     if (r == 0 && deadline.expired()) {
       throw Error("shm connect to " + who + ": no answer within " +
                   std::to_string(kConnectTimeout.count()) + " s (did the peer call connect?)");

@@ -31,6 +31,7 @@ ShmEndpoint::ShmEndpoint(ShmDevice& dev, ShmCompletionQueue& cq, int peer, std::
       recv_capacity_(std::bit_ceil(std::max<std::uint32_t>(opts.recv_depth, 1))),
       recv_block_(dev.arena(), recv_ring_bytes(recv_capacity_)),
       recv_ring_(reinterpret_cast<RecvRing*>(recv_block_.data())),
+      liveness_(opts.liveness),
       asymmetric_fence_(asymmetric_fence_ready()) {
   recv_ring_->posted.store(0, std::memory_order_relaxed);
   recv_ring_->consumed.store(0, std::memory_order_relaxed);

@@ -28,9 +28,14 @@ struct DeviceOptions {
   std::string job_key;  // shared by all ranks of one job (TW_JOB_KEY)
 };
 
+class Bootstrap;
+
 struct EndpointOptions {
   std::uint32_t send_depth = 256;  // outstanding send-side work requests
   std::uint32_t recv_depth = 256;  // receives that may be posted at once
+  // Set: a connect() that waits for the peer (the shm handshake) gives up
+  // with "peer lost" as soon as this job's liveness knows it gone.
+  const Bootstrap* liveness = nullptr;
 };
 
 class Device {
