@@ -42,6 +42,10 @@ int main(int argc, char** argv) {
   tw::bench::BenchOptions opt;
   opt.size = 8;
   tw::bench::add_bench_options(app, opt, tw::bench::kSizes | tw::bench::kBandwidth);
+  bool touch = false;
+  app.add_flag("--touch", touch,
+               "bandwidth: the receiver reads every byte of each message before it answers (as "
+               "a compositing stage does)");
   CLI11_PARSE(app, argc, argv);
   const auto [size, iters, warmup, window, all, bw, json] = opt;
 
@@ -78,8 +82,9 @@ int main(int argc, char** argv) {
   // Latency: each side copies the message into the other's view, then sets
   // its flag (as a write of that size each way). Bandwidth: the receiver
   // acknowledges each message without reading it.
-  info.test = bw ? "memcpy + flag bandwidth (window 1, the receiver does not read the data)"
-                 : "memcpy + flag ping-pong (half round trip)";
+  info.test = !bw     ? "memcpy + flag ping-pong (half round trip)"
+              : touch ? "memcpy + flag bandwidth (window 1, the receiver reads every byte)"
+                      : "memcpy + flag bandwidth (window 1, the receiver does not read the data)";
   info.transport = "raw shared memory (no library)";
   info.device = "MAP_SHARED anonymous mapping";
   info.mtu = "-";
@@ -102,6 +107,16 @@ int main(int argc, char** argv) {
         samples.push_back(bw ? us : us / 2);
       } else {
         spin_until(sh->ping.value, seq);
+        if (bw && touch) {  // read it all, as a stage reads a packet it composites
+          std::uint64_t sum = 0;
+          for (std::size_t k = 0; k + 8 <= s; k += 8) {
+            std::uint64_t v;
+            std::memcpy(&v, dst + k, 8);
+            sum += v;
+          }
+          volatile std::uint64_t sink = sum;
+          (void)sink;
+        }
         if (!bw) std::memcpy(back, src.data(), s);
         sh->pong.value.store(seq, std::memory_order_release);
       }

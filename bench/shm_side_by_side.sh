@@ -3,9 +3,11 @@
 # UCX_TLS=sm,self: ucp_put_lat / ucp_put_bw) and Open MPI (mpi_pingpong),
 # interleaved over several launches because figures on a small VM swing 2-3x
 # between launches: half round trip at 8 B, 4 KiB and 64 KiB (typical: the
-# median), bandwidth at 4 MiB; medians over launches and tilewire's ratio to
-# each. Every side is pinned to cores 0 and 1. A peer that is not installed
-# is reported missing.
+# median), bandwidth at 4 MiB (and with --touch, the receiver reading every
+# byte of each message before it answers, for the floor and tilewire; the
+# peers' tools have no such mode); medians over launches and tilewire's
+# ratio to each. Every side is pinned to cores 0 and 1. A peer that is not
+# installed is reported missing.
 #
 #   bench/shm_side_by_side.sh [BUILD_DIR] [ROUNDS]
 set -euo pipefail
@@ -32,7 +34,7 @@ ucx() {
 }
 median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
 declare -A fl tl ul ml
-declare -a fb tb ub mb
+declare -a fb tb ub mb fbt tbt
 for r in $(seq 1 "$rounds"); do
   line="round $r:"
   for s in "${sizes[@]}"; do
@@ -47,7 +49,10 @@ for r in $(seq 1 "$rounds"); do
   # ucx_perftest's MB/s are 2^20 bytes a second; GB/s here are 10^9, as tw-pingpong's.
   [ $have_ucx = 1 ] && ub+=("$(ucx ucp_put_bw $big $bw_n 6 | awk '{printf "%.2f", $1 * 1048576 / 1e9}')")
   [ $have_mpi = 1 ] && mb+=("$("${mpi[@]}" "$b/bench/mpi_pingpong" --bw -s $big -n $bw_n 2>/dev/null | col $big 4)")
-  echo "$line 4 MiB [GB/s] floor ${fb[-1]} tw ${tb[-1]} ucx ${ub[-1]:-} mpi ${mb[-1]:-}"
+  # The data used: the receiver reads every byte before it answers (window 1).
+  fbt+=("$("$b/bench/shm_floor" --bw --touch -s $big -n $bw_n | col $big 4)")
+  tbt+=("$("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm --bw --touch -s $big -n $bw_n 2>/dev/null | col $big 4)")
+  echo "$line 4 MiB [GB/s] floor ${fb[-1]} tw ${tb[-1]} ucx ${ub[-1]:-} mpi ${mb[-1]:-} | touched: floor ${fbt[-1]} tw ${tbt[-1]}"
 done
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN{ if (b > 0) printf "%.2f", a / b; else printf "-" }'; }
 missing() { [ "$1" = 1 ] && echo "" || echo " (not installed)"; }
@@ -63,3 +68,5 @@ done
 F=$(median "${fb[@]}") T=$(median "${tb[@]}")
 U=$([ $have_ucx = 1 ] && median "${ub[@]}" || echo 0) M=$([ $have_mpi = 1 ] && median "${mb[@]}" || echo 0)
 echo "| 4 MiB bandwidth | $F GB/s | $T GB/s | $(shown "$U" GB/s) | $(shown "$M" GB/s) | $(ratio "$T" "$F") | $(ratio "$T" "$U") | $(ratio "$T" "$M") |"
+F=$(median "${fbt[@]}") T=$(median "${tbt[@]}")
+echo "| 4 MiB bandwidth, the receiver reads every byte (window 1) | $F GB/s | $T GB/s | no touch mode in ucx_perftest | no touch mode in mpi_pingpong | $(ratio "$T" "$F") | - | - |"

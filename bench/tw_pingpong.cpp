@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -79,6 +80,10 @@ int main(int argc, char** argv) {
                "latency with write_with_imm and a receive completion per message (default: plain "
                "writes, the "
                "receiver polls the last byte, as ib_write_lat does)");
+  bool touch = false;
+  app.add_flag("--touch", touch,
+               "bandwidth: each message announced by its immediate, the receiver reads every byte "
+               "and answers before the next (window 1, as shm_floor --bw --touch)");
   bool idle_peers = false;
   app.add_flag("--idle-peers", idle_peers,
                "with more than 2 ranks: ranks 2.. connect to ranks 0 and 1 and then only wait "
@@ -154,7 +159,9 @@ int main(int argc, char** argv) {
 
     tw::bench::RunInfo info;
     info.program = "tw-pingpong";
-    info.test = bw    ? "RDMA_Write bandwidth (unidirectional; the receiver does not read the data)"
+    info.test = bw && touch
+                    ? "RDMA_Write_With_Imm bandwidth, window 1, the receiver reads every byte"
+                : bw  ? "RDMA_Write bandwidth (unidirectional; the receiver does not read the data)"
                 : imm ? "RDMA_Write_With_Imm latency, receive completions (half round trip)"
                       : "RDMA_Write latency, polling the last byte (half round trip)";
     info.transport = std::string(transport_name(dev->transport()));
@@ -227,6 +234,37 @@ int main(int argc, char** argv) {
         if (report) {
           const auto st = tw::bench::summarize(samples, warmup);
           tw::bench::emit_latency_row(w, json, s, iters, st);
+        }
+        continue;
+      }
+      if (touch) {
+        // Bandwidth with the data used: one message at a time, each read
+        // whole by the receiver before it answers.
+        for (std::size_t i = 0; i < iters + warmup; ++i) {
+          if (cfg.rank == 0) {
+            const std::int64_t t0 = tw::now_ns();
+            post_write(*cq, ep, *mr, s, peer, true, static_cast<std::uint32_t>(i));
+            next_recv(*cq, ep);
+            samples.push_back(static_cast<double>(tw::now_ns() - t0) / 1000.0);
+          } else {
+            next_recv(*cq, ep);
+            std::uint64_t sum = 0;
+            for (std::size_t k = 0; k + 8 <= s; k += 8) {
+              std::uint64_t v;
+              std::memcpy(&v, mr->data() + k, 8);
+              sum += v;
+            }
+            volatile std::uint64_t sink = sum;
+            (void)sink;
+            post_write(*cq, ep, *mr, 0, peer, true, static_cast<std::uint32_t>(i));
+          }
+        }
+        if (report) {
+          const auto st = tw::bench::summarize(samples, warmup);
+          double total_us = 0;
+          for (std::size_t i = warmup; i < samples.size(); ++i)
+            total_us += samples[i];
+          tw::bench::emit_bandwidth_row(w, json, s, iters, total_us / 1e6, st);
         }
         continue;
       }
