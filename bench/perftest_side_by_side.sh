@@ -2,7 +2,9 @@
 # perftest beside tw-pingpong, in one soft-RoCE guest, on the same two rxe
 # devices (rxe1 -> rxe0 across the veth), same sizes and iteration counts:
 # ib_write_lat vs tw-pingpong latency (2 B), ib_write_bw vs tw-pingpong --bw
-# (64 KiB). Prints both reports one under the other, then the ratios.
+# (64 KiB), and UCX's ucx_perftest (ucp_put_lat / ucp_put_bw over rc_verbs,
+# the same devices and GIDs) where it is installed. Prints the reports one
+# under the other, then the ratios.
 #
 #   bench/perftest_side_by_side.sh [BUILD_DIR] [ROUNDS]     (on the host)
 set -euo pipefail
@@ -24,20 +26,36 @@ run_pair() {  # server args / client args: perftest over the veth
   wait $spid
   cat /tmp/client.out
 }
+# ucx_perftest: the server on rxe0, the client on rxe1; prints the Final row's column $3.
+ucx() {
+  command -v ucx_perftest > /dev/null || { echo missing; return; }
+  local test=$1 size=$2 column=$3
+  UCX_TLS=rc_verbs,self UCX_NET_DEVICES=$d0:1 UCX_IB_GID_INDEX=$g0 ucx_perftest -p 13337 > /tmp/ucx-server.out 2>&1 &
+  local spid=$! n
+  for n in {1..100}; do ss -ltn 2>/dev/null | grep -q ':13337 ' && break; sleep 0.1; done
+  UCX_TLS=rc_verbs,self UCX_NET_DEVICES=$d1:1 UCX_IB_GID_INDEX=$g1 \
+    ucx_perftest -p 13337 "$ip0" -t "$test" -s "$size" -n $iters > /tmp/ucx-client.out 2>&1 || true
+  wait $spid 2> /dev/null || true
+  awk -v c="$column" '$1=="Final:" {print $c; found=1} END {if (!found) print "failed"}' /tmp/ucx-client.out
+}
 tw() { "$build/tools/tw-run" -n 2 "$build/bench/tw-pingpong" -d "ibverbs:$d0,ibverbs:$d1" "$@" 2>/dev/null | sed 's/^\[0\] //'; }
 
-declare -a pl tl pb tb
+declare -a pl tl pb tb ul ub
 for r in $(seq 1 "$rounds"); do
   echo "=== round $r of $rounds: latency, $lat_size B, $iters iterations"
   out=$(run_pair ib_write_lat -s $lat_size -n $iters -F); echo "$out"
   pl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
   out=$(tw -s $lat_size -n $iters); echo "$out"
   tl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
+  ul+=("$(ucx ucp_put_lat $lat_size 3)"); echo "ucx_perftest ucp_put_lat $lat_size B: 50th percentile ${ul[-1]} us"
   echo "=== round $r of $rounds: bandwidth, $bw_size B, $iters iterations"
   out=$(run_pair ib_write_bw -s $bw_size -n $iters -F); echo "$out"
   pb+=("$(awk -v s=$bw_size '$1==s && NF>=4 {print $4}' <<<"$out" | tail -1)")
   out=$(tw --bw -s $bw_size -n $iters); echo "$out"
   tb+=("$(awk -v s=$bw_size '$1==s && NF>=3 {print $3}' <<<"$out" | tail -1)")
+  # ucx_perftest's MB/s are 2^20 bytes; perftest's and tw-pingpong's 10^6.
+  ub+=("$(ucx ucp_put_bw $bw_size 6 | awk '{ if ($1+0 > 0) printf "%.2f", $1 * 1.048576; else print $1 }')")
+  echo "ucx_perftest ucp_put_bw $bw_size B: ${ub[-1]} MB/s"
 done
 median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
 mpl=$(median "${pl[@]}") mtl=$(median "${tl[@]}") mpb=$(median "${pb[@]}") mtb=$(median "${tb[@]}")
@@ -45,4 +63,7 @@ echo "=== summary (medians of $rounds interleaved rounds; $d1 -> $d0 across the 
 printf '%-34s %12s %12s %8s\n' "" perftest tw-pingpong ratio
 printf '%-34s %12s %12s %8.3f\n' "write latency $lat_size B t_typical [us]" "$mpl" "$mtl" "$(awk -v a="$mtl" -v b="$mpl" 'BEGIN{print a/b}')"
 printf '%-34s %12s %12s %8.3f\n' "write bandwidth $bw_size B [MB/s]" "$mpb" "$mtb" "$(awk -v a="$mtb" -v b="$mpb" 'BEGIN{print a/b}')"
-echo "per round: perftest lat ${pl[*]} | tw lat ${tl[*]} | perftest bw ${pb[*]} | tw bw ${tb[*]}"
+mul=$(median "${ul[@]}") mub=$(median "${ub[@]}")
+printf '%-34s %12s %12s %8s\n' "UCX put latency $lat_size B [us]" "$mul" "$mtl" "$(awk -v a="$mtl" -v b="$mul" 'BEGIN{ if (b+0 > 0) printf "%.3f", a/b; else print "-" }')"
+printf '%-34s %12s %12s %8s\n' "UCX put bandwidth $bw_size B [MB/s]" "$mub" "$mtb" "$(awk -v a="$mtb" -v b="$mub" 'BEGIN{ if (b+0 > 0) printf "%.3f", a/b; else print "-" }')"
+echo "per round: perftest lat ${pl[*]} | tw lat ${tl[*]} | perftest bw ${pb[*]} | tw bw ${tb[*]} | ucx lat ${ul[*]} | ucx bw ${ub[*]}"

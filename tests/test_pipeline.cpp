@@ -315,7 +315,8 @@ TEST_P(PipelineEndToEnd, EqualsTheSerialReferenceBitForBit) {
 // Open descriptors and resident bytes of this process.
 std::size_t open_fds() {
   std::size_t n = 0;
-  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator("/proc/self/fd")) ++n;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator("/proc/self/fd"))
+    ++n;
   return n;
 }
 std::size_t resident_bytes() {
@@ -381,9 +382,9 @@ TEST(Soak, RandomPipelinesFramesAndDelaysStayExactAndFlat) {
               << "pipeline " << e << " (" << compositor::operator_name(cfg.op) << ", "
               << compositor::format_name(cfg.format) << ") frame " << f << ", display rank "
               << c.rank;
-          ASSERT_EQ(std::memcmp(want.depth.data(), fb->depth.data(),
-                                want.depth.size() * sizeof(float)),
-                    0)
+          ASSERT_EQ(want.depth.size(), fb->depth.size());
+          ASSERT_TRUE(want.depth.empty() || std::memcmp(want.depth.data(), fb->depth.data(),
+                                                        want.depth.size() * sizeof(float)) == 0)
               << "pipeline " << e << " frame " << f;
           EXPECT_LE(excess_over_independent_reference(seed, kRanks, f, cfg, *fb), 1e-9)
               << "pipeline " << e << " frame " << f;
@@ -398,7 +399,9 @@ TEST(Soak, RandomPipelinesFramesAndDelaysStayExactAndFlat) {
         continue;
       }
       EXPECT_EQ(open_fds(), fds_base) << "after pipeline " << e;
+#if !defined(__SANITIZE_ADDRESS__)  // ASan's quarantine keeps freed memory on purpose
       EXPECT_LE(resident_bytes(), rss_base + (16U << 20)) << "after pipeline " << e;
+#endif
     }
     unsetenv("TW_IDLE_FRAMES");
     // Some rank displays in every pipeline: the frames were checked somewhere.
@@ -411,11 +414,12 @@ TEST(Soak, RandomPipelinesFramesAndDelaysStayExactAndFlat) {
     }
     EXPECT_GE(total, static_cast<std::uint64_t>(pipelines * kFrames));
     if (c.rank == 0)
-      std::printf("soak: %d pipelines, %llu frames checked; rank 0: %zu -> %zu descriptors, "
-                  "%.1f -> %.1f MiB resident\n",
-                  pipelines, static_cast<unsigned long long>(total), fds_base, open_fds(),
-                  static_cast<double>(rss_base) / 1048576.0,
-                  static_cast<double>(resident_bytes()) / 1048576.0);
+      std::printf(
+          "soak: %d pipelines, %llu frames checked; rank 0: %zu -> %zu descriptors, "
+          "%.1f -> %.1f MiB resident\n",
+          pipelines, static_cast<unsigned long long>(total), fds_base, open_fds(),
+          static_cast<double>(rss_base) / 1048576.0,
+          static_cast<double>(resident_bytes()) / 1048576.0);
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
