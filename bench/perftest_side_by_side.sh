@@ -3,8 +3,9 @@
 # devices (rxe1 -> rxe0 across the veth), same sizes and iteration counts:
 # ib_write_lat vs tw-pingpong latency (2 B), ib_write_bw vs tw-pingpong --bw
 # (64 KiB), and UCX's ucx_perftest (ucp_put_lat / ucp_put_bw over rc_verbs,
-# the same devices and GIDs) where it is installed. Prints the reports one
-# under the other, then the ratios.
+# ud_verbs for its wire-up, the same devices and GIDs) where it is installed:
+# on this guest's rxe the UD wire-up times out, and UCX is reported failed.
+# Prints the reports one under the other, then the ratios.
 #
 #   bench/perftest_side_by_side.sh [BUILD_DIR] [ROUNDS]     (on the host)
 set -euo pipefail
@@ -30,10 +31,10 @@ run_pair() {  # server args / client args: perftest over the veth
 ucx() {
   command -v ucx_perftest > /dev/null || { echo missing; return; }
   local test=$1 size=$2 column=$3
-  UCX_TLS=rc_verbs,self UCX_NET_DEVICES=$d0:1 UCX_IB_GID_INDEX=$g0 ucx_perftest -p 13337 > /tmp/ucx-server.out 2>&1 &
+  UCX_TLS=rc_verbs,ud_verbs,self UCX_NET_DEVICES=$d0:1 UCX_IB_GID_INDEX=$g0 ucx_perftest -p 13337 > /tmp/ucx-server.out 2>&1 &
   local spid=$! n
   for n in {1..100}; do ss -ltn 2>/dev/null | grep -q ':13337 ' && break; sleep 0.1; done
-  UCX_TLS=rc_verbs,self UCX_NET_DEVICES=$d1:1 UCX_IB_GID_INDEX=$g1 \
+  UCX_TLS=rc_verbs,ud_verbs,self UCX_NET_DEVICES=$d1:1 UCX_IB_GID_INDEX=$g1 \
     ucx_perftest -p 13337 "$ip0" -t "$test" -s "$size" -n $iters > /tmp/ucx-client.out 2>&1 || true
   wait $spid 2> /dev/null || true
   awk -v c="$column" '$1=="Final:" {print $c; found=1} END {if (!found) print "failed"}' /tmp/ucx-client.out
