@@ -17,6 +17,7 @@
 #include "report.hpp"
 #include "tilewire/core/clock.hpp"
 #include "topology.hpp"
+#include "touch.hpp"
 
 namespace {
 
@@ -107,16 +108,7 @@ int main(int argc, char** argv) {
         samples.push_back(bw ? us : us / 2);
       } else {
         spin_until(sh->ping.value, seq);
-        if (bw && touch) {  // read it all, as a stage reads a packet it composites
-          std::uint64_t sum = 0;
-          for (std::size_t k = 0; k + 8 <= s; k += 8) {
-            std::uint64_t v;
-            std::memcpy(&v, dst + k, 8);
-            sum += v;
-          }
-          volatile std::uint64_t sink = sum;
-          (void)sink;
-        }
+        if (bw && touch) tw::bench::read_every_byte(dst, s);
         if (!bw) std::memcpy(back, src.data(), s);
         sh->pong.value.store(seq, std::memory_order_release);
       }

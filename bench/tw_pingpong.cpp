@@ -18,6 +18,7 @@
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/mesh.hpp"
 #include "topology.hpp"
+#include "touch.hpp"
 
 namespace {
 
@@ -248,14 +249,7 @@ int main(int argc, char** argv) {
             samples.push_back(static_cast<double>(tw::now_ns() - t0) / 1000.0);
           } else {
             next_recv(*cq, ep);
-            std::uint64_t sum = 0;
-            for (std::size_t k = 0; k + 8 <= s; k += 8) {
-              std::uint64_t v;
-              std::memcpy(&v, mr->data() + k, 8);
-              sum += v;
-            }
-            volatile std::uint64_t sink = sum;
-            (void)sink;
+            tw::bench::read_every_byte(mr->data(), s);
             post_write(*cq, ep, *mr, 0, peer, true, static_cast<std::uint32_t>(i));
           }
         }
