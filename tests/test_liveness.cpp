@@ -189,14 +189,16 @@ TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
 // With a predicted layout there is no exchange: the survivors are already
 // waiting for the victim's packets when it dies (in its predictor, the
 // first thing its frame does).
-TEST(Liveness, AKilledRankIsNamedInTheMiddleOfAFrame) {
-  LossJob job(4, 2);
+// Every rank predicts the same layout (no exchange) and composites until
+// the victim dies in its predictor at frame `dies_at`.
+void predicted_frames_until_the_victim_dies(LossJob& job, std::uint32_t dies_at) {
   job.run([&](const verbs::BootstrapConfig& c) {
     tw::testing::RankContext ctx(c, 64);
     pipeline::PipelineConfig cfg = frame_config();
     const bool victim = job.is_victim(c.rank);
-    cfg.predictor = [&job, victim](std::uint32_t frame, std::span<pipeline::Declaration> out) {
-      if (victim && frame == 2) job.die();
+    cfg.predictor = [&job, victim, dies_at](std::uint32_t frame,
+                                            std::span<pipeline::Declaration> out) {
+      if (victim && frame == dies_at) job.die();
       for (std::size_t r = 0; r < out.size(); ++r)
         out[r] = {{0, 0, 256, 128}, static_cast<std::int32_t>(r)};
     };
@@ -210,28 +212,17 @@ TEST(Liveness, AKilledRankIsNamedInTheMiddleOfAFrame) {
   });
 }
 
+TEST(Liveness, AKilledRankIsNamedInTheMiddleOfAFrame) {
+  LossJob job(4, 2);
+  predicted_frames_until_the_victim_dies(job, 2);
+}
+
 // Connections on demand: the victim dies before its first frame connects
 // (in its predictor, again with no exchange), so the survivors are in the
 // rendezvous for their first connections, or posting to its listener.
 TEST(Liveness, AKilledRankIsNamedWhileItsPeersConnect) {
   LossJob job(4, 2);
-  job.run([&](const verbs::BootstrapConfig& c) {
-    tw::testing::RankContext ctx(c, 64);
-    pipeline::PipelineConfig cfg = frame_config();
-    const bool victim = job.is_victim(c.rank);
-    cfg.predictor = [&job, victim](std::uint32_t, std::span<pipeline::Declaration> out) {
-      if (victim) job.die();
-      for (std::size_t r = 0; r < out.size(); ++r)
-        out[r] = {{0, 0, 256, 128}, static_cast<std::int32_t>(r)};
-    };
-    pipeline::Pipeline pipe(*ctx.device, ctx.boot, cfg);
-    const FrameImage img(c.rank);
-    const Deadline deadline = Deadline::after(std::chrono::seconds(30));
-    job.expect_loss(c.rank, deadline, [&] {
-      for (int f = 0; f < 1000; ++f)
-        (void)pipe.composite(img.view, deadline);
-    });
-  });
+  predicted_frames_until_the_victim_dies(job, 0);
 }
 
 }  // namespace

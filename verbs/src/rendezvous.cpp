@@ -92,6 +92,13 @@ std::uint32_t reachable_ipv4(const Bootstrap& boot) {
   return htonl(INADDR_LOOPBACK);
 }
 
+// The error of a peer that posted its reason for giving up.
+Error gave_up(int peer, const Blob& reason) {
+  return Error(
+      "rendezvous with rank " + std::to_string(peer) + ": rank " + std::to_string(peer) +
+      " gave up: " + std::string(reinterpret_cast<const char*>(reason.data()), reason.size()));
+}
+
 }  // namespace
 
 Rendezvous::Rendezvous(Bootstrap& boot)
@@ -200,10 +207,7 @@ void Rendezvous::post(int peer, std::uint64_t tag, std::span<const std::byte> bl
     // A peer that gave up and left told us why first: that is the error.
     std::lock_guard lock(mu_);
     for (const auto& [key, got] : inbox_)
-      if (key.first == peer && got.failure)
-        throw Error("rendezvous with rank " + std::to_string(peer) + ": rank " +
-                    std::to_string(peer) + " gave up: " +
-                    std::string(reinterpret_cast<const char*>(got.blob.data()), got.blob.size()));
+      if (key.first == peer && got.failure) throw gave_up(peer, got.blob);
     throw;
   }
 }
@@ -252,10 +256,7 @@ Blob Rendezvous::take(int peer, std::uint64_t tag, Deadline deadline) {
     if (auto it = inbox_.find({peer, tag}); it != inbox_.end()) {
       Posted got = std::move(it->second);
       inbox_.erase(it);
-      if (got.failure)
-        throw Error("rendezvous with rank " + std::to_string(peer) + ": rank " +
-                    std::to_string(peer) + " gave up: " +
-                    std::string(reinterpret_cast<const char*>(got.blob.data()), got.blob.size()));
+      if (got.failure) throw gave_up(peer, got.blob);
       return std::move(got.blob);
     }
     if (boot_.lost_rank() == peer)
