@@ -21,6 +21,16 @@ function(tw_fuzz_target name)
            COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
                    sh -c "rm -rf '${scratch}' && mkdir -p '${scratch}' && exec '$<TARGET_FILE:${target}>' -seed=1 -artifact_prefix='${CMAKE_CURRENT_BINARY_DIR}/${name}-' -max_total_time=${TW_FUZZ_SECONDS} -print_final_stats=1 '${scratch}' '${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name}'")
   set_tests_properties(fuzz.${name} PROPERTIES LABELS "fuzz" TIMEOUT 300)
+  # Each seed on its own, in a process of its own: the run ends in whatever
+  # state that input left (a timed run ends wherever the clock stops it), so
+  # teardown at exit is checked deterministically, seed by seed.
+  file(GLOB seeds ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name}/*)
+  foreach(seed IN LISTS seeds)
+    get_filename_component(seed_name ${seed} NAME)
+    add_test(NAME fuzz.${name}.seed.${seed_name}
+             COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1 $<TARGET_FILE:${target}> ${seed})
+    set_tests_properties(fuzz.${name}.seed.${seed_name} PROPERTIES LABELS "fuzz" TIMEOUT 60)
+  endforeach()
 endfunction()
 
 # The router against an oracle written in the target; seeds: a tile wall

@@ -51,14 +51,26 @@ struct Fabric {
 };
 
 // Fabrics by job key. They outlive their devices until reset(), so faults
-// can be injected before any rank opens its device.
-std::mutex g_mu;
-std::map<std::string, std::shared_ptr<Fabric>, std::less<>> g_fabrics;
+// can be injected before any rank opens its device. The registry itself is
+// never destroyed: a caller's static object may close its devices and reset
+// its fabric from a static destructor, and the order in which statics of
+// different files are destroyed is unspecified (a fuzz target's did, after
+// this file's map had gone).
+struct Registry {
+  std::mutex mu;
+  std::map<std::string, std::shared_ptr<Fabric>, std::less<>> fabrics;
+};
+
+Registry& registry() {
+  static Registry* const r = new Registry;  // NOLINT(cppcoreguidelines-owning-memory): see above
+  return *r;
+}
 
 std::shared_ptr<Fabric> fabric_of(std::string_view job_key) {
-  std::lock_guard lock(g_mu);
-  auto it = g_fabrics.find(job_key);
-  if (it == g_fabrics.end()) it = g_fabrics.emplace(job_key, std::make_shared<Fabric>()).first;
+  Registry& reg = registry();
+  std::lock_guard lock(reg.mu);
+  auto it = reg.fabrics.find(job_key);
+  if (it == reg.fabrics.end()) it = reg.fabrics.emplace(job_key, std::make_shared<Fabric>()).first;
   return it->second;
 }
 
@@ -454,9 +466,9 @@ FaultStats stats(std::string_view job_key) {
 }
 
 void reset(std::string_view job_key) {
-  std::lock_guard lock(detail::g_mu);
-  if (const auto it = detail::g_fabrics.find(job_key); it != detail::g_fabrics.end())
-    detail::g_fabrics.erase(it);
+  detail::Registry& reg = detail::registry();
+  std::lock_guard lock(reg.mu);
+  if (const auto it = reg.fabrics.find(job_key); it != reg.fabrics.end()) reg.fabrics.erase(it);
 }
 
 }  // namespace tw::verbs::loopback
