@@ -16,6 +16,10 @@ if(TW_WITH_MPI)
   target_compile_definitions(mpi_pingpong PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
   target_link_libraries(mpi_pingpong PRIVATE tw_bench_common tw_support MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
 endif()
+if(TW_WITH_UCX)
+  add_executable(ucx_pingpong ucx_pingpong.cpp)
+  target_link_libraries(ucx_pingpong PRIVATE tw_bench_common tw_support tilewire::verbs PkgConfig::UCX CLI11::CLI11 fmt::fmt tw_build_flags)
+endif()
 install(TARGETS tw-pingpong)
 
 # Compositor throughput beside pixman, memcpy, a triad and the compiler's

@@ -2,9 +2,11 @@
 # perftest beside tw-pingpong, in one soft-RoCE guest, on the same two rxe
 # devices (rxe1 -> rxe0 across the veth), same sizes and iteration counts:
 # ib_write_lat vs tw-pingpong latency (2 B), ib_write_bw vs tw-pingpong --bw
-# (64 KiB), and UCX's ucx_perftest (ucp_put_lat / ucp_put_bw over rc_verbs,
-# ud_verbs for its wire-up, the same devices and GIDs) where it is installed:
-# on this guest's rxe the UD wire-up times out, and UCX is reported failed.
+# (64 KiB), and UCX (bench/ucx_pingpong, UCP puts over rc_verbs, the same
+# devices and GID index) where it was built. UCX connects through its
+# connection manager (rdmacm; --server/--client): ucx_perftest's worker-
+# address wire-up needs ud_verbs as its auxiliary transport, and on rxe that
+# UD wire-up times out ("UD endpoint ... unhandled timeout error").
 # Prints the reports one under the other, then the ratios.
 #
 #   bench/perftest_side_by_side.sh [BUILD_DIR] [ROUNDS]     (on the host)
@@ -17,7 +19,7 @@ if [ -z "${TW_GUEST_DEVS:-}" ]; then
 fi
 
 lat_size=2 bw_size=65536 iters=1000
-d0=$TW_GUEST_RXE0 d1=$TW_GUEST_RXE1 g0=$TW_GUEST_GID0 g1=$TW_GUEST_GID1 ip0=$TW_GUEST_IP0
+d0=$TW_GUEST_RXE0 d1=$TW_GUEST_RXE1 g0=$TW_GUEST_GID0 g1=$TW_GUEST_GID1 ip0=$TW_GUEST_IP0 ip1=$TW_GUEST_IP1
 run_pair() {  # server args / client args: perftest over the veth
   "$@" -d "$d0" -x "$g0" > /tmp/server.out 2>&1 &
   local spid=$!
@@ -27,17 +29,17 @@ run_pair() {  # server args / client args: perftest over the veth
   wait $spid
   cat /tmp/client.out
 }
-# ucx_perftest: the server on rxe0, the client on rxe1; prints the Final row's column $3.
+# ucx_pingpong: rank 0 on rxe0 listens on its address, rank 1 on rxe1
+# connects from its own; prints column COLUMN of the report's SIZE row
+# (ucx COLUMN SIZE ucx_pingpong-options; "missing" if
+# not built, "failed" if it did not run).
 ucx() {
-  command -v ucx_perftest > /dev/null || { echo missing; return; }
-  local test=$1 size=$2 column=$3
-  UCX_TLS=rc_verbs,ud_verbs,self UCX_NET_DEVICES=$d0:1 UCX_IB_GID_INDEX=$g0 ucx_perftest -p 13337 > /tmp/ucx-server.out 2>&1 &
-  local spid=$! n
-  for n in {1..100}; do ss -ltn 2>/dev/null | grep -q ':13337 ' && break; sleep 0.1; done
-  UCX_TLS=rc_verbs,ud_verbs,self UCX_NET_DEVICES=$d1:1 UCX_IB_GID_INDEX=$g1 \
-    ucx_perftest -p 13337 "$ip0" -t "$test" -s "$size" -n $iters > /tmp/ucx-client.out 2>&1 || true
-  wait $spid 2> /dev/null || true
-  awk -v c="$column" '$1=="Final:" {print $c; found=1} END {if (!found) print "failed"}' /tmp/ucx-client.out
+  [ -x "$build/bench/ucx_pingpong" ] || { echo missing; return; }
+  local column=$1 size=$2; shift 2
+  UCX_TLS=rc_verbs,self UCX_IB_GID_INDEX=$g0 "$build/tools/tw-run" -n 2 sh -c \
+    "UCX_NET_DEVICES=\$( [ \"\$TW_RANK\" = 0 ] && echo $d0 || echo $d1 ):1 exec '$build/bench/ucx_pingpong' --server $ip0 --client $ip1 $*" \
+    > /tmp/ucx.out 2>&1 || true
+  sed 's/^\[0\] //' /tmp/ucx.out | awk -v c="$column" -v s="$size" '$1==s && NF>=c {print $c; found=1} END {if (!found) print "failed"}' | tail -1
 }
 tw() { "$build/tools/tw-run" -n 2 "$build/bench/tw-pingpong" -d "ibverbs:$d0,ibverbs:$d1" "$@" 2>/dev/null | sed 's/^\[0\] //'; }
 
@@ -48,15 +50,13 @@ for r in $(seq 1 "$rounds"); do
   pl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
   out=$(tw -s $lat_size -n $iters); echo "$out"
   tl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
-  ul+=("$(ucx ucp_put_lat $lat_size 3)"); echo "ucx_perftest ucp_put_lat $lat_size B: 50th percentile ${ul[-1]} us"
+  ul+=("$(ucx 5 $lat_size -s $lat_size -n $iters)"); echo "ucx_pingpong UCP put latency $lat_size B: t_typical ${ul[-1]} us"
   echo "=== round $r of $rounds: bandwidth, $bw_size B, $iters iterations"
   out=$(run_pair ib_write_bw -s $bw_size -n $iters -F); echo "$out"
   pb+=("$(awk -v s=$bw_size '$1==s && NF>=4 {print $4}' <<<"$out" | tail -1)")
   out=$(tw --bw -s $bw_size -n $iters); echo "$out"
   tb+=("$(awk -v s=$bw_size '$1==s && NF>=3 {print $3}' <<<"$out" | tail -1)")
-  # ucx_perftest's MB/s are 2^20 bytes; perftest's and tw-pingpong's 10^6.
-  ub+=("$(ucx ucp_put_bw $bw_size 6 | awk '{ if ($1+0 > 0) printf "%.2f", $1 * 1.048576; else print $1 }')")
-  echo "ucx_perftest ucp_put_bw $bw_size B: ${ub[-1]} MB/s"
+  ub+=("$(ucx 3 $bw_size --bw -s $bw_size -n $iters)"); echo "ucx_pingpong UCP put bandwidth $bw_size B: ${ub[-1]} MB/s"
 done
 median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
 mpl=$(median "${pl[@]}") mtl=$(median "${tl[@]}") mpb=$(median "${pb[@]}") mtb=$(median "${tb[@]}")

@@ -10,10 +10,13 @@
 #include <CLI/CLI.hpp>
 
 #include <atomic>
+#include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <vector>
 
 #include "options.hpp"
+#include "poll.hpp"
 #include "report.hpp"
 #include "tilewire/core/clock.hpp"
 #include "topology.hpp"
@@ -30,9 +33,12 @@ struct Shared {
   Line result_count;
 };
 
-inline void spin_until(const std::atomic<std::uint64_t>& v, std::uint64_t want) {
-  while (v.load(std::memory_order_acquire) != want)
-    __builtin_ia32_pause();
+void spin_until(const std::atomic<std::uint64_t>& v, std::uint64_t want) {
+  if (!tw::bench::poll_until([&] { return v.load(std::memory_order_acquire) == want; },
+                             std::chrono::seconds(30))) {
+    std::fputs("shm_floor: the other process did not answer within 30 s\n", stderr);
+    _exit(1);
+  }
 }
 
 }  // namespace

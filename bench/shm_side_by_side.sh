@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# tw-pingpong on shm beside its floor (shm_floor), UCX (ucx_perftest,
-# UCX_TLS=sm,self: ucp_put_lat / ucp_put_bw) and Open MPI (mpi_pingpong),
+# tw-pingpong on shm beside its floor (shm_floor), UCX (UCX_TLS=sm,self:
+# ucx_perftest's ucp_put_lat / ucp_put_bw, and bench/ucx_pingpong, the same
+# UCP puts with tw-pingpong's method and statistics) and Open MPI (mpi_pingpong),
 # interleaved over several launches because figures on a small VM swing 2-3x
 # between launches: half round trip at 8 B, 4 KiB and 64 KiB (typical: the
 # median), bandwidth at 4 MiB (and with --touch, the receiver reading every
-# byte of each message before it answers, for the floor and tilewire; the
-# peers' tools have no such mode); medians over launches and tilewire's
+# byte of each message before it answers, for the floor, tilewire and
+# ucx_pingpong; ucx_perftest and mpi_pingpong have no such mode); medians over launches and tilewire's
 # ratio to each. Every side is pinned to cores 0 and 1. A peer that is not
 # installed is reported missing.
 #
@@ -19,6 +20,8 @@ sizes=(8 4096 65536)
 mpi=(mpirun --allow-run-as-root --oversubscribe -np 2 --bind-to core)
 have_mpi=0; [ -x "$b/bench/mpi_pingpong" ] && command -v mpirun > /dev/null && have_mpi=1
 have_ucx=0; command -v ucx_perftest > /dev/null && have_ucx=1
+have_ucxp=0; [ -x "$b/bench/ucx_pingpong" ] && have_ucxp=1
+ucxp() { UCX_TLS=sm,self "$b/tools/tw-run" -n 2 "$b/bench/ucx_pingpong" "$@" 2>/dev/null; }
 col() { awk -v s="$1" -v c="$2" '{sub(/^\[0\] /, "")} $1==s && NF>=c {print $c}' | tail -1; }
 # ucx_perftest: server on core 1, client on core 0; the figure is the
 # "Final:" row's column $1 (3: 50th percentile latency, 6: average MB/s).
@@ -33,40 +36,45 @@ ucx() {
   wait "$server" 2> /dev/null || true
 }
 median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
-declare -A fl tl ul ml
-declare -a fb tb ub mb fbt tbt
+declare -A fl tl ul ml pl
+declare -a fb tb ub mb fbt tbt pb pbt
 for r in $(seq 1 "$rounds"); do
   line="round $r:"
   for s in "${sizes[@]}"; do
     fl[$s]+=" $("$b/bench/shm_floor" -s "$s" -n $lat_n | col "$s" 5)"
     tl[$s]+=" $("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm -s "$s" -n $lat_n 2>/dev/null | col "$s" 5)"
     [ $have_ucx = 1 ] && ul[$s]+=" $(ucx ucp_put_lat "$s" $lat_n 3)"
+    [ $have_ucxp = 1 ] && pl[$s]+=" $(ucxp -s "$s" -n $lat_n | col "$s" 5)"
     [ $have_mpi = 1 ] && ml[$s]+=" $("${mpi[@]}" "$b/bench/mpi_pingpong" -s "$s" -n $lat_n 2>/dev/null | col "$s" 5)"
-    line+=" $s B [us] floor ${fl[$s]##* } tw ${tl[$s]##* } ucx ${ul[$s]:+${ul[$s]##* }} mpi ${ml[$s]:+${ml[$s]##* }} |"
+    line+=" $s B [us] floor ${fl[$s]##* } tw ${tl[$s]##* } ucx ${ul[$s]:+${ul[$s]##* }} ucx_pingpong ${pl[$s]:+${pl[$s]##* }} mpi ${ml[$s]:+${ml[$s]##* }} |"
   done
   fb+=("$("$b/bench/shm_floor" --bw -s $big -n $bw_n | col $big 4)")
   tb+=("$("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm --bw -s $big -n $bw_n 2>/dev/null | col $big 4)")
   # ucx_perftest's MB/s are 2^20 bytes a second; GB/s here are 10^9, as tw-pingpong's.
   [ $have_ucx = 1 ] && ub+=("$(ucx ucp_put_bw $big $bw_n 6 | awk '{printf "%.2f", $1 * 1048576 / 1e9}')")
+  [ $have_ucxp = 1 ] && pb+=("$(ucxp --bw -s $big -n $bw_n | col $big 4)")
   [ $have_mpi = 1 ] && mb+=("$("${mpi[@]}" "$b/bench/mpi_pingpong" --bw -s $big -n $bw_n 2>/dev/null | col $big 4)")
   # The data used: the receiver reads every byte before it answers (window 1).
   fbt+=("$("$b/bench/shm_floor" --bw --touch -s $big -n $bw_n | col $big 4)")
   tbt+=("$("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm --bw --touch -s $big -n $bw_n 2>/dev/null | col $big 4)")
-  echo "$line 4 MiB [GB/s] floor ${fb[-1]} tw ${tb[-1]} ucx ${ub[-1]:-} mpi ${mb[-1]:-} | touched: floor ${fbt[-1]} tw ${tbt[-1]}"
+  [ $have_ucxp = 1 ] && pbt+=("$(ucxp --bw --touch -s $big -n $bw_n | col $big 4)")
+  echo "$line 4 MiB [GB/s] floor ${fb[-1]} tw ${tb[-1]} ucx ${ub[-1]:-} ucx_pingpong ${pb[-1]:-} mpi ${mb[-1]:-} | touched: floor ${fbt[-1]} tw ${tbt[-1]} ucx_pingpong ${pbt[-1]:-}"
 done
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN{ if (b > 0) printf "%.2f", a / b; else printf "-" }'; }
 missing() { [ "$1" = 1 ] && echo "" || echo " (not installed)"; }
 shown() { [ "$1" = 0 ] && echo missing || echo "$1 $2"; }
-echo "medians of $rounds interleaved launches ($(nproc) CPUs, cores 0 and 1; UCX$(missing $have_ucx), Open MPI$(missing $have_mpi)):"
-echo "| size | floor | tw-pingpong | UCX put | Open MPI | tw/floor | tw/UCX | tw/MPI |"
-echo "|---|---|---|---|---|---|---|---|"
+echo "medians of $rounds interleaved launches ($(nproc) CPUs, cores 0 and 1; ucx_perftest$(missing $have_ucx), ucx_pingpong$(missing $have_ucxp), Open MPI$(missing $have_mpi)):"
+echo "| size | floor | tw-pingpong | UCX put (ucx_perftest) | UCX put (ucx_pingpong) | Open MPI | tw/floor | tw/UCX perftest | tw/UCX pingpong | tw/MPI |"
+echo "|---|---|---|---|---|---|---|---|---|---|"
 for s in "${sizes[@]}"; do
   f=$(median ${fl[$s]}) t=$(median ${tl[$s]})
   u=$([ $have_ucx = 1 ] && median ${ul[$s]} || echo 0) m=$([ $have_mpi = 1 ] && median ${ml[$s]} || echo 0)
-  echo "| $s B half RTT | $f us | $t us | $(shown "$u" us) | $(shown "$m" us) | $(ratio "$t" "$f") | $(ratio "$t" "$u") | $(ratio "$t" "$m") |"
+  p=$([ $have_ucxp = 1 ] && median ${pl[$s]} || echo 0)
+  echo "| $s B half RTT | $f us | $t us | $(shown "$u" us) | $(shown "$p" us) | $(shown "$m" us) | $(ratio "$t" "$f") | $(ratio "$t" "$u") | $(ratio "$t" "$p") | $(ratio "$t" "$m") |"
 done
 F=$(median "${fb[@]}") T=$(median "${tb[@]}")
 U=$([ $have_ucx = 1 ] && median "${ub[@]}" || echo 0) M=$([ $have_mpi = 1 ] && median "${mb[@]}" || echo 0)
-echo "| 4 MiB bandwidth | $F GB/s | $T GB/s | $(shown "$U" GB/s) | $(shown "$M" GB/s) | $(ratio "$T" "$F") | $(ratio "$T" "$U") | $(ratio "$T" "$M") |"
-F=$(median "${fbt[@]}") T=$(median "${tbt[@]}")
-echo "| 4 MiB bandwidth, the receiver reads every byte (window 1) | $F GB/s | $T GB/s | no touch mode in ucx_perftest | no touch mode in mpi_pingpong | $(ratio "$T" "$F") | - | - |"
+P=$([ $have_ucxp = 1 ] && median "${pb[@]}" || echo 0)
+echo "| 4 MiB bandwidth | $F GB/s | $T GB/s | $(shown "$U" GB/s) | $(shown "$P" GB/s) | $(shown "$M" GB/s) | $(ratio "$T" "$F") | $(ratio "$T" "$U") | $(ratio "$T" "$P") | $(ratio "$T" "$M") |"
+F=$(median "${fbt[@]}") T=$(median "${tbt[@]}") P=$([ $have_ucxp = 1 ] && median "${pbt[@]}" || echo 0)
+echo "| 4 MiB bandwidth, the receiver reads every byte (window 1) | $F GB/s | $T GB/s | no touch mode in ucx_perftest | $(shown "$P" GB/s) | no touch mode in mpi_pingpong | $(ratio "$T" "$F") | - | $(ratio "$T" "$P") | - |"

@@ -6,15 +6,19 @@
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
 
+#include <bit>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "options.hpp"
+#include "poll.hpp"
 #include "report.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
+#include "tilewire/verbs/channel.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/mesh.hpp"
 #include "topology.hpp"
@@ -85,6 +89,11 @@ int main(int argc, char** argv) {
   app.add_flag("--touch", touch,
                "bandwidth: each message announced by its immediate, the receiver reads every byte "
                "and answers before the next (window 1, as shm_floor --bw --touch)");
+  bool channel = false;
+  app.add_flag("--channel", channel,
+               "through a Channel (slot ring, credits, the hub's completion routing) instead of "
+               "bare writes: latency is a message each way; --bw streams messages, the sender "
+               "waiting for credit when the ring is full");
   bool idle_peers = false;
   app.add_flag("--idle-peers", idle_peers,
                "with more than 2 ranks: ranks 2.. connect to ranks 0 and 1 and then only wait "
@@ -125,6 +134,10 @@ int main(int argc, char** argv) {
     Mesh mesh(*dev, *cq, boot, idle ? std::vector<int>{0, 1} : Mesh::all_peers(boot),
               EndpointOptions{window, kRecvDepth});
     if (idle) {  // the same collectives as the two that measure, then wait
+      if (channel) {
+        (void)boot.alltoall(std::vector<Blob>(static_cast<std::size_t>(cfg.size)));
+        (void)boot.alltoall(std::vector<Blob>(static_cast<std::size_t>(cfg.size)));
+      }
       const auto rb = dev->allocate(64)->remote().to_bytes();
       (void)boot.allgather({rb.data(), rb.size()});
       const std::string mine = tw::tools::current_binding();
@@ -143,8 +156,30 @@ int main(int argc, char** argv) {
     // [0, rx): what we send; [rx, 2 rx): where the peer writes.
     const std::size_t rx = (max_size + 4095) / 4096 * 4096;
     auto mr = dev->allocate(2 * rx);
-    for (std::uint32_t i = 0; i < kRecvDepth; ++i)
-      ep.post_recv(0, nullptr, 0, 0);
+    // A channel each way: its own rings and credit words, and its receives
+    // (posted by the channel); the hub routes the completions.
+    ChannelConfig cc;
+    cc.slots = 16;
+    cc.slot_bytes = std::max<std::uint32_t>(
+        64, std::bit_ceil(static_cast<std::uint32_t>(max_size + sizeof(SlotHeader))));
+    std::unique_ptr<ChannelSender> tx;
+    std::unique_ptr<ChannelReceiver> crx;
+    ChannelHub hub(*cq);
+    if (channel) {
+      tx = std::make_unique<ChannelSender>(*dev, ep, cc);
+      crx = std::make_unique<ChannelReceiver>(*dev, ep, cc);
+      std::vector<Blob> out(static_cast<std::size_t>(cfg.size));
+      out[static_cast<std::size_t>(ep.peer())] = tx->blob();
+      crx->connect(boot.alltoall(out)[static_cast<std::size_t>(ep.peer())]);
+      out[static_cast<std::size_t>(ep.peer())] = crx->blob();
+      tx->connect(boot.alltoall(out)[static_cast<std::size_t>(ep.peer())]);
+      hub.attach(*tx);
+      hub.attach(*crx);
+      hub.watch(boot);
+    } else {
+      for (std::uint32_t i = 0; i < kRecvDepth; ++i)
+        ep.post_recv(0, nullptr, 0, 0);
+    }
     const auto rb = mr->remote().to_bytes();
     const auto blobs = boot.allgather({rb.data(), rb.size()});
     const RemoteBuffer peer =
@@ -160,7 +195,11 @@ int main(int argc, char** argv) {
 
     tw::bench::RunInfo info;
     info.program = "tw-pingpong";
-    info.test = bw && touch
+    info.test = channel && bw ? "Channel message bandwidth (16 slots, credit every 4; the receiver "
+                                "releases each message)"
+                : channel ? "Channel message latency (slot write + completion + credit; half round "
+                            "trip)"
+                : bw && touch
                     ? "RDMA_Write_With_Imm bandwidth, window 1, the receiver reads every byte"
                 : bw  ? "RDMA_Write bandwidth (unidirectional; the receiver does not read the data)"
                 : imm ? "RDMA_Write_With_Imm latency, receive completions (half round trip)"
@@ -186,19 +225,70 @@ int main(int argc, char** argv) {
       boot.barrier();
       std::vector<double> samples;
       samples.reserve(iters + warmup);
+      if (channel) {
+        const tw::Deadline deadline = tw::Deadline::after(kTimeout);
+        const std::span<const std::byte> payload{mr->data(), s};
+        if (!bw) {
+          for (std::size_t i = 0; i < iters + warmup; ++i) {
+            const auto tag = static_cast<std::uint32_t>(i);
+            if (cfg.rank == 0) {
+              const std::int64_t t0 = tw::now_ns();
+              hub.send(*tx, tag, payload, deadline);
+              (void)hub.receive(*crx, deadline);
+              if (crx->release() != Status::ok)
+                throw tw::Error("tw-pingpong: credit return failed");
+              samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
+            } else {
+              (void)hub.receive(*crx, deadline);
+              if (crx->release() != Status::ok)
+                throw tw::Error("tw-pingpong: credit return failed");
+              hub.send(*tx, tag, payload, deadline);
+            }
+          }
+          if (report)
+            tw::bench::emit_latency_row(w, json, s, iters, tw::bench::summarize(samples, warmup));
+          continue;
+        }
+        // Streaming: rank 0 sends as fast as credits allow; rank 1 takes
+        // and releases each, then answers the last.
+        const std::size_t n = iters + warmup;
+        std::int64_t t0 = 0;
+        std::int64_t last = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+          if (cfg.rank == 0) {
+            if (i == warmup) t0 = last = tw::now_ns();
+            hub.send(*tx, static_cast<std::uint32_t>(i), payload, deadline);
+            if (i >= warmup) {
+              const std::int64_t t = tw::now_ns();
+              samples.push_back(static_cast<double>(t - last) / 1000.0);
+              last = t;
+            }
+          } else {
+            (void)hub.receive(*crx, deadline);
+            if (crx->release() != Status::ok) throw tw::Error("tw-pingpong: credit return failed");
+          }
+        }
+        if (cfg.rank == 0) {
+          (void)hub.receive(*crx, deadline);
+          if (crx->release() != Status::ok) throw tw::Error("tw-pingpong: credit return failed");
+        } else {
+          hub.send(*tx, 0, payload.first(0), deadline);
+        }
+        if (report)
+          tw::bench::emit_bandwidth_row(w, json, s, iters,
+                                        static_cast<double>(tw::now_ns() - t0) / 1e9,
+                                        tw::bench::summarize(samples));
+        continue;
+      }
       if (!bw && !imm) {
         // ib_write_lat's method: the last byte of each message carries a
         // stamp; the receiver spins on it in its own memory.
         volatile std::byte* flag = mr->data() + rx + s - 1;
         std::byte* stamp = mr->data() + s - 1;
-        const std::int64_t give_up = tw::now_ns() + std::chrono::nanoseconds(kTimeout).count();
         auto await = [&](std::byte want) {
-          for (unsigned n = 1; *flag != want; ++n) {
-            if ((n & 0xffff) == 0 && tw::now_ns() > give_up) {
-              throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(1 - cfg.rank) +
-                              " within " + std::to_string(kTimeout.count()) + " s");
-            }
-          }
+          if (!tw::bench::poll_until([&] { return *flag == want; }, kTimeout))
+            throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(1 - cfg.rank) +
+                            " within " + std::to_string(kTimeout.count()) + " s");
         };
         for (std::size_t i = 0; i < iters + warmup; ++i) {
           const auto want = static_cast<std::byte>(i % 255 + 1);

@@ -59,6 +59,13 @@ if(TW_WITH_MPI AND NOT MPI_C_FOUND)
   message(FATAL_ERROR "TW_WITH_MPI=ON but MPI was not found: apt-get install libopenmpi-dev openmpi-bin")
 endif()
 
+# UCX is only the peer of the side-by-side benchmarks (bench/ucx_pingpong).
+pkg_check_modules(UCX QUIET IMPORTED_TARGET GLOBAL ucx)
+option(TW_WITH_UCX "Build the UCX side-by-side benchmark" ${UCX_FOUND})
+if(TW_WITH_UCX AND NOT UCX_FOUND)
+  message(FATAL_ERROR "TW_WITH_UCX=ON but UCX was not found: apt-get install libucx-dev ucx-utils")
+endif()
+
 # PMIx: where the launcher (Open MPI's mpirun, srun --mpi=pmix) says where
 # the bootstrap root is. Optional; Debian's libpmix-dev.
 pkg_check_modules(PMIX QUIET IMPORTED_TARGET GLOBAL pmix)

@@ -55,6 +55,21 @@ gtest_discover_tests(tw_tests_error_bounds DISCOVERY_TIMEOUT 60 PROPERTIES LABEL
 add_test(NAME example.tile_stream COMMAND $<TARGET_FILE:tw-run> -n 2 --timeout 60 $<TARGET_FILE:tile_stream> 200)
 set_tests_properties(example.tile_stream PROPERTIES LABELS "host")
 
+# The ping-pong benchmarks' protocols run to the end (a lost message or a
+# credit never returned times out and fails): the channel mode with an idle
+# peer on each side's queue, and the UCX peer where it was built. Functional
+# only: a few hundred iterations, no figure is checked.
+if(TW_BUILD_BENCH)
+  add_test(NAME bench.tw_pingpong_channel
+           COMMAND sh -c "'$<TARGET_FILE:tw-run>' -n 3 --timeout 60 '$<TARGET_FILE:tw-pingpong>' -d shm --channel --idle-peers -a -n 200 && '$<TARGET_FILE:tw-run>' -n 2 --timeout 60 '$<TARGET_FILE:tw-pingpong>' -d shm --channel --bw -s 65536 -n 500")
+  set_tests_properties(bench.tw_pingpong_channel PROPERTIES LABELS "host" TIMEOUT 150)
+  if(TW_WITH_UCX)
+    add_test(NAME bench.ucx_pingpong
+             COMMAND sh -c "for m in '-a -n 200' '--bw -s 1048576 -n 50' '--bw --touch -s 1048576 -n 50' '-s 64 -n 200 --server 127.0.0.1'; do '$<TARGET_FILE:tw-run>' -n 2 --timeout 60 '$<TARGET_FILE:ucx_pingpong>' $m || exit 1; done")
+    set_tests_properties(bench.ucx_pingpong PROPERTIES LABELS "host" TIMEOUT 300 ENVIRONMENT "UCX_TLS=tcp,sm,self")
+  endif()
+endif()
+
 add_executable(tw_tests_barrier test_barrier.cpp)
 target_link_libraries(tw_tests_barrier PRIVATE tw_test_support tilewire::barrier tilewire::routing GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_barrier DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "barrier;host")

@@ -1,0 +1,42 @@
+// The receive poll of the latency benchmarks: the loop in which tw-pingpong,
+// ucx_pingpong and shm_floor wait for a byte or word the peer writes, so
+// their figures differ by the transport only, never by how often they look.
+//
+// Two pauses between polls: each poll of a line the peer is storing into
+// pulls that line back to this core, so polling flat out delays the very
+// write it waits for. Measured on the 2-CPU EPYC here (tw-pingpong 8 B, shm,
+// last-byte polling): 0 pauses 0.31-0.32 us, 2 pauses 0.22-0.24, 4 pauses
+// 0.25-0.26, 8 pauses 0.27-0.33, 16 pauses 0.40-0.41 (docs/PERFORMANCE.md).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <optional>
+
+#include "tilewire/core/clock.hpp"
+
+namespace tw::bench {
+
+inline constexpr int kPausesPerPoll = 2;
+
+// Polls until `done()`; calls `between()` after every poll that failed (a
+// library's progress call, or nothing). False if `timeout` passed first.
+template <typename Done, typename Between>
+bool poll_until(Done done, Between between, std::chrono::nanoseconds timeout) {
+  const std::int64_t give_up = tw::now_ns() + timeout.count();
+  for (unsigned n = 1; !done(); ++n) {
+    for (int k = 0; k < kPausesPerPoll; ++k)
+      __builtin_ia32_pause();
+    between();
+    if ((n & 0xffff) == 0 && tw::now_ns() > give_up) return false;
+  }
+  return true;
+}
+
+template <typename Done>
+bool poll_until(Done done, std::chrono::nanoseconds timeout) {
+  return poll_until(
+      done, [] {}, timeout);
+}
+
+}  // namespace tw::bench
