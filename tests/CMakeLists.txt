@@ -70,6 +70,16 @@ if(TW_BUILD_BENCH)
   endif()
 endif()
 
+# bench/report: its reading and tables on recorded outputs, and a --quick
+# run whose report must have every section, figure command and plot.
+add_test(NAME report.parsing COMMAND /usr/bin/python3 -m unittest discover -s ${CMAKE_CURRENT_SOURCE_DIR}/report)
+set_tests_properties(report.parsing PROPERTIES LABELS "report;host" TIMEOUT 60)
+if(TW_BUILD_BENCH)
+  add_test(NAME report.quick COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/report/check_quick.py ${PROJECT_SOURCE_DIR}
+                                     ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/report-quick)
+  set_tests_properties(report.quick PROPERTIES LABELS "report;host" TIMEOUT 900)
+endif()
+
 add_executable(tw_tests_barrier test_barrier.cpp)
 target_link_libraries(tw_tests_barrier PRIVATE tw_test_support tilewire::barrier tilewire::routing GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_barrier DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "barrier;host")

@@ -1,0 +1,49 @@
+"""What every area needs to plan its runs: the build, the mode's sizes and
+launch counts, and which peers this machine has."""
+
+import os
+import shutil
+
+
+class Context:
+    def __init__(self, build, quick, softroce, repo):
+        self.build = build
+        self.repo = repo
+        self.quick = quick
+        self.softroce = softroce
+        self.nproc = os.cpu_count() or 1
+        self.launches = 2 if quick else 5
+
+    def bench(self, name):
+        return os.path.join(self.build, "bench", name)
+
+    def tool(self, name):
+        return os.path.join(self.build, "tools", name)
+
+    def built(self, name, where="bench"):
+        return os.access(os.path.join(self.build, where, name), os.X_OK)
+
+    def mpi(self):
+        """None if the MPI peers can run here, else why not."""
+        if shutil.which("mpirun") is None:
+            return "not installed (mpirun not found; apt-get install openmpi-bin libopenmpi-dev)"
+        if not self.built("mpi_pingpong"):
+            return "not built (configure with MPI found: TW_WITH_MPI)"
+        return None
+
+    def ucx(self):
+        if not self.built("ucx_pingpong"):
+            return "not built (configure with UCX found: apt-get install libucx-dev; TW_WITH_UCX)"
+        return None
+
+    def mpirun(self, n):
+        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(n)]
+        env = {}
+        if n > self.nproc:
+            env["OMPI_MCA_mpi_yield_when_idle"] = "1"
+        else:
+            cmd += ["--bind-to", "core"]
+        return cmd, env
+
+    def twrun(self, n):
+        return [self.tool("tw-run"), "-n", str(n), "--timeout", "600"]
