@@ -6,6 +6,7 @@
 #include <fmt/core.h>
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <bit>
 #include <cstdlib>
 #include <cstring>
@@ -158,10 +159,11 @@ int main(int argc, char** argv) {
     auto mr = dev->allocate(2 * rx);
     // A channel each way: its own rings and credit words, and its receives
     // (posted by the channel); the hub routes the completions.
+    // 16 slots, fewer for large messages (at most 64 MiB a ring: -a goes to 8 MiB).
     ChannelConfig cc;
-    cc.slots = 16;
     cc.slot_bytes = std::max<std::uint32_t>(
         64, std::bit_ceil(static_cast<std::uint32_t>(max_size + sizeof(SlotHeader))));
+    cc.slots = std::clamp<std::uint32_t>((64U << 20) / cc.slot_bytes, 2, 16);
     std::unique_ptr<ChannelSender> tx;
     std::unique_ptr<ChannelReceiver> crx;
     ChannelHub hub(*cq);
@@ -195,14 +197,14 @@ int main(int argc, char** argv) {
 
     tw::bench::RunInfo info;
     info.program = "tw-pingpong";
-    info.test = channel && bw ? "Channel message bandwidth (16 slots, credit every 4; the receiver "
-                                "releases each message)"
-                : channel ? "Channel message latency (slot write + completion + credit; half round "
-                            "trip)"
-                : bw && touch
-                    ? "RDMA_Write_With_Imm bandwidth, window 1, the receiver reads every byte"
-                : bw  ? "RDMA_Write bandwidth (unidirectional; the receiver does not read the data)"
-                : imm ? "RDMA_Write_With_Imm latency, receive completions (half round trip)"
+    info.test =
+        channel && bw ? "Channel message bandwidth (credit every quarter ring; the receiver "
+                        "releases each message)"
+        : channel     ? "Channel message latency (slot write + completion + credit; half round "
+                        "trip)"
+        : bw && touch ? "RDMA_Write_With_Imm bandwidth, window 1, the receiver reads every byte"
+        : bw          ? "RDMA_Write bandwidth (unidirectional; the receiver does not read the data)"
+        : imm         ? "RDMA_Write_With_Imm latency, receive completions (half round trip)"
                       : "RDMA_Write latency, polling the last byte (half round trip)";
     info.transport = std::string(transport_name(dev->transport()));
     info.device = dev->describe();
@@ -214,6 +216,7 @@ int main(int argc, char** argv) {
         fmt::format("iterations {} (+{} warm-up dropped), {}, inline up to {} B", iters, warmup,
                     bw ? fmt::format("window {}", window) : std::string("spin then block"),
                     dev->limits().max_inline);
+    if (channel) info.extra += fmt::format(", channel {} slots of {} B", cc.slots, cc.slot_bytes);
     const bool report = cfg.rank == 0;
     tw::bench::Json w;
     if (report && json) {
@@ -226,7 +229,10 @@ int main(int argc, char** argv) {
       std::vector<double> samples;
       samples.reserve(iters + warmup);
       if (channel) {
-        const tw::Deadline deadline = tw::Deadline::after(kTimeout);
+        // One deadline for the size (a clock read per call would show in
+        // the latency): the timeout plus 100 us and 1 ns a byte a message.
+        const tw::Deadline deadline = tw::Deadline::after(
+            kTimeout + std::chrono::nanoseconds((iters + warmup) * (100'000 + s)));
         const std::span<const std::byte> payload{mr->data(), s};
         if (!bw) {
           for (std::size_t i = 0; i < iters + warmup; ++i) {
