@@ -3,8 +3,9 @@ auto-vectorised loop, memcpy and the in-place triad; speed against error
 (kernels and whole frames); the router; the pipeline's latency against the
 (p + N - 1) dt model; and the end-to-end frame against N and its floor."""
 
+from .context import Area
 from .model import figure, missing, section, side
-from .runner import Step, first_json, whole_json
+from .runner import Step, first_json, launches, whole_json
 from .stats import summary
 
 # (figure, our benchmark, peer label, peer benchmark, counter)
@@ -21,18 +22,11 @@ KERNEL_PAIRS = (
 FRAME_SIZE = "/w:1280/h:1024"
 
 
-def _bm_values(results, prefix, launches, raw_dir):
+def _bm_values(results, prefix, count, raw_dir):
     """{benchmark name without the size: [counter dict per launch]}, failure, command."""
-    values, failed, command = {}, None, None
-    for launch in range(launches):
-        r = results.get(f"{prefix}.{launch}")
-        if r is None:
-            continue
-        command = r.step.command_text()
-        doc = whole_json(r.output)
-        if not r.ok or doc is None:
-            failed = failed or r.failure(raw_dir) or "no JSON report"
-            continue
+    docs, failed, command = launches(results, [f"{prefix}.{i}" for i in range(count)], raw_dir, whole_json)
+    values = {}
+    for doc in docs:
         for b in doc.get("benchmarks", []):
             if b.get("run_type", "iteration") != "iteration":
                 continue
@@ -40,12 +34,9 @@ def _bm_values(results, prefix, launches, raw_dir):
     return values, failed, command
 
 
-class Compositor:
+class Compositor(Area):
     id = "compositor"
     title = "Compositing kernels against pixman, the compiler, memcpy and the triad"
-
-    def __init__(self, ctx):
-        self.ctx = ctx
 
     def steps(self):
         t = "0.05" if self.ctx.quick else "0.5"
@@ -73,12 +64,9 @@ class Compositor:
                        f"{self.ctx.launches} launches; GB/s counts the bytes each kernel reads and writes.")
 
 
-class Accuracy:
+class Accuracy(Area):
     id = "accuracy"
     title = "Speed against error"
-
-    def __init__(self, ctx):
-        self.ctx = ctx
 
     def steps(self):
         c = self.ctx
@@ -93,16 +81,10 @@ class Accuracy:
         return out
 
     def section(self, results, raw_dir):
-        speed, errors, failed, command = {}, {}, None, None
-        for launch in range(self.ctx.launches):
-            r = results.get(f"accuracy.kernels.{launch}")
-            if r is None:
-                continue
-            command = r.step.command_text()
-            doc = first_json(r.output, "tw-accuracy")
-            if not r.ok or doc is None:
-                failed = failed or r.failure(raw_dir) or "no JSON report"
-                continue
+        docs, failed, command = launches(results, [f"accuracy.kernels.{i}" for i in range(self.ctx.launches)],
+                                         raw_dir, lambda text: first_json(text, "tw-accuracy"))
+        speed, errors = {}, {}
+        for doc in docs:
             for row in doc["results"]:
                 k = (row["format"], row["operator"])
                 speed.setdefault(k, []).append(row["mpx_per_s"])
@@ -139,12 +121,9 @@ class Accuracy:
         return s
 
 
-class Router:
+class Router(Area):
     id = "router"
     title = "Router"
-
-    def __init__(self, ctx):
-        self.ctx = ctx
 
     def steps(self):
         t = "0.05" if self.ctx.quick else "0.5"
@@ -165,12 +144,12 @@ class Router:
                        "sources (router_bench), per call.")
 
 
-class PipelineLatency:
+class PipelineLatency(Area):
     id = "pipeline_latency"
     title = "Pipeline latency against the (p + N - 1) dt model"
 
     def __init__(self, ctx):
-        self.ctx = ctx
+        super().__init__(ctx)
         self.stages = (2,) if ctx.quick else (2, 4)
 
     def steps(self):
@@ -183,17 +162,10 @@ class PipelineLatency:
     def section(self, results, raw_dir):
         figures, curves = [], {}
         for n in self.stages:
-            measured, model, failed, command, dt = {}, {}, None, None, None
-            for launch in range(self.ctx.launches):
-                r = results.get(f"latency.{n}.{launch}")
-                if r is None:
-                    continue
-                command = r.step.command_text()
-                doc = first_json(r.output, "tw-pipeline")
-                if not r.ok or doc is None:
-                    failed = failed or r.failure(raw_dir) or "no JSON report"
-                    continue
-                dt = doc.get("dt_us")
+            docs, failed, command = launches(results, [f"latency.{n}.{i}" for i in range(self.ctx.launches)],
+                                             raw_dir, lambda text: first_json(text, "tw-pipeline"))
+            measured, model = {}, {}
+            for doc in docs:
                 for row in doc["results"]:
                     p = int(row["packets"])
                     measured.setdefault(p, []).append(row["latency_us_median"])
@@ -215,12 +187,12 @@ class PipelineLatency:
         return s
 
 
-class Frame:
+class Frame(Area):
     id = "frame"
     title = "End-to-end frame"
 
     def __init__(self, ctx):
-        self.ctx = ctx
+        super().__init__(ctx)
         q = ctx.quick
         self.ranks = (2, 4) if q else (2, 4, 8)
         self.size = ("640", "512") if q else ("1280", "1024")
@@ -236,16 +208,10 @@ class Frame:
     def section(self, results, raw_dir):
         figures, curve = [], []
         for n in self.ranks:
-            frame, floor, serial, failed, command = [], [], [], None, None
-            for launch in range(self.ctx.launches):
-                r = results.get(f"frame.{n}.{launch}")
-                if r is None:
-                    continue
-                command = r.step.command_text()
-                doc = first_json(r.output, "tw-pipeline")
-                if not r.ok or doc is None:
-                    failed = failed or r.failure(raw_dir) or "no JSON report"
-                    continue
+            docs, failed, command = launches(results, [f"frame.{n}.{i}" for i in range(self.ctx.launches)],
+                                             raw_dir, lambda text: first_json(text, "tw-pipeline"))
+            frame, floor, serial = [], [], []
+            for doc in docs:
                 frame.append(doc["frame_us_median"] / 1000)
                 floor.append(doc["floor_ms"])
                 serial.append(doc["serial_us_median"])

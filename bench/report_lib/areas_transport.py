@@ -5,20 +5,21 @@ MPI_Allgather, with the scaling model's prediction to 65,536 ranks; and, with
 
 import re
 
+from .context import Area
 from .model import figure, missing, section, side
-from .runner import Step, first_json
+from .runner import Step, first_json, launches
 from .stats import summary
 
 LATENCY_SIZES = (8, 4096, 65536)
 BANDWIDTH_SIZE = 4 << 20
 
 
-class PingPong:
+class PingPong(Area):
     id = "pingpong"
     title = "Ping-pong on shared memory"
 
     def __init__(self, ctx):
-        self.ctx = ctx
+        super().__init__(ctx)
         q = ctx.quick
         self.lat_n, self.bw_n, self.touch_n = (1000, 50, 50) if q else (10000, 200, 200)
         c = ctx
@@ -53,16 +54,10 @@ class PingPong:
     def rows(self, results, mode, label):
         """{bytes: [value per launch]} and the first failure, for one side and mode."""
         field = "t_typical_us" if mode == "lat" else "bw_avg_GBps"
-        rows, failed, command = {}, None, None
-        for launch in range(self.ctx.launches):
-            r = results.get(self.key(mode, label, launch))
-            if r is None:
-                continue
-            command = r.step.command_text()
-            doc = first_json(r.output)
-            if not r.ok or doc is None:
-                failed = failed or r.failure(self.ctx_raw) or "no JSON report"
-                continue
+        docs, failed, command = launches(results, [self.key(mode, label, i) for i in range(self.ctx.launches)],
+                                         self.ctx_raw, first_json)
+        rows = {}
+        for doc in docs:
             for row in doc.get("results", []):
                 rows.setdefault(row["bytes"], []).append(row[field])
         return rows, failed, command
@@ -109,12 +104,12 @@ class PingPong:
         return s
 
 
-class Barrier:
+class Barrier(Area):
     id = "barrier"
     title = "Barrier and routing-record exchange"
 
     def __init__(self, ctx):
-        self.ctx = ctx
+        super().__init__(ctx)
         self.ranks = (2, 4, 8)
         self.iters = 2000 if ctx.quick else 10000
 
@@ -136,16 +131,10 @@ class Barrier:
         return out
 
     def collect(self, results, who, n, raw_dir):
-        values, failed, command = {}, None, None
-        for launch in range(self.ctx.launches):
-            r = results.get(f"barrier.{who}.{n}.{launch}")
-            if r is None:
-                continue
-            command = r.step.command_text()
-            doc = first_json(r.output)
-            if not r.ok or doc is None:
-                failed = failed or r.failure(raw_dir) or "no JSON report"
-                continue
+        docs, failed, command = launches(results, [f"barrier.{who}.{n}.{i}" for i in range(self.ctx.launches)],
+                                         raw_dir, first_json)
+        values = {}
+        for doc in docs:
             for row in doc.get("results", []):
                 values.setdefault(row.get("algorithm") or row.get("operation"), []).append(row["t_median_us"])
         return values, failed, command
@@ -197,12 +186,9 @@ def parse_barrier_model(result):
     return out
 
 
-class SoftRoce:
+class SoftRoce(Area):
     id = "softroce"
     title = "Soft-RoCE guest: perftest and UCX beside tilewire"
-
-    def __init__(self, ctx):
-        self.ctx = ctx
 
     def steps(self):
         if not self.ctx.softroce:

@@ -47,3 +47,20 @@ class Context:
 
     def twrun(self, n):
         return [self.tool("tw-run"), "-n", str(n), "--timeout", "600"]
+
+
+class Area:
+    """One area of the report: steps() plans its runs, section() reads them
+    back into figures (after every run of the report has finished)."""
+
+    id = ""
+    title = ""
+
+    def __init__(self, ctx):
+        self.ctx = ctx
+
+    def steps(self):
+        raise NotImplementedError
+
+    def section(self, results, raw_dir):
+        raise NotImplementedError

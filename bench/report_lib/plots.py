@@ -39,6 +39,20 @@ def draw(report, out_dir):
             s["plots_written"].append(name)
 
 
+def _axes(ax, xlabel, ylabel, title=None, logx=True, logy=True, legend=8):
+    """The axes every plot here shares: log scales, labels, a light grid."""
+    if logx:
+        ax.set_xscale("log", base=2)
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=legend)
+
+
 def _pingpong(plt, series, machine):
     for mode, name, ylabel in (("lat", "pingpong_latency.png", "half round trip [us]"),
                                ("bw", "pingpong_bandwidth.png", "bandwidth [GB/s]")):
@@ -48,13 +62,7 @@ def _pingpong(plt, series, machine):
         for label, pts in sorted(series[mode].items()):
             pts = sorted(pts)
             ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3, label=label)
-        ax.set_xscale("log", base=2)
-        ax.set_yscale("log")
-        ax.set_xlabel("message size [bytes]")
-        ax.set_ylabel(ylabel)
-        ax.set_title(f"shm ping-pong, {machine['cpu']}, medians over launches")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        _axes(ax, "message size [bytes]", ylabel, f"shm ping-pong, {machine['cpu']}, medians over launches")
         yield name, fig
 
 
@@ -67,13 +75,8 @@ def _barrier(plt, series, machine):
         if pts:
             ax.plot([p[0] for p in pts], [p[1] for p in pts], ls="--", label=f"model: {kind} barrier")
             ax.plot([p[0] for p in pts], [p[1] + p[2] for p in pts], ls=":", label=f"model: {kind} barrier + exchange")
-    ax.set_xscale("log", base=2)
-    ax.set_yscale("log")
-    ax.set_xlabel("ranks N")
-    ax.set_ylabel("latency [us]")
-    ax.set_title("barrier and exchange: measured here, the model (shm hop) to 65,536 ranks")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    _axes(ax, "ranks N", "latency [us]", "barrier and exchange: measured here, the model (shm hop) to 65,536 ranks",
+          legend=7)
     yield "barrier.png", fig
 
 
@@ -88,11 +91,8 @@ def _accuracy(plt, series, machine):
         for p in mine:
             ax.annotate(p[1], (max(p[3], 1e-3), p[2]), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax.set_xscale("log")
-    ax.set_xlabel("worst error over the hard cases [8-bit LSB] (0 drawn at 1e-3)")
-    ax.set_ylabel("throughput [Mpx/s]")
-    ax.set_title("compositing kernels: speed against error")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    _axes(ax, "worst error over the hard cases [8-bit LSB] (0 drawn at 1e-3)", "throughput [Mpx/s]",
+          "compositing kernels: speed against error", logx=False, logy=False)
     yield "accuracy.png", fig
 
 
@@ -103,12 +103,7 @@ def _pipeline_latency(plt, series, machine):
         line, = ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=f"measured, N = {n}")
         ax.plot([p[0] for p in pts], [p[2] for p in pts], ls="--", color=line.get_color(),
                 label=f"model (p + N - 1) dt, N = {n}")
-    ax.set_xscale("log", base=2)
-    ax.set_yscale("log")
-    ax.set_xlabel("packets per tile p")
-    ax.set_ylabel("latency [us]")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    _axes(ax, "packets per tile p", "latency [us]")
     yield "pipeline_latency.png", fig
 
 
@@ -122,8 +117,5 @@ def _frame(plt, series, machine):
     for p in pts:
         if p[0] > machine["cores"]:
             ax.annotate("oversubscribed", (p[0], p[1]), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.set_xlabel("ranks N")
-    ax.set_ylabel("frame time [ms]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    _axes(ax, "ranks N", "frame time [ms]", logx=False, logy=False)
     yield "frame_vs_n.png", fig

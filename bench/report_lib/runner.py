@@ -87,6 +87,24 @@ class Runner:
         return Result(step, status, text, time.monotonic() - t0)
 
 
+def launches(results, keys, raw_dir, parse):
+    """The documents `parse` reads from each launch's output (keys: the
+    launches' step keys; those not run are skipped), the first failure (a
+    run that failed or printed no report) and the command that ran."""
+    docs, failed, command = [], None, None
+    for key in keys:
+        r = results.get(key)
+        if r is None:
+            continue
+        command = r.step.command_text()
+        doc = parse(r.output)
+        if not r.ok or doc is None:
+            failed = failed or r.failure(raw_dir) or "no JSON report"
+            continue
+        docs.append(doc)
+    return docs, failed, command
+
+
 def json_objects(text):
     """The JSON objects a program printed, one per line, with tw-run's rank
     prefix ("[0] ") taken off; other lines are skipped."""
