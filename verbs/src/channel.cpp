@@ -65,6 +65,7 @@ void ChannelSender::connect(std::span<const std::byte> receiver_blob) {
                 std::to_string(ring_.length) + " bytes, this sender expects " +
                 std::to_string(want) + " (both sides must use the same ChannelConfig)");
   }
+  endpoint_.prepare_writes(ring_);
 }
 
 std::span<std::byte> ChannelSender::staging() noexcept {
@@ -122,6 +123,7 @@ void ChannelReceiver::connect(std::span<const std::byte> sender_blob) {
     throw Error("channel from rank " + std::to_string(peer()) + ": the sender's credit word is " +
                 std::to_string(credit_word_.length) + " bytes, expected 8");
   }
+  endpoint_.prepare_writes(credit_word_);
 }
 
 std::optional<Message> ChannelReceiver::peek() const noexcept {

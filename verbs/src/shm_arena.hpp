@@ -62,20 +62,41 @@ class Arena {
   std::uint64_t capacity() const noexcept { return capacity_; }
   int fd() const noexcept { return fd_.get(); }
 
-  // First fit over page-rounded ranges; setup path.
+  // First fit over page-rounded ranges; setup path. The block's pages are
+  // allocated and mapped here (a fresh or released range has none), so the
+  // frames that first write a ring do not take its page faults: in a VM a
+  // 128 KiB slot's 32 faults cost about as much as a frame.
   std::uint64_t allocate(std::size_t bytes) {
     const std::size_t want = round_up(std::max<std::size_t>(bytes, 1), kPage);
-    std::lock_guard lock(mu_);
-    for (auto it = free_.begin(); it != free_.end(); ++it) {
-      if (it->second < want) continue;
-      const std::uint64_t off = it->first;
+    std::uint64_t off = 0;
+    {
+      std::lock_guard lock(mu_);
+      auto it = free_.begin();
+      while (it != free_.end() && it->second < want)
+        ++it;
+      if (it == free_.end()) throw exhausted(bytes);
+      off = it->first;
       const std::uint64_t left = it->second - want;
       free_.erase(it);
       if (left > 0) free_[off + want] = left;
-      return off;
     }
-    throw Error("shm arena exhausted: " + std::to_string(bytes) + " bytes asked, arena is " +
-                std::to_string(capacity_) + " bytes (raise TW_SHM_ARENA_BYTES)");
+    populate(base_ + off, want);
+    return off;
+  }
+
+  // Maps [p, p + len) of this process's view of an arena writable now,
+  // allocating what is not yet allocated, without changing the contents:
+  // MADV_POPULATE_WRITE (one call on bare metal; a kernel before 5.14
+  // ignores it), then a read of every page, because under a hypervisor
+  // that shadows page tables (this host's VM) the populated pages still
+  // fault once each on first access: 2 MiB written after the madvise took
+  // 2.5-2.8 ms, after a read of each page 7 us.
+  static void populate(std::byte* p, std::size_t len) noexcept {
+    const auto at = reinterpret_cast<std::uintptr_t>(p) & ~std::uintptr_t{kPage - 1};
+    const std::size_t span = round_up(reinterpret_cast<std::uintptr_t>(p) + len - at, kPage);
+    (void)madvise(reinterpret_cast<void*>(at), span, MADV_POPULATE_WRITE);
+    for (std::uintptr_t q = at; q < at + span; q += kPage)
+      (void)*reinterpret_cast<const volatile std::byte*>(q);
   }
 
   // Punching the hole gives the pages back and makes the range read as zero.
@@ -120,6 +141,10 @@ class Arena {
   }
 
  private:
+  Error exhausted(std::size_t bytes) const {
+    return Error("shm arena exhausted: " + std::to_string(bytes) + " bytes asked, arena is " +
+                 std::to_string(capacity_) + " bytes (raise TW_SHM_ARENA_BYTES)");
+  }
   std::uint64_t capacity_;
   UniqueFd fd_;
   std::byte* base_ = nullptr;

@@ -101,6 +101,7 @@ class ShmEndpoint final : public Endpoint {
   std::vector<std::byte> address() const override;
   void connect(std::span<const std::byte> peer_address) override;
   Status post(std::span<const WorkRequest> requests) noexcept override;
+  void prepare_writes(const RemoteBuffer& dst) noexcept override;
   Status post_recv(std::uint64_t wr_id, const MemoryRegion* buffer, std::size_t offset,
                    std::size_t length) noexcept override;
 

@@ -114,6 +114,13 @@ std::byte* ShmEndpoint::translate(const RemoteBuffer& dst, std::uint64_t offset,
   return peer_arena_->base + at;
 }
 
+void ShmEndpoint::prepare_writes(const RemoteBuffer& dst) noexcept {
+  if (!connected()) return;
+  Status st = Status::ok;
+  std::byte* at = translate(dst, 0, dst.length, st);
+  if (st == Status::ok && dst.length > 0) Arena::populate(at, dst.length);
+}
+
 Status ShmEndpoint::deliver(const Completion& c) noexcept {
   if (!ring_push(peer_cq_, c, peer_cq_head_seen_)) return Status::error;
   notify(peer_cq_, peer_eventfd_.get(), asymmetric_fence_);

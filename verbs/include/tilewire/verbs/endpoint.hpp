@@ -51,6 +51,12 @@ class Endpoint {
   virtual Status post_recv(std::uint64_t wr_id, const MemoryRegion* buffer, std::size_t offset,
                            std::size_t length) noexcept = 0;
 
+  // Setup, optional: makes the first writes into `dst` (a peer's ring or
+  // word this endpoint will write) cost what later ones do. shm maps the
+  // peer's pages into this process now instead of on the first frames' page
+  // faults; RDMA needs nothing (the peer's registration pinned them).
+  virtual void prepare_writes(const RemoteBuffer& dst) noexcept { (void)dst; }
+
   // Convenience forms of post().
   Status write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
