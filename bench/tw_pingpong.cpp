@@ -17,6 +17,7 @@
 #include "options.hpp"
 #include "poll.hpp"
 #include "report.hpp"
+#include "stream_clock.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/channel.hpp"
@@ -149,11 +150,8 @@ int main(int argc, char** argv) {
       return 0;
     }
     Endpoint& ep = mesh.to(1 - cfg.rank);
-    const std::vector<std::size_t> sizes =
-        all ? tw::bench::all_sizes() : std::vector<std::size_t>{size};
-    std::size_t max_size = 0;
-    for (auto s : sizes)
-      max_size = std::max(max_size, s);
+    const std::vector<std::size_t> sizes = opt.sizes();
+    const std::size_t max_size = std::ranges::max(sizes);
     // [0, rx): what we send; [rx, 2 rx): where the peer writes.
     const std::size_t rx = (max_size + 4095) / 4096 * 4096;
     auto mr = dev->allocate(2 * rx);
@@ -365,20 +363,10 @@ int main(int argc, char** argv) {
         samples.clear();
         if (cfg.rank == 0) {
           const std::int64_t t0 = tw::now_ns();
-          std::int64_t last = t0;
-          // The clock is read once per kClockEvery posts: in a software-
-          // emulated guest a clock read costs about as much as a post.
-          constexpr std::size_t kClockEvery = 16;
+          tw::bench::StreamClock clock(samples, n, t0);
           for (std::size_t i = 0; i < n; ++i) {
             post_write(*cq, ep, *mr, s, peer, false, 0);
-            if ((i + 1) % kClockEvery != 0 && i + 1 != n) continue;
-            const std::int64_t t = tw::now_ns();
-            const std::size_t posts = (i % kClockEvery) + 1;
-            const double per_msg =
-                static_cast<double>(t - last) / 1000.0 / static_cast<double>(posts);
-            for (std::size_t k = 0; k < posts; ++k)
-              samples.push_back(per_msg);
-            last = t;
+            clock.posted(i);
           }
           post_write(*cq, ep, *mr, 0, peer, true, kDoneImm);
           next_recv(*cq, ep);

@@ -14,6 +14,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -24,6 +25,7 @@
 #include "options.hpp"
 #include "poll.hpp"
 #include "report.hpp"
+#include "stream_clock.hpp"
 #include "tilewire/core/clock.hpp"
 #include "tilewire/core/error.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
@@ -250,11 +252,8 @@ int main(int argc, char** argv) {
       return all_blobs[static_cast<std::size_t>(peer_rank)];
     };
 
-    const std::vector<std::size_t> sizes =
-        all ? tw::bench::all_sizes() : std::vector<std::size_t>{size};
-    std::size_t max_size = 0;
-    for (auto s : sizes)
-      max_size = std::max(max_size, s);
+    const std::vector<std::size_t> sizes = opt.sizes();
+    const std::size_t max_size = std::ranges::max(sizes);
     // [0, rx): what we send; [rx, 2 rx): where the peer writes; then the
     // flag word the peer writes and the word we send from.
     const std::size_t rx = (max_size + 4095) / 4096 * 4096;
@@ -429,8 +428,7 @@ int main(int argc, char** argv) {
         samples.clear();
         if (cfg.rank == 0) {
           const std::int64_t t0 = tw::now_ns();
-          std::int64_t last = t0;
-          constexpr std::size_t kClockEvery = 16;  // as tw-pingpong reads its clock
+          tw::bench::StreamClock clock(samples, n, t0);
           for (std::size_t i = 0; i < n; ++i) {
             if (inflight.size() == static_cast<std::size_t>(window)) {
               for (auto r : inflight)
@@ -440,14 +438,7 @@ int main(int argc, char** argv) {
             const ucs_status_ptr_t r = link.put(send, s, rx);
             if (UCS_PTR_IS_ERR(r)) check(UCS_PTR_STATUS(r), "ucp_put_nbx");
             if (r != nullptr) inflight.push_back(r);
-            if ((i + 1) % kClockEvery != 0 && i + 1 != n) continue;
-            const std::int64_t t = tw::now_ns();
-            const std::size_t posts = (i % kClockEvery) + 1;
-            const double per_msg =
-                static_cast<double>(t - last) / 1000.0 / static_cast<double>(posts);
-            for (std::size_t k = 0; k < posts; ++k)
-              samples.push_back(per_msg);
-            last = t;
+            clock.posted(i);
           }
           for (auto r : inflight)
             wait_request(worker.h, r, "ucp_put_nbx");

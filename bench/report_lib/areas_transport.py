@@ -44,7 +44,8 @@ class PingPong(Area):
                     continue
                 for mode, args in self.modes(label):
                     out.append(Step(self.key(mode, label, launch), cmd + args + ["--json"], env,
-                                    estimate=8 if mode != "touch" else 3))
+                                    estimate=8 if mode != "touch" else 3,
+                                    peer=label.startswith(("UCX", "Open MPI"))))
         return out
 
     @staticmethod
@@ -125,7 +126,7 @@ class Barrier(Area):
                     cmd, env = c.mpirun(n)
                     out.append(Step(f"barrier.mpi.{n}.{launch}",
                                     cmd + [c.bench("mpi_barrier"), "-n", str(self.iters), "--warmup",
-                                           str(self.iters // 10), "--json"], env, estimate=4))
+                                           str(self.iters // 10), "--json"], env, estimate=4, peer=True))
         out.append(Step("barrier.model", [c.bench("tw-barrier-model"), "--preset", "shm", "-k", "4", "-N"]
                         + [str(1 << e) for e in range(1, 17)], estimate=1))
         return out
@@ -195,7 +196,7 @@ class SoftRoce(Area):
             return []
         rounds = "2" if self.ctx.quick else "3"
         return [Step("softroce.perftest", ["bash", f"{self.ctx.repo}/bench/perftest_side_by_side.sh",
-                                           self.ctx.build, rounds], timeout=1800, estimate=120)]
+                                           self.ctx.build, rounds], timeout=1800, estimate=120, peer=True)]
 
     def section(self, results, raw_dir):
         if not self.ctx.softroce:

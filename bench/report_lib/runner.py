@@ -11,8 +11,9 @@ import time
 
 
 class Step:
-    def __init__(self, key, cmd, env=None, timeout=900, estimate=10.0, shell=False):
+    def __init__(self, key, cmd, env=None, timeout=900, estimate=10.0, shell=False, peer=False):
         self.key = key  # unique: names the raw output file
+        self.peer = peer  # a peer's run: its failure is reported, not fatal
         self.cmd = cmd
         self.env = env or {}
         self.timeout = timeout
