@@ -52,11 +52,11 @@ class PingPong(Area):
     def key(mode, label, launch):
         return f"pingpong.{mode}.{label.split()[0].lower()}.{launch}"
 
-    def rows(self, results, mode, label):
+    def rows(self, results, mode, label, raw_dir):
         """{bytes: [value per launch]} and the first failure, for one side and mode."""
         field = "t_typical_us" if mode == "lat" else "bw_avg_GBps"
         docs, failed, command = launches(results, [self.key(mode, label, i) for i in range(self.ctx.launches)],
-                                         self.ctx_raw, first_json)
+                                         raw_dir, first_json)
         rows = {}
         for doc in docs:
             for row in doc.get("results", []):
@@ -64,12 +64,11 @@ class PingPong(Area):
         return rows, failed, command
 
     def section(self, results, raw_dir):
-        self.ctx_raw = raw_dir
         figures, curves = [], {}
         per_side = {}
         for label, why, _, _ in self.sides:
             for mode in ("lat", "bw", "touch"):
-                per_side[(label, mode)] = (why, *self.rows(results, mode, label)) if not why else (why, {}, None, None)
+                per_side[(label, mode)] = (why, *self.rows(results, mode, label, raw_dir)) if not why else (why, {}, None, None)
         ours = self.sides[0][0]
 
         def side_of(label, mode, size):

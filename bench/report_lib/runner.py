@@ -45,9 +45,8 @@ class Result:
 
 
 class Runner:
-    def __init__(self, raw_dir, relative_to=None, stream=sys.stderr):
+    def __init__(self, raw_dir, stream=sys.stderr):
         self.raw_dir = raw_dir
-        self.relative_to = relative_to  # shown paths are relative to this
         self.stream = stream
         os.makedirs(raw_dir, exist_ok=True)
 
