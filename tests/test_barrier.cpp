@@ -347,6 +347,39 @@ TEST(DisseminationBarrier, AReportedLossReachesEveryRank) {
   tw::testing::expect_all_ok(run_ranks(kRanks, body, {std::chrono::seconds(120), {}}));
 }
 
+// The rank held responsible is alive and already waiting in the barrier (a
+// layout it predicted differently): it hears the report too, long before its
+// deadline, and is told it is the one named. Both barriers.
+template <class Barrier>
+void the_rank_held_responsible_hears_it() {
+  constexpr int kRanks = 5, kReporter = 1, kBlamed = 2;
+  auto body = [](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    Barrier b(*ctx.device, ctx.boot, sizeof(RoutingRecord));
+    const Deadline deadline = Deadline::after(std::chrono::seconds(30));
+    try {
+      if (c.rank == kReporter) b.report_lost(kBlamed, "its packets disagree");
+      for (int e = 0; e < 1000; ++e)
+        b.wait(deadline);
+      ADD_FAILURE() << "1000 barriers completed after a report";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("rank 2 was lost"), std::string::npos) << e.what();
+      if (c.rank == kBlamed) {
+        EXPECT_NE(std::string(e.what()).find("this rank"), std::string::npos) << e.what();
+      }
+      EXPECT_FALSE(deadline.expired()) << e.what();
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(run_ranks(kRanks, body, {std::chrono::seconds(120), {}}));
+}
+TEST(TreeBarrier, TheRankHeldResponsibleHearsIt) {
+  the_rank_held_responsible_hears_it<TreeBarrier>();
+}
+TEST(DisseminationBarrier, TheRankHeldResponsibleHearsIt) {
+  the_rank_held_responsible_hears_it<DisseminationBarrier>();
+}
+
 // Rank 3 dies: every other rank gets an error naming it, by the deadline.
 // Survivors stay until all have reported, so no survivor's exit looks like a
 // second death to the others.

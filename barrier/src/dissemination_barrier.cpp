@@ -163,7 +163,7 @@ void DisseminationBarrier::abort(int lost, const std::string& why, bool timed_ou
     aborted_ = true;
     for (int j = 0; j < rounds_; ++j) {
       const int to = (me + (1 << j)) % n;
-      if (to == lost || to == me) continue;
+      if (to == me) continue;  // the one held responsible too: it may be alive and wrong
       (void)mesh_->to(to).write_with_imm(0, *table_[0], 0, 0,
                                          peer_table_[0][static_cast<std::size_t>(to)], 0,
                                          kAbort | (static_cast<std::uint32_t>(lost) & kLowMask),
@@ -172,7 +172,8 @@ void DisseminationBarrier::abort(int lost, const std::string& why, bool timed_ou
   }
   throw Error("dissemination barrier, epoch " + std::to_string(epoch_) + " on rank " +
               std::to_string(me) + ": " + (timed_out ? "" : "peer lost: ") + "rank " +
-              std::to_string(lost) + " was lost (" + why + ")");
+              std::to_string(lost) + " was lost (" +
+              (lost == boot_.rank() ? "this rank, held responsible: " : "") + why + ")");
 }
 
 void DisseminationBarrier::wait(Deadline deadline) {

@@ -182,15 +182,18 @@ int TreeBarrier::neighbour_index(int rank) const noexcept {
 
 void TreeBarrier::abort(int lost, const std::string& why, bool timed_out) {
   // Tell the neighbours, so ranks that are not next to the lost one learn
-  // its name too instead of waiting for their own deadline.
+  // its name too instead of waiting for their own deadline. The one held
+  // responsible too: it may be alive and wrong (a layout it predicted
+  // differently) and already waiting here; a dead one's write just fails.
   for (int p : mesh_->peers()) {
-    if (p == lost) continue;
-    mesh_->to(p).write_with_imm(0, *table_[0], 0, 0, peer_table_[0][static_cast<std::size_t>(p)], 0,
-                                kAbort | (static_cast<std::uint32_t>(lost) & kLowMask), false);
+    (void)mesh_->to(p).write_with_imm(
+        0, *table_[0], 0, 0, peer_table_[0][static_cast<std::size_t>(p)], 0,
+        kAbort | (static_cast<std::uint32_t>(lost) & kLowMask), false);
   }
   throw Error("tree barrier, epoch " + std::to_string(epoch_) + " on rank " +
               std::to_string(boot_.rank()) + ": " + (timed_out ? "" : "peer lost: ") + "rank " +
-              std::to_string(lost) + " was lost (" + why + ")");
+              std::to_string(lost) + " was lost (" +
+              (lost == boot_.rank() ? "this rank, held responsible: " : "") + why + ")");
 }
 
 std::uint64_t TreeBarrier::arrived(int k) const noexcept {

@@ -231,7 +231,8 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
         lost_ = lost;
         throw Error("pipeline frame " + std::to_string(w.frame) + " on rank " +
                     std::to_string(boot_.rank()) + ": peer lost: rank " + std::to_string(lost) +
-                    " was lost (reported by rank " + std::to_string(p) + ")");
+                    " was lost (" + (lost == boot_.rank() ? "this rank, held responsible; " : "") +
+                    "reported by rank " + std::to_string(p) + ")");
       }
       const bool empty = v.empty, to_display = v.to_display;
       const compositor::PixelFormat format = v.format;
