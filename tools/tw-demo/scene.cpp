@@ -2,6 +2,7 @@
 #include "scene.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -47,32 +48,32 @@ double field(double x, double y, double z) {
   return f;
 }
 
+// Trilinear interpolation in the brick's voxel coordinates g (voxel centres
+// at integers), clamped to the brick; float, as the volume is.
 struct Sampler {
-  const Brick& b;
-  double voxel;  // world size of one voxel
-  // Trilinear interpolation at a world position inside the brick.
-  double at(Vec3 p) const {
-    const double g[3] = {(p.x + 1) / voxel - 0.5 - b.v0[0], (p.y + 1) / voxel - 0.5 - b.v0[1],
-                         (p.z + 1) / voxel - 0.5 - b.v0[2]};
-    int i[3];
-    double t[3];
-    for (int k = 0; k < 3; ++k) {
-      const double c = std::clamp(g[k], 0.0, static_cast<double>(b.n[k] - 1) - 1e-9);
-      i[k] = static_cast<int>(c);
-      t[k] = c - i[k];
-      if (i[k] + 1 >= b.n[k]) i[k] = b.n[k] - 2, t[k] = 1;
-    }
-    const auto idx = [&](int x, int y, int z) {
-      return (static_cast<std::size_t>(z) * b.n[1] + y) * b.n[0] + x;
-    };
-    double acc = 0;
-    for (int dz = 0; dz < 2; ++dz)
-      for (int dy = 0; dy < 2; ++dy)
-        for (int dx = 0; dx < 2; ++dx) {
-          const double w = (dx ? t[0] : 1 - t[0]) * (dy ? t[1] : 1 - t[1]) * (dz ? t[2] : 1 - t[2]);
-          acc += w * b.density[idx(i[0] + dx, i[1] + dy, i[2] + dz)];
-        }
-    return acc;
+  const float* d;
+  int n[3];
+  std::size_t sy, sz;  // strides of y and z
+  float hi[3];         // the largest g that still has a voxel after it
+  explicit Sampler(const Brick& b)
+      : d(b.density.data()),
+        n{b.n[0], b.n[1], b.n[2]},
+        sy(static_cast<std::size_t>(b.n[0])),
+        sz(static_cast<std::size_t>(b.n[0]) * static_cast<std::size_t>(b.n[1])),
+        hi{static_cast<float>(b.n[0] - 1) - 1e-4F, static_cast<float>(b.n[1] - 1) - 1e-4F,
+           static_cast<float>(b.n[2] - 1) - 1e-4F} {}
+  float at(float gx, float gy, float gz) const {
+    const float cx = std::clamp(gx, 0.0F, hi[0]), cy = std::clamp(gy, 0.0F, hi[1]),
+                cz = std::clamp(gz, 0.0F, hi[2]);
+    const int ix = static_cast<int>(cx), iy = static_cast<int>(cy), iz = static_cast<int>(cz);
+    const float tx = cx - static_cast<float>(ix), ty = cy - static_cast<float>(iy),
+                tz = cz - static_cast<float>(iz);
+    const float* p = d + static_cast<std::size_t>(iz) * sz + static_cast<std::size_t>(iy) * sy +
+                     static_cast<std::size_t>(ix);
+    const auto lerp = [](float a, float b, float t) { return a + t * (b - a); };
+    const float c00 = lerp(p[0], p[1], tx), c10 = lerp(p[sy], p[sy + 1], tx);
+    const float c01 = lerp(p[sz], p[sz + 1], tx), c11 = lerp(p[sz + sy], p[sz + sy + 1], tx);
+    return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
   }
 };
 
@@ -83,6 +84,39 @@ void classify(double d, double out[4]) {
   const double g = std::clamp(0.15 + 0.9 * d * d, 0.0, 1.0);
   const double bl = std::clamp(0.9 - 0.9 * d, 0.1, 1.0);
   out[0] = r, out[1] = g, out[2] = bl, out[3] = a;
+}
+// Below this density a sample is transparent (classify's opacity is 0).
+constexpr float kTransparent = 0.12F;
+constexpr float kIso = 0.45F;
+
+// classify() and the opacity of one step (half a voxel), tabulated over
+// [0, 1] (every channel is constant above 1) and interpolated.
+struct TransferTable {
+  static constexpr int kEntries = 1024;
+  std::array<std::array<float, 4>, kEntries + 1> rgba{};
+  TransferTable() {
+    for (int i = 0; i <= kEntries; ++i) {
+      double cl[4];
+      classify(static_cast<double>(i) / kEntries, cl);
+      rgba[static_cast<std::size_t>(i)] = {static_cast<float>(cl[0]), static_cast<float>(cl[1]),
+                                           static_cast<float>(cl[2]),
+                                           static_cast<float>(1 - std::pow(1 - cl[3], 0.5 * 0.35))};
+    }
+  }
+  void at(float d, float out[4]) const {
+    const float x = std::clamp(d, 0.0F, 1.0F) * kEntries;
+    const int i = std::min(static_cast<int>(x), kEntries - 1);
+    const float t = x - static_cast<float>(i);
+    const auto& a = rgba[static_cast<std::size_t>(i)];
+    const auto& b = rgba[static_cast<std::size_t>(i) + 1];
+    for (int k = 0; k < 4; ++k)
+      out[k] = a[static_cast<std::size_t>(k)] +
+               t * (b[static_cast<std::size_t>(k)] - a[static_cast<std::size_t>(k)]);
+  }
+};
+const TransferTable& transfer_table() {
+  static const TransferTable table;
+  return table;
 }
 
 }  // namespace
@@ -157,6 +191,21 @@ Brick make_brick(int rank, int ranks, int voxels) {
         b.density[i++] = static_cast<float>(field(-1 + (b.v0[0] + x + 0.5) * voxel,
                                                   -1 + (b.v0[1] + y + 0.5) * voxel,
                                                   -1 + (b.v0[2] + z + 0.5) * voxel));
+  constexpr int kC = Brick::kCell;
+  for (int k = 0; k < 3; ++k)
+    b.cells[static_cast<std::size_t>(k)] = (b.n[k] - 1 + kC - 1) / kC;
+  b.cell_max.assign(static_cast<std::size_t>(b.cells[0]) * b.cells[1] * b.cells[2], 0.0F);
+  std::size_t c = 0;
+  for (int cz = 0; cz < b.cells[2]; ++cz)
+    for (int cy = 0; cy < b.cells[1]; ++cy)
+      for (int cx = 0; cx < b.cells[0]; ++cx, ++c) {
+        float m = 0;
+        for (int z = cz * kC; z <= std::min(cz * kC + kC, b.n[2] - 1); ++z)
+          for (int y = cy * kC; y <= std::min(cy * kC + kC, b.n[1] - 1); ++y)
+            for (int x = cx * kC; x <= std::min(cx * kC + kC, b.n[0] - 1); ++x)
+              m = std::max(m, b.density[(static_cast<std::size_t>(z) * b.n[1] + y) * b.n[0] + x]);
+        b.cell_max[c] = m;
+      }
   return b;
 }
 
@@ -208,8 +257,38 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
   depth.assign(mode == Mode::iso ? n : 0, std::numeric_limits<float>::infinity());
   const double voxel = 2.0 / voxels;
   const double step = 0.5 * voxel;
-  const Sampler s{b, voxel};
-  constexpr double kIso = 0.45;
+  const Sampler s(b);
+  const TransferTable& table = transfer_table();
+  const float skip_below = mode == Mode::iso ? kIso : kTransparent;
+  constexpr int kC = Brick::kCell;
+  // Voxel coordinates along a ray: g(t) = go + t * gd (voxel centres at integers).
+  const double gd[3] = {c.dir.x / voxel, c.dir.y / voxel, c.dir.z / voxel};
+  const auto to_g = [&](Vec3 p, double g[3]) {
+    for (int k = 0; k < 3; ++k)
+      g[k] = (get(p, k) + 1) / voxel - 0.5 - b.v0[static_cast<std::size_t>(k)];
+  };
+  const auto sample_world = [&](Vec3 p) {
+    double g[3];
+    to_g(p, g);
+    return static_cast<double>(
+        s.at(static_cast<float>(g[0]), static_cast<float>(g[1]), static_cast<float>(g[2])));
+  };
+  // Blocks along a ray (a 3D DDA in block units): the block's index on each
+  // axis, and the ray parameter where the ray crosses into the next.
+  double inv_gd[3], t_delta[3];
+  int dir_step[3];
+  for (int a = 0; a < 3; ++a) {
+    const bool flat = std::abs(gd[a]) < 1e-12;
+    inv_gd[a] = flat ? 0 : 1 / gd[a];
+    t_delta[a] = flat ? 1e300 : kC * std::abs(inv_gd[a]);
+    dir_step[a] = gd[a] > 0 ? 1 : -1;
+  }
+  const auto block_max = [&](const int cell[3]) {
+    int ci[3];
+    for (int a = 0; a < 3; ++a)
+      ci[a] = std::clamp(cell[a], 0, b.cells[static_cast<std::size_t>(a)] - 1);
+    return b.cell_max[(static_cast<std::size_t>(ci[2]) * b.cells[1] + ci[1]) * b.cells[0] + ci[0]];
+  };
   for (int y = 0; y < f.h; ++y)
     for (int x = 0; x < f.w; ++x) {
       const Vec3 o = c.origin(f.x + x + 0.5, f.y + y + 0.5);
@@ -229,48 +308,79 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
       if (t1 <= t0) continue;
       const std::size_t i =
           static_cast<std::size_t>(y) * static_cast<std::size_t>(f.w) + static_cast<std::size_t>(x);
+      double go[3];
+      to_g(o, go);
       // Samples at t = k * step: [t0, t1) owns every k with t0 <= k * step < t1.
-      const double k0 = std::ceil(t0 / step);
-      if (mode == Mode::volume) {
-        double acc[4] = {0, 0, 0, 0};
-        for (double k = k0; k * step < t1 && acc[3] < 0.995; k += 1) {
-          const double d = s.at(o + (k * step) * c.dir);
-          double cl[4];
-          classify(d, cl);
-          const double a = 1 - std::pow(1 - cl[3], step / voxel * 0.35);  // opacity per step
-          const double w = (1 - acc[3]) * a;
-          acc[0] += w * cl[0], acc[1] += w * cl[1], acc[2] += w * cl[2], acc[3] += w;
+      // The ray is walked block by block; an empty block is stepped over
+      // whole, a block with content sampled step by step.
+      float acc[4] = {0, 0, 0, 0};
+      const float dg[3] = {static_cast<float>(step * gd[0]), static_cast<float>(step * gd[1]),
+                           static_cast<float>(step * gd[2])};
+      const double k_last = std::ceil(t1 / step);  // the first k past the brick
+      double k = std::ceil(t0 / step);
+      int cell[3];
+      double t_next[3];
+      for (int a = 0; a < 3; ++a) {
+        const double g = go[a] + k * step * gd[a];
+        cell[a] = static_cast<int>(std::floor(g / kC));
+        const double bound = kC * (cell[a] + (dir_step[a] > 0 ? 1 : 0));
+        t_next[a] = inv_gd[a] == 0 ? 1e300 : (bound - go[a]) * inv_gd[a];
+      }
+      bool done = false;
+      while (!done && k < k_last) {
+        const int a = t_next[0] < t_next[1] ? (t_next[0] < t_next[2] ? 0 : 2)
+                                            : (t_next[1] < t_next[2] ? 1 : 2);
+        const double k_next = std::min(k_last, std::max(k, std::ceil(t_next[a] / step)));
+        const bool empty = block_max(cell) < skip_below;
+        cell[a] += dir_step[a];
+        t_next[a] += t_delta[a];
+        if (empty || k_next <= k) {  // nothing to see in this block
+          k = std::max(k, k_next);
+          continue;
         }
-        for (int k = 0; k < 4; ++k)
-          rgba[4 * i + k] = static_cast<float>(acc[k]);
-      } else {
-        // The first sample at or above the iso value is the surface; a ray
-        // that enters a brick already inside hits at the brick's face, which
-        // the nearer brick's own hit hides whenever it had one.
-        for (double k = k0; k * step < t1; k += 1) {
-          const double t = k * step;
-          const double d = s.at(o + t * c.dir);
-          if (d >= kIso) {
-            const Vec3 p = o + t * c.dir;
-            const double e = voxel;
-            Vec3 nrm{s.at(p + Vec3{e, 0, 0}) - s.at(p - Vec3{e, 0, 0}),
-                     s.at(p + Vec3{0, e, 0}) - s.at(p - Vec3{0, e, 0}),
-                     s.at(p + Vec3{0, 0, e}) - s.at(p - Vec3{0, 0, e})};
-            const double len = std::sqrt(dot(nrm, nrm));
-            if (len > 0) nrm = (-1.0 / len) * nrm;
-            const Vec3 light{0.4, 0.7, -0.6};
-            const double lambert =
-                std::max(0.0, dot(nrm, (1 / std::sqrt(dot(light, light))) * light));
-            const double shade = 0.2 + 0.8 * std::abs(lambert);
-            rgba[4 * i + 0] = static_cast<float>(shade * 0.95);
-            rgba[4 * i + 1] = static_cast<float>(shade * 0.75);
-            rgba[4 * i + 2] = static_cast<float>(shade * 0.35);
-            rgba[4 * i + 3] = 1.0F;
-            depth[i] = static_cast<float>(t);
-            break;
+        const double t = k * step;
+        float g[3] = {static_cast<float>(go[0] + t * gd[0]), static_cast<float>(go[1] + t * gd[1]),
+                      static_cast<float>(go[2] + t * gd[2])};
+        for (; k < k_next; k += 1, g[0] += dg[0], g[1] += dg[1], g[2] += dg[2]) {
+          const float d = s.at(g[0], g[1], g[2]);
+          if (mode == Mode::volume) {
+            float cl[4];
+            table.at(d, cl);
+            const float w = (1 - acc[3]) * cl[3];
+            acc[0] += w * cl[0], acc[1] += w * cl[1], acc[2] += w * cl[2], acc[3] += w;
+            if (acc[3] >= 0.995F) {  // opaque: nothing behind shows
+              done = true;
+              break;
+            }
+            continue;
           }
+          // iso: the first sample at or above the iso value is the surface; a
+          // ray that enters a brick already inside hits at the brick's face,
+          // which the nearer brick's own hit hides whenever it had one.
+          if (d < kIso) continue;
+          const double th = k * step;
+          const Vec3 p = o + th * c.dir;
+          const double e = voxel;
+          Vec3 nrm{sample_world(p + Vec3{e, 0, 0}) - sample_world(p - Vec3{e, 0, 0}),
+                   sample_world(p + Vec3{0, e, 0}) - sample_world(p - Vec3{0, e, 0}),
+                   sample_world(p + Vec3{0, 0, e}) - sample_world(p - Vec3{0, 0, e})};
+          const double len = std::sqrt(dot(nrm, nrm));
+          if (len > 0) nrm = (-1.0 / len) * nrm;
+          const Vec3 light{0.4, 0.7, -0.6};
+          const double lambert =
+              std::max(0.0, dot(nrm, (1 / std::sqrt(dot(light, light))) * light));
+          const double shade = 0.2 + 0.8 * std::abs(lambert);
+          acc[0] = static_cast<float>(shade * 0.95);
+          acc[1] = static_cast<float>(shade * 0.75);
+          acc[2] = static_cast<float>(shade * 0.35);
+          acc[3] = 1.0F;
+          depth[i] = static_cast<float>(th);
+          done = true;
+          break;
         }
       }
+      for (std::size_t ch = 0; ch < 4; ++ch)
+        rgba[4 * i + ch] = acc[ch];
     }
 }
 

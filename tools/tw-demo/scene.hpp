@@ -28,6 +28,11 @@ struct Brick {
   Vec3 lo, hi;                   // world extent
   std::array<int, 3> v0{}, n{};  // first voxel and voxel count (with overlap)
   std::vector<float> density;    // n[0] * n[1] * n[2], x fastest
+  // Empty-space skipping: the largest density each block of kCell^3 voxels
+  // can interpolate to (its voxels and the next one on each axis), x fastest.
+  static constexpr int kCell = 4;
+  std::array<int, 3> cells{};
+  std::vector<float> cell_max;
 };
 
 // Splits `ranks` into a grid of bricks as close to cubic as it can.
@@ -53,6 +58,9 @@ enum class Mode { volume, iso };
 // Renders the brick into a premultiplied float RGBA image of its footprint;
 // iso mode also writes depth (ray parameter of the first hit, +inf: none).
 // Samples lie at t = k * step on every ray, so bricks split each ray exactly.
+// Blocks whose densities cannot reach the first visible (or the iso) value
+// are stepped over whole, rays stop once opaque, and the transfer function
+// is a table: the same image as sampling every step, at a fraction of it.
 void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int voxels,
             std::vector<float>& rgba, std::vector<float>& depth);
 
