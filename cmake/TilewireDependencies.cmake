@@ -17,6 +17,12 @@ endfunction()
 tw_require_pkg(IBVERBS libibverbs libibverbs-dev)
 tw_require_pkg(HWLOC hwloc libhwloc-dev)
 tw_require_pkg(PNG libpng libpng-dev)
+tw_require_pkg(TURBOJPEG libturbojpeg libturbojpeg0-dev)
+# Boost.Beast (header-only) serves the relay's HTTP and WebSocket.
+find_package(Boost 1.74 QUIET)
+if(NOT Boost_FOUND)
+  message(FATAL_ERROR "tilewire's relay needs Boost.Beast: apt-get install libboost-dev   (or run tools/setup)")
+endif()
 
 find_package(fmt QUIET CONFIG)
 if(NOT fmt_FOUND)

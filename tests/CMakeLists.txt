@@ -115,6 +115,19 @@ add_test(NAME example.composite_image
          COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 60 $<TARGET_FILE:composite_image> ${CMAKE_CURRENT_BINARY_DIR}/composite_image.png)
 set_tests_properties(example.composite_image PROPERTIES LABELS "host")
 # Both operators checked pixel by pixel against the volume in one piece.
+# The image relay: the server from a client's side, its sink, its codecs.
+add_executable(tw_tests_relay test_relay.cpp)
+target_link_libraries(tw_tests_relay PRIVATE tilewire::relay Boost::headers nlohmann_json::nlohmann_json GTest::gtest_main tw_build_flags)
+gtest_discover_tests(tw_tests_relay DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "relay;host")
+# ... and in a real browser: headless Chromium on tw-demo --serve (not under
+# the sanitizers, whose demo is too slow to watch). Screenshot in relay-browser/.
+if(NOT TW_SANITIZE)
+  add_test(NAME relay.browser
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/relay/browser_test.py
+                   $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo> ${CMAKE_CURRENT_BINARY_DIR}/relay-browser)
+  set_tests_properties(relay.browser PROPERTIES LABELS "relay;host" TIMEOUT 400)
+endif()
+
 add_test(NAME example.custom_operators
          COMMAND $<TARGET_FILE:tw-run> -n 4 --timeout 120 $<TARGET_FILE:custom_operators> ${CMAKE_CURRENT_BINARY_DIR}/custom_operators)
 set_tests_properties(example.custom_operators PROPERTIES LABELS "host" TIMEOUT 180)

@@ -4,9 +4,15 @@
 // the display rank(s) write each frame as PNG.
 //
 //   tw-run -n 4 tw-demo --frames 8 --displays 2x2 --mode iso
+//   tw-run -n 4 tw-demo --size 512x512 --serve 127.0.0.1:8080 --frames 0
+//
+// With --serve, rank 0 runs the image relay (tilewire::relay): the printed
+// address shows the frames live in a browser, and dragging there steers the
+// camera: rank 0 reads the view before each frame and every rank renders it.
 #include <fmt/core.h>
 #include <sys/stat.h>
 #include <CLI/CLI.hpp>
+#include <csignal>
 
 #include <algorithm>
 #include <cerrno>
@@ -20,6 +26,8 @@
 #include "scene.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
+#include "tilewire/relay/relay_sink.hpp"
+#include "tilewire/relay/server.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 
@@ -68,6 +76,22 @@ double ms(std::int64_t ns) {
   return static_cast<double>(ns) / 1e6;
 }
 
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) {
+  g_stop = 1;
+}
+
+// What rank 0 decides for every rank before each frame.
+struct FrameView {
+  double azimuth = 0, elevation = 0;
+  std::int32_t stop = 0;
+};
+// Where the display ranks' relay sinks send their frames (rank 0's relay).
+struct RelayAddress {
+  std::uint16_t port = 0;
+  char token[40] = {};
+};
+
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -83,11 +107,14 @@ int main(int argc, char** argv) {
               format_name = "auto";
   int frames = 1, tile = 256, voxels = 128, timeout_s = 60;
   bool predict = false;
+  std::string serve, codec_name = "jpeg";
+  int quality = 80;
   double budget = 2.0, azimuth = 30, elevation = 20;
   app.add_option("--size", size, "VDS size WxH")->capture_default_str();
-  app.add_option("--frames", frames, "frames; the camera orbits once over them")
+  app.add_option("--frames", frames,
+                 "frames; the camera orbits once over them (0 with --serve: until interrupted)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--mode", mode_name, "volume (translucent, under) or iso (opaque surface, depth)")
       ->check(CLI::IsMember({"volume", "iso"}))
       ->capture_default_str();
@@ -114,7 +141,25 @@ int main(int argc, char** argv) {
   app.add_flag("--predict", predict,
                "every rank predicts every brick's footprint and layer from the camera: frames "
                "without an exchange");
+  app.add_option("--serve", serve,
+                 "run the image relay on rank 0 at ADDRESS:PORT (port 0: any) and steer from the "
+                 "browser; --frames 0 then runs until interrupted")
+      ->expected(0, 1)
+      ->default_str("127.0.0.1:8080");
+  app.add_option("--codec", codec_name, "relay codec: jpeg or png")
+      ->check(CLI::IsMember({"jpeg", "png"}))
+      ->capture_default_str();
+  app.add_option("--quality", quality, "relay JPEG quality")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
   CLI11_PARSE(app, argc, argv);
+  const bool serving = app.count("--serve") > 0;
+  if (serving && serve.empty()) serve = "127.0.0.1:8080";
+  if (frames == 0 && !serving) {
+    std::fprintf(stderr, "tw-demo: --frames 0 (until interrupted) needs --serve\n");
+    return 2;
+  }
+  const bool write_pngs = !serving || app.count("--out") > 0;
 
   try {
     int vw = 0, vh = 0, wc = 0, wr = 0;
@@ -148,12 +193,13 @@ int main(int argc, char** argv) {
                   y1 = vh * (r + 1) / wr;
         cfg.displays.push_back({r * wc + c, {x0, y0, x1 - x0, y1 - y0}});
       }
+    // The frame's view, the same on every rank (rank 0 decides it below).
+    FrameView view{azimuth, elevation, 0};
     if (predict) {
-      // Frame f's camera is the loop's below: the pipeline counts frames from 0.
-      cfg.predictor = [n, azimuth, elevation, frames, vw, vh](
-                          std::uint32_t frame, std::span<tw::pipeline::Declaration> every) {
-        const double az = azimuth + 360.0 * frame / frames;
-        const tw::demo::Camera cam = tw::demo::Camera::orbit(az, elevation, vw, vh);
+      // Set before each composite(): the predictor sees this frame's view.
+      cfg.predictor = [n, &view, vw, vh](std::uint32_t,
+                                         std::span<tw::pipeline::Declaration> every) {
+        const tw::demo::Camera cam = tw::demo::Camera::orbit(view.azimuth, view.elevation, vw, vh);
         const std::vector<int> layers = tw::demo::view_layers(n, cam);
         for (int r = 0; r < n; ++r) {
           const tw::demo::Footprint fp = tw::demo::footprint(r, n, cam);
@@ -166,9 +212,51 @@ int main(int argc, char** argv) {
     tw::pipeline::PngSink sink(
         out + (wc * wr > 1 ? "/frame-{frame}-d{display}.png" : "/frame-{frame}.png"));
     const bool shows = me < wc * wr;
-    if (shows) {
+    if (shows && write_pngs) {
       make_dirs(out);
       pipeline.add_sink(sink);
+    }
+    // The relay: a server on rank 0, a sink on every display rank (rank 0's
+    // publishes in process, the others feed rank 0's relay).
+    std::unique_ptr<tw::relay::Server> server;
+    std::unique_ptr<tw::relay::RelaySink> relay;
+    if (serving) {
+      RelayAddress addr;
+      std::string host = "127.0.0.1";
+      if (me == 0) {
+        const std::size_t colon = serve.rfind(':');
+        if (colon == std::string::npos)
+          throw tw::Error("tw-demo: --serve " + serve + ": expected ADDRESS:PORT");
+        tw::relay::ServerOptions so;
+        so.address = serve.substr(0, colon);
+        so.port = static_cast<std::uint16_t>(std::stoi(serve.substr(colon + 1)));
+        server = std::make_unique<tw::relay::Server>(so);
+        addr.port = server->port();
+        std::snprintf(addr.token, sizeof(addr.token), "%s", server->token().c_str());
+        fmt::print("tw-demo: watch and steer at {}\n", server->url());
+        std::fflush(stdout);
+      }
+      const auto all = boot.allgather(std::as_bytes(std::span(&addr, 1)));
+      std::memcpy(&addr, all[0].data(), sizeof(addr));
+      if (shows) {
+        tw::relay::RelaySinkOptions ro;
+        ro.encode = {tw::relay::parse_codec(codec_name), quality};
+        ro.vds_width = vw;
+        ro.vds_height = vh;
+        for (const auto& d : cfg.displays)
+          ro.displays.push_back(d.rect);
+        std::vector<std::string> feeds;
+        if (me != 0)
+          feeds.push_back("ws://" +
+                          (serve.substr(0, serve.rfind(':')) == "0.0.0.0"
+                               ? host
+                               : serve.substr(0, serve.rfind(':'))) +
+                          ":" + std::to_string(addr.port) + "/feed?token=" + addr.token);
+        relay = std::make_unique<tw::relay::RelaySink>(ro, server.get(), feeds);
+        pipeline.add_sink(*relay);
+      }
+      std::signal(SIGINT, on_signal);
+      std::signal(SIGTERM, on_signal);
     }
     if (me == 0) {
       fmt::print(
@@ -188,9 +276,32 @@ int main(int argc, char** argv) {
     std::vector<float> rgba, depth;
     std::vector<std::byte> pixels;
     std::vector<double> totals, composites, renders;
-    for (int f = 0; f < frames; ++f) {
-      const double az = azimuth + 360.0 * f / frames;
-      const tw::demo::Camera cam = tw::demo::Camera::orbit(az, elevation, vw, vh);
+    std::uint64_t steered = 0;
+    for (int f = 0; frames == 0 || f < frames; ++f) {
+      // Rank 0's view for this frame: the orbit, or where a viewer dragged it.
+      FrameView ours{azimuth + (frames > 0 ? 360.0 * f / frames : 3.0 * f), elevation,
+                     g_stop != 0 ? 1 : 0};
+      if (server) {
+        const tw::relay::View v = server->view();
+        if (v.seq > 0) {
+          steered = v.seq;
+          ours.azimuth = v.azimuth, ours.elevation = v.elevation;
+        }
+      }
+      if (serving) {
+        const auto views = boot.allgather(std::as_bytes(std::span(&ours, 1)));
+        std::memcpy(&view, views[0].data(), sizeof(view));
+        for (const auto& b : views) {
+          FrameView o;
+          std::memcpy(&o, b.data(), sizeof(o));
+          view.stop |= o.stop;
+        }
+        if (view.stop != 0) break;
+      } else {
+        view = ours;
+      }
+      const double az = view.azimuth;
+      const tw::demo::Camera cam = tw::demo::Camera::orbit(az, view.elevation, vw, vh);
       const std::int64_t r0 = tw::now_ns();
       const tw::demo::Footprint fp = tw::demo::footprint(brick, cam);
       tw::demo::render(brick, cam, fp, mode, voxels, rgba, depth);
@@ -207,6 +318,11 @@ int main(int argc, char** argv) {
       img.x = fp.x;
       img.y = fp.y;
       img.layer = layer;
+      if (relay) {
+        relay->annotate("render_ms", ms(r1 - r0));
+        relay->annotate("azimuth", view.azimuth);
+        relay->annotate("elevation", view.elevation);
+      }
       pipeline.composite(img, tw::Deadline::after(std::chrono::seconds(timeout_s)));
       if (f == 0 && me == 0 && !layout_out.empty()) {
         tw::support::write_layout(layout_out, pipeline.layout());
@@ -238,18 +354,26 @@ int main(int argc, char** argv) {
             "{:.3f} "
             "composite {:.3f} display {:.3f} ms (rank 0) | slowest composite {:.3f}, latency "
             "{:.3f} ms | {:.2f} MB moved, {}\n",
-            f + 1, frames, az, rmax, ms(st.bounds_ns), ms(st.exchange_ns), ms(st.route_ns),
-            ms(st.composite_ns), ms(st.display_ns), cmax, tmax, static_cast<double>(bytes) / 1e6,
+            f + 1, frames > 0 ? std::to_string(frames) : std::string("-"), az, rmax,
+            ms(st.bounds_ns), ms(st.exchange_ns), ms(st.route_ns), ms(st.composite_ns),
+            ms(st.display_ns), cmax, tmax, static_cast<double>(bytes) / 1e6,
             tw::compositor::format_name(cfg.format));
       }
-      if (shows) fmt::print("tw-demo: rank {} wrote {}\n", me, sink.last_path());
+      if (shows && write_pngs) fmt::print("tw-demo: rank {} wrote {}\n", me, sink.last_path());
       std::fflush(stdout);
+    }
+    if (server) {
+      const tw::relay::ServerCounters c = server->counters();
+      fmt::print(
+          "tw-demo: relay: {} frames published, {} sent to viewers, {} dropped for slow viewers, "
+          "{} steering requests\n",
+          c.published, c.sent, c.dropped, steered);
     }
     if (me == 0)
       fmt::print(
           "tw-demo: {} frames, medians: render {:.1f} ms, slowest composite {:.3f} ms, compositing "
           "latency {:.3f} ms\n",
-          frames, median(renders), median(composites), median(totals));
+          totals.size(), median(renders), median(composites), median(totals));
     boot.barrier();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tw-demo: %s\n", e.what());

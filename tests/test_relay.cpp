@@ -1,0 +1,241 @@
+// The relay server (tilewire::relay) from a client's side: refusals (token,
+// traversal, malformed requests, wrong methods) that leave it serving,
+// frames to a viewer, steering back, frames in through a feed from a
+// RelaySink, and a viewer that never reads costing the others nothing.
+#include <gtest/gtest.h>
+
+#include <boost/asio/connect.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/read.hpp>
+#include <boost/asio/write.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+#include "tilewire/core/error.hpp"
+#include "tilewire/relay/codec.hpp"
+#include "tilewire/relay/relay_sink.hpp"
+#include "tilewire/relay/server.hpp"
+
+namespace tw::relay {
+namespace {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+
+// One raw request; the status line's code, or 0 if the server just closed.
+int raw_request(std::uint16_t port, const std::string& bytes) {
+  net::io_context ioc;
+  tcp::socket s(ioc);
+  s.connect({net::ip::make_address("127.0.0.1"), port});
+  net::write(s, net::buffer(bytes));
+  std::string reply;
+  beast::error_code ec;
+  char buf[512];
+  for (;;) {
+    const std::size_t n = s.read_some(net::buffer(buf), ec);
+    reply.append(buf, n);
+    if (ec) break;
+  }
+  if (reply.rfind("HTTP/1.1 ", 0) != 0) return 0;
+  return std::stoi(reply.substr(9, 3));
+}
+
+int get(std::uint16_t port, const std::string& target) {
+  return raw_request(port, "GET " + target + " HTTP/1.1\r\nHost: localhost\r\n\r\n");
+}
+
+struct Viewer {
+  net::io_context ioc;
+  websocket::stream<tcp::socket> ws{ioc};
+  Viewer(std::uint16_t port, const std::string& token) {
+    ws.next_layer().connect({net::ip::make_address("127.0.0.1"), port});
+    ws.handshake("127.0.0.1", "/ws?token=" + token);
+  }
+  // The next frame: its JSON, and the image.
+  nlohmann::json next(std::string& image) {
+    beast::flat_buffer b;
+    ws.read(b);
+    EXPECT_TRUE(ws.got_text());
+    auto j = nlohmann::json::parse(beast::buffers_to_string(b.data()));
+    b.consume(b.size());
+    ws.read(b);
+    EXPECT_FALSE(ws.got_text());
+    image = beast::buffers_to_string(b.data());
+    return j;
+  }
+};
+
+std::shared_ptr<RelayFrame> frame(std::uint32_t n, std::int32_t display, std::size_t bytes) {
+  auto f = std::make_shared<RelayFrame>();
+  f->frame = n;
+  f->display = display;
+  f->meta = R"({"frame":)" + std::to_string(n) + R"(,"display":)" + std::to_string(display) + "}";
+  f->image.assign(bytes, static_cast<std::uint8_t>(n));
+  return f;
+}
+
+TEST(RelayServer, RefusesWhatItShouldAndKeepsServing) {
+  Server server(ServerOptions{});
+  const std::uint16_t port = server.port();
+  const std::string t = server.token();
+  EXPECT_EQ(server.address(), "127.0.0.1");  // safe by default
+  EXPECT_EQ(t.size(), 32U);
+  EXPECT_EQ(get(port, "/"), 403);
+  EXPECT_EQ(get(port, "/?token=" + t + "x"), 403);
+  EXPECT_EQ(get(port, "/ws?token=wrong"), 403);
+  EXPECT_EQ(get(port, "/../../etc/passwd?token=" + t), 404);
+  EXPECT_EQ(get(port, "/%2e%2e/%2e%2e/etc/passwd?token=" + t), 404);
+  EXPECT_EQ(get(port, "/index.html/../../../etc/shadow?token=" + t), 404);
+  EXPECT_EQ(get(port, "/ws?token=" + t), 400);  // not an upgrade
+  EXPECT_EQ(raw_request(port, "POST /?token=" + t + " HTTP/1.1\r\nHost: x\r\n\r\n"), 405);
+  EXPECT_EQ(raw_request(port, "THIS IS NOT HTTP\r\n\r\n"), 400);
+  EXPECT_EQ(
+      raw_request(port, "GET / HTTP/1.1\r\nHost: x\r\n" + std::string(20000, 'a') + ": b\r\n\r\n"),
+      400);  // headers beyond the limit
+  {
+    // A client that disconnects in the middle of its request.
+    net::io_context ioc;
+    tcp::socket s(ioc);
+    s.connect({net::ip::make_address("127.0.0.1"), port});
+    net::write(s, net::buffer(std::string("GET /?tok")));
+  }
+  EXPECT_EQ(get(port, "/?token=" + t), 200);
+  EXPECT_EQ(get(port, "/stats?token=" + t), 200);
+  EXPECT_GE(server.counters().refused, 10U);
+}
+
+TEST(RelayServer, AViewerGetsFramesAndSteers) {
+  Server server(ServerOptions{});
+  Viewer v(server.port(), server.token());
+  // The viewer is registered once the handshake is done server-side: publish
+  // until it sees one (a newer frame replaces an older one meanwhile).
+  server.publish(frame(1, 0, 1000));
+  std::string image;
+  const nlohmann::json j = v.next(image);
+  EXPECT_EQ(j["type"], "frame");
+  EXPECT_EQ(j["meta"]["display"], 0);
+  EXPECT_EQ(image.size(), 1000U);
+  EXPECT_EQ(static_cast<unsigned char>(image[0]), j["meta"]["frame"].get<unsigned>());
+  v.ws.text(true);
+  v.ws.write(net::buffer(std::string(R"({"type":"view","azimuth":45.5,"elevation":120})")));
+  View view;
+  ASSERT_TRUE(server.wait_view(0, Deadline::after(std::chrono::seconds(10)), view));
+  EXPECT_DOUBLE_EQ(view.azimuth, 45.5);
+  EXPECT_DOUBLE_EQ(view.elevation, 89.0);  // clamped
+  // Garbage steering is ignored, not fatal.
+  v.ws.write(net::buffer(std::string("{not json")));
+  v.ws.write(net::buffer(std::string(R"({"type":"view","azimuth":"x","elevation":1})")));
+  v.ws.write(net::buffer(std::string(R"({"type":"view","azimuth":10,"elevation":5})")));
+  ASSERT_TRUE(server.wait_view(view.seq, Deadline::after(std::chrono::seconds(10)), view));
+  EXPECT_DOUBLE_EQ(view.azimuth, 10);
+}
+
+// A viewer that never reads: frames for it are replaced, the publisher
+// never waits, and a reading viewer still gets the newest frame.
+TEST(RelayServer, AStalledViewerCostsTheOthersNothing) {
+  Server server(ServerOptions{});
+  Viewer stalled(server.port(), server.token());
+  Viewer reader(server.port(), server.token());
+  constexpr int kFrames = 400;
+  std::string image;
+  server.publish(frame(0, 0, 16));
+  (void)reader.next(image);  // both are registered by now (in accept order)
+  for (std::uint32_t f = 1; f <= kFrames; ++f)
+    server.publish(frame(f, 0, 64 << 10));  // 25 MiB in all: more than any socket holds
+  std::uint32_t last = 0;
+  while (last < kFrames) {
+    const nlohmann::json j = reader.next(image);
+    last = j["meta"]["frame"].get<std::uint32_t>();
+    ASSERT_EQ(image.size(), last == 0 ? 16U : 64U << 10U);
+  }
+  EXPECT_EQ(last, static_cast<std::uint32_t>(kFrames));
+  EXPECT_EQ(server.counters().published, kFrames + 1U);
+  EXPECT_GT(server.counters().dropped, 0U) << "the stalled viewer's frames were never replaced";
+}
+
+pipeline::Framebuffer gradient(int w, int h) {
+  pipeline::Framebuffer fb;
+  fb.reset(compositor::PixelFormat::rgba8, {0, 0, w, h}, 0, false);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      auto* p = fb.color.data() + 4 * (static_cast<std::size_t>(y) * w + x);
+      p[0] = static_cast<std::byte>(x * 255 / w);
+      p[1] = static_cast<std::byte>(y * 255 / h);
+      p[2] = static_cast<std::byte>(128);
+      p[3] = static_cast<std::byte>(255);
+    }
+  return fb;
+}
+
+// A RelaySink in another "process" feeds the server over /feed; a viewer
+// gets the frame, and the JPEG decodes close to what was presented.
+TEST(RelaySink, FeedsARelayAndTheImageSurvivesTheCodec) {
+  Server server(ServerOptions{});
+  Viewer v(server.port(), server.token());
+  RelaySinkOptions o;
+  o.encode = {Codec::jpeg, 90};
+  o.vds_width = 128, o.vds_height = 96;
+  o.displays = {{0, 0, 128, 96}};
+  RelaySink sink(
+      o, nullptr,
+      {"ws://127.0.0.1:" + std::to_string(server.port()) + "/feed?token=" + server.token()});
+  const pipeline::Framebuffer fb = gradient(128, 96);
+  pipeline::FrameStats st;
+  st.frame = 7;
+  sink.annotate("render_ms", 3.5);
+  sink.present(fb, st);
+  std::string image;
+  const nlohmann::json j = v.next(image);
+  EXPECT_EQ(j["meta"]["frame"], 7);
+  EXPECT_EQ(j["meta"]["codec"], "jpeg");
+  EXPECT_DOUBLE_EQ(j["meta"]["notes"]["render_ms"].get<double>(), 3.5);
+  EXPECT_EQ(j["meta"]["bytes"].get<std::size_t>(), image.size());
+  Encoder e;
+  std::vector<std::uint8_t> want, got;
+  to_rgb8(fb, want);
+  e.decode(std::vector<std::uint8_t>(image.begin(), image.end()), Codec::jpeg, 128, 96, got);
+  EXPECT_GT(psnr(want, got), 30.0);
+  EXPECT_THROW(Feed("http://x:1/feed"), Error);
+  EXPECT_THROW(Feed("ws://nohostport/feed"), Error);
+}
+
+TEST(RelayCodec, PngIsExactAndJpegQualityTradesBytesForError) {
+  const pipeline::Framebuffer fb = gradient(200, 150);
+  std::vector<std::uint8_t> rgb, back, small, large;
+  to_rgb8(fb, rgb);
+  Encoder e;
+  std::vector<std::uint8_t> png;
+  e.encode(rgb.data(), 200, 150, {Codec::png, 0}, png);
+  e.decode(png, Codec::png, 200, 150, back);
+  EXPECT_EQ(back, rgb);
+  e.encode(rgb.data(), 200, 150, {Codec::jpeg, 30}, small);
+  e.encode(rgb.data(), 200, 150, {Codec::jpeg, 95}, large);
+  EXPECT_LT(small.size(), large.size());
+  std::vector<std::uint8_t> a, b;
+  e.decode(small, Codec::jpeg, 200, 150, a);
+  e.decode(large, Codec::jpeg, 200, 150, b);
+  EXPECT_LT(psnr(rgb, a), psnr(rgb, b));
+  EXPECT_THROW(e.encode(rgb.data(), 200, 150, {Codec::jpeg, 0}, small), Error);
+  EXPECT_THROW((void)parse_codec("webp"), Error);
+}
+
+TEST(RelayServer, ABadListenAddressIsNamed) {
+  ServerOptions o;
+  o.address = "not-an-address";
+  try {
+    Server s(o);
+    ADD_FAILURE() << "listened on a bad address";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("not-an-address"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace tw::relay
