@@ -8,7 +8,7 @@ add_custom_command(OUTPUT ${page_header}
   DEPENDS page/index.html ${PROJECT_SOURCE_DIR}/cmake/EmbedText.cmake
   COMMENT "Embedding the viewer page")
 tw_add_layer(relay
-  SOURCES src/codec.cpp src/server.cpp src/feed.cpp src/relay_sink.cpp ${page_header}
+  SOURCES src/codec.cpp src/server.cpp src/feed.cpp src/relay_sink.cpp src/upstream.cpp ${page_header}
   PUBLIC_DEPS tilewire::pipeline
   PRIVATE_DEPS PkgConfig::TURBOJPEG PkgConfig::PNG Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
 target_include_directories(tw_relay PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -19,6 +19,7 @@
 #include "tilewire/relay/codec.hpp"
 #include "tilewire/relay/relay_sink.hpp"
 #include "tilewire/relay/server.hpp"
+#include "tilewire/relay/upstream.hpp"
 
 namespace tw::relay {
 namespace {
@@ -158,6 +159,52 @@ TEST(RelayServer, AStalledViewerCostsTheOthersNothing) {
   EXPECT_EQ(last, static_cast<std::uint32_t>(kFrames));
   EXPECT_EQ(server.counters().published, kFrames + 1U);
   EXPECT_GT(server.counters().dropped, 0U) << "the stalled viewer's frames were never replaced";
+}
+
+// A viewer that leaves in the middle of a frame (its socket closed while
+// the server writes to it): the server goes on serving the others.
+TEST(RelayServer, AViewerThatLeavesMidFrameHarmsNoOne) {
+  Server server(ServerOptions{});
+  Viewer reader(server.port(), server.token());
+  {
+    Viewer leaver(server.port(), server.token());
+    server.publish(frame(0, 0, 16));
+    std::string image;
+    (void)leaver.next(image);
+    (void)reader.next(image);
+    server.publish(frame(1, 0, 8U << 20U));  // 8 MiB: still being written when the socket closes
+    beast::flat_buffer b;
+    leaver.ws.read_some(b, 1024);
+    beast::error_code ignored;
+    leaver.ws.next_layer().close(ignored);
+  }
+  for (std::uint32_t f = 2; f <= 3; ++f)
+    server.publish(frame(f, 0, 1000));
+  std::string image;
+  std::uint32_t last = 0;
+  while (last < 3)
+    last = reader.next(image)["meta"]["frame"].get<std::uint32_t>();
+  EXPECT_EQ(image.size(), 1000U);
+  EXPECT_EQ(get(server.port(), "/?token=" + server.token()), 200);
+}
+
+// Relays in a chain: B takes A's frames as a viewer of A (Upstream), and
+// pushes everything it gets on to C's /feed; a viewer of C sees A's frame.
+TEST(RelayChain, AFrameCrossesTwoRelays) {
+  Server a(ServerOptions{}), b(ServerOptions{}), c(ServerOptions{});
+  Feed to_c("ws://127.0.0.1:" + std::to_string(c.port()) + "/feed?token=" + c.token());
+  b.on_publish([&to_c](const std::shared_ptr<const RelayFrame>& f) { to_c.offer(f); });
+  Upstream from_a("ws://127.0.0.1:" + std::to_string(a.port()) + "/ws?token=" + a.token(), b);
+  Viewer v(c.port(), c.token());
+  a.publish(frame(5, 1, 3000));  // kept as A's latest: Upstream gets it whenever it joins
+  std::string image;
+  const nlohmann::json j = v.next(image);
+  EXPECT_EQ(j["meta"]["frame"], 5);
+  EXPECT_EQ(j["meta"]["display"], 1);
+  ASSERT_EQ(image.size(), 3000U);
+  EXPECT_EQ(static_cast<unsigned char>(image[0]), 5);
+  EXPECT_GE(from_a.received(), 1U);
+  EXPECT_THROW(Upstream("ws://127.0.0.1/ws", b), Error);
 }
 
 pipeline::Framebuffer gradient(int w, int h) {

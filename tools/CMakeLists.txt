@@ -14,3 +14,8 @@ add_executable(tw-demo tw-demo/main.cpp tw-demo/scene.cpp)
 set_source_files_properties(tw-demo/scene.cpp PROPERTIES COMPILE_OPTIONS "-O3")
 target_link_libraries(tw-demo PRIVATE tilewire::pipeline tilewire::relay tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-demo)
+
+# The image relay on its own: a remote site's relay, or a second view.
+add_executable(tw-relay tw-relay/main.cpp)
+target_link_libraries(tw-relay PRIVATE tilewire::relay CLI11::CLI11 fmt::fmt tw_build_flags)
+install(TARGETS tw-relay)

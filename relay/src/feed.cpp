@@ -14,6 +14,7 @@
 
 #include "tilewire/core/error.hpp"
 #include "tilewire/relay/relay_sink.hpp"
+#include "tilewire/relay/upstream.hpp"
 
 namespace tw::relay {
 
@@ -41,18 +42,10 @@ struct Feed::Impl {
 Feed::Feed(std::string url) : impl_(std::make_unique<Impl>()) {
   Impl& s = *impl_;
   s.url = url;
-  constexpr std::string_view kScheme = "ws://";
-  if (url.rfind(kScheme, 0) != 0)
-    throw Error("relay feed '" + url + "': expected ws://host:port/feed?token=...");
-  const std::string rest = url.substr(kScheme.size());
-  const std::size_t slash = rest.find('/');
-  const std::string hostport = rest.substr(0, slash);
-  s.target = slash == std::string::npos ? "/feed" : rest.substr(slash);
-  const std::size_t colon = hostport.rfind(':');
-  if (colon == std::string::npos || colon == 0 || colon + 1 == hostport.size())
-    throw Error("relay feed '" + url + "': expected host:port after ws://");
-  s.host = hostport.substr(0, colon);
-  s.port = hostport.substr(colon + 1);
+  const WsUrl u = parse_ws_url(url, "/feed");
+  s.host = u.host;
+  s.port = u.port;
+  s.target = u.target;
   s.thread = std::thread([&s] { s.run(); });
 }
 

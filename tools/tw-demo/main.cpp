@@ -108,6 +108,7 @@ int main(int argc, char** argv) {
   int frames = 1, tile = 256, voxels = 128, timeout_s = 60;
   bool predict = false;
   std::string serve, codec_name = "jpeg";
+  std::vector<std::string> relay_to;
   int quality = 80;
   double budget = 2.0, azimuth = 30, elevation = 20;
   app.add_option("--size", size, "VDS size WxH")->capture_default_str();
@@ -146,6 +147,9 @@ int main(int argc, char** argv) {
                  "browser; --frames 0 then runs until interrupted")
       ->expected(0, 1)
       ->default_str("127.0.0.1:8080");
+  app.add_option("--relay-to", relay_to,
+                 "with --serve, every display also pushes its frames to this relay "
+                 "(ws://host:port/feed?token=T, e.g. a tw-relay at another site)");
   app.add_option("--codec", codec_name, "relay codec: jpeg or png")
       ->check(CLI::IsMember({"jpeg", "png"}))
       ->capture_default_str();
@@ -245,7 +249,7 @@ int main(int argc, char** argv) {
         ro.vds_height = vh;
         for (const auto& d : cfg.displays)
           ro.displays.push_back(d.rect);
-        std::vector<std::string> feeds;
+        std::vector<std::string> feeds = relay_to;
         if (me != 0)
           feeds.push_back("ws://" +
                           (serve.substr(0, serve.rfind(':')) == "0.0.0.0"
