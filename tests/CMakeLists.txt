@@ -126,6 +126,10 @@ if(NOT TW_SANITIZE)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/relay/browser_test.py
                    $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo> ${CMAKE_CURRENT_BINARY_DIR}/relay-browser)
   set_tests_properties(relay.browser PROPERTIES LABELS "relay;host" TIMEOUT 400)
+  add_test(NAME relay.stalled_viewer
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/relay/stalled_viewer_test.py
+                   $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo>)
+  set_tests_properties(relay.stalled_viewer PROPERTIES LABELS "relay;host" TIMEOUT 400)
 endif()
 
 add_test(NAME example.custom_operators

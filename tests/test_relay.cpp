@@ -253,6 +253,36 @@ TEST(RelaySink, FeedsARelayAndTheImageSurvivesTheCodec) {
   EXPECT_THROW(Feed("ws://nohostport/feed"), Error);
 }
 
+// A byte-rate budget the frames overrun: the sink lowers the JPEG quality
+// frame by frame; with room to spare it climbs back, never past the one set.
+TEST(RelaySink, ABudgetStepsTheQuality) {
+  RelaySinkOptions o;
+  o.encode = {Codec::jpeg, 80};
+  o.budget_bytes_per_second = 1000;  // far below what noise at q80 takes
+  RelaySink sink(o, nullptr);
+  pipeline::Framebuffer fb;
+  fb.reset(compositor::PixelFormat::rgba8, {0, 0, 256, 256}, 0, false);
+  std::uint32_t x = 1;
+  for (std::byte& b : fb.color) {
+    x = x * 1664525U + 1013904223U;
+    b = static_cast<std::byte>(x >> 24U);
+  }
+  pipeline::FrameStats st;
+  for (std::uint64_t f = 1; f <= 20; ++f) {
+    sink.present(fb, st);
+    ASSERT_TRUE(sink.wait_encoded(f, Deadline::after(std::chrono::seconds(10))));
+  }
+  EXPECT_EQ(sink.quality(), 10);
+  RelaySinkOptions wide = o;
+  wide.budget_bytes_per_second = 1e12;
+  RelaySink roomy(wide, nullptr);
+  for (std::uint64_t f = 1; f <= 5; ++f) {
+    roomy.present(fb, st);
+    ASSERT_TRUE(roomy.wait_encoded(f, Deadline::after(std::chrono::seconds(10))));
+  }
+  EXPECT_EQ(roomy.quality(), 80);
+}
+
 TEST(RelayCodec, PngIsExactAndJpegQualityTradesBytesForError) {
   const pipeline::Framebuffer fb = gradient(200, 150);
   std::vector<std::uint8_t> rgb, back, small, large;

@@ -9,9 +9,7 @@ target_link_libraries(tw-run PRIVATE tw_support CLI11::CLI11 fmt::fmt tw_build_f
 
 install(TARGETS tw-info tw-run)
 
-add_executable(tw-demo tw-demo/main.cpp tw-demo/scene.cpp)
-# The ray caster is the demo's frame time: its inner loop wants -O3 (inlining, unrolling).
-set_source_files_properties(tw-demo/scene.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+add_executable(tw-demo tw-demo/main.cpp)
 target_link_libraries(tw-demo PRIVATE tilewire::pipeline tilewire::relay tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-demo)
 

@@ -23,13 +23,13 @@
 #include <vector>
 
 #include "layout_file.hpp"
-#include "scene.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 #include "tilewire/relay/relay_sink.hpp"
 #include "tilewire/relay/server.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
+#include "volume_scene.hpp"
 
 namespace {
 
@@ -110,6 +110,7 @@ int main(int argc, char** argv) {
   std::string serve, codec_name = "jpeg";
   std::vector<std::string> relay_to;
   int quality = 80;
+  double budget_mbps = 0;
   double budget = 2.0, azimuth = 30, elevation = 20;
   app.add_option("--size", size, "VDS size WxH")->capture_default_str();
   app.add_option("--frames", frames,
@@ -152,6 +153,9 @@ int main(int argc, char** argv) {
                  "(ws://host:port/feed?token=T, e.g. a tw-relay at another site)");
   app.add_option("--codec", codec_name, "relay codec: jpeg or png")
       ->check(CLI::IsMember({"jpeg", "png"}))
+      ->capture_default_str();
+  app.add_option("--relay-budget", budget_mbps,
+                 "relay byte rate per display in MB/s: the JPEG quality follows it (0: fixed)")
       ->capture_default_str();
   app.add_option("--quality", quality, "relay JPEG quality")
       ->capture_default_str()
@@ -245,6 +249,7 @@ int main(int argc, char** argv) {
       if (shows) {
         tw::relay::RelaySinkOptions ro;
         ro.encode = {tw::relay::parse_codec(codec_name), quality};
+        ro.budget_bytes_per_second = budget_mbps * 1e6;
         ro.vds_width = vw;
         ro.vds_height = vh;
         for (const auto& d : cfg.displays)
@@ -366,6 +371,7 @@ int main(int argc, char** argv) {
       if (shows && write_pngs) fmt::print("tw-demo: rank {} wrote {}\n", me, sink.last_path());
       std::fflush(stdout);
     }
+    relay.reset();  // its last frame is published now
     if (server) {
       const tw::relay::ServerCounters c = server->counters();
       fmt::print(

@@ -41,6 +41,10 @@ class Feed {
 
 struct RelaySinkOptions {
   EncodeOptions encode;
+  // JPEG only, 0: off. The byte rate the frames may take: the quality
+  // follows it from frame to frame (down to 10, up to encode.quality) at the
+  // frame rate the sink sees.
+  double budget_bytes_per_second = 0;
   int vds_width = 0, vds_height = 0;  // the page draws every display in place
   std::vector<pipeline::Rect> displays;
 };
@@ -49,7 +53,7 @@ class RelaySink : public pipeline::DisplaySink {
  public:
   // `local` (may be null) outlives the sink; `feeds` are relay URLs.
   RelaySink(RelaySinkOptions options, Server* local, const std::vector<std::string>& feeds = {});
-  ~RelaySink() override;
+  ~RelaySink() override;  // encodes and hands on the last frame presented, then stops
   RelaySink(const RelaySink&) = delete;
   RelaySink& operator=(const RelaySink&) = delete;
 
@@ -61,6 +65,9 @@ class RelaySink : public pipeline::DisplaySink {
   std::uint64_t presented() const;
   std::uint64_t encoded() const;
   std::uint64_t dropped() const;  // presented while the encoder was busy, never encoded
+  // Waits until `n` frames were encoded (false: the deadline passed first).
+  bool wait_encoded(std::uint64_t n, Deadline d) const;
+  int quality() const;  // the JPEG quality of the last frame
 
  private:
   struct Pending {
@@ -75,6 +82,10 @@ class RelaySink : public pipeline::DisplaySink {
   std::vector<std::unique_ptr<Feed>> feeds_;
   mutable std::mutex mu_;
   std::condition_variable wake_;
+  mutable std::condition_variable encoded_cv_;
+  int quality_ = 0;
+  double fps_ = 0;  // frames per second the sink sees (smoothed)
+  std::int64_t last_presented_ms_ = 0;
   Pending pending_, encoding_;
   std::map<std::string, double> notes_;
   bool have_ = false, stop_ = false;

@@ -1,4 +1,4 @@
-// The demo's scene: a synthetic volume generated in code (no data download),
+// The demo's scene (tw-demo, the relay codec benchmark): a synthetic volume
 // cut into one brick per rank, ray-cast by an orthographic orbiting camera.
 #pragma once
 

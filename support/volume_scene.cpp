@@ -1,5 +1,5 @@
 // Synthetic field, bricks and the ray caster of tw-demo.
-#include "scene.hpp"
+#include "volume_scene.hpp"
 
 #include <algorithm>
 #include <array>
