@@ -90,9 +90,10 @@ constexpr float kTransparent = 0.12F;
 constexpr float kIso = 0.45F;
 
 // classify() and the opacity of one step (half a voxel), tabulated over
-// [0, 1] (every channel is constant above 1) and interpolated.
+// [0, 1] (every channel is constant above 1), nearest entry: 4096 entries
+// keep every channel within 1/2000 of the function.
 struct TransferTable {
-  static constexpr int kEntries = 1024;
+  static constexpr int kEntries = 4096;
   std::array<std::array<float, 4>, kEntries + 1> rgba{};
   TransferTable() {
     for (int i = 0; i <= kEntries; ++i) {
@@ -103,15 +104,8 @@ struct TransferTable {
                                            static_cast<float>(1 - std::pow(1 - cl[3], 0.5 * 0.35))};
     }
   }
-  void at(float d, float out[4]) const {
-    const float x = std::clamp(d, 0.0F, 1.0F) * kEntries;
-    const int i = std::min(static_cast<int>(x), kEntries - 1);
-    const float t = x - static_cast<float>(i);
-    const auto& a = rgba[static_cast<std::size_t>(i)];
-    const auto& b = rgba[static_cast<std::size_t>(i) + 1];
-    for (int k = 0; k < 4; ++k)
-      out[k] = a[static_cast<std::size_t>(k)] +
-               t * (b[static_cast<std::size_t>(k)] - a[static_cast<std::size_t>(k)]);
+  const std::array<float, 4>& at(float d) const {
+    return rgba[static_cast<std::size_t>(std::clamp(d, 0.0F, 1.0F) * kEntries + 0.5F)];
   }
 };
 const TransferTable& transfer_table() {
@@ -317,6 +311,7 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
       const float dg[3] = {static_cast<float>(step * gd[0]), static_cast<float>(step * gd[1]),
                            static_cast<float>(step * gd[2])};
       const double k_last = std::ceil(t1 / step);  // the first k past the brick
+      const double inv_step = 1 / step;
       double k = std::ceil(t0 / step);
       int cell[3];
       double t_next[3];
@@ -330,7 +325,7 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
       while (!done && k < k_last) {
         const int a = t_next[0] < t_next[1] ? (t_next[0] < t_next[2] ? 0 : 2)
                                             : (t_next[1] < t_next[2] ? 1 : 2);
-        const double k_next = std::min(k_last, std::max(k, std::ceil(t_next[a] / step)));
+        const double k_next = std::min(k_last, std::max(k, std::ceil(t_next[a] * inv_step)));
         const bool empty = block_max(cell) < skip_below;
         cell[a] += dir_step[a];
         t_next[a] += t_delta[a];
@@ -344,8 +339,7 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
         for (; k < k_next; k += 1, g[0] += dg[0], g[1] += dg[1], g[2] += dg[2]) {
           const float d = s.at(g[0], g[1], g[2]);
           if (mode == Mode::volume) {
-            float cl[4];
-            table.at(d, cl);
+            const std::array<float, 4>& cl = table.at(d);
             const float w = (1 - acc[3]) * cl[3];
             acc[0] += w * cl[0], acc[1] += w * cl[1], acc[2] += w * cl[2], acc[3] += w;
             if (acc[3] >= 0.995F) {  // opaque: nothing behind shows
