@@ -305,6 +305,11 @@ TEST(RelayCodec, PngIsExactAndJpegQualityTradesBytesForError) {
 
 TEST(RelayServer, ABadListenAddressIsNamed) {
   ServerOptions o;
+  o.listen_on("10.1.2.3:8090");
+  EXPECT_EQ(o.address, "10.1.2.3");
+  EXPECT_EQ(o.port, 8090);
+  for (const char* bad : {"8090", ":8090", "host:", "host:http", "host:70000", "host:-1"})
+    EXPECT_THROW(o.listen_on(bad), Error) << bad;
   o.address = "not-an-address";
   try {
     Server s(o);

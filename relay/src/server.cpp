@@ -14,6 +14,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <condition_variable>
 #include <map>
 #include <mutex>
@@ -383,6 +384,17 @@ void Server::Impl::steer(std::string_view text) {
     ++view.seq;
   }
   view_changed.notify_all();
+}
+
+void ServerOptions::listen_on(const std::string& address_port) {
+  const std::size_t colon = address_port.rfind(':');
+  const std::string port_text = colon == std::string::npos ? "" : address_port.substr(colon + 1);
+  char* end = nullptr;
+  const long p = port_text.empty() ? -1 : std::strtol(port_text.c_str(), &end, 10);
+  if (colon == 0 || colon == std::string::npos || p < 0 || *end != '\0' || p > 65535)
+    throw Error("relay: listen address '" + address_port + "': expected ADDRESS:PORT, port 0-65535");
+  address = address_port.substr(0, colon);
+  port = static_cast<std::uint16_t>(p);
 }
 
 Server::Server(ServerOptions options) : impl_(std::make_unique<Impl>()) {

@@ -118,9 +118,12 @@ def main():
         before = state()["frames"]
         wait_for("frames after steering", lambda: state()["frames"] >= before + 5, 60)
         driver.save_screenshot(os.path.join(artifacts, "relay-browser.png"))
+        shown = {k: driver.find_element(By.ID, k).text
+                 for k in ("fps", "latency", "t-render", "t-composite", "t-encode", "bytes", "rate")}
         stalled.close()
         print(f"browser: {state()['frames']} frames painted, displays {state()['displays']}, "
               f"steered to azimuth {asked:.1f}; first check at {first['frames']} frames")
+        print("page shows: " + ", ".join(f"{k} {v}" for k, v in shown.items()))
     finally:
         if driver is not None:
             driver.quit()

@@ -230,14 +230,9 @@ int main(int argc, char** argv) {
     std::unique_ptr<tw::relay::RelaySink> relay;
     if (serving) {
       RelayAddress addr;
-      std::string host = "127.0.0.1";
+      tw::relay::ServerOptions so;
+      so.listen_on(serve);  // every rank: a bad one fails everywhere, not only on rank 0
       if (me == 0) {
-        const std::size_t colon = serve.rfind(':');
-        if (colon == std::string::npos)
-          throw tw::Error("tw-demo: --serve " + serve + ": expected ADDRESS:PORT");
-        tw::relay::ServerOptions so;
-        so.address = serve.substr(0, colon);
-        so.port = static_cast<std::uint16_t>(std::stoi(serve.substr(colon + 1)));
         server = std::make_unique<tw::relay::Server>(so);
         addr.port = server->port();
         std::snprintf(addr.token, sizeof(addr.token), "%s", server->token().c_str());
@@ -255,12 +250,11 @@ int main(int argc, char** argv) {
         for (const auto& d : cfg.displays)
           ro.displays.push_back(d.rect);
         std::vector<std::string> feeds = relay_to;
+        // The other display ranks reach rank 0's relay where it listens (a
+        // wall across hosts needs --serve on an address they can reach).
         if (me != 0)
-          feeds.push_back("ws://" +
-                          (serve.substr(0, serve.rfind(':')) == "0.0.0.0"
-                               ? host
-                               : serve.substr(0, serve.rfind(':'))) +
-                          ":" + std::to_string(addr.port) + "/feed?token=" + addr.token);
+          feeds.push_back("ws://" + (so.address == "0.0.0.0" ? "127.0.0.1" : so.address) + ":" +
+                          std::to_string(addr.port) + "/feed?token=" + addr.token);
         relay = std::make_unique<tw::relay::RelaySink>(ro, server.get(), feeds);
         pipeline.add_sink(*relay);
       }

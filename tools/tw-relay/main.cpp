@@ -31,12 +31,8 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", seconds, "stop after this long (0: when interrupted)");
   CLI11_PARSE(app, argc, argv);
   try {
-    const std::size_t colon = listen.rfind(':');
-    if (colon == std::string::npos)
-      throw tw::Error("tw-relay: --listen " + listen + ": expected ADDRESS:PORT");
     tw::relay::ServerOptions so;
-    so.address = listen.substr(0, colon);
-    so.port = static_cast<std::uint16_t>(std::stoi(listen.substr(colon + 1)));
+    so.listen_on(listen);
     so.token = token;
     tw::relay::Server server(so);
     std::vector<std::unique_ptr<tw::relay::Feed>> feeds;

@@ -43,6 +43,9 @@ struct ServerOptions {
   std::string token;       // empty: 128 random bits, in hex
   int max_viewers = 64;
   std::size_t max_frame_bytes = 64U << 20U;  // largest image a feed may send
+  // "ADDRESS:PORT" (port 0: any) into address and port; throws tw::Error
+  // naming the text when it is not that.
+  void listen_on(const std::string& address_port);
 };
 
 // The view a viewer asked for last (steering); seq counts requests, 0: none.
