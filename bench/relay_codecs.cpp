@@ -77,48 +77,54 @@ int main(int argc, char** argv) {
                "codec", "KiB/frame", "MB/s@5", "MB/s@30", "enc min", "enc med", "enc p99",
                "PSNR dB");
   }
-  tw::relay::Encoder enc;
-  for (const std::string& size : sizes) {
-    int w = 0, h = 0;
-    if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w <= 0 || h <= 0) {
-      std::fprintf(stderr, "relay_codecs: --sizes %s: expected WxH\n", size.c_str());
-      return 2;
-    }
-    for (const tw::demo::Mode mode : {tw::demo::Mode::volume, tw::demo::Mode::iso}) {
-      const tw::pipeline::Framebuffer fb = render_frame(w, h, mode);
-      std::vector<std::uint8_t> rgb, out, back;
-      tw::relay::to_rgb8(fb, rgb);
-      for (const Setting& s : settings) {
-        std::vector<double> ms;
-        for (int i = 0; i < iterations; ++i) {
-          const std::int64_t t0 = tw::now_ns();
-          enc.encode(rgb.data(), w, h, {s.codec, s.quality}, out);
-          ms.push_back(static_cast<double>(tw::now_ns() - t0) / 1e6);
-        }
-        const tw::bench::Stats st = tw::bench::summarize(ms, 1);
-        enc.decode(out, s.codec, w, h, back);
-        const double db = tw::relay::psnr(rgb, back);
-        const std::string name = s.codec == Codec::png ? "png" : fmt::format("jpeg q{}", s.quality);
-        const char* mode_name = mode == tw::demo::Mode::volume ? "volume" : "iso";
-        const double kib = static_cast<double>(out.size()) / 1024;
-        if (json) {
-          tw::bench::Json r;
-          r["width"] = w, r["height"] = h, r["mode"] = mode_name, r["codec"] = name;
-          r["bytes_per_frame"] = out.size();
-          r["encode_ms_min"] = st.min, r["encode_ms_median"] = st.median,
-          r["encode_ms_p99"] = st.p99;
-          r["psnr_db"] = std::isinf(db) ? -1.0 : db;  // -1: exact
-          r["exact"] = std::isinf(db);
-          doc["results"].push_back(r);
-        } else {
-          fmt::print(
-              "{:>10} {:>7} {:>9} {:>10.1f} {:>9.2f} {:>9.2f} {:>9.3f} {:>9.3f} {:>9.3f} {:>9}\n",
-              size, mode_name, name, kib, static_cast<double>(out.size()) * 5 / 1e6,
-              static_cast<double>(out.size()) * 30 / 1e6, st.min, st.median, st.p99,
-              std::isinf(db) ? std::string("exact") : fmt::format("{:.2f}", db));
+  try {
+    tw::relay::Encoder enc;
+    for (const std::string& size : sizes) {
+      int w = 0, h = 0;
+      if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w <= 0 || h <= 0) {
+        std::fprintf(stderr, "relay_codecs: --sizes %s: expected WxH\n", size.c_str());
+        return 2;
+      }
+      for (const tw::demo::Mode mode : {tw::demo::Mode::volume, tw::demo::Mode::iso}) {
+        const tw::pipeline::Framebuffer fb = render_frame(w, h, mode);
+        std::vector<std::uint8_t> rgb, out, back;
+        tw::relay::to_rgb8(fb, rgb);
+        for (const Setting& s : settings) {
+          std::vector<double> ms;
+          for (int i = 0; i < iterations; ++i) {
+            const std::int64_t t0 = tw::now_ns();
+            enc.encode(rgb.data(), w, h, {s.codec, s.quality}, out);
+            ms.push_back(static_cast<double>(tw::now_ns() - t0) / 1e6);
+          }
+          const tw::bench::Stats st = tw::bench::summarize(ms, 1);
+          enc.decode(out, s.codec, w, h, back);
+          const double db = tw::relay::psnr(rgb, back);
+          const std::string name =
+              s.codec == Codec::png ? "png" : fmt::format("jpeg q{}", s.quality);
+          const char* mode_name = mode == tw::demo::Mode::volume ? "volume" : "iso";
+          const double kib = static_cast<double>(out.size()) / 1024;
+          if (json) {
+            tw::bench::Json r;
+            r["width"] = w, r["height"] = h, r["mode"] = mode_name, r["codec"] = name;
+            r["bytes_per_frame"] = out.size();
+            r["encode_ms_min"] = st.min, r["encode_ms_median"] = st.median,
+            r["encode_ms_p99"] = st.p99;
+            r["psnr_db"] = std::isinf(db) ? -1.0 : db;  // -1: exact
+            r["exact"] = std::isinf(db);
+            doc["results"].push_back(r);
+          } else {
+            fmt::print(
+                "{:>10} {:>7} {:>9} {:>10.1f} {:>9.2f} {:>9.2f} {:>9.3f} {:>9.3f} {:>9.3f} {:>9}\n",
+                size, mode_name, name, kib, static_cast<double>(out.size()) * 5 / 1e6,
+                static_cast<double>(out.size()) * 30 / 1e6, st.min, st.median, st.p99,
+                std::isinf(db) ? std::string("exact") : fmt::format("{:.2f}", db));
+          }
         }
       }
     }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "relay_codecs: %s\n", e.what());
+    return 1;
   }
   if (json) fmt::print("{}\n", doc.dump(2));
   return 0;

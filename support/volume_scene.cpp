@@ -105,7 +105,9 @@ struct TransferTable {
     }
   }
   const std::array<float, 4>& at(float d) const {
-    return rgba[static_cast<std::size_t>(std::clamp(d, 0.0F, 1.0F) * kEntries + 0.5F)];
+    // Never negative here, so + 0.5 and truncation is rounding (lround is a call).
+    return rgba[static_cast<std::size_t>(  // NOLINT(bugprone-incorrect-roundings)
+        std::clamp(d, 0.0F, 1.0F) * kEntries + 0.5F)];
   }
 };
 const TransferTable& transfer_table() {

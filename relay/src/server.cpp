@@ -115,7 +115,7 @@ class ViewerSession : public std::enable_shared_from_this<ViewerSession> {
     if (s_.viewers.erase(this) != 0) --s_.n_viewers;
   }
 
-  void start(http::request<http::empty_body> req) {
+  void start(const http::request<http::empty_body>& req) {
     ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
     ws_.read_message_max(4096);  // steering requests only
     ws_.async_accept(req, [self = shared_from_this()](beast::error_code ec) {
@@ -206,7 +206,7 @@ class FeedSession : public std::enable_shared_from_this<FeedSession> {
   ~FeedSession() {
     if (s_.feeds.erase(this) != 0) --s_.n_feeds;
   }
-  void start(http::request<http::empty_body> req) {
+  void start(const http::request<http::empty_body>& req) {
     ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
     ws_.read_message_max(s_.opt.max_frame_bytes + 65536);
     ws_.async_accept(req, [self = shared_from_this()](beast::error_code ec) {
