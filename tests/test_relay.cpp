@@ -161,6 +161,23 @@ TEST(RelayServer, AStalledViewerCostsTheOthersNothing) {
   EXPECT_GT(server.counters().dropped, 0U) << "the stalled viewer's frames were never replaced";
 }
 
+// A wall's displays take turns: frames of displays 0 and 1 wait while a big
+// one of display 0 is written; display 1's goes next, not display 0's newer
+// one (which, on a busy wall, would always be there first).
+TEST(RelayServer, EveryDisplayOfAWallReachesASlowViewer) {
+  Server server(ServerOptions{});
+  Viewer v(server.port(), server.token());
+  server.publish(frame(0, 0, 16));
+  std::string image;
+  (void)v.next(image);
+  server.publish(frame(1, 0, 8U << 20U));  // written while the viewer does not read yet
+  server.publish(frame(2, 1, 16));
+  server.publish(frame(3, 0, 16));
+  EXPECT_EQ(v.next(image)["meta"]["frame"], 1);
+  EXPECT_EQ(v.next(image)["meta"]["display"], 1);
+  EXPECT_EQ(v.next(image)["meta"]["frame"], 3);
+}
+
 // A viewer that leaves in the middle of a frame (its socket closed while
 // the server writes to it): the server goes on serving the others.
 TEST(RelayServer, AViewerThatLeavesMidFrameHarmsNoOne) {

@@ -14,8 +14,8 @@
 
 #include <atomic>
 #include <cmath>
-#include <cstdlib>
 #include <condition_variable>
+#include <cstdlib>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -160,8 +160,13 @@ class ViewerSession : public std::enable_shared_from_this<ViewerSession> {
       return;
     }
     writing_ = true;
-    current_ = std::move(pending_.begin()->second);
-    pending_.erase(pending_.begin());
+    // Displays in turn: a wall's last display is never starved by a first
+    // one that always has a newer frame by the time a write ends.
+    auto next = pending_.upper_bound(last_display_);
+    if (next == pending_.end()) next = pending_.begin();
+    last_display_ = next->first;
+    current_ = std::move(next->second);
+    pending_.erase(next);
     text_ = R"({"type":"frame","meta":)" + current_->meta + R"(,"viewer":{"sent":)" +
             std::to_string(sent_) + R"(,"dropped":)" + std::to_string(dropped_) + R"(,"bytes":)" +
             std::to_string(bytes_) + R"(,"viewers":)" + std::to_string(s_.n_viewers.load()) + "}}";
@@ -195,6 +200,7 @@ class ViewerSession : public std::enable_shared_from_this<ViewerSession> {
   std::shared_ptr<const RelayFrame> current_;
   std::string text_;
   bool writing_ = false;
+  std::int32_t last_display_ = -1;
   std::uint64_t sent_ = 0, dropped_ = 0, bytes_ = 0;
 };
 
@@ -392,7 +398,8 @@ void ServerOptions::listen_on(const std::string& address_port) {
   char* end = nullptr;
   const long p = port_text.empty() ? -1 : std::strtol(port_text.c_str(), &end, 10);
   if (colon == 0 || colon == std::string::npos || p < 0 || *end != '\0' || p > 65535)
-    throw Error("relay: listen address '" + address_port + "': expected ADDRESS:PORT, port 0-65535");
+    throw Error("relay: listen address '" + address_port +
+                "': expected ADDRESS:PORT, port 0-65535");
   address = address_port.substr(0, colon);
   port = static_cast<std::uint16_t>(p);
 }
