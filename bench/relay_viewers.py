@@ -7,9 +7,10 @@ every frame; the frame rate is taken from the times rank 0 prints its frame
 lines, after the first 10 frames (connections and page faults). Prints each
 launch, then the median per viewer count and what each viewer received.
 
-usage: bench/relay_viewers.py BUILD_DIR [--rounds 3] [--frames 60] [--size 512x512] [--viewers 0,1,8]
+usage: bench/relay_viewers.py BUILD_DIR [--rounds 3] [--frames 60] [--size 512x512] [--viewers 0,1,8] [--json]
 """
 import argparse
+import json
 import re
 import statistics
 import subprocess
@@ -60,6 +61,7 @@ def main():
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--size", default="512x512")
     ap.add_argument("--viewers", default="0,1,8")
+    ap.add_argument("--json", action="store_true", help="also one JSON line with every launch")
     a = ap.parse_args()
     counts = [int(v) for v in a.viewers.split(",")]
     fps = {v: [] for v in counts}
@@ -70,6 +72,9 @@ def main():
             f, got = launch(a.build, a.size, a.frames, v)
             fps[v].append(f)
             print(f"round {r + 1}: {v} viewers: {f:.2f} frames/s; frames per viewer {got}")
+    if a.json:
+        print(json.dumps({"program": "relay_viewers", "size": a.size, "frames": a.frames, "ranks": 4,
+                          "results": [{"viewers": v, "fps": fps[v]} for v in counts]}))
     for v in counts:
         print(f"{v} viewers: median {statistics.median(fps[v]):.2f} frames/s "
               f"(min {min(fps[v]):.2f}, max {max(fps[v]):.2f})")

@@ -19,6 +19,7 @@ SECTIONS = {
     "router": "## Router",
     "pipeline_latency": "## Pipeline latency against the (p + N - 1) dt model",
     "frame": "## End-to-end frame",
+    "relay": "## The image relay: frame rate with viewers, speed against error on the wire",
     "softroce": "## Soft-RoCE guest: perftest and UCX beside tilewire",
 }
 PLOTS = ("pingpong_latency.png", "pingpong_bandwidth.png", "barrier.png", "accuracy.png",

@@ -13,6 +13,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "..", "bench"))
 
 from report_lib import stats  # noqa: E402
 from report_lib.areas_compositing import Frame  # noqa: E402
+from report_lib.areas_relay import Relay  # noqa: E402
 from report_lib.areas_transport import Barrier, PingPong, parse_barrier_model  # noqa: E402
 from report_lib.compare import compare  # noqa: E402
 from report_lib.context import Context  # noqa: E402
@@ -167,6 +168,28 @@ class Report(unittest.TestCase):
         self.assertGreaterEqual(moved, 1)
         self.assertIn("**moved: worse**", text)  # latency up 10 us, far beyond its spread
         self.assertIn("within spread", text)
+
+class RelayArea(unittest.TestCase):
+    """The relay's figures from recorded relay_codecs and relay_viewers runs."""
+
+    def test_frame_rate_with_viewers_against_none(self):
+        results = recorded()
+        s = Relay(QuickContext()).section(results, "raw")
+        doc = first_json(results["relay.viewers"].output, "relay_viewers")
+        fps = {row["viewers"]: row["fps"] for row in doc["results"]}
+        one = next(f for f in s["figures"] if "frame rate with 1 viewer" in f["name"])
+        self.assertEqual(one["ours"]["values"], fps[1])
+        self.assertEqual(one["peer"]["values"], fps[0])
+        self.assertTrue(one.get("oversubscribed"))  # 4 ranks on the recorded run's 2 cores
+
+    def test_codecs_one_value_a_launch_with_bytes_and_psnr(self):
+        s = Relay(QuickContext()).section(recorded(), "raw")
+        png = next(f for f in s["figures"] if f["name"] == "512x512 volume, png: encode")
+        self.assertIn("exact", png["note"])
+        jpeg = next(f for f in s["figures"] if f["name"] == "512x512 volume, jpeg q80: encode")
+        self.assertEqual(len(jpeg["ours"]["values"]), 2)
+        self.assertIn("PSNR", jpeg["note"])
+        self.assertIn("KiB a frame", jpeg["note"])
 
 
 if __name__ == "__main__":
