@@ -84,3 +84,7 @@ add_executable(relay_codecs relay_codecs.cpp)
 target_include_directories(relay_codecs PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(relay_codecs PRIVATE tw_bench_common tw_support tilewire::relay CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS relay_codecs)
+
+# The bootstrap root's set-up collectives against N (tw-run -n N).
+add_executable(tw-bootstrap tw_bootstrap.cpp)
+target_link_libraries(tw-bootstrap PRIVATE tw_bench_common tw_support tilewire::barrier CLI11::CLI11 fmt::fmt tw_build_flags)

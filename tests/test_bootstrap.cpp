@@ -38,6 +38,53 @@ TEST(Bootstrap, AllgatherAndAlltoallOfVariableBlobs) {
     tw::testing::expect_all_ok(run_ranks(n, body));
 }
 
+// Collectives travel packed, one frame a rank, with empty blobs left out:
+// an alltoall among neighbours (a ring, and one rank that sends nothing)
+// and an allgather where some ranks have nothing arrive whole and in
+// place, every byte checked, blobs large enough to span many socket reads.
+TEST(Bootstrap, SparseCollectivesArriveWhole) {
+  auto body = [](const BootstrapConfig& c) {
+    Bootstrap b(c);
+    const auto n = static_cast<std::size_t>(c.size);
+    const auto me = static_cast<std::size_t>(c.rank);
+    const auto byte_of = [](std::size_t from, std::size_t to, std::size_t i) {
+      return static_cast<std::byte>((from * 31 + to * 7 + i) & 0xFF);
+    };
+    const auto size_of = [](std::size_t from) { return from % 2 == 0 ? 0 : 70000 + from; };
+    Blob mine(size_of(me));
+    for (std::size_t i = 0; i < mine.size(); ++i)
+      mine[i] = byte_of(me, 0, i);
+    const auto all = b.allgather(mine);
+    ASSERT_EQ(all.size(), n);
+    for (std::size_t r = 0; r < n; ++r) {
+      ASSERT_EQ(all[r].size(), size_of(r)) << "rank " << r;
+      for (std::size_t i = 0; i < all[r].size(); ++i)
+        ASSERT_EQ(all[r][i], byte_of(r, 0, i)) << "rank " << r << " byte " << i;
+    }
+    // Each rank sends to its two ring neighbours, except the last, which sends nothing.
+    const auto sends = [n](std::size_t from, std::size_t to) {
+      return from != n - 1 && to != from && (to == (from + 1) % n || (to + 1) % n == from);
+    };
+    std::vector<Blob> out(n);
+    for (std::size_t j = 0; j < n; ++j)
+      if (sends(me, j)) {
+        out[j].resize(1000 + j);
+        for (std::size_t i = 0; i < out[j].size(); ++i)
+          out[j][i] = byte_of(me, j, i);
+      }
+    const auto in = b.alltoall(out);
+    ASSERT_EQ(in.size(), n);
+    for (std::size_t i = 0; i < n; ++i) {
+      ASSERT_EQ(in[i].size(), sends(i, me) ? 1000 + me : 0) << "from rank " << i;
+      for (std::size_t k = 0; k < in[i].size(); ++k)
+        ASSERT_EQ(in[i][k], byte_of(i, me, k)) << "from rank " << i << " byte " << k;
+    }
+    b.barrier();
+  };
+  for (int n : {2, 3, 6})
+    tw::testing::expect_all_ok(run_ranks(n, body));
+}
+
 TEST(Bootstrap, WrongJobKeyIsRefused) {
   auto body = [](BootstrapConfig c) {
     c.timeout = std::chrono::seconds(3);

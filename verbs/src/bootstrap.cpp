@@ -26,7 +26,8 @@ namespace tw::verbs {
 namespace {
 
 constexpr std::uint32_t kMagic = 0x54574253;  // "TWBS"
-constexpr std::uint32_t kVersion = 1;
+// 2: a collective's blobs travel packed, one frame a rank each way.
+constexpr std::uint32_t kVersion = 2;
 
 struct Hello {
   std::uint32_t magic;
@@ -58,6 +59,47 @@ Hello hello_of(const BootstrapConfig& c) {
 
 std::string peer_name(int rank) {
   return rank == 0 ? "root (rank 0)" : "rank " + std::to_string(rank);
+}
+
+// A collective's blobs for one rank, packed into one frame so the root
+// sends one frame a rank, not one a blob (N^2 frames at N ranks): each
+// entry is (u32 rank, u64 length, bytes); ranks without a blob are left out,
+// so an alltoall of neighbours' addresses costs what they hold, not N^2.
+void pack_blob(Blob& out, std::uint32_t rank, std::span<const std::byte> data) {
+  const std::uint64_t len = data.size();
+  const std::size_t at = out.size();
+  out.resize(at + sizeof(rank) + sizeof(len) + data.size());
+  std::memcpy(out.data() + at, &rank, sizeof(rank));
+  std::memcpy(out.data() + at + sizeof(rank), &len, sizeof(len));
+  if (!data.empty()) std::memcpy(out.data() + at + sizeof(rank) + sizeof(len), data.data(), len);
+}
+
+// Calls `take(rank, bytes)` for each entry of `packed`; a frame that does
+// not parse (a rank outside the job, a length past the end, a rank twice)
+// is an error naming its sender.
+template <typename Take>
+void unpack_blobs(const Blob& packed, std::size_t ranks, const std::string& from, Take take) {
+  std::vector<bool> seen(ranks, false);
+  std::size_t at = 0;
+  while (at < packed.size()) {
+    std::uint32_t rank = 0;
+    std::uint64_t len = 0;
+    if (packed.size() - at < sizeof(rank) + sizeof(len))
+      throw Error("bootstrap: a malformed collective frame from " + from + " (truncated entry)");
+    std::memcpy(&rank, packed.data() + at, sizeof(rank));
+    std::memcpy(&len, packed.data() + at + sizeof(rank), sizeof(len));
+    at += sizeof(rank) + sizeof(len);
+    if (rank >= ranks || seen[rank])
+      throw Error("bootstrap: a malformed collective frame from " + from + " (rank " +
+                  std::to_string(rank) +
+                  (rank >= ranks ? " is not a rank of the job)" : " twice)"));
+    if (len > packed.size() - at)
+      throw Error("bootstrap: a malformed collective frame from " + from + " (blob of rank " +
+                  std::to_string(rank) + " runs past its end)");
+    seen[rank] = true;
+    take(rank, std::span(packed.data() + at, static_cast<std::size_t>(len)));
+    at += static_cast<std::size_t>(len);
+  }
 }
 
 void set_nodelay(int fd) {
@@ -385,18 +427,22 @@ std::vector<Blob> Bootstrap::allgather(std::span<const std::byte> mine) {
   }
   const Deadline d = Deadline::after(config_.timeout);
   if (config_.rank == 0) {
+    Blob packed;
+    pack_blob(packed, 0, mine);
     all[0].assign(mine.begin(), mine.end());
-    for (std::size_t r = 1; r < n; ++r)
-      all[r] = recv_frame(sockets_[r].get(), static_cast<int>(r), d);
     for (std::size_t r = 1; r < n; ++r) {
-      for (const Blob& b : all)
-        send_frame(sockets_[r].get(), b, static_cast<int>(r), d);
+      all[r] = recv_frame(sockets_[r].get(), static_cast<int>(r), d);
+      pack_blob(packed, static_cast<std::uint32_t>(r), all[r]);
     }
+    for (std::size_t r = 1; r < n; ++r)
+      send_frame(sockets_[r].get(), packed, static_cast<int>(r), d);
     return all;
   }
   send_frame(sockets_[0].get(), mine, 0, d);
-  for (std::size_t r = 0; r < n; ++r)
-    all[r] = recv_frame(sockets_[0].get(), 0, d);
+  const Blob packed = recv_frame(sockets_[0].get(), 0, d);
+  unpack_blobs(packed, n, peer_name(0), [&](std::uint32_t r, std::span<const std::byte> b) {
+    all[r].assign(b.begin(), b.end());
+  });
   return all;
 }
 
@@ -406,29 +452,39 @@ std::vector<Blob> Bootstrap::alltoall(const std::vector<Blob>& to_peer) {
   if (collectives_) return collectives_->alltoall(to_peer);
   if (n == 1) return to_peer;
   const Deadline d = Deadline::after(config_.timeout);
+  std::vector<Blob> mine(n);
   if (config_.rank == 0) {
-    // matrix[i][j]: from rank i to rank j
-    std::vector<std::vector<Blob>> matrix(n);
-    matrix[0] = to_peer;
-    for (std::size_t i = 1; i < n; ++i) {
-      matrix[i].resize(n);
+    // What goes to rank j, packed as it arrives (senders in rank order):
+    // the root holds the blobs in flight, not an N x N table.
+    std::vector<Blob> to(n);
+    const auto route = [&](std::uint32_t from, const std::vector<Blob>& row) {
       for (std::size_t j = 0; j < n; ++j)
-        matrix[i][j] = recv_frame(sockets_[i].get(), static_cast<int>(i), d);
+        if (!row[j].empty()) pack_blob(to[j], from, row[j]);
+    };
+    route(0, to_peer);
+    for (std::size_t i = 1; i < n; ++i) {
+      const Blob packed = recv_frame(sockets_[i].get(), static_cast<int>(i), d);
+      unpack_blobs(packed, n, peer_name(static_cast<int>(i)),
+                   [&](std::uint32_t j, std::span<const std::byte> b) {
+                     if (!b.empty()) pack_blob(to[j], static_cast<std::uint32_t>(i), b);
+                   });
     }
     for (std::size_t j = 1; j < n; ++j) {
-      for (std::size_t i = 0; i < n; ++i)
-        send_frame(sockets_[j].get(), matrix[i][j], static_cast<int>(j), d);
+      send_frame(sockets_[j].get(), to[j], static_cast<int>(j), d);
+      Blob().swap(to[j]);
     }
-    std::vector<Blob> mine(n);
-    for (std::size_t i = 0; i < n; ++i)
-      mine[i] = std::move(matrix[i][0]);
+    unpack_blobs(to[0], n, "this rank", [&](std::uint32_t i, std::span<const std::byte> b) {
+      mine[i].assign(b.begin(), b.end());
+    });
     return mine;
   }
-  for (const Blob& b : to_peer)
-    send_frame(sockets_[0].get(), b, 0, d);
-  std::vector<Blob> mine(n);
-  for (std::size_t i = 0; i < n; ++i)
-    mine[i] = recv_frame(sockets_[0].get(), 0, d);
+  Blob packed;
+  for (std::size_t j = 0; j < n; ++j)
+    if (!to_peer[j].empty()) pack_blob(packed, static_cast<std::uint32_t>(j), to_peer[j]);
+  send_frame(sockets_[0].get(), packed, 0, d);
+  unpack_blobs(
+      recv_frame(sockets_[0].get(), 0, d), n, peer_name(0),
+      [&](std::uint32_t i, std::span<const std::byte> b) { mine[i].assign(b.begin(), b.end()); });
   return mine;
 }
 
