@@ -250,6 +250,57 @@ TEST(Transport, OutOfRangeAndBadKeysAreRefused) {
   tw::testing::expect_all_ok(run_ranks(2, body));
 }
 
+// Device::allocate_local: page aligned, zeroed, a source of writes like any
+// region (rank 1 writes from it into rank 0 with an immediate, rank 0 sees
+// every byte); and on ibverbs no write target: registered without remote
+// access, so a peer that writes to it with its key fails (a bad key, on the
+// writer's side, naming the rank). shm and loop make no such promise (a
+// peer maps the arena whole: docs/SECURITY.md).
+TEST(Transport, LocalMemoryIsAWriteSourceAndOnIbverbsNoTarget) {
+  auto body = [&](const BootstrapConfig& c) {
+    RankContext ctx(c);
+    Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot));
+    Endpoint& ep = mesh.to(1 - c.rank);
+    constexpr std::size_t kBytes = 8192;
+    auto target = ctx.device->allocate(kBytes);
+    auto local = ctx.device->allocate_local(kBytes);
+    ASSERT_EQ(reinterpret_cast<std::uintptr_t>(local->data()) % 4096, 0U);
+    for (std::size_t i = 0; i < kBytes; ++i)
+      ASSERT_EQ(local->data()[i], std::byte{0}) << "byte " << i;
+    Blob mine = remote_blob(*target);
+    const Blob l = remote_blob(*local);
+    mine.insert(mine.end(), l.begin(), l.end());
+    const auto blobs = ctx.boot.allgather(mine);
+    const Blob& theirs = blobs[static_cast<std::size_t>(1 - c.rank)];
+    const std::size_t half = theirs.size() / 2;
+    const RemoteBuffer peer_target = RemoteBuffer::from_bytes(std::span(theirs.data(), half));
+    const RemoteBuffer peer_local = RemoteBuffer::from_bytes(std::span(theirs.data() + half, half));
+    if (c.rank == 0) {
+      ASSERT_EQ(ep.post_recv(7, nullptr, 0, 0), Status::ok);
+      ctx.boot.barrier();  // the receive is posted
+      const Completion got = wait_one(*ctx.cq);
+      ASSERT_EQ(got.status, Status::ok) << describe(got);
+      for (std::size_t i = 0; i < kBytes; ++i)
+        ASSERT_EQ(target->data()[i], pattern(i, 5)) << "byte " << i;
+      if (ctx.device->transport() == Transport::ibverbs) {
+        ASSERT_EQ(ep.write(9, *target, 0, 64, peer_local, 0), Status::ok);
+        const Completion e = wait_one(*ctx.cq);
+        EXPECT_EQ(e.status, Status::bad_key) << describe(e);
+        EXPECT_EQ(e.peer, 1);
+      }
+    } else {
+      for (std::size_t i = 0; i < kBytes; ++i)
+        local->data()[i] = pattern(i, 5);
+      ctx.boot.barrier();
+      ASSERT_EQ(ep.write_with_imm(3, *local, 0, kBytes, peer_target, 0, 42), Status::ok);
+      const Completion done = wait_one(*ctx.cq);
+      EXPECT_EQ(done.status, Status::ok) << describe(done);
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(run_ranks(2, body));
+}
+
 // Every rank writes a record into every other rank's memory; 8 ranks on 2
 // cores only finish in reasonable time when waits block instead of spinning.
 TEST(Transport, FullMeshOfEightUnderOversubscription) {

@@ -2,6 +2,7 @@
 #include "connections.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cstring>
 #include <string>
 
@@ -37,7 +38,18 @@ ConnectionLimits ConnectionLimits::from_environment() {
   l.max_peers = static_cast<int>(std::max<std::uint64_t>(
       1, core::knob_count_or("TW_MAX_PEERS", static_cast<std::uint64_t>(l.max_peers))));
   l.idle_frames = static_cast<std::uint32_t>(core::knob_count_or("TW_IDLE_FRAMES", l.idle_frames));
+  l.ring_budget_bytes = core::knob_count_or("TW_RING_BUDGET", l.ring_budget_bytes);
   return l;
+}
+
+std::uint32_t ConnectionLimits::slots_for(std::size_t links,
+                                          const verbs::ChannelConfig& channel) const noexcept {
+  const std::uint32_t least = std::min(4U, channel.slots);
+  const std::uint64_t per_link =
+      ring_budget_bytes / (std::max<std::size_t>(1, links) * std::uint64_t{channel.slot_bytes});
+  if (per_link >= channel.slots) return channel.slots;
+  if (per_link <= least) return least;
+  return static_cast<std::uint32_t>(std::bit_floor(per_link));
 }
 
 Connections::Connections(verbs::Device& device, verbs::Bootstrap& boot,
@@ -187,10 +199,15 @@ void Connections::connect(std::span<const int> fresh, std::uint32_t frame, Deadl
 
   // 2. Channels: each side posts its receives before it hands out its ring,
   // so whoever holds the ring may write at once.
+  // Each end sizes its own ring and staging by the links it will hold; the
+  // channel's window is the smaller of the two ends' (verbs/channel.hpp).
+  verbs::ChannelConfig sized = channel_;
+  sized.slots = limits_.slots_for(peers_.size() + fresh.size(), channel_);
+  if (sized.credit_batch > sized.slots) sized.credit_batch = sized.slots;
   std::vector<std::unique_ptr<Link>> made;
   made.reserve(fresh.size());
   for (std::size_t i = 0; i < fresh.size(); ++i) {
-    made.push_back(std::make_unique<Link>(device_, std::move(eps[i]), channel_));
+    made.push_back(std::make_unique<Link>(device_, std::move(eps[i]), sized));
     rendezvous_->post(fresh[i], tag_of(frame, 1), channel_blob(*made.back()), deadline);
   }
   for (std::size_t i = 0; i < fresh.size(); ++i) {

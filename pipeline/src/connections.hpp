@@ -48,7 +48,16 @@ struct ConnectionLimits {
   int max_peers = 256;
   // A pair no route has needed for this many frames is closed. TW_IDLE_FRAMES.
   std::uint32_t idle_frames = 16;
+  // The receive rings a rank aims to hold. A frame that connects links
+  // gives each new one the most slots (up to the channel's, at least 4)
+  // that keep all its links within this, so a display that shows many
+  // tiles holds short rings instead of one full ring a tail: what keeps a
+  // link busy is the link's bandwidth-delay product, a few slots, and the
+  // rank's ingress is shared by all of them. TW_RING_BUDGET.
+  std::uint64_t ring_budget_bytes = 64ULL << 20;
   static ConnectionLimits from_environment();
+  // Slots of a link made while the rank holds `links` links in all.
+  std::uint32_t slots_for(std::size_t links, const verbs::ChannelConfig& channel) const noexcept;
 };
 
 class Connections {

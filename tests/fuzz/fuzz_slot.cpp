@@ -48,8 +48,12 @@ struct Pair {
     slot = writer_dev->allocate(kRing.slot_bytes);
     credit = writer_dev->allocate(64);
     rx = std::make_unique<ChannelReceiver>(*reader_dev, *reader, kRing);
+    // A sender's blob: its credit word, then its slot count.
     const auto word = credit->remote().slice(0, sizeof(std::uint64_t)).to_bytes();
-    rx->connect(word);
+    Blob sender(word.begin(), word.end());
+    sender.resize(sender.size() + sizeof(std::uint32_t));
+    std::memcpy(sender.data() + word.size(), &kRing.slots, sizeof(std::uint32_t));
+    rx->connect(sender);
     ring = RemoteBuffer::from_bytes(rx->blob());
     hub = std::make_unique<ChannelHub>(*reader_cq);
     hub->attach(*rx);

@@ -17,6 +17,12 @@ std::uint32_t credit_receives(const ChannelConfig& c) {
   return c.slots / c.batch() + 2;
 }
 
+void append_u32(Blob& out, std::uint32_t v) {
+  const auto at = out.size();
+  out.resize(at + sizeof(v));
+  std::memcpy(out.data() + at, &v, sizeof(v));
+}
+
 void post_receives(Endpoint& ep, std::uint64_t wr_id, std::uint32_t count) {
   for (std::uint32_t i = 0; i < count; ++i) {
     if (const Status st = ep.post_recv(wr_id, nullptr, 0, 0); st != Status::ok) {
@@ -45,42 +51,49 @@ void ChannelConfig::validate() const {
 // ---- sender ----------------------------------------------------------------
 
 ChannelSender::ChannelSender(Device& device, Endpoint& endpoint, const ChannelConfig& config)
-    : endpoint_(endpoint), config_(config) {
+    : device_(device), endpoint_(endpoint), config_(config) {
   config_.validate();
-  staging_ = device.allocate(std::size_t{config_.slots} * config_.slot_bytes + 64);
+  credit_ = device.allocate(sizeof(std::uint64_t));
   post_receives(endpoint_, kCreditRecvId, credit_receives(config_));
 }
 
 Blob ChannelSender::blob() const {
-  const std::size_t word = std::size_t{config_.slots} * config_.slot_bytes;
-  const auto b = staging_->remote().slice(word, sizeof(std::uint64_t)).to_bytes();
-  return Blob(b.begin(), b.end());
+  const auto b = credit_->remote().slice(0, sizeof(std::uint64_t)).to_bytes();
+  Blob out(b.begin(), b.end());
+  append_u32(out, config_.slots);
+  return out;
 }
 
 void ChannelSender::connect(std::span<const std::byte> receiver_blob) {
   ring_ = RemoteBuffer::from_bytes(receiver_blob);
-  const std::uint64_t want = std::uint64_t{config_.slots} * config_.slot_bytes;
-  if (ring_.length != want) {
+  const std::uint64_t slots = ring_.length / config_.slot_bytes;
+  if (ring_.length % config_.slot_bytes != 0 || !std::has_single_bit(slots) ||
+      slots > (std::uint64_t{1} << 30)) {
     throw Error("channel to rank " + std::to_string(peer()) + ": receiver's ring is " +
-                std::to_string(ring_.length) + " bytes, this sender expects " +
-                std::to_string(want) + " (both sides must use the same ChannelConfig)");
+                std::to_string(ring_.length) + " bytes, not a power of two of this sender's " +
+                std::to_string(config_.slot_bytes) + "-byte slots (both sides must use the " +
+                "same slot size)");
   }
+  ring_slots_ = static_cast<std::uint32_t>(slots);
+  window_ = std::min(ring_slots_, config_.slots);
+  staging_ = device_.allocate_local(std::size_t{window_} * config_.slot_bytes);
   endpoint_.prepare_writes(ring_);
 }
 
 std::span<std::byte> ChannelSender::staging() noexcept {
-  const std::size_t slot = (sent_ & (config_.slots - 1)) * config_.slot_bytes;
+  const std::size_t slot = (sent_ & (window_ - 1)) * config_.slot_bytes;
   return {staging_->data() + slot + sizeof(SlotHeader), capacity()};
 }
 
 Status ChannelSender::commit(std::uint32_t tag, std::size_t length) noexcept {
   if (length > capacity()) return Status::too_large;
   if (!has_credit()) return Status::busy;
-  const std::size_t slot = (sent_ & (config_.slots - 1)) * config_.slot_bytes;
+  const std::size_t from = (sent_ & (window_ - 1)) * config_.slot_bytes;
+  const std::size_t to = (sent_ & (ring_slots_ - 1)) * config_.slot_bytes;
   const SlotHeader h{sent_, static_cast<std::uint32_t>(length), tag};
-  std::memcpy(staging_->data() + slot, &h, sizeof(h));
+  std::memcpy(staging_->data() + from, &h, sizeof(h));
   const Status st =
-      endpoint_.write_with_imm(0, *staging_, slot, sizeof(SlotHeader) + length, ring_, slot,
+      endpoint_.write_with_imm(0, *staging_, from, sizeof(SlotHeader) + length, ring_, to,
                                static_cast<std::uint32_t>(sent_ & kCounterImmMask), false);
   if (st == Status::ok) ++sent_;
   return st;
@@ -94,10 +107,9 @@ Status ChannelSender::try_send(std::uint32_t tag, std::span<const std::byte> pay
 }
 
 void ChannelSender::on_credit() noexcept {
-  const std::size_t word = std::size_t{config_.slots} * config_.slot_bytes;
   // Written by the peer (NIC or shm copy) before the completion we just saw.
   const std::uint64_t c =
-      std::atomic_ref<std::uint64_t>(*reinterpret_cast<std::uint64_t*>(staging_->data() + word))
+      std::atomic_ref<std::uint64_t>(*reinterpret_cast<std::uint64_t*>(credit_->data()))
           .load(std::memory_order_acquire);
   if (c > consumed_) consumed_ = c;
 }
@@ -118,11 +130,22 @@ Blob ChannelReceiver::blob() const {
 }
 
 void ChannelReceiver::connect(std::span<const std::byte> sender_blob) {
-  credit_word_ = RemoteBuffer::from_bytes(sender_blob);
+  constexpr std::size_t kWord = sizeof(RemoteBuffer);
+  std::uint32_t sender_slots = 0;
+  if (sender_blob.size() == kWord + sizeof(sender_slots))
+    std::memcpy(&sender_slots, sender_blob.data() + kWord, sizeof(sender_slots));
+  if (!std::has_single_bit(sender_slots)) {
+    throw Error("channel from rank " + std::to_string(peer()) + ": the sender's blob of " +
+                std::to_string(sender_blob.size()) + " bytes gives no power-of-two slot count");
+  }
+  credit_word_ = RemoteBuffer::from_bytes(sender_blob.first(kWord));
   if (credit_word_.length != sizeof(std::uint64_t)) {
     throw Error("channel from rank " + std::to_string(peer()) + ": the sender's credit word is " +
                 std::to_string(credit_word_.length) + " bytes, expected 8");
   }
+  window_ = std::min(sender_slots, config_.slots);
+  batch_ = config_.credit_batch != 0 ? std::min(config_.credit_batch, window_)
+                                     : std::max(1U, window_ / 4);
   endpoint_.prepare_writes(credit_word_);
 }
 
@@ -141,7 +164,7 @@ std::optional<Message> ChannelReceiver::peek() const noexcept {
 Status ChannelReceiver::release() noexcept {
   if (arrived_ == consumed_) return Status::out_of_range;
   ++consumed_;
-  if (consumed_ - credited_ < config_.batch()) return Status::ok;
+  if (consumed_ - credited_ < batch_) return Status::ok;
   // The counter lives after the ring; written inline, so later increments
   // cannot race the transfer.
   const std::size_t word = std::size_t{config_.slots} * config_.slot_bytes;
@@ -185,7 +208,7 @@ void ChannelHub::detach(int peer) noexcept {
 Status ChannelHub::close(ChannelSender& s) noexcept {
   const auto p = static_cast<std::size_t>(s.peer());
   if (p < routes_.size()) routes_[p].closing = true;
-  return s.endpoint_.write_with_imm(0, *s.staging_, 0, 0, s.ring_, 0, kCloseBit, false);
+  return s.endpoint_.write_with_imm(0, *s.credit_, 0, 0, s.ring_, 0, kCloseBit, false);
 }
 
 Status ChannelHub::handle(std::span<const Completion> batch) noexcept {
@@ -229,7 +252,7 @@ Status ChannelHub::wait(Deadline deadline) noexcept {
 }
 
 Status ChannelHub::probe(ChannelSender& s) noexcept {
-  return s.endpoint_.write(kProbeWrId, *s.staging_, 0, 0, s.ring_, 0, true);
+  return s.endpoint_.write(kProbeWrId, *s.credit_, 0, 0, s.ring_, 0, true);
 }
 
 Status ChannelHub::probe(ChannelReceiver& r) noexcept {

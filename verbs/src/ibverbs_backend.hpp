@@ -184,17 +184,10 @@ class IbvDevice final : public Device {
     return DeviceLimits{port_attr_.max_msg_sz, kInlineRequest, mtu_bytes(port_attr_.active_mtu)};
   }
   std::unique_ptr<MemoryRegion> allocate(std::size_t bytes) override {
-    const std::size_t len = std::max<std::size_t>(bytes, 1);
-    void* p = mmap(nullptr, len, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    if (p == MAP_FAILED)
-      throw_errno("mmap", errno, "(" + std::to_string(bytes) + " bytes for a memory region)");
-    try {
-      return std::make_unique<IbvMemoryRegion>(static_cast<std::byte*>(p), bytes, reg(p, len), true,
-                                               rank());
-    } catch (...) {
-      munmap(p, len);
-      throw;
-    }
+    return allocate_with(bytes, kRemoteWrite);
+  }
+  std::unique_ptr<MemoryRegion> allocate_local(std::size_t bytes) override {
+    return allocate_with(bytes, IBV_ACCESS_LOCAL_WRITE);
   }
   std::unique_ptr<MemoryRegion> register_memory(void* data, std::size_t bytes) override {
     return std::make_unique<IbvMemoryRegion>(static_cast<std::byte*>(data), bytes,
@@ -218,11 +211,25 @@ class IbvDevice final : public Device {
  private:
   // No remote read: tilewire only writes into peers (rings, credit words,
   // barrier tables), so no key it hands out lets a peer read this memory.
-  MrHandle reg(void* p, std::size_t len) {
-    MrHandle mr(ibv_reg_mr(pd_.get(), p, len, IBV_ACCESS_LOCAL_WRITE | IBV_ACCESS_REMOTE_WRITE));
+  static constexpr int kRemoteWrite = IBV_ACCESS_LOCAL_WRITE | IBV_ACCESS_REMOTE_WRITE;
+  MrHandle reg(void* p, std::size_t len, int access = kRemoteWrite) {
+    MrHandle mr(ibv_reg_mr(pd_.get(), p, len, access));
     if (!mr)
       throw_errno("ibv_reg_mr", errno, "on " + name() + " (" + std::to_string(len) + " bytes)");
     return mr;
+  }
+  std::unique_ptr<MemoryRegion> allocate_with(std::size_t bytes, int access) {
+    const std::size_t len = std::max<std::size_t>(bytes, 1);
+    void* p = mmap(nullptr, len, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED)
+      throw_errno("mmap", errno, "(" + std::to_string(bytes) + " bytes for a memory region)");
+    try {
+      return std::make_unique<IbvMemoryRegion>(static_cast<std::byte*>(p), bytes,
+                                               reg(p, len, access), true, rank());
+    } catch (...) {
+      munmap(p, len);
+      throw;
+    }
   }
   void choose_gid(const Uri& uri);
 

@@ -7,6 +7,12 @@
 // a word in the sender's memory (write_with_imm with the credit bit, so a
 // sender without credit can sleep on its completion queue), once every
 // `credit_batch` slots. A channel never overwrites an unconsumed slot.
+//
+// The two ends may hold different numbers of slots (each its own
+// ChannelConfig::slots, a power of two): the sender writes ring slot
+// seq % ring slots from staging slot seq % its own, and keeps at most the
+// smaller of the two in flight (the window), which both ends learn from
+// each other's blob; the receiver credits every quarter window.
 #pragma once
 
 #include <algorithm>
@@ -25,7 +31,8 @@ namespace tw::verbs {
 
 struct ChannelConfig {
   // 64 slots of 32 KiB: a 16 KiB-packet pipeline keeps 4 frames' worth of
-  // packets in flight per channel; both must be powers of two.
+  // packets in flight per channel; both must be powers of two. `slots` is
+  // this end's: a receiver's ring, a sender's staging copies.
   std::uint32_t slots = 64;
   std::uint32_t slot_bytes = 32768;  // header included
   std::uint32_t credit_batch = 0;    // 0: slots / 4
@@ -63,14 +70,21 @@ class ChannelSender {
   ChannelSender(const ChannelSender&) = delete;
   ChannelSender& operator=(const ChannelSender&) = delete;
 
-  // Setup: our credit word for the receiver; then the receiver's slot ring.
+  // Setup: our credit word and slot count for the receiver; then the
+  // receiver's slot ring, which sets the window and sizes the staging copies.
   Blob blob() const;
   void connect(std::span<const std::byte> receiver_blob);
 
   std::size_t capacity() const noexcept { return config_.slot_bytes - sizeof(SlotHeader); }
-  std::size_t registered_bytes() const noexcept { return staging_->size(); }  // staging copies
+  // The staging copies (once connected) and the credit word.
+  std::size_t registered_bytes() const noexcept {
+    return (staging_ ? staging_->size() : 0) + credit_->size();
+  }
   int peer() const noexcept { return endpoint_.peer(); }
-  bool has_credit() const noexcept { return sent_ - consumed_ < config_.slots; }
+  // Slots in flight at most: the smaller of this end's and the ring's (0
+  // before connect()).
+  std::uint32_t window() const noexcept { return window_; }
+  bool has_credit() const noexcept { return sent_ - consumed_ < window_; }
 
   // Zero-copy: the payload area of the next slot's staging copy (valid while
   // has_credit()), filled by the caller, then published with commit().
@@ -86,10 +100,16 @@ class ChannelSender {
   friend class ChannelHub;
   void on_credit() noexcept;
 
+  Device& device_;
   Endpoint& endpoint_;
   ChannelConfig config_;
-  std::unique_ptr<MemoryRegion> staging_;  // slots * slot_bytes, then the credit word
+  // window * slot_bytes from connect(), no key handed out (allocate_local)
+  std::unique_ptr<MemoryRegion> staging_;
+  // The word the receiver writes its consumed counter into, in a region of
+  // its own: the one key of this sender a receiver holds covers 8 bytes.
+  std::unique_ptr<MemoryRegion> credit_;
   RemoteBuffer ring_{};
+  std::uint32_t ring_slots_ = 0, window_ = 0;
   std::uint64_t sent_ = 0;
   std::uint64_t consumed_ = 0;  // receiver's counter as last read from the credit word
 };
@@ -111,6 +131,7 @@ class ChannelReceiver {
 
   int peer() const noexcept { return endpoint_.peer(); }
   std::size_t registered_bytes() const noexcept { return ring_->size(); }  // the slot ring
+  std::uint32_t window() const noexcept { return window_; }  // as the sender's (0 before connect)
   // The oldest arrived, unreleased message; it stays valid until release().
   std::optional<Message> peek() const noexcept;
   // Frees the oldest slot; returns credit every credit_batch slots.
@@ -127,6 +148,7 @@ class ChannelReceiver {
   ChannelConfig config_;
   std::unique_ptr<MemoryRegion> ring_;  // slots * slot_bytes, then the consumed counter
   RemoteBuffer credit_word_{};
+  std::uint32_t window_ = 0, batch_ = 1;
   std::uint64_t arrived_ = 0;
   std::uint64_t consumed_ = 0;
   std::uint64_t credited_ = 0;

@@ -58,6 +58,15 @@ class Device {
 
   // Memory the device owns, page aligned and zeroed; exportable with remote().
   virtual std::unique_ptr<MemoryRegion> allocate(std::size_t bytes) = 0;
+  // Memory only this rank writes, a source of its writes to peers (a
+  // channel's staging slots), page aligned and zeroed: on ibverbs
+  // registered without remote access, so no key to it lets a peer write it
+  // (a write there fails on the writer's side as a bad key). shm and loop
+  // give allocate()'s memory: there a peer maps the arena whole
+  // (docs/SECURITY.md).
+  virtual std::unique_ptr<MemoryRegion> allocate_local(std::size_t bytes) {
+    return allocate(bytes);
+  }
   // Caller memory. On shm it can be a write source but not a remote target.
   virtual std::unique_ptr<MemoryRegion> register_memory(void* data, std::size_t bytes) = 0;
   virtual std::unique_ptr<CompletionQueue> create_completion_queue(int depth) = 0;
