@@ -129,10 +129,16 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   img.depth = depth ? px.depth.data() : nullptr;
   img.layer = me;
   // The first frame connects the peers its routes need (connections on
-  // demand): timed apart from the steady frames.
+  // demand): timed apart from the steady frames, driven as they are (a
+  // declared frame connects during its render), from composite()'s call.
+  const Deadline first_deadline = Deadline::after(std::chrono::seconds(120));
+  if (a.drive.declare)
+    p.declare({{img.x, img.y, img.width, img.height}, img.layer}, first_deadline);
+  if (a.drive.render_us > 0) render(a.drive.render_us);
   const std::int64_t first_start = now_ns();
-  (void)p.composite(img, Deadline::after(std::chrono::seconds(120)));
+  (void)p.composite(img, first_deadline);
   const double first_frame_us = static_cast<double>(now_ns() - first_start) / 1e3;
+  const double first_connect_us = static_cast<double>(p.stats().connect_ns) / 1e3;
   const auto samples = run_frames(p, img, a.frames, a.warmup, a.drive);
   const pipeline::FrameStats last = p.stats();
   const bench::RankWork mine{last.bytes_received,   last.bytes_sent,      last.pixels_composited,
@@ -181,6 +187,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                          {"depth24_inexact", inexact},
                          {"setup_us", setup_us},
                          {"first_frame_us", first_frame_us},
+                         {"first_connect_us_rank0", first_connect_us},
                          {"connected_peers_max", most.connected_peers},
                          {"connected_peers_mean", peers_mean},
                          {"queue_pairs_max", most.queue_pairs},
@@ -260,10 +267,11 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   fmt::print(
       "  transport per rank (largest): {} connected peers (mean {:.1f}), {} queue pairs, {:.1f} "
       "MiB "
-      "registered ({:.1f} MiB receive rings); set-up {:.0f} us, first frame (connecting) {:.0f} "
-      "us\n",
+      "registered ({:.1f} MiB receive rings); set-up {:.0f} us, first frame {:.0f} us in "
+      "composite() (rank 0 connecting {:.0f} us{})\n",
       most.connected_peers, peers_mean, most.queue_pairs, most.registered_bytes / 1048576.0,
-      most.receive_bytes / 1048576.0, setup_us, first_frame_us);
+      most.receive_bytes / 1048576.0, setup_us, first_frame_us, first_connect_us,
+      a.drive.declare ? ", during the render" : "");
   if (packed)
     fmt::print("  24-bit packing: {} pixels not carried exactly (all ranks, last frame)\n",
                inexact);

@@ -803,6 +803,132 @@ TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
+// Declared frames connect while the renderer renders: the pairs a declared
+// frame meets first are made on the pipeline's own thread before
+// composite(), which then connects nothing; ranks that call composite()
+// alone (odd ranks here) meet them there, in the same frame. Idle pairs
+// close and reconnect the same way, and every frame is the same image.
+TEST(PipelineFootprint, DeclaredFramesConnectDuringTheRender) {
+  constexpr int kRanks = 4;
+  constexpr int kIdle = 1;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    setenv("TW_IDLE_FRAMES", std::to_string(kIdle).c_str(), 1);
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = cfg.vds_height = 128;
+    cfg.tile_width = cfg.tile_height = 64;
+    cfg.packet_bytes = 16384;
+    cfg.channel_slots = 8;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    unsetenv("TW_IDLE_FRAMES");
+    std::vector<std::uint8_t> pixels(64 * 64 * 4);
+    for (std::size_t i = 0; i < pixels.size(); i += 4) {
+      pixels[i] = static_cast<std::uint8_t>(40 * (c.rank + 1));
+      pixels[i + 3] = 255;
+    }
+    SourceImage tile;
+    tile.width = tile.height = 64;
+    tile.color = pixels.data();
+    tile.x = (c.rank % 2) * 64;
+    tile.y = (c.rank / 2) * 64;
+    const bool declares = c.rank % 2 == 0;
+    const std::uint32_t peers = c.rank == 0 ? kRanks - 1 : 1;
+    const Deadline d = Deadline::after(std::chrono::seconds(60));
+    const auto frame = [&](bool with_pixels) {
+      SourceImage none;
+      const SourceImage& img = with_pixels ? tile : none;
+      if (declares) {
+        const Declaration decl{with_pixels ? Rect{tile.x, tile.y, 64, 64} : Rect{}, 0};
+        pipe.declare(std::span(&decl, 1), d);
+      }
+      const Framebuffer* fb = pipe.composite(img, d);
+      if (c.rank == 0 && with_pixels) {
+        ASSERT_NE(fb, nullptr);
+        for (int r = 0; r < kRanks; ++r) {
+          const std::size_t at = (static_cast<std::size_t>((r / 2) * 64 + 10) * 128 +
+                                  static_cast<std::size_t>((r % 2) * 64 + 10)) *
+                                 4;
+          EXPECT_EQ(static_cast<int>(fb->color[at]), 40 * (r + 1)) << "tile of rank " << r;
+        }
+      }
+    };
+    for (int round = 0; round < 2; ++round) {
+      frame(true);
+      const FrameStats& st = pipe.stats();
+      EXPECT_EQ(st.declared, declares);
+      EXPECT_EQ(st.connected_ahead, declares) << "round " << round;
+      EXPECT_EQ(st.peers_connected, peers) << "round " << round;
+      EXPECT_GT(st.connect_ns, 0);
+      EXPECT_EQ(st.connected_peers, peers);
+      frame(true);  // connected: nothing new
+      EXPECT_EQ(pipe.stats().peers_connected, 0U);
+      EXPECT_EQ(pipe.stats().connected_ahead, declares);
+      for (int f = 0; f <= kIdle; ++f)
+        frame(false);  // idle long enough: every pair closes
+      EXPECT_EQ(pipe.stats().connected_peers, 0U);
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
+}
+
+// TW_RING_BUDGET shortens the rings of a rank that would hold more than
+// the budget, not its frames: rank 0 alone is given a budget of one slot,
+// so its links get the least ring (4 slots) while its peers keep 8; each
+// channel then runs with the smaller end's window, and a tile of 16
+// packets still arrives whole, frame after frame.
+TEST(PipelineFootprint, ARingBudgetShortensTheRingsNotTheFrames) {
+  constexpr int kRanks = 4;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    if (c.rank == 0) setenv("TW_RING_BUDGET", "4096", 1);
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = cfg.vds_height = 256;
+    cfg.tile_width = cfg.tile_height = 128;
+    cfg.packet_bytes = 4096;  // 8 rows: 16 packets a tile
+    cfg.channel_slots = 8;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    unsetenv("TW_RING_BUDGET");
+    std::vector<std::uint8_t> pixels(128 * 128 * 4);
+    SourceImage tile;
+    tile.width = tile.height = 128;
+    tile.color = pixels.data();
+    tile.x = (c.rank % 2) * 128;
+    tile.y = (c.rank / 2) * 128;
+    const Deadline d = Deadline::after(std::chrono::seconds(60));
+    for (int f = 0; f < 3; ++f) {
+      for (std::size_t i = 0; i < pixels.size(); i += 4) {
+        const std::size_t row = i / 4 / 128;
+        pixels[i] = static_cast<std::uint8_t>(40 * (c.rank + 1) + f);
+        pixels[i + 1] = static_cast<std::uint8_t>(row);
+        pixels[i + 3] = 255;
+      }
+      const Framebuffer* fb = pipe.composite(tile, d);
+      if (c.rank != 0) continue;
+      ASSERT_NE(fb, nullptr);
+      for (int r = 0; r < kRanks; ++r)
+        for (int y = 0; y < 128; y += 7) {
+          const std::size_t at = (static_cast<std::size_t>((r / 2) * 128 + y) * 256 +
+                                  static_cast<std::size_t>((r % 2) * 128 + 5)) *
+                                 4;
+          ASSERT_EQ(static_cast<int>(fb->color[at]), 40 * (r + 1) + f)
+              << "frame " << f << " tile of rank " << r << " row " << y;
+          ASSERT_EQ(static_cast<int>(fb->color[at + 1]), y);
+        }
+    }
+    // Slots of 4 KiB + headers round up to 8 KiB.
+    constexpr std::uint64_t kSlot = 8192;
+    const FrameStats& st = pipe.stats();
+    const std::uint64_t peers = c.rank == 0 ? kRanks - 1 : 1;
+    ASSERT_EQ(st.connected_peers, peers);
+    const std::uint64_t slots = c.rank == 0 ? 4 : 8;
+    EXPECT_GE(st.receive_bytes, peers * slots * kSlot) << "rank " << c.rank;
+    EXPECT_LT(st.receive_bytes, peers * (slots * kSlot + 4096)) << "rank " << c.rank;
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
+}
+
 // A frame whose routes need more connected peers than TW_MAX_PEERS fails on
 // that rank naming the knob; the peers it was to connect to are told at
 // once (not at their deadline) and name it and the reason.

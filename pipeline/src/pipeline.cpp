@@ -333,6 +333,15 @@ void Pipeline::run_ahead() {
   solve_routes(table);
   ahead_exchange_ns_ = t1 - t0;
   ahead_route_ns_ = now_ns() - t1;
+  // The peers this frame meets first connect now, during the render, not
+  // in composite() (connections on demand).
+  try {
+    engine_->connect_ahead(layout_, routes_, frame_, ahead_deadline_);
+  } catch (const Error& e) {
+    // Ranks already waiting in the display barrier learn who was lost.
+    if (engine_->lost_rank() >= 0) barrier_->report_lost(engine_->lost_rank(), e.what());
+    throw;
+  }
 }
 
 namespace {

@@ -403,18 +403,46 @@ StageEngine::Awaited StageEngine::awaited(const FrameWork& w) const {
 }
 
 // The ranks this frame's routes exchange packets with: downstream and
-// display ranks, upstream ranks and the tails of the tiles shown here. The
-// relation is symmetric (both ends read it off the same layout).
-void StageEngine::frame_peers(const FrameWork& w, int me) {
+// display ranks (plan_.dests), upstream ranks and the tails of the tiles
+// shown here. The relation is symmetric (both ends read it off the same
+// layout).
+void StageEngine::frame_peers(const LocalRoutes& routes, int me) {
   peers_.clear();
   for (const std::int32_t d : plan_.dests)
     if (d != me) peers_.push_back(d);
-  for (const StageRoute& r : w.routes->stages)
+  for (const StageRoute& r : routes.stages)
     if (r.upstream >= 0 && r.upstream != me) peers_.push_back(r.upstream);
-  for (const DisplayTile& d : w.routes->display_tiles)
+  for (const DisplayTile& d : routes.display_tiles)
     if (d.tail >= 0 && d.tail != me) peers_.push_back(d.tail);
   std::sort(peers_.begin(), peers_.end());
   peers_.erase(std::unique(peers_.begin(), peers_.end()), peers_.end());
+}
+
+void StageEngine::prepare_links(std::uint32_t frame, Deadline deadline) {
+  const std::int64_t t0 = now_ns();
+  const std::uint64_t before = conns_->connects();
+  try {
+    conns_->prepare(peers_, frame, deadline);
+    connect_ns_ = now_ns() - t0;
+    peers_connected_ = static_cast<std::uint32_t>(conns_->connects() - before);
+  } catch (const Error& e) {
+    lost_ = boot_.lost_rank();
+    throw Error("pipeline frame " + std::to_string(frame) + " on rank " +
+                std::to_string(boot_.rank()) + ": " + e.what());
+  }
+}
+
+void StageEngine::connect_ahead(const Layout& layout, const LocalRoutes& routes,
+                                std::uint32_t frame, Deadline deadline) {
+  lost_ = -1;
+  connected_ahead_ = false;
+  // The destinations do not depend on the pixel size; run() plans the
+  // frame again with the real one.
+  plan_frame(layout, routes, boot_.rank(), packet_bytes_, 1, nullptr, plan_);
+  frame_peers(routes, boot_.rank());
+  prepare_links(frame, deadline);
+  connected_ahead_ = true;
+  ahead_frame_ = frame;
 }
 
 void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) {
@@ -429,14 +457,12 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   framebuffer_known_ = false;
   plan_frame(layout, routes, me, packet_bytes_, px,
              w.framebuffer != nullptr ? &w.framebuffer->rect : nullptr, plan_);
-  frame_peers(w, me);
-  try {
-    conns_->prepare(peers_, w.frame, deadline);
-  } catch (const Error& e) {
-    lost_ = boot_.lost_rank();
-    throw Error("pipeline frame " + std::to_string(w.frame) + " on rank " + std::to_string(me) +
-                ": " + e.what());
-  }
+  frame_peers(routes, me);
+  stats.connected_ahead = connected_ahead_ && ahead_frame_ == w.frame;
+  if (!stats.connected_ahead) prepare_links(w.frame, deadline);
+  connected_ahead_ = false;
+  stats.connect_ns = connect_ns_;
+  stats.peers_connected = peers_connected_;
   if (w.wire != w.format) {  // grow once, then keep their capacity
     const std::size_t row = static_cast<std::size_t>(layout.tile_width) * bytes_per_pixel(w.wire);
     for (Scratch& sc : scratch_)

@@ -88,6 +88,12 @@ class StageEngine {
   // everything and its display tiles have all arrived. Throws tw::Error
   // naming the peer on a transport error or when the deadline passes.
   void run(const FrameWork& work, FrameStats& stats, Deadline deadline);
+  // Declared frames: connects (and closes) what frame `frame`'s routes need
+  // before run(), while the renderer renders, so a frame that meets new
+  // peers does not wait for their handshakes in composite(). run() of that
+  // frame then connects nothing. Throws as run() does.
+  void connect_ahead(const Layout& layout, const LocalRoutes& routes, std::uint32_t frame,
+                     Deadline deadline);
 
   std::size_t packet_bytes() const noexcept { return packet_bytes_; }
   // After run() threw: the rank held responsible (-1: none), for the caller
@@ -96,7 +102,8 @@ class StageEngine {
 
  private:
   struct Stage;
-  void frame_peers(const FrameWork& w, int me);
+  void frame_peers(const LocalRoutes& routes, int me);
+  void prepare_links(std::uint32_t frame, Deadline deadline);
   bool pump_receivers(const FrameWork& w, FrameStats& stats);
   bool pump_sends(const FrameWork& w, FrameStats& stats);
   void forward(const FrameWork& w, Stage& s, const PacketHeader& h, const std::byte* pixels,
@@ -182,6 +189,10 @@ class StageEngine {
   int lost_ = -1;
   std::unique_ptr<Connections> conns_;
   std::vector<std::int32_t> peers_;  // this frame's (frame_peers)
+  bool connected_ahead_ = false;     // connect_ahead() has prepared frame `ahead_frame_`
+  std::uint32_t ahead_frame_ = 0;
+  std::int64_t connect_ns_ = 0;  // the last prepare_links(): its time and new pairs
+  std::uint32_t peers_connected_ = 0;
 
   // Per-frame state, capacity reused from frame to frame.
   FramePlan plan_;

@@ -41,6 +41,12 @@ struct FrameStats {
   std::uint32_t queue_pairs = 0;
   std::uint64_t registered_bytes = 0;
   std::uint64_t receive_bytes = 0;
+  // Pairs this frame connected (a route met the peer first) and the time
+  // spent connecting them and closing idle ones: inside composite_ns, or,
+  // declared, during the render (inside declared_wait_ns if it was longer).
+  std::uint32_t peers_connected = 0;
+  std::int64_t connect_ns = 0;
+  bool connected_ahead = false;  // declared: the pairs were prepared off composite()'s path
   // Mixed precision: the format partial composites travelled in, the bound
   // of the frame's result against float64 (8-bit LSB; a user operator's: 0,
   // the pipeline adds no rounding to its kernel's), and pixel bytes sent
