@@ -53,8 +53,11 @@ struct ConnectionLimits {
   // that keep all its links within this, so a display that shows many
   // tiles holds short rings instead of one full ring a tail: what keeps a
   // link busy is the link's bandwidth-delay product, a few slots, and the
-  // rank's ingress is shared by all of them. TW_RING_BUDGET.
-  std::uint64_t ring_budget_bytes = 64ULL << 20;
+  // rank's ingress is shared by all of them. Fewer slots mean more credit
+  // round trips: at 63 links of 8 slots instead of 16 a frame took 14%
+  // longer on an oversubscribed host (docs/PERFORMANCE.md), so the default
+  // leaves up to 128 links of 64 KiB packets whole. TW_RING_BUDGET.
+  std::uint64_t ring_budget_bytes = 256ULL << 20;
   static ConnectionLimits from_environment();
   // Slots of a link made while the rank holds `links` links in all.
   std::uint32_t slots_for(std::size_t links, const verbs::ChannelConfig& channel) const noexcept;
