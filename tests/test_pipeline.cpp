@@ -739,6 +739,46 @@ TEST(PipelineThreads, ThreeThreadsGiveTheBitsOfOne) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
+// The footprint tests' job: a 2x2 VDS of 64-px tiles, one tile a rank
+// (red 40 (r + 1)), shown by rank 0, TW_IDLE_FRAMES = `idle` for the
+// pipeline, 16 KiB packets in 8 slots a channel.
+struct QuadJob {
+  QuadJob(const verbs::BootstrapConfig& c, int idle) : ctx(c, 64), pixels(64 * 64 * 4) {
+    setenv("TW_IDLE_FRAMES", std::to_string(idle).c_str(), 1);
+    PipelineConfig cfg;
+    cfg.vds_width = cfg.vds_height = 128;
+    cfg.tile_width = cfg.tile_height = 64;
+    cfg.packet_bytes = 16384;
+    cfg.channel_slots = 8;
+    pipe = std::make_unique<Pipeline>(*ctx.device, ctx.boot, cfg);
+    unsetenv("TW_IDLE_FRAMES");
+    for (std::size_t i = 0; i < pixels.size(); i += 4) {
+      pixels[i] = static_cast<std::uint8_t>(40 * (c.rank + 1));
+      pixels[i + 1] = 7;
+      pixels[i + 2] = 9;
+      pixels[i + 3] = 255;
+    }
+    tile.width = tile.height = 64;
+    tile.color = pixels.data();
+    tile.x = (c.rank % 2) * 64;
+    tile.y = (c.rank / 2) * 64;
+  }
+  // On rank 0: every rank's tile is in the frame.
+  static void expect_every_tile(const Framebuffer* fb, int ranks) {
+    ASSERT_NE(fb, nullptr);
+    for (int r = 0; r < ranks; ++r) {
+      const std::size_t at = (static_cast<std::size_t>((r / 2) * 64 + 10) * 128 +
+                              static_cast<std::size_t>((r % 2) * 64 + 10)) *
+                             4;
+      EXPECT_EQ(static_cast<int>(fb->color[at]), 40 * (r + 1)) << "tile of rank " << r;
+    }
+  }
+  tw::testing::RankContext ctx;
+  std::unique_ptr<Pipeline> pipe;
+  std::vector<std::uint8_t> pixels;
+  SourceImage tile;
+};
+
 // What a rank holds for the transport is in its FrameStats, and follows its
 // routes (connections on demand): four ranks each draw one tile of a 2x2
 // VDS that rank 0 shows, so ranks 1-3 connect to rank 0 alone and rank 0 to
@@ -749,37 +789,15 @@ TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
   constexpr int kRanks = 4;
   constexpr int kIdle = 2;
   auto body = [&](const verbs::BootstrapConfig& c) {
-    setenv("TW_IDLE_FRAMES", std::to_string(kIdle).c_str(), 1);
-    tw::testing::RankContext ctx(c, 64);
-    PipelineConfig cfg;
-    cfg.vds_width = cfg.vds_height = 128;
-    cfg.tile_width = cfg.tile_height = 64;
-    cfg.packet_bytes = 16384;
-    cfg.channel_slots = 8;
-    Pipeline pipe(*ctx.device, ctx.boot, cfg);
-    unsetenv("TW_IDLE_FRAMES");
-    const std::array<std::uint8_t, 4> px{static_cast<std::uint8_t>(40 * (c.rank + 1)), 7, 9, 255};
-    std::vector<std::uint8_t> pixels(64 * 64 * 4);
-    for (std::size_t i = 0; i < pixels.size(); ++i)
-      pixels[i] = px[i % 4];
-    SourceImage tile;
-    tile.width = tile.height = 64;
-    tile.color = pixels.data();
-    tile.x = (c.rank % 2) * 64;
-    tile.y = (c.rank / 2) * 64;
+    QuadJob job(c, kIdle);
+    Pipeline& pipe = *job.pipe;
+    const SourceImage& tile = job.tile;
     SourceImage none;
     // Slots of 16 KiB + headers, rounded up to 32 KiB; 8 of them per peer.
     constexpr std::uint64_t kRing = 8ULL * 32768;
     const std::uint32_t peers = c.rank == 0 ? kRanks - 1 : 1;
     const auto check_frame = [&](const Framebuffer* fb) {
-      if (c.rank != 0) return;
-      ASSERT_NE(fb, nullptr);
-      for (int r = 0; r < kRanks; ++r) {
-        const std::size_t at = (static_cast<std::size_t>((r / 2) * 64 + 10) * 128 +
-                                static_cast<std::size_t>((r % 2) * 64 + 10)) *
-                               4;
-        EXPECT_EQ(static_cast<int>(fb->color[at]), 40 * (r + 1)) << "tile of rank " << r;
-      }
+      if (c.rank == 0) QuadJob::expect_every_tile(fb, kRanks);
     };
     const Deadline d = Deadline::after(std::chrono::seconds(60));
     check_frame(pipe.composite(tile, d));
@@ -798,7 +816,7 @@ TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
     EXPECT_EQ(pipe.stats().receive_bytes, 0U);
     check_frame(pipe.composite(tile, d));
     EXPECT_EQ(pipe.stats().connected_peers, peers);
-    ctx.boot.barrier();
+    job.ctx.boot.barrier();
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
@@ -812,25 +830,9 @@ TEST(PipelineFootprint, DeclaredFramesConnectDuringTheRender) {
   constexpr int kRanks = 4;
   constexpr int kIdle = 1;
   auto body = [&](const verbs::BootstrapConfig& c) {
-    setenv("TW_IDLE_FRAMES", std::to_string(kIdle).c_str(), 1);
-    tw::testing::RankContext ctx(c, 64);
-    PipelineConfig cfg;
-    cfg.vds_width = cfg.vds_height = 128;
-    cfg.tile_width = cfg.tile_height = 64;
-    cfg.packet_bytes = 16384;
-    cfg.channel_slots = 8;
-    Pipeline pipe(*ctx.device, ctx.boot, cfg);
-    unsetenv("TW_IDLE_FRAMES");
-    std::vector<std::uint8_t> pixels(64 * 64 * 4);
-    for (std::size_t i = 0; i < pixels.size(); i += 4) {
-      pixels[i] = static_cast<std::uint8_t>(40 * (c.rank + 1));
-      pixels[i + 3] = 255;
-    }
-    SourceImage tile;
-    tile.width = tile.height = 64;
-    tile.color = pixels.data();
-    tile.x = (c.rank % 2) * 64;
-    tile.y = (c.rank / 2) * 64;
+    QuadJob job(c, kIdle);
+    Pipeline& pipe = *job.pipe;
+    const SourceImage& tile = job.tile;
     const bool declares = c.rank % 2 == 0;
     const std::uint32_t peers = c.rank == 0 ? kRanks - 1 : 1;
     const Deadline d = Deadline::after(std::chrono::seconds(60));
@@ -842,15 +844,7 @@ TEST(PipelineFootprint, DeclaredFramesConnectDuringTheRender) {
         pipe.declare(std::span(&decl, 1), d);
       }
       const Framebuffer* fb = pipe.composite(img, d);
-      if (c.rank == 0 && with_pixels) {
-        ASSERT_NE(fb, nullptr);
-        for (int r = 0; r < kRanks; ++r) {
-          const std::size_t at = (static_cast<std::size_t>((r / 2) * 64 + 10) * 128 +
-                                  static_cast<std::size_t>((r % 2) * 64 + 10)) *
-                                 4;
-          EXPECT_EQ(static_cast<int>(fb->color[at]), 40 * (r + 1)) << "tile of rank " << r;
-        }
-      }
+      if (c.rank == 0 && with_pixels) QuadJob::expect_every_tile(fb, kRanks);
     };
     for (int round = 0; round < 2; ++round) {
       frame(true);
@@ -867,7 +861,7 @@ TEST(PipelineFootprint, DeclaredFramesConnectDuringTheRender) {
         frame(false);  // idle long enough: every pair closes
       EXPECT_EQ(pipe.stats().connected_peers, 0U);
     }
-    ctx.boot.barrier();
+    job.ctx.boot.barrier();
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
