@@ -457,9 +457,11 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   framebuffer_known_ = false;
   plan_frame(layout, routes, me, packet_bytes_, px,
              w.framebuffer != nullptr ? &w.framebuffer->rect : nullptr, plan_);
-  frame_peers(routes, me);
   stats.connected_ahead = connected_ahead_ && ahead_frame_ == w.frame;
-  if (!stats.connected_ahead) prepare_links(w.frame, deadline);
+  if (!stats.connected_ahead) {
+    frame_peers(routes, me);
+    prepare_links(w.frame, deadline);
+  }
   connected_ahead_ = false;
   stats.connect_ns = connect_ns_;
   stats.peers_connected = peers_connected_;

@@ -144,8 +144,11 @@ void ChannelReceiver::connect(std::span<const std::byte> sender_blob) {
                 std::to_string(credit_word_.length) + " bytes, expected 8");
   }
   window_ = std::min(sender_slots, config_.slots);
-  batch_ = config_.credit_batch != 0 ? std::min(config_.credit_batch, window_)
-                                     : std::max(1U, window_ / 4);
+  // ChannelConfig's rule, over the window rather than the ring.
+  ChannelConfig windowed = config_;
+  windowed.slots = window_;
+  windowed.credit_batch = std::min(config_.credit_batch, window_);
+  batch_ = windowed.batch();
   endpoint_.prepare_writes(credit_word_);
 }
 
