@@ -28,6 +28,12 @@ foreach(mode two-devices loopback)
                    -- ${CMAKE_CURRENT_SOURCE_DIR}/softroce/suite.sh ${mode} ${CMAKE_BINARY_DIR})
   set_tests_properties(softroce.${mode} PROPERTIES LABELS "softroce" TIMEOUT 560)
 endforeach()
+# Two rails a rank (ibverbs:rxe0+rxe2 and ibverbs:rxe1+rxe3 on two veth
+# wires), one taken down mid-stream and mid-frame (tests/softroce/suite.sh).
+add_test(NAME softroce.rails
+         COMMAND ${TW_SOFTROCE_RUN} -s 3 -m 1024 -t 500 --setup rails -C ${CMAKE_BINARY_DIR}
+                 -- ${CMAKE_CURRENT_SOURCE_DIR}/softroce/suite.sh rails ${CMAKE_BINARY_DIR})
+set_tests_properties(softroce.rails PROPERTIES LABELS "softroce" TIMEOUT 560)
 # Two guests, two kernels, one rxe device each on an emulated wire: the
 # multi-rank tests with their ranks split between the guests, and the
 # benchmarks across them (tests/softroce/two-guests.sh).

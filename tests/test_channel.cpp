@@ -1,6 +1,9 @@
 // Channel: flow control under stress, configuration checks, oversized messages.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <random>
 
@@ -83,6 +86,80 @@ TEST(Channel, StressSmallRingRandomConsumerDelays) {
     }
   };
   tw::testing::expect_all_ok(run_ranks(2, body, {std::chrono::seconds(600), {}}));
+}
+
+// Two rails (TW_TEST_TRANSPORT names ibverbs:A+B per rank; the soft-RoCE
+// suite's rails mode): the sender takes its connection's rail down a quarter
+// of the way through a stream (TW_TEST_RAIL_DOWN, a command) and the stream
+// goes on over the other rail, every message once, in order, intact; both
+// ends' connections end on the other rail. TW_TEST_RAIL_UP restores it.
+TEST(Channel, StreamSurvivesItsRailTakenDown) {
+  const char* down = std::getenv("TW_TEST_RAIL_DOWN");
+  if (down == nullptr) GTEST_SKIP() << "TW_TEST_RAIL_DOWN unset (the soft-RoCE rails mode sets it)";
+  const long messages = tw::testing::scaled(400'000);
+  ChannelConfig cfg;
+  cfg.slots = 8;
+  cfg.slot_bytes = 256;
+  cfg.credit_batch = 2;
+  auto body = [&](const BootstrapConfig& c) {
+    RankContext ctx(c);
+    Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot));
+    Endpoint& ep = mesh.to(1 - c.rank);
+    ChannelHub hub(*ctx.cq);
+    const Deadline deadline = Deadline::after(std::chrono::seconds(120));
+    const int first_rail = ep.rail();
+    if (c.rank == 0) {
+      ChannelSender tx(*ctx.device, ep, cfg);
+      tx.connect(ctx.boot.alltoall({{}, tx.blob()})[1]);
+      hub.attach(tx);
+      std::uint64_t words[28];
+      for (std::uint64_t m = 0; m < static_cast<std::uint64_t>(messages); ++m) {
+        if (m == static_cast<std::uint64_t>(messages / 4)) {
+          const std::int64_t t0 = now_ns();
+          ASSERT_EQ(std::system(down), 0) << down;
+          std::printf("rails: '%s' took %.1f ms\n", down, static_cast<double>(now_ns() - t0) / 1e6);
+        }
+        const std::size_t n = 1 + m % 28;
+        for (std::size_t i = 0; i < n; ++i)
+          words[i] = word_of(m, i);
+        hub.send(tx, static_cast<std::uint32_t>(m % 65536),
+                 {reinterpret_cast<std::byte*>(words), n * 8}, deadline);
+      }
+      EXPECT_EQ(tx.sent(), static_cast<std::uint64_t>(messages));
+      ctx.boot.barrier();
+      if (const char* up = std::getenv("TW_TEST_RAIL_UP")) {
+        EXPECT_EQ(std::system(up), 0) << up;
+      }
+    } else {
+      ChannelReceiver rx(*ctx.device, ep, cfg);
+      rx.connect(ctx.boot.alltoall({rx.blob(), {}})[0]);
+      hub.attach(rx);
+      std::uint64_t bad = 0;
+      std::int64_t longest = 0;  // the longest wait for one message: the move's stall
+      for (long m = 0; m < messages; ++m) {
+        const std::int64_t t0 = now_ns();
+        const Message msg = hub.receive(rx, deadline);
+        longest = std::max(longest, now_ns() - t0);
+        ASSERT_EQ(msg.seq, static_cast<std::uint64_t>(m));
+        ASSERT_EQ(msg.tag, static_cast<std::uint32_t>(m & 0xffff));
+        ASSERT_EQ(msg.payload.size(), 8 * (1 + static_cast<std::size_t>(m) % 28));
+        for (std::size_t i = 0; i < msg.payload.size() / 8; ++i) {
+          std::uint64_t w = 0;
+          std::memcpy(&w, msg.payload.data() + i * 8, 8);
+          bad += w != word_of(static_cast<std::uint64_t>(m), i);
+        }
+        ASSERT_EQ(rx.release(), Status::ok);
+      }
+      EXPECT_EQ(bad, 0U);
+      EXPECT_FALSE(rx.peek().has_value());
+      std::printf("rails: %ld messages, the longest wait for one %.1f ms\n", messages,
+                  static_cast<double>(longest) / 1e6);
+      ctx.boot.barrier();
+    }
+    EXPECT_NE(ep.rail(), first_rail) << "rank " << c.rank << "'s connection stayed on its rail";
+    EXPECT_EQ(ctx.device->connections_moved(), 1U);
+  };
+  tw::testing::expect_all_ok(run_ranks(2, body, {std::chrono::seconds(300), {}}));
 }
 
 TEST(Channel, ConfigMustBePowersOfTwo) {

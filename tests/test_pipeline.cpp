@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cmath>
 #include <csignal>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -677,6 +678,49 @@ TEST(PipelineFrames, MovingContentLeavesBackgroundBehind) {
     ctx.boot.barrier();
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(2, body));
+}
+
+// Two rails (the soft-RoCE suite's rails mode: TW_TEST_TRANSPORT names
+// ibverbs:A+B per rank, TW_TEST_RAIL_DOWN a command that takes the pair's
+// first rail down): rank 0 takes it down a third of the way through the
+// frames, before its own part of that frame and while rank 1 is in it;
+// every frame on both displays is the serial reference bit for bit, and
+// each rank's connections on that rail moved.
+TEST(PipelineRails, FramesAcrossARailTakenDownAreWhole) {
+  const char* down = std::getenv("TW_TEST_RAIL_DOWN");
+  if (down == nullptr) GTEST_SKIP() << "TW_TEST_RAIL_DOWN unset (the soft-RoCE rails mode sets it)";
+  constexpr int kRanks = 2, kFrames = 12;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = 320;
+    cfg.vds_height = 192;
+    cfg.tile_width = cfg.tile_height = 64;
+    cfg.packet_bytes = 4096;  // several packets a tile
+    cfg.channel_slots = 8;    // credit stalls happen
+    cfg.error_budget_lsb = PipelineConfig::kSpeedFirst;
+    cfg.displays.push_back({0, {0, 0, 160, 192}});
+    cfg.displays.push_back({1, {160, 0, 160, 192}});
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    const std::uint32_t seed = 99;
+    for (int f = 0; f < kFrames; ++f) {
+      if (c.rank == 0 && f == kFrames / 3) {
+        ASSERT_EQ(std::system(down), 0) << down;
+      }
+      TestImage img;
+      make_image(img, seed, c.rank, f, cfg.format, cfg.op, cfg.vds_width, cfg.vds_height);
+      const Framebuffer* fb = pipe.composite(img.view, Deadline::after(std::chrono::seconds(60)));
+      ASSERT_NE(fb, nullptr);
+      const Framebuffer want = reference(seed, kRanks, f, cfg, fb->rect);
+      EXPECT_TRUE(want.color == fb->color) << "frame " << f << ", display rank " << c.rank;
+    }
+    ctx.boot.barrier();
+    EXPECT_GT(ctx.device->connections_moved(), 0U) << "rank " << c.rank;
+    if (const char* up = std::getenv("TW_TEST_RAIL_UP"); up != nullptr && c.rank == 0) {
+      EXPECT_EQ(std::system(up), 0) << up;
+    }
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
 // A rank's threads share out a packet's rows: the frame must be the same

@@ -233,6 +233,7 @@ TEST(Transport, OutOfRangeAndBadKeysAreRefused) {
       // A key the peer never handed out.
       RemoteBuffer forged = peer;
       forged.rkey ^= 0x5a5a00;
+      forged.rail_rkey ^= 0x5a5a00;  // and its key on a second rail (ibverbs:A+B)
       const Status st = ep.write(2, *mr, 0, 16, forged, 0);
       if (ctx.device->transport() == Transport::shm) {
         EXPECT_EQ(st, Status::bad_key);

@@ -34,6 +34,36 @@ TEST(Uri, ParsesEveryForm) {
   EXPECT_EQ(Uri::parse("ibverbs").device, "");
 }
 
+TEST(Uri, ParsesTwoRails) {
+  const Uri u = Uri::parse("ibverbs:rxe0+mlx5_1:2:3");
+  EXPECT_EQ(u.device, "rxe0");
+  EXPECT_EQ(u.port, 1);
+  ASSERT_EQ(u.more_rails.size(), 1U);
+  EXPECT_EQ(u.more_rails[0].device, "mlx5_1");
+  EXPECT_EQ(u.more_rails[0].port, 2);
+  EXPECT_EQ(u.more_rails[0].gid_index, 3);
+  EXPECT_EQ(u.to_string(), "ibverbs:rxe0:1+mlx5_1:2:3");
+  EXPECT_EQ(Uri::parse(u.to_string()).to_string(), u.to_string());
+  EXPECT_TRUE(Uri::parse("ibverbs:rxe0").more_rails.empty());
+}
+
+TEST(Uri, RejectsBadRails) {
+  auto msg = [](const char* text) {
+    try {
+      Uri::parse(text);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(msg("ibverbs:a+b+c").find("more than 2 rails"), std::string::npos);
+  EXPECT_NE(msg("ibverbs:rxe0+").find("every rail needs its device named"), std::string::npos);
+  EXPECT_NE(msg("ibverbs:+rxe1").find("every rail needs its device named"), std::string::npos);
+  EXPECT_NE(msg("ibverbs:rxe0:1+rxe0").find("rail rxe0 port 1 is named twice"), std::string::npos);
+  EXPECT_NE(msg("ibverbs:rxe0+rxe1:x").find("port 'x'"), std::string::npos);
+  EXPECT_EQ(msg("ibverbs:rxe0:1+rxe0:2"), "no error");  // two ports of one device
+}
+
 TEST(Uri, RejectsBadInputNamingThePart) {
   auto msg = [](const char* text) {
     try {
@@ -78,24 +108,28 @@ TEST(Probe, SaysWhyThereIsNoDevice) {
 }
 
 TEST(Device, IbverbsWithoutRdmaSaysSo) {
-  if (host_has_uverbs()) {
+  // One rail and two: the second rail's device is named as the first's is.
+  for (const char* missing : {"ibverbs:no_such_device0", "ibverbs:rxe0+no_such_device0"}) {
+    if (!host_has_uverbs()) break;
     try {
-      Device::open("ibverbs:no_such_device0");
-      FAIL() << "opened a device that does not exist";
+      Device::open(missing);
+      FAIL() << "opened a device that does not exist: " << missing;
     } catch (const Error& e) {
       EXPECT_NE(std::string(e.what()).find("no RDMA device named 'no_such_device0'"),
                 std::string::npos)
           << e.what();
     }
-    return;
   }
-  try {
-    Device::open("ibverbs:rxe0");
-    FAIL() << "ibverbs opened on a host without RDMA";
-  } catch (const Error& e) {
-    const std::string m = e.what();
-    EXPECT_NE(m.find("ENOSYS"), std::string::npos) << m;
-    EXPECT_NE(m.find("no RDMA support"), std::string::npos) << m;
+  if (host_has_uverbs()) return;
+  for (const char* uri : {"ibverbs:rxe0", "ibverbs:rxe0+rxe1"}) {
+    try {
+      Device::open(uri);
+      FAIL() << uri << " opened on a host without RDMA";
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("ENOSYS"), std::string::npos) << m;
+      EXPECT_NE(m.find("no RDMA support"), std::string::npos) << m;
+    }
   }
 }
 

@@ -2,6 +2,7 @@
 # The soft-RoCE suite, run inside the guest (tools/softroce-vm/run):
 #   suite.sh two-devices BUILD_DIR   # one rank per rxe device, across the veth
 #   suite.sh loopback BUILD_DIR      # every rank on rxe0 (rxe's internal loopback)
+#   suite.sh rails BUILD_DIR         # two rails a rank (--setup rails), one taken down
 # Runs the transport tests against ibverbs with iteration counts scaled down
 # for software emulation (about 55x slower SIMD, 40 ms per process start).
 set -euo pipefail
@@ -10,6 +11,17 @@ build=$2
 case "$mode" in
   two-devices) export TW_TEST_TRANSPORT=ibverbs:${TW_GUEST_RXE0:-rxe0},ibverbs:${TW_GUEST_RXE1:-rxe1} ;;
   loopback) export TW_TEST_TRANSPORT=ibverbs:${TW_GUEST_RXE0:-rxe0} ;;
+  rails)
+    # Rank 0 on rxe0+rxe2, rank 1 on rxe1+rxe3: the pair's first rail is B
+    # ((0 + 1) % 2), whose wire the tests take down mid-run.
+    export TW_TEST_TRANSPORT=ibverbs:rxe0+rxe2,ibverbs:rxe1+rxe3
+    export TW_TEST_RAIL_DOWN="ip link set veth2 down" TW_TEST_RAIL_UP="ip link set veth2 up"
+    export TW_TEST_SCALE=0.01 GTEST_COLOR=no
+    "$build/tests/tw_tests_verbs" --gtest_filter='Device.*:Transport.*:Channel.*'
+    "$build/tests/tw_tests_barrier" --gtest_filter='TreeBarrier.*:DisseminationBarrier.*-TreeBarrier.SegmentedTableForwardedAsItArrives:TreeBarrier.GroupedTreeExchangesAndRankZeroDecides'
+    "$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:PipelineRails.*:PipelineFootprint.DeclaredFramesConnectDuringTheRender'
+    echo "softroce suite ($mode): passed"
+    exit 0 ;;
   *) echo "suite.sh: unknown mode $mode" >&2; exit 2 ;;
 esac
 export TW_TEST_SCALE=0.01 GTEST_COLOR=no

@@ -13,7 +13,8 @@ std::unique_ptr<Device> Device::open(std::string_view uri_text, const DeviceOpti
     case Transport::shm:
       return detail::open_shm_device(options);
     case Transport::ibverbs:
-      return detail::open_ibverbs_device(uri, options);
+      return uri.more_rails.empty() ? detail::open_ibverbs_device(uri, options)
+                                    : detail::open_rail_device(uri, options);
     case Transport::loopback:
       return detail::open_loopback_device(options);
     case Transport::automatic:

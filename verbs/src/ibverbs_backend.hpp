@@ -93,6 +93,21 @@ inline Opcode opcode_from_wc(ibv_wc_opcode op) {
   }
 }
 
+// A work completion as the caller sees it, for the endpoint of rank `peer`.
+inline Completion completion_from_wc(const ibv_wc& w, int peer) noexcept {
+  Completion c;
+  c.wr_id = w.wr_id == kInternalWrId ? 0 : w.wr_id;
+  c.byte_len = w.byte_len;
+  c.has_imm = (w.wc_flags & IBV_WC_WITH_IMM) != 0;
+  c.imm = c.has_imm ? ntohl(w.imm_data) : 0;
+  c.peer = peer;
+  c.opcode = w.status == IBV_WC_SUCCESS ? opcode_from_wc(w.opcode) : Opcode::error;
+  c.status = status_from_wc(w.status);
+  c.detail = w.status;
+  c.detail_kind = w.status == IBV_WC_SUCCESS ? DetailKind::none : DetailKind::verbs_wc_status;
+  return c;
+}
+
 inline std::string gid_text(const ibv_gid& g) {
   char buf[INET6_ADDRSTRLEN] = {};
   inet_ntop(AF_INET6, g.raw, buf, sizeof(buf));
@@ -120,6 +135,7 @@ static_assert(sizeof(IbvAddress) == 40);
 
 class IbvDevice;
 class IbvEndpoint;
+class RailEndpoint;
 
 class IbvMemoryRegion final : public MemoryRegion {
  public:
@@ -130,7 +146,7 @@ class IbvMemoryRegion final : public MemoryRegion {
     if (owns_) munmap(data(), std::max<std::size_t>(size(), 1));
   }
   RemoteBuffer remote() const override {
-    return RemoteBuffer{reinterpret_cast<std::uint64_t>(data()), size(), mr_->rkey, owner_};
+    return RemoteBuffer{reinterpret_cast<std::uint64_t>(data()), size(), mr_->rkey, owner_, 0, 0};
   }
 
  private:
@@ -154,6 +170,17 @@ class IbvCompletionQueue final : public CompletionQueue {
   ibv_cq* cq() const noexcept { return cq_.get(); }
   void attach(std::uint32_t qpn, IbvEndpoint* ep) { endpoints_[qpn] = ep; }
   void detach(std::uint32_t qpn) noexcept { endpoints_.erase(qpn); }
+  const std::unordered_map<std::uint32_t, IbvEndpoint*>& endpoints() const noexcept {
+    return endpoints_;
+  }
+  IbvEndpoint* endpoint_for(std::uint32_t qpn) const noexcept {
+    auto it = endpoints_.find(qpn);
+    return it == endpoints_.end() ? nullptr : it->second;
+  }
+  // For a queue of several rails (ibverbs_rails.cpp), which blocks on every
+  // rail's channel at once: the channel's descriptor, and taking one event.
+  int channel_fd() const noexcept { return channel_->fd; }
+  void take_event() noexcept;
 
  private:
   void drain_async_events() noexcept;
@@ -212,12 +239,16 @@ class IbvDevice final : public Device {
   // No remote read: tilewire only writes into peers (rings, credit words,
   // barrier tables), so no key it hands out lets a peer read this memory.
   static constexpr int kRemoteWrite = IBV_ACCESS_LOCAL_WRITE | IBV_ACCESS_REMOTE_WRITE;
+
+ public:
   MrHandle reg(void* p, std::size_t len, int access = kRemoteWrite) {
     MrHandle mr(ibv_reg_mr(pd_.get(), p, len, access));
     if (!mr)
       throw_errno("ibv_reg_mr", errno, "on " + name() + " (" + std::to_string(len) + " bytes)");
     return mr;
   }
+
+ private:
   std::unique_ptr<MemoryRegion> allocate_with(std::size_t bytes, int access) {
     const std::size_t len = std::max<std::size_t>(bytes, 1);
     void* p = mmap(nullptr, len, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
@@ -244,7 +275,9 @@ class IbvDevice final : public Device {
 
 class IbvEndpoint final : public Endpoint {
  public:
-  IbvEndpoint(IbvDevice& dev, IbvCompletionQueue& cq, int peer, const EndpointOptions& opts);
+  // `rail`: which of a two-rail device's keys this queue pair uses (0 alone).
+  IbvEndpoint(IbvDevice& dev, IbvCompletionQueue& cq, int peer, const EndpointOptions& opts,
+              std::uint8_t rail = 0);
   ~IbvEndpoint() override { cq_.detach(qp_->qp_num); }
   std::vector<std::byte> address() const override;
   void connect(std::span<const std::byte> peer_address) override;
@@ -252,6 +285,17 @@ class IbvEndpoint final : public Endpoint {
   Status post_recv(std::uint64_t wr_id, const MemoryRegion* buffer, std::size_t offset,
                    std::size_t length) noexcept override;
   // A send-side completion (ours or internal) retired its batch of slots.
+  // The two-rail connection this queue pair is one rail of, if any.
+  void set_owner(RailEndpoint* owner) noexcept { owner_ = owner; }
+  RailEndpoint* owner() const noexcept { return owner_; }
+  ibv_qp* qp() const noexcept { return qp_.get(); }
+  // Moves the queue pair to the error state: what it holds is flushed and
+  // the device stops retrying it (rxe retries a carrier-down link forever).
+  void force_error() noexcept {
+    ibv_qp_attr attr{};
+    attr.qp_state = IBV_QPS_ERR;
+    (void)ibv_modify_qp(qp_.get(), &attr, IBV_QP_STATE);
+  }
   void on_send_completion() noexcept {
     if (signaled_head_ == signaled_tail_) return;
     outstanding_ -= batches_[signaled_head_++ % batches_.size()];
@@ -265,6 +309,8 @@ class IbvEndpoint final : public Endpoint {
 
   IbvDevice& dev_;
   IbvCompletionQueue& cq_;
+  RailEndpoint* owner_ = nullptr;
+  std::uint8_t rail_;
   QpHandle qp_;
   std::uint32_t psn_;
   std::uint32_t send_depth_;

@@ -39,17 +39,7 @@ int IbvCompletionQueue::poll(std::span<Completion> out) noexcept {
         ep->on_send_completion();
       }
       if (w.wr_id == kInternalWrId && w.status == IBV_WC_SUCCESS) continue;
-      Completion& c = out[static_cast<std::size_t>(n++)];
-      c = Completion{};
-      c.wr_id = w.wr_id == kInternalWrId ? 0 : w.wr_id;
-      c.byte_len = w.byte_len;
-      c.has_imm = (w.wc_flags & IBV_WC_WITH_IMM) != 0;
-      c.imm = c.has_imm ? ntohl(w.imm_data) : 0;
-      c.peer = ep != nullptr ? ep->peer() : -1;
-      c.opcode = w.status == IBV_WC_SUCCESS ? opcode_from_wc(w.opcode) : Opcode::error;
-      c.status = status_from_wc(w.status);
-      c.detail = w.status;
-      c.detail_kind = w.status == IBV_WC_SUCCESS ? DetailKind::none : DetailKind::verbs_wc_status;
+      out[static_cast<std::size_t>(n++)] = completion_from_wc(w, ep != nullptr ? ep->peer() : -1);
     }
   }
   return n;
@@ -79,6 +69,18 @@ void IbvCompletionQueue::drain_async_events() noexcept {
   }
 }
 
+void IbvCompletionQueue::take_event() noexcept {
+  ibv_cq* ev_cq = nullptr;
+  void* ev_ctx = nullptr;
+  if (ibv_get_cq_event(channel_.get(), &ev_cq, &ev_ctx) == 0) {
+    // Acks take a mutex inside rdma-core: batch them.
+    if (++unacked_events_ >= 64) {
+      ibv_ack_cq_events(cq_.get(), unacked_events_);
+      unacked_events_ = 0;
+    }
+  }
+}
+
 int IbvCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexcept {
   if (const int n = spin(out); n > 0) return n;
   for (;;) {
@@ -89,17 +91,7 @@ int IbvCompletionQueue::wait(std::span<Completion> out, Deadline deadline) noexc
     pollfd p[2] = {{channel_->fd, POLLIN, 0}, {dev_.context()->async_fd, POLLIN, 0}};
     const int timeout = deadline.poll_timeout_ms();
     const int r = ::poll(p, 2, timeout);
-    if (r > 0 && (p[0].revents & POLLIN) != 0) {
-      ibv_cq* ev_cq = nullptr;
-      void* ev_ctx = nullptr;
-      if (ibv_get_cq_event(channel_.get(), &ev_cq, &ev_ctx) == 0) {
-        // Acks take a mutex inside rdma-core: batch them.
-        if (++unacked_events_ >= 64) {
-          ibv_ack_cq_events(cq_.get(), unacked_events_);
-          unacked_events_ = 0;
-        }
-      }
-    }
+    if (r > 0 && (p[0].revents & POLLIN) != 0) take_event();
     if (r > 0 && (p[1].revents & POLLIN) != 0) drain_async_events();
     if (const int n = poll(out); n > 0) return n;
     if (timeout == 0 || deadline.expired()) return 0;

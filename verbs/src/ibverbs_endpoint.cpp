@@ -6,10 +6,11 @@
 namespace tw::verbs::detail {
 
 IbvEndpoint::IbvEndpoint(IbvDevice& dev, IbvCompletionQueue& cq, int peer,
-                         const EndpointOptions& opts)
+                         const EndpointOptions& opts, std::uint8_t rail)
     : Endpoint(peer),
       dev_(dev),
       cq_(cq),
+      rail_(rail),
       send_depth_(opts.send_depth),
       max_message_(dev.port_attr().max_msg_sz),
       batches_(opts.send_depth + 1),
@@ -148,7 +149,7 @@ Status IbvEndpoint::post(std::span<const WorkRequest> requests) noexcept {
       if (len > 0) {
         g.addr = reinterpret_cast<std::uint64_t>(wr.src->data() + wr.src_offset + done);
         g.length = static_cast<std::uint32_t>(len);
-        g.lkey = wr.src->lkey();
+        g.lkey = wr.src->lkey_on(rail_);
         s.sg_list = &g;
         s.num_sge = 1;
       }
@@ -158,7 +159,7 @@ Status IbvEndpoint::post(std::span<const WorkRequest> requests) noexcept {
         s.opcode = last && wr.op == WorkOp::write_with_imm ? IBV_WR_RDMA_WRITE_WITH_IMM
                                                            : IBV_WR_RDMA_WRITE;
         s.wr.rdma.remote_addr = wr.dst.addr + wr.dst_offset + done;
-        s.wr.rdma.rkey = wr.dst.rkey;
+        s.wr.rdma.rkey = rail_ == 0 ? wr.dst.rkey : wr.dst.rail_rkey;
       }
       if (last && wr.op != WorkOp::write) s.imm_data = htonl(wr.imm);
       if (len > 0 && len <= max_inline_) s.send_flags |= IBV_SEND_INLINE;
@@ -207,7 +208,7 @@ Status IbvEndpoint::post_recv(std::uint64_t wr_id, const MemoryRegion* buffer, s
     }
     g.addr = reinterpret_cast<std::uint64_t>(buffer->data() + offset);
     g.length = static_cast<std::uint32_t>(length);
-    g.lkey = buffer->lkey();
+    g.lkey = buffer->lkey_on(rail_);
     r.sg_list = &g;
     r.num_sge = 1;
   }

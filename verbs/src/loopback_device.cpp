@@ -116,7 +116,7 @@ class LoopMemoryRegion final : public MemoryRegion {
       throw Error(
           "loop: caller memory registered with register_memory() cannot be a remote "
           "target; use Device::allocate() for memory peers write into");
-    return RemoteBuffer{reinterpret_cast<std::uint64_t>(data()), size(), rkey_, owner_};
+    return RemoteBuffer{reinterpret_cast<std::uint64_t>(data()), size(), rkey_, owner_, 0, 0};
   }
 
  private:

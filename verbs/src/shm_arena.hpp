@@ -205,7 +205,7 @@ class ShmMemoryRegion final : public MemoryRegion {
           "shm: caller memory registered with register_memory() cannot be a remote target; "
           "use Device::allocate() for memory peers write into");
     }
-    return RemoteBuffer{reinterpret_cast<std::uint64_t>(data()), size(), rkey_, owner_};
+    return RemoteBuffer{reinterpret_cast<std::uint64_t>(data()), size(), rkey_, owner_, 0, 0};
   }
 
  private:

@@ -36,6 +36,26 @@ int parse_number(std::string_view uri, std::string_view part, std::string_view w
   }
   return v;
 }
+// One rail: "<device>[:<port>[:<gid-index>]]".
+void parse_rail(std::string_view text, std::string_view rest, Uri& u) {
+  auto next = [&rest]() {
+    const auto colon = rest.find(':');
+    std::string_view part = rest.substr(0, colon);
+    rest = colon == std::string_view::npos ? std::string_view{} : rest.substr(colon + 1);
+    return part;
+  };
+  const bool has_port = rest.find(':') != std::string_view::npos;
+  u.device = std::string(next());
+  if (has_port) {
+    const bool has_gid = rest.find(':') != std::string_view::npos;
+    u.port = static_cast<std::uint8_t>(parse_number(text, next(), "port", 1, 255));
+    if (has_gid) u.gid_index = parse_number(text, next(), "GID index", 0, 65535);
+    if (!rest.empty()) {
+      throw Error("bad transport URI '" + std::string(text) + "': unexpected '" +
+                  std::string(rest) + "' after the GID index");
+    }
+  }
+}
 }  // namespace
 
 Uri Uri::parse(std::string_view text) {
@@ -56,22 +76,27 @@ Uri Uri::parse(std::string_view text) {
                 "': expected 'shm', 'loop', 'auto' or 'ibverbs:<device>[:<port>[:<gid-index>]]'");
   }
   u.transport = Transport::ibverbs;
-  std::string_view rest = text.size() > kPrefix.size() ? text.substr(kPrefix.size() + 1) : "";
-  auto next = [&rest]() {
-    const auto colon = rest.find(':');
-    std::string_view part = rest.substr(0, colon);
-    rest = colon == std::string_view::npos ? std::string_view{} : rest.substr(colon + 1);
-    return part;
-  };
-  const bool has_port = rest.find(':') != std::string_view::npos;
-  u.device = std::string(next());
-  if (has_port) {
-    const bool has_gid = rest.find(':') != std::string_view::npos;
-    u.port = static_cast<std::uint8_t>(parse_number(text, next(), "port", 1, 255));
-    if (has_gid) u.gid_index = parse_number(text, next(), "GID index", 0, 65535);
-    if (!rest.empty()) {
-      throw Error("bad transport URI '" + std::string(text) + "': unexpected '" +
-                  std::string(rest) + "' after the GID index");
+  std::string_view all = text.size() > kPrefix.size() ? text.substr(kPrefix.size() + 1) : "";
+  for (std::size_t rail = 0;; ++rail) {
+    const auto plus = all.find('+');
+    Uri& r = rail == 0 ? u : u.more_rails.emplace_back();
+    r.transport = Transport::ibverbs;
+    parse_rail(text, all.substr(0, plus), r);
+    if (plus == std::string_view::npos) break;
+    all = all.substr(plus + 1);
+    if (rail + 2 > kMaxRails) {
+      throw Error("bad transport URI '" + std::string(text) + "': more than " +
+                  std::to_string(kMaxRails) + " rails");
+    }
+  }
+  for (const Uri& r : u.more_rails) {
+    if (u.device.empty() || r.device.empty()) {
+      throw Error("bad transport URI '" + std::string(text) +
+                  "': every rail needs its device named (ibverbs:<device>+<device>)");
+    }
+    if (r.device == u.device && r.port == u.port) {
+      throw Error("bad transport URI '" + std::string(text) + "': rail " + r.device + " port " +
+                  std::to_string(r.port) + " is named twice");
     }
   }
   return u;
@@ -81,6 +106,10 @@ std::string Uri::to_string() const {
   if (transport != Transport::ibverbs) return std::string(transport_name(transport));
   std::string s = "ibverbs:" + device + ":" + std::to_string(port);
   if (gid_index) s += ":" + std::to_string(*gid_index);
+  for (const Uri& r : more_rails) {
+    s += "+" + r.device + ":" + std::to_string(r.port);
+    if (r.gid_index) s += ":" + std::to_string(*r.gid_index);
+  }
   return s;
 }
 

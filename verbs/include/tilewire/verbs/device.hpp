@@ -55,6 +55,9 @@ class Device {
   virtual std::string describe() const = 0;
   virtual DeviceLimits limits() const noexcept = 0;
   int rank() const noexcept { return options_.rank; }
+  // Connections that moved off a failed rail so far (two-rail devices,
+  // ibverbs:A+B; 0 on every other).
+  virtual std::uint64_t connections_moved() const noexcept { return 0; }
 
   // Memory the device owns, page aligned and zeroed; exportable with remote().
   virtual std::unique_ptr<MemoryRegion> allocate(std::size_t bytes) = 0;

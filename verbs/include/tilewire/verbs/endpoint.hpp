@@ -57,6 +57,11 @@ class Endpoint {
   // faults; RDMA needs nothing (the peer's registration pinned them).
   virtual void prepare_writes(const RemoteBuffer& dst) noexcept { (void)dst; }
 
+  // The rail this connection's requests go on: on a two-rail device
+  // (ibverbs:A+B) 0 or 1, and it changes when the connection moves off a
+  // failed rail; 0 on every other device.
+  virtual int rail() const noexcept { return 0; }
+
   // Convenience forms of post().
   Status write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
