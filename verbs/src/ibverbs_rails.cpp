@@ -206,13 +206,16 @@ int RailCompletionQueue::poll_rail(std::size_t r, std::span<Completion> out) noe
 }
 
 void RailCompletionQueue::drain(std::size_t r) noexcept {
+  if (draining_) return;
+  draining_ = true;
   Completion batch[32];
   for (;;) {
     const int n = poll_rail(r, batch);
     for (int i = 0; i < n; ++i)
       push_pending(batch[i]);
-    if (n < static_cast<int>(std::size(batch))) return;
+    if (n < static_cast<int>(std::size(batch))) break;
   }
+  draining_ = false;
 }
 
 int RailCompletionQueue::poll(std::span<Completion> out) noexcept {

@@ -112,6 +112,7 @@ class RailCompletionQueue final : public CompletionQueue {
   std::vector<Completion> pending_;  // capacity reserved: never grows on the data path
   std::size_t pending_head_ = 0;
   std::size_t first_ = 0;  // rail polled first, alternating
+  bool draining_ = false;  // drain() does not nest (a drain meeting another move)
   // poll() reads the devices' async events (a port going down) every so
   // many empty polls, so a rank that only polls still hears them.
   std::uint32_t empty_polls_ = 0;
