@@ -195,6 +195,38 @@ TEST(Router, EachRanksShareAgreesWithTheWholeTable) {
   }
 }
 
+// The router benchmark's shape, smaller: many large sources over a large
+// VDS, one rank showing all of it and a 4x4 wall on sixteen others. The
+// display's share settles most tiles in a few batches and the edge tiles in
+// its final pass: every share must still agree with the whole table.
+TEST(Router, SharesAgreeWithManySourcesAndAWholeVdsDisplay) {
+  std::mt19937 rng(11);
+  Layout l;
+  l.vds_width = 8192;
+  l.vds_height = 6144;
+  l.tile_width = 256;
+  l.tile_height = 192;
+  constexpr int kSources = 1500;
+  for (int r = 0; r < kSources; ++r)
+    l.sources.push_back(
+        {r,
+         {static_cast<int>(rng() % 7000) - 500, static_cast<int>(rng() % 5000) - 400,
+          1024 + static_cast<int>(rng() % 1500), 768 + static_cast<int>(rng() % 1100)},
+         static_cast<int>(rng() % 64)});
+  l.displays.push_back({0, {0, 0, 8192, 6144}});
+  for (int d = 0; d < 16; ++d)
+    l.displays.push_back({1 + d, {2048 * (d % 4), 1536 * (d / 4), 2048, 1536}});
+  l.validate(kSources);
+  for (Order o : {Order::front_to_back, Order::back_to_front}) {
+    const Routes all = route(l, o);
+    LocalRoutes mine;
+    for (int r : {0, 1, 6, 16, 17, 700, kSources - 1}) {
+      route_for(l, o, r, mine);
+      EXPECT_EQ(tw::testing::share_disagreement(l, all, r, mine), "") << "rank " << r;
+    }
+  }
+}
+
 TEST(Router, SourcesWithoutPixelsCostNothing) {
   Layout l = small_layout();
   l.sources[1].rect.w = 0;  // declared an empty bounding box

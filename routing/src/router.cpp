@@ -123,7 +123,8 @@ std::size_t coverage(const std::vector<Candidate>& cands, const Layout::TileSpan
 // settled by the first candidate that covers it; with heavy overlap almost
 // every tile is settled after a few dozen sources. The few left (edge tiles
 // that few sources reach) are then settled in one pass over the remaining
-// candidates, each looking only at the unsettled tiles of its own rows.
+// candidates, each that reaches one looking only at the unsettled tiles of
+// its own rows.
 void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, bool largest,
                    std::size_t covered, std::vector<std::int32_t>& out) {
   const std::int32_t w = area.tx1 - area.tx0, h = area.ty1 - area.ty0;
@@ -165,8 +166,23 @@ void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, 
   best.assign(cols.size(), largest ? 0 : ~std::uint64_t{0});
   thread_local std::vector<std::int32_t> best_rank;
   best_rank.assign(cols.size(), -1);
+  // Unsettled tiles counted over any rectangle in O(1) (a 2-D prefix sum):
+  // most candidates left reach none of them (the few are at the edges) and
+  // are passed over without a look at their rows.
+  thread_local std::vector<std::int32_t> left;
+  left.assign(static_cast<std::size_t>((w + 1) * (h + 1)), 0);
+  const auto at = [w](std::int32_t x, std::int32_t y) {
+    return static_cast<std::size_t>(y * (w + 1) + x);
+  };
+  for (std::int32_t y = 0; y < h; ++y)
+    for (std::int32_t x = 0; x < w; ++x)
+      left[at(x + 1, y + 1)] = left[at(x, y + 1)] + left[at(x + 1, y)] - left[at(x, y)] +
+                               (out[static_cast<std::size_t>(y * w + x)] < 0);
   for (std::size_t i = begin; i < cands.size(); ++i) {
     const Candidate& c = cands[i];
+    const std::int32_t x0 = c.span.tx0 - area.tx0, x1 = c.span.tx1 - area.tx0;
+    const std::int32_t y0 = c.span.ty0 - area.ty0, y1 = c.span.ty1 - area.ty0;
+    if (left[at(x1, y1)] - left[at(x0, y1)] - left[at(x1, y0)] + left[at(x0, y0)] == 0) continue;
     for (std::int32_t y = c.span.ty0; y < c.span.ty1; ++y) {
       const auto r = static_cast<std::size_t>(y - area.ty0);
       for (std::uint32_t j = row_begin[r]; j < row_begin[r + 1]; ++j) {
