@@ -170,9 +170,10 @@ void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, 
   // most candidates left reach none of them (the few are at the edges) and
   // are passed over without a look at their rows.
   thread_local std::vector<std::int32_t> left;
-  left.assign(static_cast<std::size_t>((w + 1) * (h + 1)), 0);
-  const auto at = [w](std::int32_t x, std::int32_t y) {
-    return static_cast<std::size_t>(y * (w + 1) + x);
+  const auto stride = static_cast<std::size_t>(w) + 1;
+  left.assign(stride * (static_cast<std::size_t>(h) + 1), 0);
+  const auto at = [stride](std::int32_t x, std::int32_t y) {
+    return static_cast<std::size_t>(y) * stride + static_cast<std::size_t>(x);
   };
   for (std::int32_t y = 0; y < h; ++y)
     for (std::int32_t x = 0; x < w; ++x)
