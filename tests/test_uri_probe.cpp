@@ -17,6 +17,16 @@ bool host_has_uverbs() {
   return stat("/sys/class/infiniband_verbs", &st) == 0;
 }
 
+// What Uri::parse says of `text`: its error, or "no error".
+std::string msg(const char* text) {
+  try {
+    Uri::parse(text);
+  } catch (const Error& e) {
+    return std::string(e.what());
+  }
+  return std::string("no error");
+}
+
 TEST(Uri, ParsesEveryForm) {
   EXPECT_EQ(Uri::parse("shm").transport, Transport::shm);
   EXPECT_EQ(Uri::parse("auto").transport, Transport::automatic);
@@ -48,14 +58,6 @@ TEST(Uri, ParsesTwoRails) {
 }
 
 TEST(Uri, RejectsBadRails) {
-  auto msg = [](const char* text) {
-    try {
-      Uri::parse(text);
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
   EXPECT_NE(msg("ibverbs:a+b+c").find("more than 2 rails"), std::string::npos);
   EXPECT_NE(msg("ibverbs:rxe0+").find("every rail needs its device named"), std::string::npos);
   EXPECT_NE(msg("ibverbs:+rxe1").find("every rail needs its device named"), std::string::npos);
@@ -65,14 +67,6 @@ TEST(Uri, RejectsBadRails) {
 }
 
 TEST(Uri, RejectsBadInputNamingThePart) {
-  auto msg = [](const char* text) {
-    try {
-      Uri::parse(text);
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
   EXPECT_NE(msg("tcp://host").find("bad transport URI 'tcp://host'"), std::string::npos);
   EXPECT_NE(msg("ibverbs:rxe0:x").find("port 'x'"), std::string::npos);
   EXPECT_NE(msg("ibverbs:rxe0:0").find("port '0'"), std::string::npos);

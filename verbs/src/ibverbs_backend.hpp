@@ -137,6 +137,23 @@ class IbvDevice;
 class IbvEndpoint;
 class RailEndpoint;
 
+// Zeroed anonymous pages for a region the device owns (at least one page's
+// worth of address space, for a region of 0 bytes), handed to `make`, which
+// registers them and takes them over; unmapped again if it throws.
+template <typename Make>
+std::unique_ptr<MemoryRegion> with_fresh_pages(std::size_t bytes, Make&& make) {
+  const std::size_t len = std::max<std::size_t>(bytes, 1);
+  void* p = mmap(nullptr, len, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED)
+    throw_errno("mmap", errno, "(" + std::to_string(bytes) + " bytes for a memory region)");
+  try {
+    return make(static_cast<std::byte*>(p), len);
+  } catch (...) {
+    munmap(p, len);
+    throw;
+  }
+}
+
 class IbvMemoryRegion final : public MemoryRegion {
  public:
   IbvMemoryRegion(std::byte* data, std::size_t size, MrHandle mr, bool owns_pages, int owner)
@@ -250,17 +267,9 @@ class IbvDevice final : public Device {
 
  private:
   std::unique_ptr<MemoryRegion> allocate_with(std::size_t bytes, int access) {
-    const std::size_t len = std::max<std::size_t>(bytes, 1);
-    void* p = mmap(nullptr, len, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    if (p == MAP_FAILED)
-      throw_errno("mmap", errno, "(" + std::to_string(bytes) + " bytes for a memory region)");
-    try {
-      return std::make_unique<IbvMemoryRegion>(static_cast<std::byte*>(p), bytes,
-                                               reg(p, len, access), true, rank());
-    } catch (...) {
-      munmap(p, len);
-      throw;
-    }
+    return with_fresh_pages(bytes, [&](std::byte* p, std::size_t len) {
+      return std::make_unique<IbvMemoryRegion>(p, bytes, reg(p, len, access), true, rank());
+    });
   }
   void choose_gid(const Uri& uri);
 

@@ -100,17 +100,9 @@ std::array<MrHandle, kMaxRails> RailDevice::register_all(void* p, std::size_t le
 }
 
 std::unique_ptr<MemoryRegion> RailDevice::allocate_with(std::size_t bytes, int access) {
-  const std::size_t len = std::max<std::size_t>(bytes, 1);
-  void* p = mmap(nullptr, len, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-  if (p == MAP_FAILED)
-    throw_errno("mmap", errno, "(" + std::to_string(bytes) + " bytes for a memory region)");
-  try {
-    return std::make_unique<RailMemoryRegion>(static_cast<std::byte*>(p), bytes,
-                                              register_all(p, len, access), true, rank());
-  } catch (...) {
-    munmap(p, len);
-    throw;
-  }
+  return with_fresh_pages(bytes, [&](std::byte* p, std::size_t len) {
+    return std::make_unique<RailMemoryRegion>(p, bytes, register_all(p, len, access), true, rank());
+  });
 }
 
 std::unique_ptr<MemoryRegion> RailDevice::register_memory(void* data, std::size_t bytes) {
