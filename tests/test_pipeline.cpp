@@ -714,8 +714,9 @@ TEST(PipelineRails, FramesAcrossARailTakenDownAreWhole) {
       const Framebuffer want = reference(seed, kRanks, f, cfg, fb->rect);
       EXPECT_TRUE(want.color == fb->color) << "frame " << f << ", display rank " << c.rank;
     }
+    EXPECT_GT(pipe.stats().connections_moved, 0U) << "rank " << c.rank;
     ctx.boot.barrier();
-    EXPECT_GT(ctx.device->connections_moved(), 0U) << "rank " << c.rank;
+    EXPECT_EQ(pipe.stats().connections_moved, ctx.device->connections_moved());
     if (const char* up = std::getenv("TW_TEST_RAIL_UP"); up != nullptr && c.rank == 0) {
       EXPECT_EQ(std::system(up), 0) << up;
     }

@@ -23,7 +23,7 @@ std::size_t packet_bytes_from_env() {
 }
 
 Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config)
-    : boot_(boot), config_(std::move(config)) {
+    : device_(device), boot_(boot), config_(std::move(config)) {
   if (config_.packet_bytes == 0) config_.packet_bytes = packet_bytes_from_env();
   (void)compositor::configured_kernel_level();  // a bad TW_KERNEL_LEVEL fails here, not in a kernel
   std::string op_problem;
@@ -296,6 +296,7 @@ void Pipeline::run_stages(std::span<const SourceImage> images,
         static_cast<std::uint32_t>(engine_->connected_peers() + barrier_->queue_pairs());
     st.registered_bytes = engine_->registered_bytes() + barrier_->registered_bytes();
     st.receive_bytes = engine_->receive_bytes();
+    st.connections_moved = device_.connections_moved();
   } catch (const Error& e) {
     // Ranks already waiting in the display barrier learn who was lost.
     if (engine_->lost_rank() >= 0) barrier_->report_lost(engine_->lost_rank(), e.what());

@@ -11,7 +11,10 @@
 // writes the peer how many of its write_with_imm were acknowledged, and the
 // peer, at the first immediate on the new rail, drops as many replays as it
 // had received beyond that count. Writes without an immediate are redone as
-// they are (the same bytes to the same place). Requests are signaled every
+// they are: to the same place, reading their source again (tilewire's own
+// such writes are counters that only grow or slots whose sequence the
+// reader checks; a caller whose source changes before the write completes
+// may see the newer bytes land). Requests are signaled every
 // kSignalEvery (and where the caller asks): a signaled completion retires
 // the log up to it, and what a move redoes beyond what had landed is what
 // the count and the idempotent writes absorb.

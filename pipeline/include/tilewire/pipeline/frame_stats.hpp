@@ -47,6 +47,9 @@ struct FrameStats {
   std::uint32_t peers_connected = 0;
   std::int64_t connect_ns = 0;
   bool connected_ahead = false;  // declared: the pairs were prepared off composite()'s path
+  // Two rails (ibverbs:A+B): this rank's connections that have moved off a
+  // failed rail so far (Device::connections_moved; 0 on one rail).
+  std::uint64_t connections_moved = 0;
   // Mixed precision: the format partial composites travelled in, the bound
   // of the frame's result against float64 (8-bit LSB; a user operator's: 0,
   // the pipeline adds no rounding to its kernel's), and pixel bytes sent

@@ -183,6 +183,7 @@ class Pipeline {
   barrier::ExchangeKind exchange_kind() const noexcept { return exchange_kind_; }
 
  private:
+  verbs::Device& device_;
   verbs::Bootstrap& boot_;
   PipelineConfig config_;
   Layout layout_;
