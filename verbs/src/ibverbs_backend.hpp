@@ -108,6 +108,18 @@ inline Completion completion_from_wc(const ibv_wc& w, int peer) noexcept {
   return c;
 }
 
+// A connection-level error from an async event (no work request): what a
+// queue pair's fatal event or a port gone with no rail left reports.
+inline Completion async_error(int peer, Status status, int event) noexcept {
+  Completion c;
+  c.peer = peer;
+  c.opcode = Opcode::error;
+  c.status = status;
+  c.detail = event;
+  c.detail_kind = DetailKind::verbs_async_event;
+  return c;
+}
+
 inline std::string gid_text(const ibv_gid& g) {
   char buf[INET6_ADDRSTRLEN] = {};
   inet_ntop(AF_INET6, g.raw, buf, sizeof(buf));

@@ -53,13 +53,7 @@ void IbvCompletionQueue::drain_async_events() noexcept {
         type == IBV_EVENT_QP_ACCESS_ERR) {
       auto it = endpoints_.find(ev.element.qp->qp_num);
       if (it != endpoints_.end() && pending_.size() < pending_.capacity()) {
-        Completion c;
-        c.peer = it->second->peer();
-        c.opcode = Opcode::error;
-        c.status = Status::remote_error;
-        c.detail = type;
-        c.detail_kind = DetailKind::verbs_async_event;
-        pending_.push_back(c);
+        pending_.push_back(async_error(it->second->peer(), Status::remote_error, type));
       }
     } else {
       std::fprintf(stderr, "tilewire: %s: async event: %s\n", dev_.name().c_str(),

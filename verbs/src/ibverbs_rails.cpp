@@ -139,13 +139,7 @@ void RailDevice::drain_async_events(std::size_t r) noexcept {
         type == IBV_EVENT_QP_ACCESS_ERR) {
       for (RailEndpoint* ep : endpoints_) {
         if (!ep->owns(r, ev.element.qp) || ep->on_fatal(r)) continue;
-        Completion c;
-        c.peer = ep->peer();
-        c.opcode = Opcode::error;
-        c.status = Status::remote_error;
-        c.detail = type;
-        c.detail_kind = DetailKind::verbs_async_event;
-        ep->queue().push_pending(c);
+        ep->queue().push_pending(async_error(ep->peer(), Status::remote_error, type));
       }
     } else {
       if (type == IBV_EVENT_PORT_ACTIVE) up_[r] = true;
@@ -413,13 +407,8 @@ void RailEndpoint::on_port_down(std::size_t r) noexcept {
   dead_[r] = true;
   qps_[r]->force_error();
   if (r != active_ || fail_over(r)) return;
-  Completion c;  // no rail left: the caller hears it as a lost peer
-  c.peer = peer();
-  c.opcode = Opcode::error;
-  c.status = Status::peer_lost;
-  c.detail = IBV_EVENT_PORT_ERR;
-  c.detail_kind = DetailKind::verbs_async_event;
-  cq_.push_pending(c);
+  // No rail left: the caller hears it as a lost peer.
+  cq_.push_pending(async_error(peer(), Status::peer_lost, IBV_EVENT_PORT_ERR));
 }
 
 bool RailEndpoint::fail_over(std::size_t from) noexcept {
