@@ -2,6 +2,7 @@
 // order, ties and drops, and one rank's share against the whole table.
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 #include <string>
 
@@ -223,6 +224,68 @@ TEST(Router, SharesAgreeWithManySourcesAndAWholeVdsDisplay) {
     for (int r : {0, 1, 6, 16, 17, 700, kSources - 1}) {
       route_for(l, o, r, mine);
       EXPECT_EQ(tw::testing::share_disagreement(l, all, r, mine), "") << "rank " << r;
+    }
+  }
+}
+
+// route_for finds a source's tiles by multiplying with the reciprocal of the
+// tile size, route() by dividing: both must agree at tile sizes of every
+// shape (1, odd, one past a power of two, over a billion pixels) and at
+// coordinates up to the largest a layout allows, where an inexact reciprocal
+// would be one tile off.
+TEST(Router, SharesAgreeAtAwkwardTileSizesAndHugeCoordinates) {
+  struct Grid {
+    std::int32_t vds_w, vds_h, tile_w, tile_h;
+  };
+  constexpr std::int32_t kMax = std::numeric_limits<std::int32_t>::max();
+  const Grid grids[] = {{64, 48, 1, 1},
+                        {1000, 777, 3, 7},
+                        {4096, 4096, 255, 257},
+                        {kMax, kMax, (1 << 30) + 1, (1 << 27) - 1},
+                        {kMax, 4097, kMax / 3, 4097},
+                        {kMax - 1, kMax, 46341, 1 << 30}};
+  std::mt19937 rng(23);
+  for (const Grid& g : grids) {
+    Layout l;
+    l.vds_width = g.vds_w;
+    l.vds_height = g.vds_h;
+    l.tile_width = g.tile_w;
+    l.tile_height = g.tile_h;
+    constexpr int kRanks = 12;
+    const auto coordinate = [&](std::int32_t extent) {
+      // Often at a tile edge or the VDS's, where a rounding error shows.
+      switch (rng() % 4) {
+        case 0:
+          return static_cast<std::int32_t>(rng() % static_cast<std::uint32_t>(extent));
+        case 1:
+          return extent - 1 - static_cast<std::int32_t>(rng() % 3);
+        default: {
+          const std::int32_t tile = extent == g.vds_w ? g.tile_w : g.tile_h;
+          const std::int32_t k = static_cast<std::int32_t>(
+              rng() % static_cast<std::uint32_t>((extent - 1) / tile + 1));
+          return std::min(extent - 1, k * tile + static_cast<std::int32_t>(rng() % 3) - 1);
+        }
+      }
+    };
+    for (int r = 0; r < kRanks; ++r) {
+      const std::int32_t x = std::max(0, coordinate(g.vds_w));
+      const std::int32_t y = std::max(0, coordinate(g.vds_h));
+      const std::int32_t w =
+          1 + static_cast<std::int32_t>(rng() % static_cast<std::uint32_t>(g.vds_w - x));
+      const std::int32_t h =
+          1 + static_cast<std::int32_t>(rng() % static_cast<std::uint32_t>(g.vds_h - y));
+      l.sources.push_back({r, {x, y, w, h}, static_cast<int>(rng() % 5)});
+    }
+    l.displays.push_back({0, {0, 0, g.vds_w, g.vds_h}});
+    l.validate(kRanks);
+    for (Order o : {Order::front_to_back, Order::back_to_front}) {
+      const Routes all = route(l, o);
+      LocalRoutes mine;
+      for (int r = 0; r < kRanks; ++r) {
+        route_for(l, o, r, mine);
+        EXPECT_EQ(tw::testing::share_disagreement(l, all, r, mine), "")
+            << "rank " << r << ", tiles " << g.tile_w << "x" << g.tile_h;
+      }
     }
   }
 }

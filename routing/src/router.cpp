@@ -3,12 +3,16 @@
 #include "tilewire/routing/router.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <limits>
 #include <numeric>
+#include <span>
 
 namespace tw::routing {
 
-std::uint64_t order_key(const Source& s, Order o) noexcept {
+namespace {
+// order_key's body, inlined into the router's passes over every source.
+inline std::uint64_t key_of(const Source& s, Order o) noexcept {
   // Rank and image in the low 32 bits (the layout holds rank < 2^24, image
   // < 2^7); above them the layer, larger first: flipping the sign bit maps
   // int32 to uint32 in order, the complement puts larger first.
@@ -18,6 +22,11 @@ std::uint64_t order_key(const Source& s, Order o) noexcept {
   const std::uint32_t layer = ~(static_cast<std::uint32_t>(s.layer) ^ 0x8000'0000U);
   const std::uint64_t k = (std::uint64_t{layer} << 32) | who;
   return o == Order::front_to_back ? k : ~k;
+}
+}  // namespace
+
+std::uint64_t order_key(const Source& s, Order o) noexcept {
+  return key_of(s, o);
 }
 
 Routes route(const Layout& layout, Order order) {
@@ -80,24 +89,65 @@ inline Layout::TileSpan overlap(const Layout::TileSpan& a, const Layout::TileSpa
                           std::min(a.ty1, b.ty1)};
 }
 
-// A source that overlaps the tiles a rank cares about (`area`).
+// A source that overlaps the tiles a rank cares about (`area`), its key
+// turned so that the one a tile takes first has the smallest.
 struct Candidate {
   std::uint64_t key;
   std::int32_t rank;
   Layout::TileSpan span;  // clipped to the area
 };
+// The candidates of one search and their keys alone beside them (the
+// selection's working copy: 8 bytes a candidate, not 32). Its storage only
+// grows: a search writes into it by index, with no capacity check or
+// reallocation a source.
+class Candidates {
+ public:
+  // Before a search that may find up to `most`.
+  void start(std::size_t most) {
+    if (list_.size() < most) list_.resize(most), keys_.resize(most);
+    size_ = 0;
+  }
+  // Field by field into the storage: a Candidate built aside and copied in
+  // was stored in parts and reloaded whole, a store-forwarding stall on every
+  // source of the pass (a tenth of a whole-VDS display's routing).
+  void add(std::uint64_t key, std::int32_t rank, const Layout::TileSpan& span) noexcept {
+    Candidate& c = list_[size_];
+    c.key = key;
+    c.rank = rank;
+    c.span = span;
+    keys_[size_++] = key;
+  }
+  std::span<Candidate> list() noexcept { return {list_.data(), size_}; }
+  std::span<const Candidate> list() const noexcept { return {list_.data(), size_}; }
+  std::span<std::uint64_t> keys() noexcept { return {keys_.data(), size_}; }
+
+ private:
+  std::vector<Candidate> list_;
+  std::vector<std::uint64_t> keys_;
+  std::size_t size_ = 0;
+};
+
+// The final pass's working memory (extreme_cover).
+struct FinalPass {
+  std::vector<std::uint32_t> row_begin;  // by row: where its unsettled tiles start in cols
+  std::vector<std::int32_t> cols;        // unsettled tiles' columns, row by row
+  std::vector<std::uint64_t> best;       // beside cols: the best key so far
+  std::vector<std::int32_t> best_rank;
+  std::vector<std::int32_t> left;   // prefix sum of unsettled tiles
+  std::vector<std::int32_t> count;  // coverage, when the caller did not count
+};
 
 // Tile counts over `area` from rectangle increments (a 2-D difference array):
 // O(candidates + tiles), however large the rectangles. count[y * (w + 1) + x]
 // is tile (x, y)'s; returns how many tiles have at least one candidate.
-std::size_t coverage(const std::vector<Candidate>& cands, const Layout::TileSpan& area,
+std::size_t coverage(const Candidates& cands, const Layout::TileSpan& area,
                      std::vector<std::int32_t>& count) {
   const std::int32_t w = area.tx1 - area.tx0, h = area.ty1 - area.ty0;
   count.assign(static_cast<std::size_t>((w + 1) * (h + 1)), 0);
   const auto at = [&](std::int32_t x, std::int32_t y) -> std::int32_t& {
     return count[static_cast<std::size_t>((y - area.ty0) * (w + 1) + (x - area.tx0))];
   };
-  for (const Candidate& c : cands) {
+  for (const Candidate& c : cands.list()) {
     ++at(c.span.tx0, c.span.ty0);
     --at(c.span.tx1, c.span.ty0);
     --at(c.span.tx0, c.span.ty1);
@@ -117,45 +167,71 @@ std::size_t coverage(const std::vector<Candidate>& cands, const Layout::TileSpan
   return covered;
 }
 
+// For `covered` when the caller has not counted the tiles some candidate
+// covers: a display needs no counts, and with heavy overlap the first two
+// batches leave too few tiles for more batches to pay; only if they leave
+// more are the tiles counted (a tenth of a whole-VDS display's routing).
+constexpr std::size_t kCoverageUnknown = ~std::size_t{0};
+constexpr std::size_t kUnknownBatches = 32 + 64;
+
 // For every tile of `area`, the rank of the covering candidate with the
-// largest key (`largest`) or the smallest. Candidates are visited in that key
+// smallest (turned) key. Candidates are visited in that key
 // order in growing batches (a selection, not a full sort) and each tile is
 // settled by the first candidate that covers it; with heavy overlap almost
 // every tile is settled after a few dozen sources. The few left (edge tiles
 // that few sources reach) are then settled in one pass over the remaining
 // candidates, each that reaches one looking only at the unsettled tiles of
-// its own rows.
-void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, bool largest,
-                   std::size_t covered, std::vector<std::int32_t>& out) {
+// its own rows. Reorders the candidates and their keys.
+void extreme_cover(Candidates& found, const Layout::TileSpan& area, std::size_t covered,
+                   std::vector<std::int32_t>& out, FinalPass& fp) {
   const std::int32_t w = area.tx1 - area.tx0, h = area.ty1 - area.ty0;
   out.assign(static_cast<std::size_t>(w * h), -1);
-  const auto first = [largest](const Candidate& a, const Candidate& b) {
-    return largest ? a.key > b.key : a.key < b.key;
-  };
-  constexpr std::size_t kFewLeft = 48;  // below this, one final pass beats more batches
+  // Each batch is found among the keys alone (the selection moves a quarter
+  // of the memory) and its candidates are then moved to the front in one
+  // pass; keys are unique.
+  const std::span<Candidate> cands = found.list();
+  const std::span<std::uint64_t> keys = found.keys();
+  const auto by_key = [](const Candidate& a, const Candidate& b) { return a.key < b.key; };
+  constexpr std::size_t kFewLeft = 128;  // below this, one final pass beats more batches
+  const std::size_t tiles = out.size();
   std::size_t settled = 0, begin = 0, batch = 32;
-  while (settled < covered && begin < cands.size() &&
-         (begin == 0 || covered - settled > kFewLeft)) {
+  while (settled < std::min(covered, tiles) && begin < cands.size()) {
+    if (begin > 0 && std::min(covered, tiles) - settled <= kFewLeft) break;
+    if (covered == kCoverageUnknown && begin >= kUnknownBatches) {
+      covered = coverage(found, area, fp.count);
+      continue;
+    }
     const std::size_t end = std::min(cands.size(), begin + batch);
     const auto b = cands.begin() + static_cast<std::ptrdiff_t>(begin);
     const auto e = cands.begin() + static_cast<std::ptrdiff_t>(end);
-    if (end < cands.size()) std::nth_element(b, e, cands.end(), first);
-    std::sort(b, e, first);
+    if (end < cands.size()) {
+      const auto kb = keys.begin() + static_cast<std::ptrdiff_t>(begin);
+      const auto kth = keys.begin() + static_cast<std::ptrdiff_t>(end - 1);
+      std::nth_element(kb, kth, keys.end());
+      const std::uint64_t last = *kth;
+      std::partition(b, cands.end(), [last](const Candidate& c) { return c.key <= last; });
+    }
+    std::sort(b, e, by_key);
     for (auto c = b; c != e && settled < covered; ++c)
       for (std::int32_t y = c->span.ty0; y < c->span.ty1; ++y) {
         std::int32_t* row = out.data() + static_cast<std::size_t>((y - area.ty0) * w);
-        for (std::int32_t x = c->span.tx0; x < c->span.tx1; ++x)
-          if (row[x - area.tx0] < 0) row[x - area.tx0] = c->rank, ++settled;
+        for (std::int32_t x = c->span.tx0 - area.tx0; x < c->span.tx1 - area.tx0; ++x) {
+          const bool open = row[x] < 0;  // no branch: which tiles are open is unpredictable
+          row[x] = open ? c->rank : row[x];
+          settled += open;
+        }
       }
     begin = end;
     batch *= 2;
   }
-  if (settled == covered || begin >= cands.size()) return;
+  if (settled == covered || settled == tiles || begin >= cands.size()) return;
 
   // Final pass: the unsettled tiles by row, with the best key seen so far.
-  thread_local std::vector<std::uint32_t> row_begin;
-  thread_local std::vector<std::int32_t> cols;
-  thread_local std::vector<std::uint64_t> best;
+  std::vector<std::uint32_t>& row_begin = fp.row_begin;
+  std::vector<std::int32_t>& cols = fp.cols;
+  std::vector<std::uint64_t>& best = fp.best;
+  std::vector<std::int32_t>& best_rank = fp.best_rank;
+  std::vector<std::int32_t>& left = fp.left;
   row_begin.assign(static_cast<std::size_t>(h) + 1, 0);
   cols.clear();
   for (std::int32_t y = 0; y < h; ++y) {
@@ -163,13 +239,11 @@ void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, 
       if (out[static_cast<std::size_t>(y * w + x)] < 0) cols.push_back(x + area.tx0);
     row_begin[static_cast<std::size_t>(y) + 1] = static_cast<std::uint32_t>(cols.size());
   }
-  best.assign(cols.size(), largest ? 0 : ~std::uint64_t{0});
-  thread_local std::vector<std::int32_t> best_rank;
+  best.assign(cols.size(), ~std::uint64_t{0});
   best_rank.assign(cols.size(), -1);
   // Unsettled tiles counted over any rectangle in O(1) (a 2-D prefix sum):
   // most candidates left reach none of them (the few are at the edges) and
   // are passed over without a look at their rows.
-  thread_local std::vector<std::int32_t> left;
   const auto stride = static_cast<std::size_t>(w) + 1;
   left.assign(stride * (static_cast<std::size_t>(h) + 1), 0);
   const auto at = [stride](std::int32_t x, std::int32_t y) {
@@ -186,10 +260,13 @@ void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, 
     if (left[at(x1, y1)] - left[at(x0, y1)] - left[at(x1, y0)] + left[at(x0, y0)] == 0) continue;
     for (std::int32_t y = c.span.ty0; y < c.span.ty1; ++y) {
       const auto r = static_cast<std::size_t>(y - area.ty0);
-      for (std::uint32_t j = row_begin[r]; j < row_begin[r + 1]; ++j) {
-        if (cols[j] < c.span.tx0 || cols[j] >= c.span.tx1) continue;
-        if (best_rank[j] < 0 || (largest ? c.key > best[j] : c.key < best[j]))
-          best[j] = c.key, best_rank[j] = c.rank;
+      // Only the row's unsettled tiles under the candidate (a row's are in
+      // column order): many may be open when the edges are thinly covered.
+      const auto row_end = cols.begin() + row_begin[r + 1];
+      for (auto j = std::lower_bound(cols.begin() + row_begin[r], row_end, c.span.tx0);
+           j != row_end && *j < c.span.tx1; ++j) {
+        const auto k = static_cast<std::size_t>(j - cols.begin());
+        if (best_rank[k] < 0 || c.key < best[k]) best[k] = c.key, best_rank[k] = c.rank;
       }
     }
   }
@@ -202,14 +279,70 @@ void extreme_cover(std::vector<Candidate>& cands, const Layout::TileSpan& area, 
 // The pixels of a tile span, clipped to the VDS: a source that misses them
 // overlaps none of its tiles (tested before any division).
 Rect pixels_of(const Layout& l, const Layout::TileSpan& sp) noexcept {
-  return intersect(Rect{sp.tx0 * l.tile_width, sp.ty0 * l.tile_height,
-                        (sp.tx1 - sp.tx0) * l.tile_width, (sp.ty1 - sp.ty0) * l.tile_height},
-                   l.vds());
+  // In 64 bits: the last tile's far edge may pass 2^31 on a VDS near it.
+  const auto edge = [](std::int32_t tile, std::int32_t size, std::int32_t vds) {
+    return static_cast<std::int32_t>(std::min(std::int64_t{tile} * size, std::int64_t{vds}));
+  };
+  const std::int32_t x0 = edge(sp.tx0, l.tile_width, l.vds_width);
+  const std::int32_t y0 = edge(sp.ty0, l.tile_height, l.vds_height);
+  return Rect{x0, y0, edge(sp.tx1, l.tile_width, l.vds_width) - x0,
+              edge(sp.ty1, l.tile_height, l.vds_height) - y0};
 }
+
+// Layout::tiles_of with its four divisions by the tile size done as
+// multiplications (an exact reciprocal: Granlund and Montgomery, 1994): a
+// display of the whole VDS takes the span of every source.
+class SpanOf {
+ public:
+  explicit SpanOf(const Layout& l) noexcept : vds_(l.vds()), x_(l.tile_width), y_(l.tile_height) {}
+  Layout::TileSpan operator()(const Rect& r) const noexcept {
+    const Rect c = intersect(r, vds_);
+    if (c.empty()) return Layout::TileSpan{};
+    return Layout::TileSpan{x_(c.x), y_(c.y), x_(c.right() - 1) + 1, y_(c.bottom() - 1) + 1};
+  }
+
+ private:
+  // n / d for 0 <= n < 2^31 and 0 < d < 2^31: m = floor(2^(32+l) / d) + 1
+  // with l = ceil(log2 d) is below 2^33, so n * m fits in 64 bits.
+  class Divider {
+   public:
+    explicit Divider(std::int32_t d) noexcept
+        : shift_(32 + static_cast<int>(std::bit_width(static_cast<std::uint32_t>(d) - 1))),
+          m_(((std::uint64_t{1} << shift_) / static_cast<std::uint64_t>(d)) + 1) {}
+    std::int32_t operator()(std::int32_t n) const noexcept {
+      return static_cast<std::int32_t>((static_cast<std::uint64_t>(n) * m_) >> shift_);
+    }
+
+   private:
+    int shift_;
+    std::uint64_t m_;
+  };
+  Rect vds_;
+  Divider x_, y_;
+};
 
 inline bool touches(const Rect& a, const Rect& b) noexcept {
   return a.x < b.right() && b.x < a.right() && a.y < b.bottom() && b.y < a.bottom() && !a.empty() &&
          !b.empty();
+}
+
+// One of route_for's stages before the merge of a rank's adjacent images.
+struct OwnEntry {
+  std::uint64_t key;
+  StageRoute route;  // image_begin holds the image index until the merge
+};
+
+// route_for's working memory, kept by each thread between calls so that a
+// frame's routing allocates nothing once warm.
+struct Scratch {
+  Candidates before, after;
+  std::vector<std::int32_t> count_before, count_after, up, down;
+  std::vector<OwnEntry> own;
+  FinalPass final_pass;
+};
+Scratch& scratch_of_this_thread() {
+  thread_local Scratch scratch;
+  return scratch;
 }
 
 }  // namespace
@@ -219,17 +352,19 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
   out.stage_images.clear();
   out.display_tiles.clear();
   const std::int32_t tx = layout.tiles_x();
-  thread_local std::vector<Candidate> before, after;
-  thread_local std::vector<std::int32_t> count_before, count_after, up, down;
+  const SpanOf span_of(layout);
+  Scratch& scratch = scratch_of_this_thread();
+  Candidates& before = scratch.before;
+  Candidates& after = scratch.after;
+  std::vector<std::int32_t>& count_before = scratch.count_before;
+  std::vector<std::int32_t>& count_after = scratch.count_after;
+  std::vector<std::int32_t>& up = scratch.up;
+  std::vector<std::int32_t>& down = scratch.down;
+  std::vector<OwnEntry>& own = scratch.own;
 
   // Own stages: for each of my images, in each of its tiles, upstream is the
   // covering source just before it (largest key below its own), downstream
   // the one just after (either may be another image of mine).
-  struct Entry {
-    std::uint64_t key;
-    StageRoute route;  // image_begin holds the image index until the merge
-  };
-  thread_local std::vector<Entry> own;
   own.clear();
   int own_sources = 0;
   for (const Source& me : layout.sources) {
@@ -238,35 +373,39 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
     if (mine.empty()) continue;
     ++own_sources;
     const std::uint64_t my_key = order_key(me, order);
-    before.clear();
-    after.clear();
+    before.start(layout.sources.size());
+    after.start(layout.sources.size());
     const Rect area = pixels_of(layout, mine);
     for (const Source& s : layout.sources) {
       if (&s == &me || !touches(s.rect, area)) continue;
-      const Layout::TileSpan o = overlap(layout.tiles_of(s.rect), mine);
+      const Layout::TileSpan o = overlap(span_of(s.rect), mine);
       if (o.empty()) continue;
-      const std::uint64_t k = order_key(s, order);
-      (k < my_key ? before : after).push_back(Candidate{k, s.rank, o});
+      const std::uint64_t k = key_of(s, order);
+      if (k < my_key)
+        before.add(~k, s.rank, o);  // the largest key below mine is upstream
+      else
+        after.add(k, s.rank, o);
     }
-    extreme_cover(before, mine, true, coverage(before, mine, count_before), up);
-    extreme_cover(after, mine, false, coverage(after, mine, count_after), down);
+    extreme_cover(before, mine, coverage(before, mine, count_before), up, scratch.final_pass);
+    extreme_cover(after, mine, coverage(after, mine, count_after), down, scratch.final_pass);
     const std::int32_t w = mine.tx1 - mine.tx0, h = mine.ty1 - mine.ty0;
     for (std::int32_t y = 0; y < h; ++y)
       for (std::int32_t x = 0; x < w; ++x) {
         const auto i = static_cast<std::size_t>(y * w + x);
         const auto c = static_cast<std::size_t>(y * (w + 1) + x);
-        own.push_back(Entry{my_key, StageRoute{(mine.ty0 + y) * tx + mine.tx0 + x, count_before[c],
-                                               up[i], down[i], count_before[c] + 1 + count_after[c],
-                                               static_cast<std::uint32_t>(me.image), 1}});
+        own.push_back(
+            OwnEntry{my_key, StageRoute{(mine.ty0 + y) * tx + mine.tx0 + x, count_before[c], up[i],
+                                        down[i], count_before[c] + 1 + count_after[c],
+                                        static_cast<std::uint32_t>(me.image), 1}});
       }
   }
   // By tile, then chain order (one image's entries already are); an image
   // whose upstream is mine follows my previous one directly: one stage.
   if (own_sources > 1)
-    std::sort(own.begin(), own.end(), [](const Entry& a, const Entry& b) {
+    std::sort(own.begin(), own.end(), [](const OwnEntry& a, const OwnEntry& b) {
       return a.route.tile != b.route.tile ? a.route.tile < b.route.tile : a.key < b.key;
     });
-  for (const Entry& e : own) {
+  for (const OwnEntry& e : own) {
     const auto image = static_cast<std::int32_t>(e.route.image_begin);
     if (!out.stages.empty() && out.stages.back().tile == e.route.tile && e.route.upstream == rank) {
       StageRoute& merged = out.stages.back();
@@ -283,14 +422,14 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
   for (std::size_t d = 0; d < layout.displays.size(); ++d) {
     if (layout.displays[d].rank != rank) continue;
     const Layout::TileSpan shown = layout.tiles_of(layout.displays[d].rect);
-    after.clear();
+    after.start(layout.sources.size());
     const Rect area = pixels_of(layout, shown);
     for (const Source& s : layout.sources) {
       if (!touches(s.rect, area)) continue;
-      const Layout::TileSpan o = overlap(layout.tiles_of(s.rect), shown);
-      if (!o.empty()) after.push_back(Candidate{order_key(s, order), s.rank, o});
+      const Layout::TileSpan o = overlap(span_of(s.rect), shown);
+      if (!o.empty()) after.add(~key_of(s, order), s.rank, o);  // the largest key is the tail
     }
-    extreme_cover(after, shown, true, coverage(after, shown, count_after), down);
+    extreme_cover(after, shown, kCoverageUnknown, down, scratch.final_pass);
     const std::int32_t w = shown.tx1 - shown.tx0, h = shown.ty1 - shown.ty0;
     for (std::int32_t y = 0; y < h; ++y)
       for (std::int32_t x = 0; x < w; ++x)

@@ -68,8 +68,14 @@ struct Layout {
 
   // The tile grid: tiles_x() * tiles_y() tiles in row-major order; the last
   // column and row may be narrower (the VDS need not be a multiple).
-  std::int32_t tiles_x() const noexcept { return (vds_width + tile_width - 1) / tile_width; }
-  std::int32_t tiles_y() const noexcept { return (vds_height + tile_height - 1) / tile_height; }
+  // (Rounded up without forming vds + tile - 1, which overflows for a VDS
+  // near 2^31 pixels; a non-positive size has no tiles.)
+  std::int32_t tiles_x() const noexcept {
+    return vds_width > 0 && tile_width > 0 ? (vds_width - 1) / tile_width + 1 : 0;
+  }
+  std::int32_t tiles_y() const noexcept {
+    return vds_height > 0 && tile_height > 0 ? (vds_height - 1) / tile_height + 1 : 0;
+  }
   std::int32_t tile_count() const noexcept { return tiles_x() * tiles_y(); }
   Rect tile_rect(std::int32_t tile) const noexcept;
   Rect vds() const noexcept { return Rect{0, 0, vds_width, vds_height}; }
