@@ -6,9 +6,10 @@
 # between launches: half round trip at 8 B, 4 KiB and 64 KiB (typical: the
 # median), bandwidth at 4 MiB (and with --touch, the receiver reading every
 # byte of each message before it answers, for the floor, tilewire and
-# ucx_pingpong; ucx_perftest and mpi_pingpong have no such mode); medians over launches and tilewire's
-# ratio to each. Every side is pinned to cores 0 and 1. A peer that is not
-# installed is reported missing.
+# ucx_pingpong; ucx_perftest and mpi_pingpong have no such mode); medians
+# over launches and tilewire's ratio to each (the floor's, tilewire's and
+# ucx_pingpong's latencies read from --json, to 0.1 ns). Every side is
+# pinned to cores 0 and 1. A peer that is not installed is reported missing.
 #
 #   bench/shm_side_by_side.sh [BUILD_DIR] [ROUNDS]
 set -euo pipefail
@@ -23,6 +24,13 @@ have_ucx=0; command -v ucx_perftest > /dev/null && have_ucx=1
 have_ucxp=0; [ -x "$b/bench/ucx_pingpong" ] && have_ucxp=1
 ucxp() { UCX_TLS=sm,self "$b/tools/tw-run" -n 2 "$b/bench/ucx_pingpong" "$@" 2>/dev/null; }
 col() { awk -v s="$1" -v c="$2" '{sub(/^\[0\] /, "")} $1==s && NF>=c {print $c}' | tail -1; }
+# The typical latency from a --json report, to four decimals (the text
+# table's two would round 0.345 and 0.354 alike: a 3% ratio at 4 KiB).
+typical() {
+  sed 's/^\[0\] //' | python3 -c 'import json, sys
+for line in sys.stdin:
+    if line.startswith("{"): print(json.loads(line)["results"][-1]["t_typical_us"])' | tail -1
+}
 # ucx_perftest: server on core 1, client on core 0; the figure is the
 # "Final:" row's column $1 (3: 50th percentile latency, 6: average MB/s).
 ucx() {
@@ -41,10 +49,11 @@ declare -a fb tb ub mb fbt tbt pb pbt
 for r in $(seq 1 "$rounds"); do
   line="round $r:"
   for s in "${sizes[@]}"; do
-    fl[$s]+=" $("$b/bench/shm_floor" -s "$s" -n $lat_n | col "$s" 5)"
-    tl[$s]+=" $("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm -s "$s" -n $lat_n 2>/dev/null | col "$s" 5)"
+    out=$("$b/bench/shm_floor" -s "$s" -n $lat_n --json); fl[$s]+=" $(typical <<<"$out")"
+    out=$("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm -s "$s" -n $lat_n --json 2>/dev/null)
+    tl[$s]+=" $(typical <<<"$out")"
     [ $have_ucx = 1 ] && ul[$s]+=" $(ucx ucp_put_lat "$s" $lat_n 3)"
-    [ $have_ucxp = 1 ] && pl[$s]+=" $(ucxp -s "$s" -n $lat_n | col "$s" 5)"
+    [ $have_ucxp = 1 ] && { out=$(ucxp -s "$s" -n $lat_n --json); pl[$s]+=" $(typical <<<"$out")"; }
     [ $have_mpi = 1 ] && ml[$s]+=" $("${mpi[@]}" "$b/bench/mpi_pingpong" -s "$s" -n $lat_n 2>/dev/null | col "$s" 5)"
     line+=" $s B [us] floor ${fl[$s]##* } tw ${tl[$s]##* } ucx ${ul[$s]:+${ul[$s]##* }} ucx_pingpong ${pl[$s]:+${pl[$s]##* }} mpi ${ml[$s]:+${ml[$s]##* }} |"
   done
