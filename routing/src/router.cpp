@@ -104,7 +104,10 @@ class Candidates {
  public:
   // Before a search that may find up to `most`.
   void start(std::size_t most) {
-    if (list_.size() < most) list_.resize(most), keys_.resize(most);
+    if (list_.size() < most) {
+      list_.resize(most);
+      keys_.resize(most);
+    }
     size_ = 0;
   }
   // Field by field into the storage: a Candidate built aside and copied in
@@ -193,12 +196,15 @@ void extreme_cover(Candidates& found, const Layout::TileSpan& area, std::size_t 
   const std::span<std::uint64_t> keys = found.keys();
   const auto by_key = [](const Candidate& a, const Candidate& b) { return a.key < b.key; };
   constexpr std::size_t kFewLeft = 128;  // below this, one final pass beats more batches
-  const std::size_t tiles = out.size();
+  // The tiles a candidate reaches: all of them until counted.
+  bool counted = covered != kCoverageUnknown;
+  std::size_t reachable = counted ? covered : out.size();
   std::size_t settled = 0, begin = 0, batch = 32;
-  while (settled < std::min(covered, tiles) && begin < cands.size()) {
-    if (begin > 0 && std::min(covered, tiles) - settled <= kFewLeft) break;
-    if (covered == kCoverageUnknown && begin >= kUnknownBatches) {
-      covered = coverage(found, area, fp.count);
+  while (settled < reachable && begin < cands.size()) {
+    if (begin > 0 && reachable - settled <= kFewLeft) break;
+    if (!counted && begin >= kUnknownBatches) {
+      reachable = coverage(found, area, fp.count);
+      counted = true;
       continue;
     }
     const std::size_t end = std::min(cands.size(), begin + batch);
@@ -212,7 +218,7 @@ void extreme_cover(Candidates& found, const Layout::TileSpan& area, std::size_t 
       std::partition(b, cands.end(), [last](const Candidate& c) { return c.key <= last; });
     }
     std::sort(b, e, by_key);
-    for (auto c = b; c != e && settled < covered; ++c)
+    for (auto c = b; c != e && settled < reachable; ++c)
       for (std::int32_t y = c->span.ty0; y < c->span.ty1; ++y) {
         std::int32_t* row = out.data() + static_cast<std::size_t>((y - area.ty0) * w);
         for (std::int32_t x = c->span.tx0 - area.tx0; x < c->span.tx1 - area.tx0; ++x) {
@@ -224,7 +230,7 @@ void extreme_cover(Candidates& found, const Layout::TileSpan& area, std::size_t 
     begin = end;
     batch *= 2;
   }
-  if (settled == covered || settled == tiles || begin >= cands.size()) return;
+  if (settled == reachable || begin >= cands.size()) return;
 
   // Final pass: the unsettled tiles by row, with the best key seen so far.
   std::vector<std::uint32_t>& row_begin = fp.row_begin;
