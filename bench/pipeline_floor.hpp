@@ -27,6 +27,7 @@ struct RankWork {
   std::uint64_t bytes_received = 0, bytes_sent = 0, pixels_composited = 0;
   std::uint64_t depth24_inexact = 0;
   std::uint64_t connected_peers = 0, queue_pairs = 0, registered_bytes = 0, receive_bytes = 0;
+  std::uint64_t granted_bytes = 0;
 };
 
 struct Floor {

@@ -143,7 +143,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   const pipeline::FrameStats last = p.stats();
   const bench::RankWork mine{last.bytes_received,   last.bytes_sent,      last.pixels_composited,
                              last.depth24_inexact,  last.connected_peers, last.queue_pairs,
-                             last.registered_bytes, last.receive_bytes};
+                             last.registered_bytes, last.receive_bytes,   last.granted_bytes};
   std::vector<bench::RankWork> work;
   for (const auto& b : boot.allgather(std::as_bytes(std::span(&mine, 1)))) {
     bench::RankWork w;
@@ -170,6 +170,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
     most.queue_pairs = std::max(most.queue_pairs, w.queue_pairs);
     most.registered_bytes = std::max(most.registered_bytes, w.registered_bytes);
     most.receive_bytes = std::max(most.receive_bytes, w.receive_bytes);
+    most.granted_bytes = std::max(most.granted_bytes, w.granted_bytes);
   }
   const char* depth_wire = !depth ? "" : packed ? "opaque24" : "float32";
   const int cpus = std::max(1, tools::topology_summary().pus);
@@ -193,6 +194,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
                          {"queue_pairs_max", most.queue_pairs},
                          {"registered_bytes_max", most.registered_bytes},
                          {"receive_bytes_max", most.receive_bytes},
+                         {"granted_bytes_max", most.granted_bytes},
                          {"layout", a.layout_name},
                          {"displays", a.displays},
                          {"width", cfg.vds_width},
@@ -267,11 +269,12 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
   fmt::print(
       "  transport per rank (largest): {} connected peers (mean {:.1f}), {} queue pairs, {:.1f} "
       "MiB "
-      "registered ({:.1f} MiB receive rings); set-up {:.0f} us, first frame {:.0f} us in "
+      "registered ({:.1f} MiB receive pool and words, {:.1f} MiB of it granted in the last "
+      "frame); set-up {:.0f} us, first frame {:.0f} us in "
       "composite() (rank 0 connecting {:.0f} us{})\n",
       most.connected_peers, peers_mean, most.queue_pairs, most.registered_bytes / 1048576.0,
-      most.receive_bytes / 1048576.0, setup_us, first_frame_us, first_connect_us,
-      a.drive.declare ? ", during the render" : "");
+      most.receive_bytes / 1048576.0, most.granted_bytes / 1048576.0, setup_us, first_frame_us,
+      first_connect_us, a.drive.declare ? ", during the render" : "");
   if (packed)
     fmt::print("  24-bit packing: {} pixels not carried exactly (all ranks, last frame)\n",
                inexact);

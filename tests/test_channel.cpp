@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -11,6 +12,7 @@
 #include "rank_context.hpp"
 #include "tilewire/verbs/channel.hpp"
 #include "tilewire/verbs/mesh.hpp"
+#include "tilewire/verbs/receive_pool.hpp"
 
 namespace tw::verbs {
 namespace {
@@ -204,6 +206,142 @@ TEST(Channel, MessageLargerThanASlotIsRefused) {
     ctx.boot.barrier();
   };
   tw::testing::expect_all_ok(run_ranks(2, body));
+}
+
+// A pooled channel over many epochs, as the pipeline's frames use it: each
+// epoch the receiver grants a different run of its pool (sizes 1 to 8,
+// anywhere in it, the pool growing to a new region half way) for a
+// different number of messages, some epochs none; the sender has no credit
+// before the epoch's grant, learns the count and tag from it, writes every
+// message once, in order, intact (a slot written outside the run, or a
+// stale run, fails the content check), and has no credit once the count is
+// sent. A grant over unconsumed messages, or larger than both ends keep in
+// flight, is refused naming the rank.
+TEST(Channel, PooledGrantsAcrossEpochs) {
+  constexpr std::uint32_t kEpochs = 40;
+  ChannelConfig cfg;
+  cfg.slots = 8;
+  cfg.slot_bytes = 128;
+  // What both ends know of epoch e (the pipeline: from the routes).
+  const auto messages_of = [](std::uint32_t e) { return e % 5 == 3 ? 0U : 1 + (e * 37U) % 60; };
+  const auto slots_of = [](std::uint32_t e, std::uint32_t m) {
+    return m == 0 ? 0U : std::min(8U >> (e % 4), std::bit_ceil(m));
+  };
+  auto body = [&](const BootstrapConfig& c) {
+    RankContext ctx(c);
+    Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot));
+    Endpoint& ep = mesh.to(1 - c.rank);
+    ChannelHub hub(*ctx.cq);
+    const Deadline deadline = Deadline::after(std::chrono::seconds(120));
+    std::uint64_t words[14];
+    if (c.rank == 0) {
+      ChannelSender tx(*ctx.device, ep, cfg);
+      tx.connect(ctx.boot.alltoall({{}, tx.blob()})[1]);
+      hub.attach(tx);
+      EXPECT_TRUE(tx.pooled());
+      std::uint64_t seq = 0;
+      for (std::uint32_t e = 0; e < kEpochs; ++e) {
+        tx.begin_epoch(e);
+        EXPECT_FALSE(tx.has_credit()) << "epoch " << e << ": credit before its grant";
+        ctx.boot.barrier();  // the receiver grants after this
+        while (!tx.granted()) {
+          ASSERT_EQ(hub.progress(), Status::ok);
+          if (tx.granted()) break;
+          ASSERT_NE(hub.wait(deadline), Status::timeout) << "epoch " << e << ": no grant";
+        }
+        ASSERT_FALSE(tx.refused_grant());
+        EXPECT_EQ(tx.granted_messages(), messages_of(e));
+        EXPECT_EQ(tx.grant_tag(), e * 7 + 1);
+        for (std::uint32_t m = 0; m < messages_of(e); ++m, ++seq) {
+          const std::size_t n = 1 + seq % 7;
+          for (std::size_t i = 0; i < n; ++i)
+            words[i] = word_of(seq, i);
+          hub.send(tx, e, {reinterpret_cast<std::byte*>(words), n * 8}, deadline);
+        }
+        EXPECT_FALSE(tx.has_credit()) << "epoch " << e << ": credit beyond the grant's count";
+        ctx.boot.barrier();  // the epoch's end (the pipeline's display barrier)
+      }
+      // One message under a last grant, left unconsumed.
+      tx.begin_epoch(kEpochs);
+      ctx.boot.barrier();
+      while (!tx.granted())
+        ASSERT_NE(hub.wait(deadline), Status::timeout);
+      hub.send(tx, 0, {reinterpret_cast<std::byte*>(words), 8}, deadline);
+      ctx.boot.barrier();
+    } else {
+      ReceivePool pool(*ctx.device, cfg.slot_bytes, 64 * cfg.slot_bytes);
+      ChannelReceiver rx(*ctx.device, ep, cfg, pool);
+      rx.connect(ctx.boot.alltoall({rx.blob(), {}})[0]);
+      hub.attach(rx);
+      EXPECT_EQ(rx.grant_cap(), 8U);
+      std::uint64_t seq = 0, bad = 0;
+      for (std::uint32_t e = 0; e < kEpochs; ++e) {
+        rx.revoke();
+        pool.reserve(e < kEpochs / 2 ? 16 : 48);  // a new region half way
+        const std::uint32_t m = messages_of(e), count = slots_of(e, m);
+        const std::uint32_t first = count == 0 ? 0 : (e * 5) % (pool.capacity() - count + 1);
+        ctx.boot.barrier();
+        rx.grant(e, first, count, m, e * 7 + 1);
+        for (std::uint32_t k = 0; k < m; ++k, ++seq) {
+          const Message msg = hub.receive(rx, deadline);
+          ASSERT_EQ(msg.seq, seq);
+          ASSERT_EQ(msg.tag, e);
+          ASSERT_EQ(msg.payload.size(), 8 * (1 + seq % 7));
+          for (std::size_t i = 0; i < msg.payload.size() / 8; ++i) {
+            std::uint64_t w = 0;
+            std::memcpy(&w, msg.payload.data() + i * 8, 8);
+            bad += w != word_of(seq, i);
+          }
+          ASSERT_EQ(rx.release(), Status::ok);
+        }
+        EXPECT_FALSE(rx.peek().has_value());
+        ctx.boot.barrier();
+      }
+      EXPECT_EQ(bad, 0U);
+      EXPECT_GE(pool.capacity(), 48U);
+      rx.revoke();
+      ctx.boot.barrier();
+      rx.grant(kEpochs, 0, 1, 1, 0);
+      (void)hub.receive(rx, deadline);  // arrived, not released
+      const auto refusal = [&](std::uint32_t count, std::uint32_t messages) {
+        try {
+          rx.grant(kEpochs + 1, 0, count, messages, 0);
+        } catch (const Error& e) {
+          return std::string(e.what());
+        }
+        return std::string("granted");
+      };
+      const std::string unconsumed = refusal(1, 1);
+      EXPECT_NE(unconsumed.find("rank 0"), std::string::npos) << unconsumed;
+      EXPECT_NE(unconsumed.find("unconsumed"), std::string::npos) << unconsumed;
+      ASSERT_EQ(rx.release(), Status::ok);
+      const std::string too_many = refusal(16, 16);
+      EXPECT_NE(too_many.find("at most 8"), std::string::npos) << too_many;
+      ctx.boot.barrier();
+    }
+  };
+  tw::testing::expect_all_ok(run_ranks(2, body));
+}
+
+// A frame's grants fit the pool's budget by halving the largest wishes
+// first; more senders than the budget's slots is named.
+TEST(ReceivePool, FitHalvesTheLargestWishesFirst) {
+  std::vector<std::uint32_t> wishes{8, 8, 8};
+  EXPECT_EQ(ReceivePool::fit(wishes, 10), 10U);
+  EXPECT_EQ(wishes, (std::vector<std::uint32_t>{2, 4, 4}));
+  wishes = {16, 1, 2};
+  EXPECT_EQ(ReceivePool::fit(wishes, 8), 7U);
+  EXPECT_EQ(wishes, (std::vector<std::uint32_t>{4, 1, 2}));
+  wishes = {4, 2};
+  EXPECT_EQ(ReceivePool::fit(wishes, 64), 6U);  // room: untouched
+  EXPECT_EQ(wishes, (std::vector<std::uint32_t>{4, 2}));
+  wishes = {1, 1, 1};
+  try {
+    (void)ReceivePool::fit(wishes, 2);
+    ADD_FAILURE() << "three senders fitted into two slots";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("TW_RING_BUDGET"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -827,9 +827,11 @@ struct QuadJob {
 // What a rank holds for the transport is in its FrameStats, and follows its
 // routes (connections on demand): four ranks each draw one tile of a 2x2
 // VDS that rank 0 shows, so ranks 1-3 connect to rank 0 alone and rank 0 to
-// the three of them; frames that need no pair keep the links for
-// TW_IDLE_FRAMES frames, then every rank closes them in the same frame; a
-// frame that needs them again connects anew and composites the same image.
+// the three of them; rank 0's receive pool holds a slot for each packet a
+// sender sends, the others' none; frames that need no pair keep the links
+// for TW_IDLE_FRAMES frames, then every rank closes them in the same frame
+// and gives its pool back; a frame that needs them again connects anew and
+// composites the same image.
 TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
   constexpr int kRanks = 4;
   constexpr int kIdle = 2;
@@ -838,9 +840,13 @@ TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
     Pipeline& pipe = *job.pipe;
     const SourceImage& tile = job.tile;
     SourceImage none;
-    // Slots of 16 KiB + headers, rounded up to 32 KiB; 8 of them per peer.
-    constexpr std::uint64_t kRing = 8ULL * 32768;
+    // Slots of 16 KiB + headers, rounded up to 32 KiB; 8 staging slots per
+    // peer; a link's control words are well under a page.
+    constexpr std::uint64_t kSlot = 32768;
     const std::uint32_t peers = c.rank == 0 ? kRanks - 1 : 1;
+    // Four sources widen the packet grid to rgba16: a tile is two packets,
+    // and each sender is granted a slot for each.
+    const std::uint64_t granted = c.rank == 0 ? (kRanks - 1) * 2 * kSlot : 0;
     const auto check_frame = [&](const Framebuffer* fb) {
       if (c.rank == 0) QuadJob::expect_every_tile(fb, kRanks);
     };
@@ -849,10 +855,11 @@ TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
     const FrameStats& st = pipe.stats();
     EXPECT_EQ(st.connected_peers, peers);
     EXPECT_GT(st.queue_pairs, st.connected_peers);  // and the barrier's
-    EXPECT_GE(st.receive_bytes, peers * kRing);
-    EXPECT_LT(st.receive_bytes, peers * (kRing + 4096));
-    EXPECT_GE(st.registered_bytes, 2 * peers * kRing);  // the senders' staging copies too
-    for (int f = 1; f <= kIdle; ++f) {                  // idle, but not for long enough
+    EXPECT_EQ(st.granted_bytes, granted);
+    EXPECT_GE(st.receive_bytes, granted);
+    EXPECT_LT(st.receive_bytes, granted + peers * 4096);
+    EXPECT_GE(st.registered_bytes, st.receive_bytes + peers * 8 * kSlot);  // and the staging
+    for (int f = 1; f <= kIdle; ++f) {  // idle, but not for long enough
       (void)pipe.composite(none, d);
       EXPECT_EQ(pipe.stats().connected_peers, peers) << "frame " << f;
     }
@@ -911,12 +918,12 @@ TEST(PipelineFootprint, DeclaredFramesConnectDuringTheRender) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
-// TW_RING_BUDGET shortens the rings of a rank that would hold more than
-// the budget, not its frames: rank 0 alone is given a budget of one slot,
-// so its links get the least ring (4 slots) while its peers keep 8; each
-// channel then runs with the smaller end's window, and a tile of 16
-// packets still arrives whole, frame after frame.
-TEST(PipelineFootprint, ARingBudgetShortensTheRingsNotTheFrames) {
+// TW_RING_BUDGET bounds a rank's receive pool, not its frames: rank 0, the
+// display, is given a budget of less than a slot, so its pool holds the
+// least it may (a slot for each peer it may connect, TW_MAX_PEERS = N - 1)
+// and grants each sender one slot, a window of one, where 16 packets a
+// tile would have had 8; every tile still arrives whole, frame after frame.
+TEST(PipelineFootprint, ARingBudgetBoundsThePoolNotTheFrames) {
   constexpr int kRanks = 4;
   auto body = [&](const verbs::BootstrapConfig& c) {
     if (c.rank == 0) setenv("TW_RING_BUDGET", "4096", 1);
@@ -960,9 +967,10 @@ TEST(PipelineFootprint, ARingBudgetShortensTheRingsNotTheFrames) {
     const FrameStats& st = pipe.stats();
     const std::uint64_t peers = c.rank == 0 ? kRanks - 1 : 1;
     ASSERT_EQ(st.connected_peers, peers);
-    const std::uint64_t slots = c.rank == 0 ? 4 : 8;
-    EXPECT_GE(st.receive_bytes, peers * slots * kSlot) << "rank " << c.rank;
-    EXPECT_LT(st.receive_bytes, peers * (slots * kSlot + 4096)) << "rank " << c.rank;
+    const std::uint64_t granted = c.rank == 0 ? (kRanks - 1) * kSlot : 0;
+    EXPECT_EQ(st.granted_bytes, granted) << "rank " << c.rank;
+    EXPECT_GE(st.receive_bytes, granted) << "rank " << c.rank;
+    EXPECT_LT(st.receive_bytes, granted + peers * 4096) << "rank " << c.rank;
     ctx.boot.barrier();
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));

@@ -5,6 +5,7 @@ tw_add_layer(verbs
           src/shm_handshake.cpp src/shm_endpoint.cpp src/shm_completion_queue.cpp
           src/ibverbs_device.cpp src/ibverbs_completion_queue.cpp
           src/ibverbs_endpoint.cpp src/ibverbs_rails.cpp src/loopback_device.cpp src/bootstrap.cpp src/liveness.cpp src/launcher_root.cpp src/mesh.cpp src/rendezvous.cpp src/channel.cpp
+          src/receive_pool.cpp
   PUBLIC_DEPS tilewire::core Threads::Threads
   PRIVATE_DEPS PkgConfig::IBVERBS)
 # PMIx (libpmix-dev): the bootstrap root's address under mpirun and

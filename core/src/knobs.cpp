@@ -60,7 +60,7 @@ constexpr Knob kKnobs[] = {
   {"TW_IDLE_FRAMES", KnobKind::count, 0, kInt32Max, {}, "16", "pipeline",
    "frames a connected pair no route needs stays open before both ends close it"},
   {"TW_RING_BUDGET", KnobKind::bytes, 4096, 1ULL << 40, {}, "256 MiB", "pipeline",
-   "receive rings a rank aims to hold: links made when it holds more get fewer slots (at least 4)"},
+   "most a rank's receive pool holds (grants halved to fit; at least a slot a peer), and the staging its links aim to hold"},
   {"TW_THREADS", KnobKind::count, 1, 256, {}, "the rank's CPUs, shared among the host's ranks; 1 when unknown or oversubscribed", "pipeline",
    "threads a rank composites on (the progress loop is one of them)"},
   {"TW_PACKET_BYTES", KnobKind::bytes, 64, 64ULL << 20, {}, "65536", "pipeline",

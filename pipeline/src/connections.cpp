@@ -69,19 +69,24 @@ Connections::Connections(verbs::Device& device, verbs::Bootstrap& boot,
   hub_ = std::make_unique<verbs::ChannelHub>(*cq_);
   hub_->watch(boot);
   rendezvous_ = std::make_unique<verbs::Rendezvous>(boot);
+  // A slot for each peer at least, so that every frame's grants fit.
+  pool_ = std::make_unique<verbs::ReceivePool>(
+      device, channel_.slot_bytes,
+      std::max(limits_.ring_budget_bytes,
+               std::uint64_t{channel_.slot_bytes} * static_cast<std::uint64_t>(limits_.max_peers)));
 }
 
 Connections::~Connections() = default;
 
 std::size_t Connections::registered_bytes() const noexcept {
-  std::size_t n = 0;
+  std::size_t n = pool_->registered_bytes();
   for (const auto& l : links_)
     n += l->tx.registered_bytes() + l->rx.registered_bytes();
   return n;
 }
 
 std::size_t Connections::receive_bytes() const noexcept {
-  std::size_t n = 0;
+  std::size_t n = pool_->registered_bytes();
   for (const auto& l : links_)
     n += l->rx.registered_bytes();
   return n;
@@ -123,6 +128,49 @@ void Connections::prepare(std::span<const std::int32_t> peers, std::uint32_t fra
         rendezvous_->post_failure(p, tag_of(frame, step), e.what(), Deadline::after(kTellTimeout));
     throw;
   }
+}
+
+void Connections::grant(std::span<const Inbound> inbound, std::uint32_t frame, std::uint32_t tag) {
+  for (const auto& l : links_) {
+    l->tx.begin_epoch(frame);
+    l->rx.revoke();
+  }
+  // Each sender wishes for a slot a message, as many as the channel keeps
+  // in flight; the budget halves the largest wishes.
+  wishes_.clear();
+  for (const Inbound& in : inbound) {
+    const Link* l = find(in.peer);
+    if (l == nullptr || in.messages == 0)
+      throw Error("rank " + std::to_string(boot_.rank()) + " frame " + std::to_string(frame) +
+                  ": rank " + std::to_string(in.peer) + " is to send " +
+                  std::to_string(in.messages) + " messages here, and is " +
+                  (l == nullptr ? "not connected" : "granted none"));
+    wishes_.push_back(std::min(l->rx.grant_cap(), std::bit_ceil(in.messages)));
+  }
+  const auto total =
+      static_cast<std::uint32_t>(verbs::ReceivePool::fit(wishes_, pool_->budget_slots()));
+  // Grown at once; shrunk only when a whole window of frames needed less
+  // than half, so a scene that swings does not re-register every frame.
+  // A rank that holds no links holds no pool.
+  peak_slots_ = std::max(peak_slots_, total);
+  if (++peak_frames_ >= std::max<std::uint32_t>(limits_.idle_frames, 1) || links_.empty()) {
+    if (pool_->capacity() > 2 * peak_slots_ || links_.empty()) pool_->shrink_to(peak_slots_);
+    peak_slots_ = total;
+    peak_frames_ = 0;
+  }
+  pool_->reserve(total);
+  std::uint32_t first = 0;
+  std::size_t next = 0;  // inbound and peers_ both ascend
+  for (std::size_t i = 0; i < peers_.size(); ++i) {
+    Link& l = *links_[i];
+    if (next < inbound.size() && inbound[next].peer == peers_[i]) {
+      l.rx.grant(frame, first, wishes_[next], inbound[next].messages, tag);
+      first += wishes_[next++];
+    } else {
+      l.rx.grant(frame, 0, 0, 0, tag);
+    }
+  }
+  granted_bytes_ = std::uint64_t{first} * channel_.slot_bytes;
 }
 
 void Connections::wait(Deadline deadline, int peer, const char* what) {
@@ -207,7 +255,7 @@ void Connections::connect(std::span<const int> fresh, std::uint32_t frame, Deadl
   std::vector<std::unique_ptr<Link>> made;
   made.reserve(fresh.size());
   for (std::size_t i = 0; i < fresh.size(); ++i) {
-    made.push_back(std::make_unique<Link>(device_, std::move(eps[i]), sized));
+    made.push_back(std::make_unique<Link>(device_, std::move(eps[i]), sized, *pool_));
     rendezvous_->post(fresh[i], tag_of(frame, 1), channel_blob(*made.back()), deadline);
   }
   for (std::size_t i = 0; i < fresh.size(); ++i) {

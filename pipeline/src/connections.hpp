@@ -19,6 +19,7 @@
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/channel.hpp"
 #include "tilewire/verbs/device.hpp"
+#include "tilewire/verbs/receive_pool.hpp"
 #include "tilewire/verbs/rendezvous.hpp"
 
 namespace tw::pipeline {
@@ -29,16 +30,19 @@ struct PendingPacket {
   std::int32_t packet = 0;
 };
 
-// One peer: an endpoint and a channel each way.
+// One peer: an endpoint and a channel each way; what the peer sends lands
+// in the rank's receive pool.
 struct Link {
-  Link(verbs::Device& d, std::unique_ptr<verbs::Endpoint> e, const verbs::ChannelConfig& c)
-      : endpoint(std::move(e)), tx(d, *endpoint, c), rx(d, *endpoint, c) {}
+  Link(verbs::Device& d, std::unique_ptr<verbs::Endpoint> e, const verbs::ChannelConfig& c,
+       verbs::ReceivePool& pool)
+      : endpoint(std::move(e)), tx(d, *endpoint, c), rx(d, *endpoint, c, pool) {}
   std::unique_ptr<verbs::Endpoint> endpoint;  // first: outlives the channels on it
   verbs::ChannelSender tx;
   verbs::ChannelReceiver rx;
   std::vector<PendingPacket> pending;  // waiting for credit, oldest first from `head`
   std::size_t head = 0;
   std::uint32_t last_used = 0;  // the last frame whose routes named this peer
+  bool grant_checked = false;   // this frame's grant from the peer matched our sends
   bool backlog() const noexcept { return head < pending.size(); }
 };
 
@@ -48,19 +52,27 @@ struct ConnectionLimits {
   int max_peers = 256;
   // A pair no route has needed for this many frames is closed. TW_IDLE_FRAMES.
   std::uint32_t idle_frames = 16;
-  // The receive rings a rank aims to hold. A frame that connects links
-  // gives each new one the most slots (up to the channel's, at least 4)
-  // that keep all its links within this, so a display that shows many
-  // tiles holds short rings instead of one full ring a tail: what keeps a
-  // link busy is the link's bandwidth-delay product, a few slots, and the
+  // The most a rank's receive pool holds (never fewer slots than
+  // max_peers), and the staging copies its links aim to hold. A frame
+  // grants each peer that sends to it the slots it sends, up to the
+  // channel's; when they do not fit, the largest grants are halved. A link
+  // made while the rank holds many gets the most staging slots (up to the
+  // channel's, at least 4) that keep all its links within this: what keeps
+  // a link busy is the link's bandwidth-delay product, a few slots, and the
   // rank's ingress is shared by all of them. Fewer slots mean more credit
   // round trips: at 63 links of 8 slots instead of 16 a frame took 14%
   // longer on an oversubscribed host (docs/PERFORMANCE.md), so the default
   // leaves up to 128 links of 64 KiB packets whole. TW_RING_BUDGET.
   std::uint64_t ring_budget_bytes = 256ULL << 20;
   static ConnectionLimits from_environment();
-  // Slots of a link made while the rank holds `links` links in all.
+  // Staging slots of a link made while the rank holds `links` links in all.
   std::uint32_t slots_for(std::size_t links, const verbs::ChannelConfig& channel) const noexcept;
+};
+
+// What one peer sends this rank in a frame.
+struct Inbound {
+  std::int32_t peer = 0;
+  std::uint32_t messages = 0;
 };
 
 class Connections {
@@ -76,6 +88,14 @@ class Connections {
   // up. Throws tw::Error naming the peer (a rendezvous or handshake that
   // fails or passes the deadline) or the limit.
   void prepare(std::span<const std::int32_t> peers, std::uint32_t frame, Deadline deadline);
+  // Then, once this rank's previous frame has ended (everything it received
+  // consumed): frame `frame` starts on every link, each peer in `inbound`
+  // (connected, ascending) is granted a run of the receive pool for its
+  // messages (verbs/receive_pool.hpp), and every other connected peer a
+  // grant of none, so that a peer that means to send here anyway learns
+  // the two disagree instead of waiting; every grant carries `tag`.
+  // Throws tw::Error naming the peer.
+  void grant(std::span<const Inbound> inbound, std::uint32_t frame, std::uint32_t tag);
 
   // The link to `peer` (null: not connected).
   Link* find(int peer) const noexcept {
@@ -86,10 +106,11 @@ class Connections {
   const std::vector<int>& peers() const noexcept { return peers_; }  // connected, ascending
   verbs::ChannelHub& hub() noexcept { return *hub_; }
 
-  std::size_t registered_bytes() const noexcept;                 // staging and rings of every link
-  std::size_t receive_bytes() const noexcept;                    // the rings alone
-  std::uint64_t connects() const noexcept { return connects_; }  // pairs made so far
-  std::uint64_t closes() const noexcept { return closes_; }      // pairs closed so far
+  std::size_t registered_bytes() const noexcept;  // the pool, every link's staging and words
+  std::size_t receive_bytes() const noexcept;     // the pool and the links' receive words
+  std::uint64_t granted_bytes() const noexcept { return granted_bytes_; }  // the last frame's
+  std::uint64_t connects() const noexcept { return connects_; }            // pairs made so far
+  std::uint64_t closes() const noexcept { return closes_; }                // pairs closed so far
 
  private:
   void connect(std::span<const int> fresh, std::uint32_t frame, Deadline deadline);
@@ -104,11 +125,17 @@ class Connections {
   std::unique_ptr<verbs::CompletionQueue> cq_;
   std::unique_ptr<verbs::ChannelHub> hub_;
   std::unique_ptr<verbs::Rendezvous> rendezvous_;
+  std::unique_ptr<verbs::ReceivePool> pool_;  // before links_: outlives their receivers
   std::vector<std::unique_ptr<Link>> links_;  // connected, in peers_ order
   std::vector<int> peers_;
-  std::vector<Link*> by_rank_;     // 8 bytes a rank: the only per-rank state here
-  std::vector<int> fresh_, idle_;  // prepare()'s scratch
+  std::vector<Link*> by_rank_;         // 8 bytes a rank: the only per-rank state here
+  std::vector<int> fresh_, idle_;      // prepare()'s scratch
+  std::vector<std::uint32_t> wishes_;  // grant()'s scratch
   std::uint64_t connects_ = 0, closes_ = 0;
+  std::uint64_t granted_bytes_ = 0;
+  // The most slots a frame granted since the pool last fitted, and how many
+  // frames that covers: a pool larger than twice a window's peak shrinks.
+  std::uint32_t peak_slots_ = 0, peak_frames_ = 0;
 };
 
 }  // namespace tw::pipeline

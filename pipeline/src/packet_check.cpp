@@ -17,8 +17,6 @@ std::string check_packet(const FrameWork& w, std::span<const std::byte> payload,
   routing::PacketHeader& h = out.header;
   if (payload.size() < sizeof(h)) return "a packet shorter than its header arrived";
   std::memcpy(&h, payload.data(), sizeof(h));
-  out.abort = (h.flags & routing::kPacketAbort) != 0;
-  if (out.abort) return {};
   if (h.version != kPacketVersion)
     return "a packet of version " + std::to_string(h.version) + " arrived (this build speaks " +
            std::to_string(kPacketVersion) + ")";

@@ -25,7 +25,6 @@ struct PacketView {
   Rect tile;
   compositor::PixelFormat format = compositor::PixelFormat::rgba8;
   bool empty = false, to_display = false;
-  bool abort = false;  // the sender gave up: rank header.tile was lost (nothing else is set)
   const std::byte* pixels = nullptr;
 };
 

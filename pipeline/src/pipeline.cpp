@@ -251,14 +251,19 @@ compositor::IntermediateChoice Pipeline::intermediate(int layers) const {
                                          config_.error_budget_lsb, row_fits);
 }
 
+compositor::IntermediateChoice Pipeline::widest_intermediate() const {
+  // No tile has more layers than there are sources.
+  if (config_.depth_wire == DepthWire::opaque24)
+    return {compositor::PixelFormat::rgb8_z24, 0.0, true};
+  return intermediate(static_cast<int>(layout_.sources.size()));
+}
+
 void Pipeline::run_stages(std::span<const SourceImage> images,
                           std::span<const Declaration> declared, FrameStats& st,
                           Deadline deadline) {
-  // No tile has more layers than there are sources: that choice is the
-  // widest, and sizes the packet grid; each tile then takes its own.
+  // The widest choice sizes the packet grid; each tile then takes its own.
   const bool packed = config_.depth_wire == DepthWire::opaque24;
-  compositor::IntermediateChoice widest = intermediate(static_cast<int>(layout_.sources.size()));
-  if (packed) widest = {compositor::PixelFormat::rgb8_z24, 0.0, true};
+  const compositor::IntermediateChoice widest = widest_intermediate();
   st.intermediate = widest.intermediate;
   st.threads = static_cast<std::uint32_t>(engine_->threads());
   st.error_bound_lsb = widest.bound_lsb;
@@ -296,6 +301,7 @@ void Pipeline::run_stages(std::span<const SourceImage> images,
         static_cast<std::uint32_t>(engine_->connected_peers() + barrier_->queue_pairs());
     st.registered_bytes = engine_->registered_bytes() + barrier_->registered_bytes();
     st.receive_bytes = engine_->receive_bytes();
+    st.granted_bytes = engine_->granted_bytes();
     st.connections_moved = device_.connections_moved();
   } catch (const Error& e) {
     // Ranks already waiting in the display barrier learn who was lost.
@@ -337,7 +343,11 @@ void Pipeline::run_ahead() {
   // The peers this frame meets first connect now, during the render, not
   // in composite() (connections on demand).
   try {
-    engine_->connect_ahead(layout_, routes_, frame_, ahead_deadline_);
+    const compositor::PixelFormat wire = widest_intermediate().intermediate;
+    const bool depth_plane = depth_planes_ && wire != compositor::PixelFormat::rgb8_z24;
+    engine_->connect_ahead(layout_, routes_, frame_,
+                           compositor::bytes_per_pixel(wire) + (depth_plane ? sizeof(float) : 0), 0,
+                           ahead_deadline_);  // declared frames are exchanged: checksum 0
   } catch (const Error& e) {
     // Ranks already waiting in the display barrier learn who was lost.
     if (engine_->lost_rank() >= 0) barrier_->report_lost(engine_->lost_rank(), e.what());

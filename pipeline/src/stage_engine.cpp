@@ -42,7 +42,7 @@ StageEngine::StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::siz
   cc.slot_bytes = static_cast<std::uint32_t>(std::bit_ceil(packet_bytes_ + kOverhead));
   cc.validate();
   // Each endpoint carries one channel each way: `slots` data receives, the
-  // credit receives, and room for probes, abort packets and the close.
+  // credit receives, and room for probes, aborts, the grant and the close.
   verbs::EndpointOptions eo;
   eo.recv_depth = slots + slots / cc.batch() + 8;
   eo.send_depth = std::max<std::uint32_t>(eo.send_depth, slots + 16);
@@ -53,18 +53,22 @@ StageEngine::StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::siz
 StageEngine::~StageEngine() = default;
 
 void StageEngine::tell_peers_lost(const FrameWork& w, int lost) noexcept {
-  for (int p : conns_->peers()) {
-    Link& l = *conns_->find(p);
-    // The one held responsible too: it may be alive and wrong (a layout it
-    // predicted differently), and would wait for its deadline otherwise.
-    if (!l.tx.has_credit()) continue;  // best effort: never wait here
-    PacketHeader h;
-    h.frame = w.frame;
-    h.tile = static_cast<std::uint32_t>(lost);
-    h.flags = kPacketAbort;
-    std::memcpy(l.tx.staging().data(), &h, sizeof(h));
-    (void)l.tx.commit(0, sizeof(h));
-  }
+  (void)w;
+  // The one held responsible too: it may be alive and wrong (a layout it
+  // predicted differently), and would wait for its deadline otherwise. Out
+  // of band: a peer waiting for this rank's grant hears it too.
+  for (int p : conns_->peers())
+    (void)conns_->hub().abort(conns_->find(p)->tx, lost);  // best effort: never wait here
+}
+
+void StageEngine::check_aborted(const FrameWork& w) {
+  const verbs::ChannelHub::Abort& a = conns_->hub().aborted();
+  if (a.from < 0) return;
+  lost_ = a.lost;
+  throw Error("pipeline frame " + std::to_string(w.frame) + " on rank " +
+              std::to_string(boot_.rank()) + ": peer lost: rank " + std::to_string(a.lost) +
+              " was lost (" + (a.lost == boot_.rank() ? "this rank, held responsible; " : "") +
+              "reported by rank " + std::to_string(a.from) + ")");
 }
 
 void StageEngine::fail(const FrameWork& w, const std::string& what, int peer) {
@@ -226,14 +230,6 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
       PacketView v;
       if (std::string why = check_packet(w, m->payload, v); !why.empty()) fail(w, why, p);
       const PacketHeader& h = v.header;
-      if (v.abort) {
-        const int lost = static_cast<int>(h.tile);
-        lost_ = lost;
-        throw Error("pipeline frame " + std::to_string(w.frame) + " on rank " +
-                    std::to_string(boot_.rank()) + ": peer lost: rank " + std::to_string(lost) +
-                    " was lost (" + (lost == boot_.rank() ? "this rank, held responsible; " : "") +
-                    "reported by rank " + std::to_string(p) + ")");
-      }
       const bool empty = v.empty, to_display = v.to_display;
       const compositor::PixelFormat format = v.format;
       const std::byte* pixels = v.pixels;
@@ -395,6 +391,7 @@ StageEngine::Awaited StageEngine::awaited(const FrameWork& w) const {
   }
   for (int p : conns_->peers()) {
     const Link& l = *conns_->find(p);
+    if (!l.grant_checked) return {p, "the grant of rank " + std::to_string(p) + " for this frame"};
     if (l.backlog())
       return {p, "credit from rank " + std::to_string(p) + " for " +
                      std::to_string(l.pending.size() - l.head) + " packets"};
@@ -433,14 +430,16 @@ void StageEngine::prepare_links(std::uint32_t frame, Deadline deadline) {
 }
 
 void StageEngine::connect_ahead(const Layout& layout, const LocalRoutes& routes,
-                                std::uint32_t frame, Deadline deadline) {
+                                std::uint32_t frame, std::size_t pixel_bytes,
+                                std::uint32_t layout_checksum, Deadline deadline) {
   lost_ = -1;
   connected_ahead_ = false;
-  // The destinations do not depend on the pixel size; run() plans the
-  // frame again with the real one.
-  plan_frame(layout, routes, boot_.rank(), packet_bytes_, 1, nullptr, plan_);
+  // run() plans the frame again with its framebuffer (the packet counts
+  // are the same).
+  plan_frame(layout, routes, boot_.rank(), packet_bytes_, pixel_bytes, nullptr, plan_);
   frame_peers(routes, boot_.rank());
   prepare_links(frame, deadline);
+  grant_receives(routes, frame, layout_checksum);
   connected_ahead_ = true;
   ahead_frame_ = frame;
 }
@@ -461,6 +460,7 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   if (!stats.connected_ahead) {
     frame_peers(routes, me);
     prepare_links(w.frame, deadline);
+    grant_receives(routes, w.frame, w.layout_checksum);
   }
   connected_ahead_ = false;
   stats.connect_ns = connect_ns_;
@@ -514,9 +514,13 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
 
   // The progress loop.
   std::int64_t last_probe = 0;
-  while (expected_ > 0 || to_produce_ > 0 || pending_ > 0) {
+  // Until every peer's grant has been checked too: a peer that expects
+  // packets this rank's routes do not send must hear so, not wait.
+  while (expected_ > 0 || to_produce_ > 0 || pending_ > 0 || unchecked_ > 0) {
     if (const Status st = conns_->hub().progress(); st != Status::ok)
       fail(w, verbs::describe(conns_->hub().error()), conns_->hub().error().peer);
+    check_aborted(w);
+    if (unchecked_ > 0) check_grants(w);
     bool progressed = pump_receivers(w, stats);
     progressed = pump_sends(w, stats) || progressed;
     if (progressed) continue;

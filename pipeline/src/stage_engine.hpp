@@ -33,7 +33,6 @@
 namespace tw::pipeline {
 
 using routing::DisplayTile;
-using routing::kPacketAbort;
 using routing::kPacketEmpty;
 using routing::kPacketToDisplay;
 using routing::kPacketVersion;
@@ -83,17 +82,20 @@ class StageEngine {
   int connected_peers() const noexcept { return static_cast<int>(conns_->peers().size()); }
   std::size_t registered_bytes() const noexcept { return conns_->registered_bytes(); }
   std::size_t receive_bytes() const noexcept { return conns_->receive_bytes(); }
+  std::uint64_t granted_bytes() const noexcept { return conns_->granted_bytes(); }
   const Connections& connections() const noexcept { return *conns_; }
   // Runs this rank's part of one frame; returns when its stages have sent
   // everything and its display tiles have all arrived. Throws tw::Error
   // naming the peer on a transport error or when the deadline passes.
   void run(const FrameWork& work, FrameStats& stats, Deadline deadline);
   // Declared frames: connects (and closes) what frame `frame`'s routes need
-  // before run(), while the renderer renders, so a frame that meets new
-  // peers does not wait for their handshakes in composite(). run() of that
-  // frame then connects nothing. Throws as run() does.
+  // and grants its receives before run(), while the renderer renders, so a
+  // frame that meets new peers does not wait for their handshakes in
+  // composite(), nor its senders for their grants. run() of that frame then
+  // connects nothing. `pixel_bytes` is FrameWork::wire's with depth (the
+  // packet grid's); `layout_checksum` FrameWork's. Throws as run() does.
   void connect_ahead(const Layout& layout, const LocalRoutes& routes, std::uint32_t frame,
-                     Deadline deadline);
+                     std::size_t pixel_bytes, std::uint32_t layout_checksum, Deadline deadline);
 
   std::size_t packet_bytes() const noexcept { return packet_bytes_; }
   // After run() threw: the rank held responsible (-1: none), for the caller
@@ -104,6 +106,16 @@ class StageEngine {
   struct Stage;
   void frame_peers(const LocalRoutes& routes, int me);
   void prepare_links(std::uint32_t frame, Deadline deadline);
+  // The frame's receives granted to the peers that send to this rank (by
+  // plan_), its sends waiting for their receivers' grants.
+  void grant_receives(const LocalRoutes& routes, std::uint32_t frame,
+                      std::uint32_t layout_checksum);
+  // Each peer's grant, once it has arrived, against what this rank sends it:
+  // a disagreement fails the frame at once, naming the peer.
+  void check_grants(const FrameWork& w);
+  std::uint32_t packets_to(int peer) const noexcept;
+  // A peer told this rank of a lost rank (ChannelHub::abort): throws.
+  void check_aborted(const FrameWork& w);
   bool pump_receivers(const FrameWork& w, FrameStats& stats);
   bool pump_sends(const FrameWork& w, FrameStats& stats);
   void forward(const FrameWork& w, Stage& s, const PacketHeader& h, const std::byte* pixels,
@@ -189,6 +201,9 @@ class StageEngine {
   int lost_ = -1;
   std::unique_ptr<Connections> conns_;
   std::vector<std::int32_t> peers_;  // this frame's (frame_peers)
+  std::vector<Inbound> inbound_;     // this frame's senders (grant_receives)
+  std::vector<Inbound> outbound_;    // and receivers, with what this rank sends each
+  std::size_t unchecked_ = 0;        // links whose grant check_grants has not seen yet
   bool connected_ahead_ = false;     // connect_ahead() has prepared frame `ahead_frame_`
   std::uint32_t ahead_frame_ = 0;
   std::int64_t connect_ns_ = 0;  // the last prepare_links(): its time and new pairs

@@ -41,7 +41,7 @@ tw_fuzz_target(router SOURCES fuzz_router.cpp LIBS tilewire::routing)
 # The receive path's packet check, compiled in here so libFuzzer sees its
 # branches; seeds: packets of each kind that pass (a blend row band, a middle
 # stage's wider intermediate, a display packet, an empty one, a packed depth
-# packet, an abort).
+# packet, one with the reserved flag bit 2 set).
 set(TW_RECEIVE_LIBS tilewire::routing tilewire::verbs tilewire::compositor tilewire::barrier)
 tw_fuzz_target(packet SOURCES fuzz_packet.cpp ${PROJECT_SOURCE_DIR}/pipeline/src/packet_check.cpp
                LIBS ${TW_RECEIVE_LIBS})

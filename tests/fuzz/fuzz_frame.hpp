@@ -57,7 +57,6 @@ inline void check_accepted(const pipeline::FrameWork& w, const pipeline::Layout&
   using compositor::Operator;
   using compositor::PixelFormat;
   check(payload.size() >= sizeof(tw::routing::PacketHeader));
-  if (v.abort) return;
   const tw::routing::PacketHeader& h = v.header;
   // The oracle, from the wire format's definition.
   check(h.version == tw::routing::kPacketVersion);

@@ -46,10 +46,10 @@ struct Pair {
     writer->connect(reader->address());
     reader->connect(writer->address());
     slot = writer_dev->allocate(kRing.slot_bytes);
-    credit = writer_dev->allocate(64);
+    credit = writer_dev->allocate(kCreditRegionBytes);
     rx = std::make_unique<ChannelReceiver>(*reader_dev, *reader, kRing);
-    // A sender's blob: its credit word, then its slot count.
-    const auto word = credit->remote().slice(0, sizeof(std::uint64_t)).to_bytes();
+    // A sender's blob: its credit region, then its slot count.
+    const auto word = credit->remote().slice(0, kCreditRegionBytes).to_bytes();
     Blob sender(word.begin(), word.end());
     sender.resize(sender.size() + sizeof(std::uint32_t));
     std::memcpy(sender.data() + word.size(), &kRing.slots, sizeof(std::uint32_t));

@@ -36,11 +36,14 @@ struct FrameStats {
   std::uint64_t deferred_packets = 0;    // waited for credit in a tile buffer
   // What this rank holds for the transport: peers its stage engine has
   // channels to, queue pairs (endpoints) of the engine and the barrier, the
-  // bytes they register (pinned on ibverbs) and the receive rings' share.
+  // bytes they register (pinned on ibverbs), the receive side's share (the
+  // receive pool and each link's control words) and of the pool what this
+  // frame granted the ranks that sent to this one.
   std::uint32_t connected_peers = 0;
   std::uint32_t queue_pairs = 0;
   std::uint64_t registered_bytes = 0;
   std::uint64_t receive_bytes = 0;
+  std::uint64_t granted_bytes = 0;
   // Pairs this frame connected (a route met the peer first) and the time
   // spent connecting them and closing idle ones: inside composite_ns, or,
   // declared, during the render (inside declared_wait_ns if it was longer).

@@ -207,6 +207,9 @@ class Pipeline {
   // The intermediate for a tile of `layers` layers (all sources with
   // pixels: the frame's widest, which sizes every tile's packet grid).
   compositor::IntermediateChoice intermediate(int layers) const;
+  // The widest intermediate this frame's layout can need: it sizes every
+  // tile's packet grid.
+  compositor::IntermediateChoice widest_intermediate() const;
 
   // What the operator implies, fixed at construction.
   compositor::Operator record_op_ = compositor::Operator::under;  // or routing::kUserOperator

@@ -16,9 +16,10 @@ namespace tw::routing {
 inline constexpr std::uint16_t kPacketVersion = 4;
 inline constexpr std::uint16_t kPacketEmpty = 1U << 0;      // no pixels follow: all background
 inline constexpr std::uint16_t kPacketToDisplay = 1U << 1;  // from a tile's last stage to a display
-// The sender gave up on the frame because rank `tile` was lost: the receiver
-// fails too, naming that rank, instead of waiting for its own deadline.
-inline constexpr std::uint16_t kPacketAbort = 1U << 2;
+// Bit 2: reserved. It was an abort flag; a lost rank is now told out of
+// band (ChannelHub::abort), which needs no credit or grant, and a build
+// that still sent it cannot connect to this one (its credit region is
+// another size).
 // Bits 8-9: the pixel format of the rows (compositor::PixelFormat's value).
 // One tile's packets may differ: a head sends its own pixels as they are,
 // middle stages a wider intermediate, the last stage the display's format.
