@@ -25,6 +25,16 @@ std::uint64_t word_of(std::uint64_t seq, std::size_t i) {
   return (seq * 0x9E3779B97F4A7C15ULL) ^ (i * 0xC2B2AE3D27D4EB4FULL);
 }
 
+// One of two ranks: an endpoint to the other and a hub over its queue.
+struct TwoRanks {
+  explicit TwoRanks(const BootstrapConfig& c)
+      : ctx(c), mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot)), hub(*ctx.cq) {}
+  Endpoint& peer() { return mesh.to(1 - ctx.boot.rank()); }
+  RankContext ctx;
+  Mesh mesh;
+  ChannelHub hub;
+};
+
 // 10^6 messages through an 8-slot ring with credits every 2 slots and a
 // consumer that stalls at random: every message arrives once, in order,
 // intact (an overwritten slot would fail the content check).
@@ -35,10 +45,10 @@ TEST(Channel, StressSmallRingRandomConsumerDelays) {
   cfg.slot_bytes = 128;
   cfg.credit_batch = 2;
   auto body = [&](const BootstrapConfig& c) {
-    RankContext ctx(c);
-    Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot));
-    Endpoint& ep = mesh.to(1 - c.rank);
-    ChannelHub hub(*ctx.cq);
+    TwoRanks two(c);
+    RankContext& ctx = two.ctx;
+    Endpoint& ep = two.peer();
+    ChannelHub& hub = two.hub;
     const Deadline deadline = Deadline::after(std::chrono::seconds(300));
     std::mt19937_64 rng(c.rank + 1);
     if (c.rank == 0) {
@@ -104,10 +114,10 @@ TEST(Channel, StreamSurvivesItsRailTakenDown) {
   cfg.slot_bytes = 256;
   cfg.credit_batch = 2;
   auto body = [&](const BootstrapConfig& c) {
-    RankContext ctx(c);
-    Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot));
-    Endpoint& ep = mesh.to(1 - c.rank);
-    ChannelHub hub(*ctx.cq);
+    TwoRanks two(c);
+    RankContext& ctx = two.ctx;
+    Endpoint& ep = two.peer();
+    ChannelHub& hub = two.hub;
     const Deadline deadline = Deadline::after(std::chrono::seconds(120));
     const int first_rail = ep.rail();
     if (c.rank == 0) {
@@ -228,10 +238,10 @@ TEST(Channel, PooledGrantsAcrossEpochs) {
     return m == 0 ? 0U : std::min(8U >> (e % 4), std::bit_ceil(m));
   };
   auto body = [&](const BootstrapConfig& c) {
-    RankContext ctx(c);
-    Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot));
-    Endpoint& ep = mesh.to(1 - c.rank);
-    ChannelHub hub(*ctx.cq);
+    TwoRanks two(c);
+    RankContext& ctx = two.ctx;
+    Endpoint& ep = two.peer();
+    ChannelHub& hub = two.hub;
     const Deadline deadline = Deadline::after(std::chrono::seconds(120));
     std::uint64_t words[14];
     if (c.rank == 0) {
