@@ -8,9 +8,13 @@ namespace tw::pipeline {
 using compositor::PixelFormat;
 using routing::kPacketVersion;
 
-std::size_t pixel_bytes(const FrameWork& w, PixelFormat format) noexcept {
-  const bool depth_plane = w.depth && format != PixelFormat::rgb8_z24;
+std::size_t pixel_bytes(bool depth, PixelFormat format) noexcept {
+  const bool depth_plane = depth && format != PixelFormat::rgb8_z24;
   return bytes_per_pixel(format) + (depth_plane ? sizeof(float) : 0);
+}
+
+std::size_t pixel_bytes(const FrameWork& w, PixelFormat format) noexcept {
+  return pixel_bytes(w.depth, format);
 }
 
 std::string check_packet(const FrameWork& w, std::span<const std::byte> payload, PacketView& out) {

@@ -17,6 +17,8 @@ namespace tw::pipeline {
 // Bytes of one pixel in `format` in this frame, with its depth (the depth
 // operator's float plane; none in the packed 24-bit format).
 std::size_t pixel_bytes(const FrameWork& w, compositor::PixelFormat format) noexcept;
+// The same before a FrameWork exists: `depth` is FrameWork::depth.
+std::size_t pixel_bytes(bool depth, compositor::PixelFormat format) noexcept;
 
 // A packet that passed: its header, its tile's rectangle, the rows' format
 // and where they start (null when it carries none).

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "ahead_thread.hpp"
+#include "packet_check.hpp"
 #include "stage_engine.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/precision.hpp"
@@ -343,11 +344,9 @@ void Pipeline::run_ahead() {
   // The peers this frame meets first connect now, during the render, not
   // in composite() (connections on demand).
   try {
-    const compositor::PixelFormat wire = widest_intermediate().intermediate;
-    const bool depth_plane = depth_planes_ && wire != compositor::PixelFormat::rgb8_z24;
-    engine_->connect_ahead(layout_, routes_, frame_,
-                           compositor::bytes_per_pixel(wire) + (depth_plane ? sizeof(float) : 0), 0,
-                           ahead_deadline_);  // declared frames are exchanged: checksum 0
+    const std::size_t px = pixel_bytes(depth_planes_, widest_intermediate().intermediate);
+    // Declared frames are exchanged: layout checksum 0.
+    engine_->connect_ahead(layout_, routes_, frame_, px, 0, ahead_deadline_);
   } catch (const Error& e) {
     // Ranks already waiting in the display barrier learn who was lost.
     if (engine_->lost_rank() >= 0) barrier_->report_lost(engine_->lost_rank(), e.what());

@@ -52,8 +52,7 @@ StageEngine::StageEngine(verbs::Device& device, verbs::Bootstrap& boot, std::siz
 
 StageEngine::~StageEngine() = default;
 
-void StageEngine::tell_peers_lost(const FrameWork& w, int lost) noexcept {
-  (void)w;
+void StageEngine::tell_peers_lost(int lost) noexcept {
   // The one held responsible too: it may be alive and wrong (a layout it
   // predicted differently), and would wait for its deadline otherwise. Out
   // of band: a peer waiting for this rank's grant hears it too.
@@ -73,7 +72,7 @@ void StageEngine::check_aborted(const FrameWork& w) {
 
 void StageEngine::fail(const FrameWork& w, const std::string& what, int peer) {
   lost_ = peer;
-  if (peer >= 0) tell_peers_lost(w, peer);
+  if (peer >= 0) tell_peers_lost(peer);
   throw Error("pipeline frame " + std::to_string(w.frame) + " on rank " +
               std::to_string(boot_.rank()) + ": " + what +
               (peer >= 0 ? " (peer rank " + std::to_string(peer) + ")" : std::string()));

@@ -187,7 +187,7 @@ class StageEngine {
   bool send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
                    const std::byte* src, compositor::PixelFormat up_format, FrameStats& stats);
   [[noreturn]] void fail(const FrameWork& w, const std::string& what, int peer);
-  void tell_peers_lost(const FrameWork& w, int lost) noexcept;
+  void tell_peers_lost(int lost) noexcept;
   struct Awaited {
     int peer;
     std::string what;
