@@ -130,7 +130,8 @@ void Connections::prepare(std::span<const std::int32_t> peers, std::uint32_t fra
   }
 }
 
-void Connections::grant(std::span<const Inbound> inbound, std::uint32_t frame, std::uint32_t tag) {
+void Connections::grant(std::span<const PeerPackets> inbound, std::uint32_t frame,
+                        std::uint32_t tag) {
   for (const auto& l : links_) {
     l->tx.begin_epoch(frame);
     l->rx.revoke();
@@ -138,7 +139,7 @@ void Connections::grant(std::span<const Inbound> inbound, std::uint32_t frame, s
   // Each sender wishes for a slot a message, as many as the channel keeps
   // in flight; the budget halves the largest wishes.
   wishes_.clear();
-  for (const Inbound& in : inbound) {
+  for (const PeerPackets& in : inbound) {
     const Link* l = find(in.peer);
     if (l == nullptr || in.messages == 0)
       throw Error("rank " + std::to_string(boot_.rank()) + " frame " + std::to_string(frame) +

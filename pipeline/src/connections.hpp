@@ -69,8 +69,9 @@ struct ConnectionLimits {
   std::uint32_t slots_for(std::size_t links, const verbs::ChannelConfig& channel) const noexcept;
 };
 
-// What one peer sends this rank in a frame.
-struct Inbound {
+// The packets one peer and this rank exchange one way in a frame (what it
+// sends this rank, or what this rank sends it).
+struct PeerPackets {
   std::int32_t peer = 0;
   std::uint32_t messages = 0;
 };
@@ -95,7 +96,7 @@ class Connections {
   // grant of none, so that a peer that means to send here anyway learns
   // the two disagree instead of waiting; every grant carries `tag`.
   // Throws tw::Error naming the peer.
-  void grant(std::span<const Inbound> inbound, std::uint32_t frame, std::uint32_t tag);
+  void grant(std::span<const PeerPackets> inbound, std::uint32_t frame, std::uint32_t tag);
 
   // The link to `peer` (null: not connected).
   Link* find(int peer) const noexcept {

@@ -200,11 +200,11 @@ class StageEngine {
   std::size_t packet_bytes_;
   int lost_ = -1;
   std::unique_ptr<Connections> conns_;
-  std::vector<std::int32_t> peers_;  // this frame's (frame_peers)
-  std::vector<Inbound> inbound_;     // this frame's senders (grant_receives)
-  std::vector<Inbound> outbound_;    // and receivers, with what this rank sends each
-  std::size_t unchecked_ = 0;        // links whose grant check_grants has not seen yet
-  bool connected_ahead_ = false;     // connect_ahead() has prepared frame `ahead_frame_`
+  std::vector<std::int32_t> peers_;    // this frame's (frame_peers)
+  std::vector<PeerPackets> inbound_;   // this frame's senders (grant_receives)
+  std::vector<PeerPackets> outbound_;  // and receivers, with what this rank sends each
+  std::size_t unchecked_ = 0;          // links whose grant check_grants has not seen yet
+  bool connected_ahead_ = false;       // connect_ahead() has prepared frame `ahead_frame_`
   std::uint32_t ahead_frame_ = 0;
   std::int64_t connect_ns_ = 0;  // the last prepare_links(): its time and new pairs
   std::uint32_t peers_connected_ = 0;

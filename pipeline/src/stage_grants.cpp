@@ -11,10 +11,11 @@ namespace tw::pipeline {
 namespace {
 
 // One entry a peer, ascending, its messages summed.
-void merge_by_peer(std::vector<Inbound>& v) {
-  std::sort(v.begin(), v.end(), [](const Inbound& a, const Inbound& b) { return a.peer < b.peer; });
+void merge_by_peer(std::vector<PeerPackets>& v) {
+  std::sort(v.begin(), v.end(),
+            [](const PeerPackets& a, const PeerPackets& b) { return a.peer < b.peer; });
   std::size_t n = 0;
-  for (const Inbound& in : v) {
+  for (const PeerPackets& in : v) {
     if (n > 0 && v[n - 1].peer == in.peer) {
       v[n - 1].messages += in.messages;
     } else {
@@ -57,7 +58,7 @@ void StageEngine::grant_receives(const LocalRoutes& routes, std::uint32_t frame,
 
 std::uint32_t StageEngine::packets_to(int peer) const noexcept {
   const auto it = std::lower_bound(outbound_.begin(), outbound_.end(), peer,
-                                   [](const Inbound& a, int p) { return a.peer < p; });
+                                   [](const PeerPackets& a, int p) { return a.peer < p; });
   return it != outbound_.end() && it->peer == peer ? it->messages : 0;
 }
 
