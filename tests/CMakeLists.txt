@@ -90,9 +90,10 @@ add_executable(tw_tests_barrier test_barrier.cpp)
 target_link_libraries(tw_tests_barrier PRIVATE tw_test_support tilewire::barrier tilewire::routing GTest::gtest_main tw_build_flags)
 gtest_discover_tests(tw_tests_barrier DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "barrier;host")
 
-add_executable(tw_tests_routing test_routing.cpp)
+add_executable(tw_tests_routing test_routing.cpp test_candidate_search.cpp)
 target_link_libraries(tw_tests_routing PRIVATE tilewire::routing GTest::gtest_main tw_build_flags)
-target_include_directories(tw_tests_routing PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(tw_tests_routing PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+  ${PROJECT_SOURCE_DIR}/routing/src)
 gtest_discover_tests(tw_tests_routing DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "routing;host")
 
 # The stage engine's frame plan, a pure function (internal to pipeline/).

@@ -52,8 +52,8 @@ constexpr Knob kKnobs[] = {
   {"TW_EXCHANGE", KnobKind::choice, 0, 0, "tree|dissemination", "the exchange model's pick for N and the transport", "barrier",
    "the frame's record exchange (rank 0's value is the job's)"},
   // Compositor.
-  {"TW_KERNEL_LEVEL", KnobKind::choice, 0, 0, "scalar|avx2|avx512bw", "widest the CPU has; avx2 on AMD", "compositor",
-   "SIMD level of the RGBA8 kernels (capped at what the CPU supports)"},
+  {"TW_KERNEL_LEVEL", KnobKind::choice, 0, 0, "scalar|avx2|avx512bw", "widest the CPU has; avx2 on AMD", "compositor, routing",
+   "SIMD level of the RGBA8 kernels and the router's candidate search (capped at what the CPU supports)"},
   // Pipeline.
   {"TW_MAX_PEERS", KnobKind::count, 1, kInt32Max, {}, "256 (at most the job's other ranks)", "pipeline",
    "peers a rank's stage engine may hold connections to at once (sizes its completion queue)"},

@@ -8,25 +8,16 @@
 #include <numeric>
 #include <span>
 
+#include "candidates.hpp"
+
 namespace tw::routing {
 
-namespace {
-// order_key's body, inlined into the router's passes over every source.
-inline std::uint64_t key_of(const Source& s, Order o) noexcept {
-  // Rank and image in the low 32 bits (the layout holds rank < 2^24, image
-  // < 2^7); above them the layer, larger first: flipping the sign bit maps
-  // int32 to uint32 in order, the complement puts larger first.
-  const std::uint32_t who =
-      (static_cast<std::uint32_t>(s.rank) << 8) | (static_cast<std::uint32_t>(s.image) & 0xFFU);
-  if (o == Order::by_rank) return who;
-  const std::uint32_t layer = ~(static_cast<std::uint32_t>(s.layer) ^ 0x8000'0000U);
-  const std::uint64_t k = (std::uint64_t{layer} << 32) | who;
-  return o == Order::front_to_back ? k : ~k;
-}
-}  // namespace
+using detail::Candidate;
+using detail::Candidates;
+using detail::CandidateSearch;
 
 std::uint64_t order_key(const Source& s, Order o) noexcept {
-  return key_of(s, o);
+  return detail::key_of(s, o);
 }
 
 Routes route(const Layout& layout, Order order) {
@@ -84,60 +75,15 @@ Routes route(const Layout& layout, Order order) {
 
 namespace {
 
-inline Layout::TileSpan overlap(const Layout::TileSpan& a, const Layout::TileSpan& b) noexcept {
-  return Layout::TileSpan{std::max(a.tx0, b.tx0), std::max(a.ty0, b.ty0), std::min(a.tx1, b.tx1),
-                          std::min(a.ty1, b.ty1)};
-}
-
-// A source that overlaps the tiles a rank cares about (`area`), its key
-// turned so that the one a tile takes first has the smallest.
-struct Candidate {
-  std::uint64_t key;
-  std::int32_t rank;
-  Layout::TileSpan span;  // clipped to the area
-};
-// The candidates of one search and their keys alone beside them (the
-// selection's working copy: 8 bytes a candidate, not 32). Its storage only
-// grows: a search writes into it by index, with no capacity check or
-// reallocation a source.
-class Candidates {
- public:
-  // Before a search that may find up to `most`.
-  void start(std::size_t most) {
-    if (list_.size() < most) {
-      list_.resize(most);
-      keys_.resize(most);
-    }
-    size_ = 0;
-  }
-  // Field by field into the storage: a Candidate built aside and copied in
-  // was stored in parts and reloaded whole, a store-forwarding stall on every
-  // source of the pass (a tenth of a whole-VDS display's routing).
-  void add(std::uint64_t key, std::int32_t rank, const Layout::TileSpan& span) noexcept {
-    Candidate& c = list_[size_];
-    c.key = key;
-    c.rank = rank;
-    c.span = span;
-    keys_[size_++] = key;
-  }
-  std::span<Candidate> list() noexcept { return {list_.data(), size_}; }
-  std::span<const Candidate> list() const noexcept { return {list_.data(), size_}; }
-  std::span<std::uint64_t> keys() noexcept { return {keys_.data(), size_}; }
-
- private:
-  std::vector<Candidate> list_;
-  std::vector<std::uint64_t> keys_;
-  std::size_t size_ = 0;
-};
-
 // The final pass's working memory (extreme_cover).
 struct FinalPass {
   std::vector<std::uint32_t> row_begin;  // by row: where its unsettled tiles start in cols
   std::vector<std::int32_t> cols;        // unsettled tiles' columns, row by row
   std::vector<std::uint64_t> best;       // beside cols: the best key so far
   std::vector<std::int32_t> best_rank;
-  std::vector<std::int32_t> left;   // prefix sum of unsettled tiles
-  std::vector<std::int32_t> count;  // coverage, when the caller did not count
+  std::vector<std::int32_t> left;     // prefix sum of unsettled tiles
+  std::vector<std::int32_t> count;    // coverage, when the caller did not count
+  std::vector<std::uint64_t> sample;  // keys that set the first batch's size
 };
 
 // Tile counts over `area` from rectangle increments (a 2-D difference array):
@@ -175,7 +121,37 @@ std::size_t coverage(const Candidates& cands, const Layout::TileSpan& area,
 // batches leave too few tiles for more batches to pay; only if they leave
 // more are the tiles counted (a tenth of a whole-VDS display's routing).
 constexpr std::size_t kCoverageUnknown = ~std::size_t{0};
-constexpr std::size_t kUnknownBatches = 32 + 64;
+constexpr int kUnknownBatches = 2;
+
+// A search this large starts with one batch of about kFirstBatch (the first
+// two batches', 32 + 64) chosen by a sample of kSample keys: one pass over
+// the keys and one over the candidates, where two selections over all of
+// them (nth_element) cost a sixth of a whole-VDS display's routing. The
+// sample only sets the batch's size; the batch is still every key up to a
+// bound, so the order of the visits, and so the result, stays the same.
+constexpr std::size_t kSample = 256, kSampleFrom = 4 * kSample, kFirstBatch = 96;
+std::size_t sampled_first_batch(std::span<Candidate> cands, std::span<std::uint64_t> keys,
+                                std::vector<std::uint64_t>& sample) {
+  const std::size_t stride = keys.size() / kSample;
+  sample.resize(kSample);
+  for (std::size_t i = 0; i < kSample; ++i)
+    sample[i] = keys[i * stride];
+  const auto q = static_cast<std::ptrdiff_t>(kFirstBatch / stride);
+  std::nth_element(sample.begin(), sample.begin() + q, sample.end());
+  std::uint64_t bound = sample[static_cast<std::size_t>(q)];
+  const auto first = [&bound](std::uint64_t k) { return k <= bound; };
+  auto size =
+      static_cast<std::size_t>(std::partition(keys.begin(), keys.end(), first) - keys.begin());
+  if (size > 4 * kFirstBatch) {  // an unlucky sample: select within what it found
+    const auto kth = keys.begin() + static_cast<std::ptrdiff_t>(kFirstBatch - 1);
+    std::nth_element(keys.begin(), kth, keys.begin() + static_cast<std::ptrdiff_t>(size));
+    bound = *kth;
+    size = kFirstBatch;
+  }
+  std::partition(cands.begin(), cands.end(),
+                 [bound](const Candidate& c) { return c.key <= bound; });
+  return size;
+}
 
 // For every tile of `area`, the rank of the covering candidate with the
 // smallest (turned) key. Candidates are visited in that key
@@ -200,17 +176,24 @@ void extreme_cover(Candidates& found, const Layout::TileSpan& area, std::size_t 
   bool counted = covered != kCoverageUnknown;
   std::size_t reachable = counted ? covered : out.size();
   std::size_t settled = 0, begin = 0, batch = 32;
+  int batches = 0;
   while (settled < reachable && begin < cands.size()) {
     if (begin > 0 && reachable - settled <= kFewLeft) break;
-    if (!counted && begin >= kUnknownBatches) {
+    if (!counted && batches >= kUnknownBatches) {
       reachable = coverage(found, area, fp.count);
       counted = true;
       continue;
     }
-    const std::size_t end = std::min(cands.size(), begin + batch);
+    std::size_t end = std::min(cands.size(), begin + batch);
+    const bool sampled = begin == 0 && cands.size() >= kSampleFrom;
+    if (sampled) {
+      end = sampled_first_batch(cands, keys, fp.sample);
+      batch = 64;
+      ++batches;
+    }
     const auto b = cands.begin() + static_cast<std::ptrdiff_t>(begin);
     const auto e = cands.begin() + static_cast<std::ptrdiff_t>(end);
-    if (end < cands.size()) {
+    if (!sampled && end < cands.size()) {
       const auto kb = keys.begin() + static_cast<std::ptrdiff_t>(begin);
       const auto kth = keys.begin() + static_cast<std::ptrdiff_t>(end - 1);
       std::nth_element(kb, kth, keys.end());
@@ -229,6 +212,7 @@ void extreme_cover(Candidates& found, const Layout::TileSpan& area, std::size_t 
       }
     begin = end;
     batch *= 2;
+    ++batches;
   }
   if (settled == reachable || begin >= cands.size()) return;
 
@@ -282,56 +266,6 @@ void extreme_cover(Candidates& found, const Layout::TileSpan& area, std::size_t 
       out[static_cast<std::size_t>(y * w + cols[j] - area.tx0)] = best_rank[j];
 }
 
-// The pixels of a tile span, clipped to the VDS: a source that misses them
-// overlaps none of its tiles (tested before any division).
-Rect pixels_of(const Layout& l, const Layout::TileSpan& sp) noexcept {
-  // In 64 bits: the last tile's far edge may pass 2^31 on a VDS near it.
-  const auto edge = [](std::int32_t tile, std::int32_t size, std::int32_t vds) {
-    return static_cast<std::int32_t>(std::min(std::int64_t{tile} * size, std::int64_t{vds}));
-  };
-  const std::int32_t x0 = edge(sp.tx0, l.tile_width, l.vds_width);
-  const std::int32_t y0 = edge(sp.ty0, l.tile_height, l.vds_height);
-  return Rect{x0, y0, edge(sp.tx1, l.tile_width, l.vds_width) - x0,
-              edge(sp.ty1, l.tile_height, l.vds_height) - y0};
-}
-
-// Layout::tiles_of with its four divisions by the tile size done as
-// multiplications (an exact reciprocal: Granlund and Montgomery, 1994): a
-// display of the whole VDS takes the span of every source.
-class SpanOf {
- public:
-  explicit SpanOf(const Layout& l) noexcept : vds_(l.vds()), x_(l.tile_width), y_(l.tile_height) {}
-  Layout::TileSpan operator()(const Rect& r) const noexcept {
-    const Rect c = intersect(r, vds_);
-    if (c.empty()) return Layout::TileSpan{};
-    return Layout::TileSpan{x_(c.x), y_(c.y), x_(c.right() - 1) + 1, y_(c.bottom() - 1) + 1};
-  }
-
- private:
-  // n / d for 0 <= n < 2^31 and 0 < d < 2^31: m = floor(2^(32+l) / d) + 1
-  // with l = ceil(log2 d) is below 2^33, so n * m fits in 64 bits.
-  class Divider {
-   public:
-    explicit Divider(std::int32_t d) noexcept
-        : shift_(32 + static_cast<int>(std::bit_width(static_cast<std::uint32_t>(d) - 1))),
-          m_(((std::uint64_t{1} << shift_) / static_cast<std::uint64_t>(d)) + 1) {}
-    std::int32_t operator()(std::int32_t n) const noexcept {
-      return static_cast<std::int32_t>((static_cast<std::uint64_t>(n) * m_) >> shift_);
-    }
-
-   private:
-    int shift_;
-    std::uint64_t m_;
-  };
-  Rect vds_;
-  Divider x_, y_;
-};
-
-inline bool touches(const Rect& a, const Rect& b) noexcept {
-  return a.x < b.right() && b.x < a.right() && a.y < b.bottom() && b.y < a.bottom() && !a.empty() &&
-         !b.empty();
-}
-
 // One of route_for's stages before the merge of a rank's adjacent images.
 struct OwnEntry {
   std::uint64_t key;
@@ -358,7 +292,6 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
   out.stage_images.clear();
   out.display_tiles.clear();
   const std::int32_t tx = layout.tiles_x();
-  const SpanOf span_of(layout);
   Scratch& scratch = scratch_of_this_thread();
   Candidates& before = scratch.before;
   Candidates& after = scratch.after;
@@ -373,25 +306,15 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
   // the one just after (either may be another image of mine).
   own.clear();
   int own_sources = 0;
-  for (const Source& me : layout.sources) {
+  for (std::size_t index = 0; index < layout.sources.size(); ++index) {
+    const Source& me = layout.sources[index];
     if (me.rank != rank) continue;
     const Layout::TileSpan mine = layout.tiles_of(me.rect);
     if (mine.empty()) continue;
     ++own_sources;
     const std::uint64_t my_key = order_key(me, order);
-    before.start(layout.sources.size());
-    after.start(layout.sources.size());
-    const Rect area = pixels_of(layout, mine);
-    for (const Source& s : layout.sources) {
-      if (&s == &me || !touches(s.rect, area)) continue;
-      const Layout::TileSpan o = overlap(span_of(s.rect), mine);
-      if (o.empty()) continue;
-      const std::uint64_t k = key_of(s, order);
-      if (k < my_key)
-        before.add(~k, s.rank, o);  // the largest key below mine is upstream
-      else
-        after.add(k, s.rank, o);
-    }
+    // The largest key below mine is upstream (turned), the smallest above downstream.
+    detail::find_candidates(layout, order, CandidateSearch{mine, index, my_key}, before, &after);
     extreme_cover(before, mine, coverage(before, mine, count_before), up, scratch.final_pass);
     extreme_cover(after, mine, coverage(after, mine, count_after), down, scratch.final_pass);
     const std::int32_t w = mine.tx1 - mine.tx0, h = mine.ty1 - mine.ty0;
@@ -428,13 +351,8 @@ void route_for(const Layout& layout, Order order, std::int32_t rank, LocalRoutes
   for (std::size_t d = 0; d < layout.displays.size(); ++d) {
     if (layout.displays[d].rank != rank) continue;
     const Layout::TileSpan shown = layout.tiles_of(layout.displays[d].rect);
-    after.start(layout.sources.size());
-    const Rect area = pixels_of(layout, shown);
-    for (const Source& s : layout.sources) {
-      if (!touches(s.rect, area)) continue;
-      const Layout::TileSpan o = overlap(span_of(s.rect), shown);
-      if (!o.empty()) after.add(~key_of(s, order), s.rank, o);  // the largest key is the tail
-    }
+    // The largest key is the tail (turned).
+    detail::find_candidates(layout, order, CandidateSearch{shown}, after, nullptr);
     extreme_cover(after, shown, kCoverageUnknown, down, scratch.final_pass);
     const std::int32_t w = shown.tx1 - shown.tx0, h = shown.ty1 - shown.ty0;
     for (std::int32_t y = 0; y < h; ++y)
