@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <vector>
 
+#include "lap_clock.hpp"
 #include "options.hpp"
 #include "report.hpp"
 #include "tilewire/core/clock.hpp"
@@ -59,6 +60,7 @@ int main(int argc, char** argv) {
   info.device = libs;
   info.mtu = "-";
   info.binding = "rank 0: " + mine + ", rank 1: " + std::string(other.data());
+  if (!bw) info.clock = tw::bench::lap_clock_line();
   info.extra = fmt::format("iterations {} (+{} warm-up dropped){}", iters, warmup,
                            bw ? fmt::format(", window {}", window) : std::string());
   tw::bench::Json w;
@@ -73,19 +75,21 @@ int main(int argc, char** argv) {
   for (std::size_t s : sizes) {
     MPI_Barrier(MPI_COMM_WORLD);
     std::vector<double> samples;
+    samples.reserve(iters + warmup);
     const int n = static_cast<int>(s);
     if (!bw) {
+      tw::bench::LapClock clock(samples, 2.0);
       for (std::size_t i = 0; i < iters + warmup; ++i) {
         if (rank == 0) {
-          const std::int64_t t0 = tw::now_ns();
+          clock.lap();
           MPI_Send(buf.data(), n, MPI_CHAR, peer, 1, MPI_COMM_WORLD);
           MPI_Recv(buf.data(), n, MPI_CHAR, peer, 1, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-          samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
         } else {
           MPI_Recv(buf.data(), n, MPI_CHAR, peer, 1, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
           MPI_Send(buf.data(), n, MPI_CHAR, peer, 1, MPI_COMM_WORLD);
         }
       }
+      if (rank == 0) clock.lap();
       if (rank == 0) {
         const auto st = tw::bench::summarize(samples, warmup);
         tw::bench::emit_latency_row(w, json, s, iters, st);

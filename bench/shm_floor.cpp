@@ -15,6 +15,7 @@
 #include <cstring>
 #include <vector>
 
+#include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
 #include "report.hpp"
@@ -86,6 +87,7 @@ int main(int argc, char** argv) {
 
   tw::bench::RunInfo info;
   info.program = "shm_floor";
+  info.clock = tw::bench::lap_clock_line();
   // Latency: each side copies the message into the other's view, then sets
   // its flag (as a write of that size each way). Bandwidth: the receiver
   // acknowledges each message without reading it.
@@ -102,16 +104,15 @@ int main(int argc, char** argv) {
     std::vector<double> samples;
     samples.reserve(iters + warmup);
     std::int64_t t_begin = 0;
+    tw::bench::LapClock clock(samples, bw ? 1.0 : 2.0);
     for (std::size_t i = 0; i < iters + warmup; ++i) {
       ++seq;
       if (i == warmup) t_begin = tw::now_ns();
       if (rank == 0) {
-        const std::int64_t t0 = tw::now_ns();
+        clock.lap();
         std::memcpy(dst, src.data(), s);
         sh->ping.value.store(seq, std::memory_order_release);
         spin_until(sh->pong.value, seq);
-        const double us = static_cast<double>(tw::now_ns() - t0) / 1000.0;
-        samples.push_back(bw ? us : us / 2);
       } else {
         spin_until(sh->ping.value, seq);
         if (bw && touch) tw::bench::read_every_byte(dst, s);
@@ -120,6 +121,7 @@ int main(int argc, char** argv) {
       }
     }
     if (rank != 0) continue;
+    clock.lap();
     const double seconds = static_cast<double>(tw::now_ns() - t_begin) / 1e9;
     const auto st = tw::bench::summarize(samples, warmup);
     if (s == sizes.front()) {

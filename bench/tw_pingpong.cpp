@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
 #include "report.hpp"
@@ -210,6 +211,7 @@ int main(int argc, char** argv) {
     info.binding = "rank 0: " + text(bindings[0]) + ", rank 1: " + text(bindings[1]);
     if (cfg.size > 2)
       info.binding += fmt::format("; {} idle peers on each side's completion queue", cfg.size - 2);
+    if (!bw) info.clock = tw::bench::lap_clock_line();
     info.extra =
         fmt::format("iterations {} (+{} warm-up dropped), {}, inline up to {} B", iters, warmup,
                     bw ? fmt::format("window {}", window) : std::string("spin then block"),
@@ -233,15 +235,15 @@ int main(int argc, char** argv) {
             kTimeout + std::chrono::nanoseconds((iters + warmup) * (100'000 + s)));
         const std::span<const std::byte> payload{mr->data(), s};
         if (!bw) {
+          tw::bench::LapClock clock(samples, 2.0);
           for (std::size_t i = 0; i < iters + warmup; ++i) {
             const auto tag = static_cast<std::uint32_t>(i);
             if (cfg.rank == 0) {
-              const std::int64_t t0 = tw::now_ns();
+              clock.lap();
               hub.send(*tx, tag, payload, deadline);
               (void)hub.receive(*crx, deadline);
               if (crx->release() != Status::ok)
                 throw tw::Error("tw-pingpong: credit return failed");
-              samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
             } else {
               (void)hub.receive(*crx, deadline);
               if (crx->release() != Status::ok)
@@ -249,6 +251,7 @@ int main(int argc, char** argv) {
               hub.send(*tx, tag, payload, deadline);
             }
           }
+          if (cfg.rank == 0) clock.lap();
           if (report)
             tw::bench::emit_latency_row(w, json, s, iters, tw::bench::summarize(samples, warmup));
           continue;
@@ -294,20 +297,21 @@ int main(int argc, char** argv) {
             throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(1 - cfg.rank) +
                             " within " + std::to_string(kTimeout.count()) + " s");
         };
+        tw::bench::LapClock clock(samples, 2.0);
         for (std::size_t i = 0; i < iters + warmup; ++i) {
           const auto want = static_cast<std::byte>(i % 255 + 1);
           if (cfg.rank == 0) {
-            const std::int64_t t0 = tw::now_ns();
+            clock.lap();
             *stamp = want;
             post_write(*cq, ep, *mr, s, peer.slice(rx, s), false, 0);
             await(want);
-            samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
           } else {
             await(want);
             *stamp = want;
             post_write(*cq, ep, *mr, s, peer.slice(rx, s), false, 0);
           }
         }
+        if (cfg.rank == 0) clock.lap();
         if (report) {
           const auto st = tw::bench::summarize(samples, warmup);
           tw::bench::emit_latency_row(w, json, s, iters, st);
@@ -315,17 +319,18 @@ int main(int argc, char** argv) {
         continue;
       }
       if (!bw) {
+        tw::bench::LapClock clock(samples, 2.0);
         for (std::size_t i = 0; i < iters + warmup; ++i) {
           if (cfg.rank == 0) {
-            const std::int64_t t0 = tw::now_ns();
+            clock.lap();
             post_write(*cq, ep, *mr, s, peer, true, static_cast<std::uint32_t>(i));
             next_recv(*cq, ep);
-            samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
           } else {
             next_recv(*cq, ep);
             post_write(*cq, ep, *mr, s, peer, true, static_cast<std::uint32_t>(i));
           }
         }
+        if (cfg.rank == 0) clock.lap();
         if (report) {
           const auto st = tw::bench::summarize(samples, warmup);
           tw::bench::emit_latency_row(w, json, s, iters, st);

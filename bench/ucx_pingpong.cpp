@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
 #include "report.hpp"
@@ -348,6 +349,7 @@ int main(int argc, char** argv) {
         server.empty() ? ", worker addresses" : ", connection manager, server " + server);
     info.mtu = "-";
     info.binding = "rank 0: " + text(bindings[0]) + ", rank 1: " + text(bindings[1]);
+    if (!bw) info.clock = tw::bench::lap_clock_line();
     info.extra = fmt::format("iterations {} (+{} warm-up dropped), {}", iters, warmup,
                              bw ? fmt::format("window {}", touch ? 1 : window)
                                 : std::string("spin, progressing the worker"));
@@ -377,20 +379,21 @@ int main(int argc, char** argv) {
         // ucx_perftest's ucp_put_lat: the last byte carries a stamp.
         const volatile std::byte* last = recv + s - 1;
         std::byte* stamp = send + s - 1;
+        tw::bench::LapClock clock(samples, 2.0);
         for (std::size_t i = 0; i < iters + warmup; ++i) {
           const auto want = static_cast<std::byte>(i % 255 + 1);
           if (cfg.rank == 0) {
-            const std::int64_t t0 = tw::now_ns();
+            clock.lap();
             *stamp = want;
             link.put_now(send, s, rx);
             await<std::byte>(worker.h, last, want, peer_rank);
-            samples.push_back(static_cast<double>(tw::now_ns() - t0) / 2000.0);
           } else {
             await<std::byte>(worker.h, last, want, peer_rank);
             *stamp = want;
             link.put_now(send, s, rx);
           }
         }
+        if (cfg.rank == 0) clock.lap();
         if (report)
           tw::bench::emit_latency_row(w, json, s, iters, tw::bench::summarize(samples, warmup));
         continue;

@@ -7,6 +7,9 @@
 // write it waits for. Measured on the 2-CPU EPYC here (tw-pingpong 8 B, shm,
 // last-byte polling): 0 pauses 0.31-0.32 us, 2 pauses 0.22-0.24, 4 pauses
 // 0.25-0.26, 8 pauses 0.27-0.33, 16 pauses 0.40-0.41 (docs/PERFORMANCE.md).
+// TW_BENCH_PAUSES=N sets another count for all three programs alike (the
+// host's vCPUs sometimes sit as if they shared a cache, where the reply
+// comes within a few polls and the best count differs).
 #pragma once
 
 #include <chrono>
@@ -14,18 +17,28 @@
 #include <optional>
 
 #include "tilewire/core/clock.hpp"
+#include "tilewire/core/knobs.hpp"
 
 namespace tw::bench {
 
 inline constexpr int kPausesPerPoll = 2;
+
+// kPausesPerPoll, or TW_BENCH_PAUSES when set (a bad value fails loudly,
+// naming it, on the first poll's setup).
+inline int pauses_per_poll() {
+  static const int pauses = static_cast<int>(
+      tw::core::knob_count_or("TW_BENCH_PAUSES", static_cast<std::uint64_t>(kPausesPerPoll)));
+  return pauses;
+}
 
 // Polls until `done()`; calls `between()` after every poll that failed (a
 // library's progress call, or nothing). False if `timeout` passed first.
 template <typename Done, typename Between>
 bool poll_until(Done done, Between between, std::chrono::nanoseconds timeout) {
   const std::int64_t give_up = tw::now_ns() + timeout.count();
+  const int pauses = pauses_per_poll();
   for (unsigned n = 1; !done(); ++n) {
-    for (int k = 0; k < kPausesPerPoll; ++k)
+    for (int k = 0; k < pauses; ++k)
       __builtin_ia32_pause();
     between();
     if ((n & 0xffff) == 0 && tw::now_ns() > give_up) return false;

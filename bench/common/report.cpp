@@ -68,6 +68,7 @@ void print_header(const RunInfo& info, bool bandwidth) {
   std::printf(" Path MTU     : %s\n", info.mtu.c_str());
   std::printf(" Core binding : %s\n", info.binding.c_str());
   std::printf(" Host         : %s\n", host_line().c_str());
+  if (!info.clock.empty()) std::printf(" Clock        : %s\n", info.clock.c_str());
   if (!info.extra.empty()) std::printf(" Settings     : %s\n", info.extra.c_str());
   std::printf("%s\n", kRule);
   if (bandwidth) {
@@ -118,9 +119,13 @@ Json json_bandwidth_row(std::size_t bytes, std::size_t iterations, double second
 }
 
 Json json_report(const RunInfo& info) {
-  return Json{{"program", info.program}, {"test", info.test},      {"transport", info.transport},
-              {"device", info.device},   {"mtu", info.mtu},        {"binding", info.binding},
-              {"host", host_line()},     {"settings", info.extra}, {"results", Json::array()}};
+  Json doc{{"program", info.program}, {"test", info.test}, {"transport", info.transport},
+           {"device", info.device},   {"mtu", info.mtu},   {"binding", info.binding},
+           {"host", host_line()}};
+  if (!info.clock.empty()) doc["clock"] = info.clock;
+  doc["settings"] = info.extra;
+  doc["results"] = Json::array();
+  return doc;
 }
 
 void emit_latency_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,

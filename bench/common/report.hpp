@@ -27,6 +27,7 @@ struct RunInfo {
   std::string device;     // device description
   std::string mtu;        // "1024" or "-"
   std::string binding;    // this rank's and the peer's core
+  std::string clock;      // how the samples were timed (lap_clock.hpp), or empty
   std::string extra;      // anything else worth a header line
 };
 std::string host_line();  // hostname, CPU model, cores, kernel
