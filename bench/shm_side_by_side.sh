@@ -29,7 +29,7 @@ col() { awk -v s="$1" -v c="$2" '{sub(/^\[0\] /, "")} $1==s && NF>=c {print $c}'
 typical() {
   sed 's/^\[0\] //' | python3 -c 'import json, sys
 for line in sys.stdin:
-    if line.startswith("{"): print(json.loads(line)["results"][-1]["t_typical_us"])' | tail -1
+    if line.startswith("{"): print("%.4f" % json.loads(line)["results"][-1]["t_typical_us"])' | tail -1
 }
 # ucx_perftest: server on core 1, client on core 0; the figure is the
 # "Final:" row's column $1 (3: 50th percentile latency, 6: average MB/s).

@@ -228,6 +228,47 @@ TEST(Router, SharesAgreeWithManySourcesAndAWholeVdsDisplay) {
   }
 }
 
+// A large search's first batch is bounded by a sample of its keys (every
+// eighth of these 2048). Here the sampled sources are the ones a display's
+// tiles take last (the frontmost under `under`, the backmost under `over`,
+// or the reverse), so the bound lets almost everything into the batch and
+// the router must cut it back to the smallest keys; sources in layer order,
+// and the reverse, put the sample at the quantiles. Every share must still
+// match the table.
+TEST(Router, ASampleOfTheWrongKeysStillRoutesExactly) {
+  for (int arrangement = 0; arrangement < 4; ++arrangement) {
+    std::mt19937 rng(5 + arrangement);
+    Layout l;
+    l.vds_width = 4096;
+    l.vds_height = 3072;
+    l.tile_width = l.tile_height = 256;
+    constexpr int kSources = 2048;
+    for (int r = 0; r < kSources; ++r) {
+      const int random_layer = 1 + static_cast<int>(rng() % 1000);
+      const int layer = arrangement == 0   ? (r % 8 == 0 ? 0 : random_layer)
+                        : arrangement == 1 ? (r % 8 == 0 ? 5000 : random_layer)
+                        : arrangement == 2 ? r
+                                           : kSources - r;
+      l.sources.push_back(
+          {r,
+           {static_cast<int>(rng() % 3600) - 300, static_cast<int>(rng() % 2600) - 300,
+            700 + static_cast<int>(rng() % 900), 500 + static_cast<int>(rng() % 700)},
+           layer});
+    }
+    l.displays.push_back({0, {0, 0, 4096, 3072}});
+    l.validate(kSources);
+    for (Order o : {Order::front_to_back, Order::back_to_front}) {
+      const Routes all = route(l, o);
+      LocalRoutes mine;
+      for (int r : {0, 16, 1000, kSources - 1}) {
+        route_for(l, o, r, mine);
+        EXPECT_EQ(tw::testing::share_disagreement(l, all, r, mine), "")
+            << "rank " << r << ", arrangement " << arrangement;
+      }
+    }
+  }
+}
+
 // route_for finds a source's tiles by multiplying with the reciprocal of the
 // tile size, route() by dividing: both must agree at tile sizes of every
 // shape (1, odd, one past a power of two, over a billion pixels) and at
