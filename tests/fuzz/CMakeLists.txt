@@ -37,6 +37,7 @@ endfunction()
 # with two displays, ragged tiles with tied layers and sources off the VDS,
 # a full overlap.
 tw_fuzz_target(router SOURCES fuzz_router.cpp LIBS tilewire::routing)
+target_include_directories(tw_fuzz_router PRIVATE ${PROJECT_SOURCE_DIR}/routing/src)
 
 # The receive path's packet check, compiled in here so libFuzzer sees its
 # branches; seeds: packets of each kind that pass (a blend row band, a middle

@@ -4,14 +4,17 @@
 // (route) must equal an oracle written from the definitions alone (each
 // tile's sources by plain rectangle overlap, sorted by layer and rank; its
 // displays by overlap, in layout order), and every rank's share
-// (route_for) must agree with the table. A disagreement traps, which
-// libFuzzer reports with the input that caused it.
+// (route_for) must agree with the table, and the router's candidate search
+// must find the same at both its levels (scalar and AVX2, where the CPU has
+// it). A disagreement traps, which libFuzzer reports with the input that
+// caused it.
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <vector>
 
+#include "candidates.hpp"
 #include "fuzz_input.hpp"
 #include "route_agreement.hpp"
 #include "tilewire/core/error.hpp"
@@ -67,6 +70,39 @@ bool matches_oracle(const tw::routing::Layout& l, const tw::routing::Routes& all
   return true;
 }
 
+// Both levels of the candidate search over every display's tiles and every
+// source's, split at that source's key as route_for's own search is.
+bool levels_agree(const tw::routing::Layout& l, tw::routing::Order o) {
+  using namespace tw::routing;
+  using namespace tw::routing::detail;
+  __builtin_cpu_init();
+  if (!__builtin_cpu_supports("avx2")) return true;
+  Candidates a, b, c, d;
+  const auto same = [](const Candidates& x, const Candidates& y) {
+    if (x.size() != y.size()) return false;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const Candidate& p = x.list()[i];
+      const Candidate& q = y.list()[i];
+      if (p.key != q.key || p.rank != q.rank || p.span.tx0 != q.span.tx0 ||
+          p.span.ty0 != q.span.ty0 || p.span.tx1 != q.span.tx1 || p.span.ty1 != q.span.ty1)
+        return false;
+    }
+    return true;
+  };
+  std::vector<CandidateSearch> searches;
+  for (const Display& disp : l.displays)
+    searches.push_back(CandidateSearch{l.tiles_of(disp.rect)});
+  for (std::size_t i = 0; i < l.sources.size(); ++i)
+    searches.push_back(CandidateSearch{l.tiles_of(l.sources[i].rect), i, key_of(l.sources[i], o)});
+  for (const CandidateSearch& s : searches) {
+    const bool two = s.skip != CandidateSearch::kNoSkip;
+    find_candidates_scalar(l, o, s, a, two ? &b : nullptr);
+    find_candidates_avx2(l, o, s, c, two ? &d : nullptr);
+    if (!same(a, c) || (two && !same(b, d))) return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -103,6 +139,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const Routes all = route(l, o);
     check(all.tiles == l.tile_count());
     check(matches_oracle(l, all, o));
+    check(levels_agree(l, o));
     LocalRoutes mine;
     for (int r = 0; r < ranks; ++r) {
       route_for(l, o, r, mine);
