@@ -35,13 +35,21 @@ inline int pauses_per_poll() {
 // library's progress call, or nothing). False if `timeout` passed first.
 template <typename Done, typename Between>
 bool poll_until(Done done, Between between, std::chrono::nanoseconds timeout) {
-  const std::int64_t give_up = tw::now_ns() + timeout.count();
   const int pauses = pauses_per_poll();
+  // The deadline starts at the 65536th poll, not at the first: a clock read
+  // here (32 ns, fenced, on this project's VM) sat between a post and the
+  // first look for its reply, and cost shm_floor 10 ns of a 60 ns half round
+  // trip in the near placement (docs/PERFORMANCE.md).
+  std::int64_t give_up = 0;
   for (unsigned n = 1; !done(); ++n) {
     for (int k = 0; k < pauses; ++k)
       __builtin_ia32_pause();
     between();
-    if ((n & 0xffff) == 0 && tw::now_ns() > give_up) return false;
+    if ((n & 0xffff) == 0) {
+      const std::int64_t now = tw::now_ns();
+      if (give_up == 0) give_up = now + timeout.count();
+      if (now > give_up) return false;
+    }
   }
   return true;
 }
