@@ -38,11 +38,6 @@ std::string describe(const Layout& l, const CandidateSearch& s) {
   return o.str();
 }
 
-bool have_avx2() {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2");
-}
-
 struct Grid {
   std::int32_t vds_w, vds_h, tile_w, tile_h;
 };
@@ -106,7 +101,7 @@ Layout random_layout(const Grid& g, int sources, std::mt19937& rng) {
 }
 
 TEST(CandidateSearch, TheAvx2PassFindsWhatTheScalarOneFinds) {
-  if (!have_avx2()) GTEST_SKIP() << "this CPU has no AVX2";
+  if (!cpu_has_avx2()) GTEST_SKIP() << "this CPU has no AVX2";
   constexpr std::int32_t kMax = std::numeric_limits<std::int32_t>::max();
   const Grid grids[] = {{8192, 6144, 256, 256},
                         {64, 48, 1, 1},

@@ -13,12 +13,18 @@ inline bool touches(const Rect& a, const Rect& b) noexcept {
          !b.empty();
 }
 
-bool has_avx2() noexcept {
+// The level TW_KERNEL_LEVEL leaves the router (scalar, or the CPU's best).
+bool use_avx2() noexcept {
   static const bool avx2 = compositor::best_kernel_level() != compositor::KernelLevel::scalar;
   return avx2;
 }
 
 }  // namespace
+
+bool cpu_has_avx2() noexcept {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") != 0;
+}
 
 void find_candidates_from(std::size_t first, const Layout& layout, Order order,
                           const CandidateSearch& search, Candidates& turned, Candidates* plain) {
@@ -46,7 +52,7 @@ void find_candidates_scalar(const Layout& layout, Order order, const CandidateSe
 
 void find_candidates(const Layout& layout, Order order, const CandidateSearch& search,
                      Candidates& turned, Candidates* plain) {
-  if (has_avx2())
+  if (use_avx2())
     find_candidates_avx2(layout, order, search, turned, plain);
   else
     find_candidates_scalar(layout, order, search, turned, plain);

@@ -161,7 +161,8 @@ void find_candidates(const Layout& layout, Order order, const CandidateSearch& s
 // Each level on its own, for the tests that hold them equal.
 void find_candidates_scalar(const Layout& layout, Order order, const CandidateSearch& search,
                             Candidates& turned, Candidates* plain);
-// Only where the CPU has AVX2.
+// Only where the CPU has AVX2 (cpu_has_avx2(), whatever TW_KERNEL_LEVEL says).
+bool cpu_has_avx2() noexcept;
 void find_candidates_avx2(const Layout& layout, Order order, const CandidateSearch& search,
                           Candidates& turned, Candidates* plain);
 // The scalar search over sources [first, layout.sources.size()), appending

@@ -75,8 +75,7 @@ bool matches_oracle(const tw::routing::Layout& l, const tw::routing::Routes& all
 bool levels_agree(const tw::routing::Layout& l, tw::routing::Order o) {
   using namespace tw::routing;
   using namespace tw::routing::detail;
-  __builtin_cpu_init();
-  if (!__builtin_cpu_supports("avx2")) return true;
+  if (!cpu_has_avx2()) return true;
   Candidates a, b, c, d;
   const auto same = [](const Candidates& x, const Candidates& y) {
     if (x.size() != y.size()) return false;
