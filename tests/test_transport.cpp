@@ -30,17 +30,29 @@ Blob remote_blob(const MemoryRegion& mr) {
   return Blob(b.begin(), b.end());
 }
 
+// Every size of shm's inline small copies (up to 32 bytes) and past them,
+// each checked in full and for a byte written beside it.
 TEST(Transport, WritesOfEverySizeAtUnalignedOffsets) {
-  const std::vector<std::size_t> sizes = {0, 1, 7, 4096, (1U << 20) + 3, (8U << 20) + 1};
+  // clang-format off
+  const std::vector<std::size_t> sizes = {0, 1, 2, 3, 4, 5, 7, 8, 9, 15, 16, 17, 24, 31, 32, 33,
+                                          63, 64, 65, 4096, (1U << 20) + 3, (8U << 20) + 1};
+  // clang-format on
   constexpr std::size_t kSrcOff = 3, kDstOff = 5;
+  constexpr auto kGuard = std::byte{0xee};
   const std::size_t span = (8U << 20) + 64;
   auto body = [&](const BootstrapConfig& c) {
     RankContext ctx(c);
     Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot));
     Endpoint& ep = mesh.to(1 - c.rank);
     auto mr = ctx.device->allocate(span);
+    // The bytes just before and after where the next write lands.
+    auto guard = [&](std::size_t n) {
+      mr->data()[kDstOff - 1] = kGuard;
+      mr->data()[kDstOff + n] = kGuard;
+    };
     // Receives are posted before the peer can learn where to write.
     if (c.rank == 1) {
+      guard(sizes[0]);
       ASSERT_EQ(ep.post_recv(7, nullptr, 0, 0), Status::ok);
     }
     const auto blobs = ctx.boot.allgather(remote_blob(*mr));
@@ -71,6 +83,9 @@ TEST(Transport, WritesOfEverySizeAtUnalignedOffsets) {
         for (std::size_t i = 0; i < n; ++i)
           bad += mr->data()[kDstOff + i] != pattern(i, k) ? 1 : 0;
         EXPECT_EQ(bad, 0U) << "size " << n;
+        EXPECT_EQ(mr->data()[kDstOff - 1], kGuard) << "a byte before a write of " << n;
+        EXPECT_EQ(mr->data()[kDstOff + n], kGuard) << "the byte after a write of " << n;
+        if (k + 1 < sizes.size()) guard(sizes[k + 1]);
         EXPECT_EQ(ep.post_recv(7, nullptr, 0, 0), Status::ok);
       }
       ctx.boot.barrier();  // the next size overwrites the same bytes

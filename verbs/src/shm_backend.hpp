@@ -121,8 +121,8 @@ class ShmEndpoint final : public Endpoint {
 
  private:
   Status post_one(const WorkRequest& wr) noexcept;
-  std::byte* translate(const RemoteBuffer& dst, std::uint64_t offset, std::size_t len,
-                       Status& st) const noexcept;
+  inline std::byte* translate(const RemoteBuffer& dst, std::uint64_t offset, std::size_t len,
+                              Status& st) const noexcept;
   Status deliver(const Completion& c) noexcept;
 
   ShmDevice& dev_;
@@ -133,6 +133,10 @@ class ShmEndpoint final : public Endpoint {
   RecvRing* recv_ring_;
   // Set by complete(), read-only afterwards.
   std::shared_ptr<PeerArena> peer_arena_;
+  // peer_arena_'s fields, copied here so a post reads them from this object.
+  std::byte* peer_base_ = nullptr;
+  std::uint64_t peer_owner_base_ = 0;
+  const RegionEntry* peer_regions_ = nullptr;
   RingHeader* peer_cq_ = nullptr;
   RecvRing* peer_recv_ = nullptr;
   UniqueFd peer_eventfd_;

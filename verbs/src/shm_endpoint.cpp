@@ -18,6 +18,7 @@
 
 #include "backends.hpp"
 #include "shm_backend.hpp"
+#include "shm_copy.hpp"
 #include "shm_fence.hpp"
 
 namespace tw::verbs::detail {
@@ -88,6 +89,9 @@ void ShmEndpoint::complete(const ShmHello& peer_hello, std::shared_ptr<PeerArena
     throw Error("shm handshake with rank " + std::to_string(peer()) + ": no eventfd received");
   }
   peer_arena_ = std::move(arena);
+  peer_base_ = peer_arena_->base;
+  peer_owner_base_ = peer_arena_->owner_base;
+  peer_regions_ = peer_arena_->header()->regions;
   peer_cq_ = reinterpret_cast<RingHeader*>(peer_arena_->base + peer_hello.cq_ring_offset);
   peer_recv_ = reinterpret_cast<RecvRing*>(peer_arena_->base + peer_hello.recv_ring_offset);
   peer_eventfd_ = std::move(peer_eventfd);
@@ -96,22 +100,22 @@ void ShmEndpoint::complete(const ShmHello& peer_hello, std::shared_ptr<PeerArena
   cq_.attach(this);
 }
 
-std::byte* ShmEndpoint::translate(const RemoteBuffer& dst, std::uint64_t offset, std::size_t len,
-                                  Status& st) const noexcept {
-  const RegionEntry& e = peer_arena_->header()->regions[dst.rkey & kRegionIndexMask];
+inline std::byte* ShmEndpoint::translate(const RemoteBuffer& dst, std::uint64_t offset,
+                                         std::size_t len, Status& st) const noexcept {
+  const RegionEntry& e = peer_regions_[dst.rkey & kRegionIndexMask];
   if (dst.rkey == 0 || e.rkey.load(std::memory_order_acquire) != dst.rkey) {
     st = Status::bad_key;
     return nullptr;
   }
-  const std::uint64_t at = dst.addr + offset - peer_arena_->owner_base;
+  const std::uint64_t at = dst.addr + offset - peer_owner_base_;
   const std::uint64_t lo = e.offset.load(std::memory_order_relaxed);
   const std::uint64_t hi = lo + e.length.load(std::memory_order_relaxed);
-  if (dst.addr < peer_arena_->owner_base || at < lo || at > hi || len > hi - at) {
+  if (dst.addr < peer_owner_base_ || at < lo || at > hi || len > hi - at) {
     st = Status::out_of_range;
     return nullptr;
   }
   st = Status::ok;
-  return peer_arena_->base + at;
+  return peer_base_ + at;
 }
 
 void ShmEndpoint::prepare_writes(const RemoteBuffer& dst) noexcept {
@@ -148,13 +152,13 @@ Status ShmEndpoint::post_one(const WorkRequest& wr) noexcept {
   if (wr.op == WorkOp::send) {
     if (wr.length > recv.length) return Status::too_large;
     if (wr.length > 0) {
-      std::memcpy(peer_arena_->base + (recv.addr - peer_arena_->owner_base), src, wr.length);
+      copy_into_peer(peer_base_ + (recv.addr - peer_owner_base_), src, wr.length);
     }
   } else {
     Status st = Status::ok;
     std::byte* dst = translate(wr.dst, wr.dst_offset, wr.length, st);
     if (st != Status::ok) return st;
-    if (wr.length > 0) std::memcpy(dst, src, wr.length);
+    copy_into_peer(dst, src, wr.length);
   }
   // Large copies may use non-temporal stores, which x86 does not order with
   // later stores: fence them, or the completion below (a plain store) could
