@@ -292,6 +292,10 @@ int main(int argc, char** argv) {
         // stamp; the receiver spins on it in its own memory.
         volatile std::byte* flag = mr->data() + rx + s - 1;
         std::byte* stamp = mr->data() + s - 1;
+        // Made once, as perftest makes its work request once: a target built
+        // in the loop is read back by the post before its stores retire (a
+        // failed store-to-load forward, 4 ns a post here).
+        const RemoteBuffer into = peer.slice(rx, s);
         auto await = [&](std::byte want) {
           if (!tw::bench::poll_until([&] { return *flag == want; }, kTimeout))
             throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(1 - cfg.rank) +
@@ -303,12 +307,12 @@ int main(int argc, char** argv) {
           if (cfg.rank == 0) {
             clock.lap();
             *stamp = want;
-            post_write(*cq, ep, *mr, s, peer.slice(rx, s), false, 0);
+            post_write(*cq, ep, *mr, s, into, false, 0);
             await(want);
           } else {
             await(want);
             *stamp = want;
-            post_write(*cq, ep, *mr, s, peer.slice(rx, s), false, 0);
+            post_write(*cq, ep, *mr, s, into, false, 0);
           }
         }
         if (cfg.rank == 0) clock.lap();
