@@ -18,6 +18,7 @@
 #include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
+#include "poll_pauses.hpp"
 #include "report.hpp"
 #include "tilewire/core/clock.hpp"
 #include "topology.hpp"
@@ -34,9 +35,9 @@ struct Shared {
   Line result_count;
 };
 
-void spin_until(const std::atomic<std::uint64_t>& v, std::uint64_t want) {
-  if (!tw::bench::poll_until([&] { return v.load(std::memory_order_acquire) == want; },
-                             std::chrono::seconds(30))) {
+void spin_until(const std::atomic<std::uint64_t>& v, std::uint64_t want, int pauses) {
+  if (!tw::bench::poll_until([&] { return v.load(std::memory_order_acquire) == want; }, [] {},
+                             pauses, std::chrono::seconds(30))) {
     std::fputs("shm_floor: the other process did not answer within 30 s\n", stderr);
     _exit(1);
   }
@@ -88,6 +89,7 @@ int main(int argc, char** argv) {
   tw::bench::RunInfo info;
   info.program = "shm_floor";
   info.clock = tw::bench::lap_clock_line();
+  if (!bw) info.poll = tw::bench::PollPauses::method();
   // Latency: each side copies the message into the other's view, then sets
   // its flag (as a write of that size each way). Bandwidth: the receiver
   // acknowledges each message without reading it.
@@ -101,20 +103,23 @@ int main(int argc, char** argv) {
 
   std::uint64_t seq = 0;
   for (std::size_t s : sizes) {
+    tw::bench::PollPauses pauses(!bw);
+    const std::size_t lead = pauses.lead() + warmup;
     std::vector<double> samples;
-    samples.reserve(iters + warmup);
+    samples.reserve(lead + iters);
     std::int64_t t_begin = 0;
     tw::bench::LapClock clock(samples, bw ? 1.0 : 2.0);
-    for (std::size_t i = 0; i < iters + warmup; ++i) {
+    for (std::size_t i = 0; i < lead + iters; ++i) {
       ++seq;
-      if (i == warmup) t_begin = tw::now_ns();
+      if (i == lead) t_begin = tw::now_ns();
+      const int p = pauses.at(i);
       if (rank == 0) {
         clock.lap();
         std::memcpy(dst, src.data(), s);
         sh->ping.value.store(seq, std::memory_order_release);
-        spin_until(sh->pong.value, seq);
+        spin_until(sh->pong.value, seq, p);
       } else {
-        spin_until(sh->ping.value, seq);
+        spin_until(sh->ping.value, seq, p);
         if (bw && touch) tw::bench::read_every_byte(dst, s);
         if (!bw) std::memcpy(back, src.data(), s);
         sh->pong.value.store(seq, std::memory_order_release);
@@ -123,7 +128,7 @@ int main(int argc, char** argv) {
     if (rank != 0) continue;
     clock.lap();
     const double seconds = static_cast<double>(tw::now_ns() - t_begin) / 1e9;
-    const auto st = tw::bench::summarize(samples, warmup);
+    const auto st = tw::bench::summarize(samples, lead);
     if (s == sizes.front()) {
       info.binding = "rank 0: " + binding + ", rank 1: core 1";
       info.extra = fmt::format("iterations {} (+{} warm-up dropped)", iters, warmup);
@@ -136,7 +141,7 @@ int main(int argc, char** argv) {
     if (bw) {
       tw::bench::emit_bandwidth_row(w, json, s, iters, seconds, st);
     } else {
-      tw::bench::emit_latency_row(w, json, s, iters, st);
+      tw::bench::emit_latency_row(w, json, s, iters, st, pauses.describe());
     }
   }
   if (rank == 1) _exit(0);

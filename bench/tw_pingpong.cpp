@@ -17,6 +17,7 @@
 #include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
+#include "poll_pauses.hpp"
 #include "report.hpp"
 #include "stream_clock.hpp"
 #include "tilewire/core/knobs.hpp"
@@ -212,6 +213,7 @@ int main(int argc, char** argv) {
     if (cfg.size > 2)
       info.binding += fmt::format("; {} idle peers on each side's completion queue", cfg.size - 2);
     if (!bw) info.clock = tw::bench::lap_clock_line();
+    if (!bw && !imm && !channel) info.poll = tw::bench::PollPauses::method();
     info.extra =
         fmt::format("iterations {} (+{} warm-up dropped), {}, inline up to {} B", iters, warmup,
                     bw ? fmt::format("window {}", window) : std::string("spin then block"),
@@ -227,7 +229,9 @@ int main(int argc, char** argv) {
     for (const std::size_t s : sizes) {
       boot.barrier();
       std::vector<double> samples;
-      samples.reserve(iters + warmup);
+      samples.reserve(tw::bench::PollPauses::kTried.size() *
+                          tw::bench::PollPauses::kTrialIterations +
+                      iters + warmup);
       if (channel) {
         // One deadline for the size (a clock read per call would show in
         // the latency): the timeout plus 100 us and 1 ns a byte a message.
@@ -296,29 +300,32 @@ int main(int argc, char** argv) {
         // in the loop is read back by the post before its stores retire (a
         // failed store-to-load forward, 4 ns a post here).
         const RemoteBuffer into = peer.slice(rx, s);
-        auto await = [&](std::byte want) {
-          if (!tw::bench::poll_until([&] { return *flag == want; }, kTimeout))
+        tw::bench::PollPauses pauses;
+        auto await = [&](std::byte want, int p) {
+          if (!tw::bench::poll_until([&] { return *flag == want; }, [] {}, p, kTimeout))
             throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(1 - cfg.rank) +
                             " within " + std::to_string(kTimeout.count()) + " s");
         };
         tw::bench::LapClock clock(samples, 2.0);
-        for (std::size_t i = 0; i < iters + warmup; ++i) {
+        const std::size_t lead = pauses.lead() + warmup;
+        for (std::size_t i = 0; i < lead + iters; ++i) {
           const auto want = static_cast<std::byte>(i % 255 + 1);
+          const int p = pauses.at(i);
           if (cfg.rank == 0) {
             clock.lap();
             *stamp = want;
             post_write(*cq, ep, *mr, s, into, false, 0);
-            await(want);
+            await(want, p);
           } else {
-            await(want);
+            await(want, p);
             *stamp = want;
             post_write(*cq, ep, *mr, s, into, false, 0);
           }
         }
         if (cfg.rank == 0) clock.lap();
         if (report) {
-          const auto st = tw::bench::summarize(samples, warmup);
-          tw::bench::emit_latency_row(w, json, s, iters, st);
+          const auto st = tw::bench::summarize(samples, lead);
+          tw::bench::emit_latency_row(w, json, s, iters, st, pauses.describe());
         }
         continue;
       }

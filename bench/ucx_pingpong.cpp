@@ -25,6 +25,7 @@
 #include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
+#include "poll_pauses.hpp"
 #include "report.hpp"
 #include "stream_clock.hpp"
 #include "tilewire/core/clock.hpp"
@@ -211,9 +212,10 @@ struct Link {
 // ucx_perftest's put tests do: a transport that emulates puts in software
 // lands them only while the target progresses).
 template <typename T>
-void await(ucp_worker_h worker, const volatile T* at, T want, int peer) {
+void await(ucp_worker_h worker, const volatile T* at, T want, int peer,
+           int pauses = tw::bench::pauses_per_poll()) {
   if (!tw::bench::poll_until([&] { return *at == want; }, [&] { ucp_worker_progress(worker); },
-                             kTimeout))
+                             pauses, kTimeout))
     throw tw::Error(
         fmt::format("ucx_pingpong: nothing from rank {} within {} s", peer, kTimeout.count()));
 }
@@ -350,6 +352,7 @@ int main(int argc, char** argv) {
     info.mtu = "-";
     info.binding = "rank 0: " + text(bindings[0]) + ", rank 1: " + text(bindings[1]);
     if (!bw) info.clock = tw::bench::lap_clock_line();
+    if (!bw) info.poll = tw::bench::PollPauses::method();
     info.extra = fmt::format("iterations {} (+{} warm-up dropped), {}", iters, warmup,
                              bw ? fmt::format("window {}", touch ? 1 : window)
                                 : std::string("spin, progressing the worker"));
@@ -374,28 +377,34 @@ int main(int argc, char** argv) {
     for (const std::size_t s : sizes) {
       boot.barrier();
       std::vector<double> samples;
-      samples.reserve(iters + warmup);
+      samples.reserve(tw::bench::PollPauses::kTried.size() *
+                          tw::bench::PollPauses::kTrialIterations +
+                      iters + warmup);
       if (!bw) {
         // ucx_perftest's ucp_put_lat: the last byte carries a stamp.
         const volatile std::byte* last = recv + s - 1;
         std::byte* stamp = send + s - 1;
+        tw::bench::PollPauses pauses;
         tw::bench::LapClock clock(samples, 2.0);
-        for (std::size_t i = 0; i < iters + warmup; ++i) {
+        const std::size_t lead = pauses.lead() + warmup;
+        for (std::size_t i = 0; i < lead + iters; ++i) {
           const auto want = static_cast<std::byte>(i % 255 + 1);
+          const int p = pauses.at(i);
           if (cfg.rank == 0) {
             clock.lap();
             *stamp = want;
             link.put_now(send, s, rx);
-            await<std::byte>(worker.h, last, want, peer_rank);
+            await<std::byte>(worker.h, last, want, peer_rank, p);
           } else {
-            await<std::byte>(worker.h, last, want, peer_rank);
+            await<std::byte>(worker.h, last, want, peer_rank, p);
             *stamp = want;
             link.put_now(send, s, rx);
           }
         }
         if (cfg.rank == 0) clock.lap();
         if (report)
-          tw::bench::emit_latency_row(w, json, s, iters, tw::bench::summarize(samples, warmup));
+          tw::bench::emit_latency_row(w, json, s, iters, tw::bench::summarize(samples, lead),
+                                      pauses.describe());
         continue;
       }
       if (touch) {

@@ -2,14 +2,15 @@
 // ucx_pingpong and shm_floor wait for a byte or word the peer writes, so
 // their figures differ by the transport only, never by how often they look.
 //
-// Two pauses between polls: each poll of a line the peer is storing into
-// pulls that line back to this core, so polling flat out delays the very
-// write it waits for. Measured on the 2-CPU EPYC here (tw-pingpong 8 B, shm,
+// Pauses between polls: each poll of a line the peer is storing into pulls
+// that line back to this core, so polling flat out delays the very write it
+// waits for. Measured on the 2-CPU EPYC here (tw-pingpong 8 B, shm,
 // last-byte polling): 0 pauses 0.31-0.32 us, 2 pauses 0.22-0.24, 4 pauses
 // 0.25-0.26, 8 pauses 0.27-0.33, 16 pauses 0.40-0.41 (docs/PERFORMANCE.md).
-// TW_BENCH_PAUSES=N sets another count for all three programs alike (the
-// host's vCPUs sometimes sit as if they shared a cache, where the reply
-// comes within a few polls and the best count differs).
+// The latency loops choose their count per run (poll_pauses.hpp: the host's
+// vCPUs sometimes sit as if they shared a cache, where one pause is best);
+// the bandwidth loops use two. TW_BENCH_PAUSES=N fixes the count for all
+// three programs alike.
 #pragma once
 
 #include <chrono>
@@ -31,11 +32,11 @@ inline int pauses_per_poll() {
   return pauses;
 }
 
-// Polls until `done()`; calls `between()` after every poll that failed (a
-// library's progress call, or nothing). False if `timeout` passed first.
+// Polls until `done()`, `pauses` pauses after every poll that failed, then
+// `between()` (a library's progress call, or nothing). False if `timeout`
+// passed first.
 template <typename Done, typename Between>
-bool poll_until(Done done, Between between, std::chrono::nanoseconds timeout) {
-  const int pauses = pauses_per_poll();
+bool poll_until(Done done, Between between, int pauses, std::chrono::nanoseconds timeout) {
   // The deadline starts at the 65536th poll, not at the first: a clock read
   // here (32 ns, fenced, on this project's VM) sat between a post and the
   // first look for its reply, and cost shm_floor 10 ns of a 60 ns half round
@@ -57,7 +58,7 @@ bool poll_until(Done done, Between between, std::chrono::nanoseconds timeout) {
 template <typename Done>
 bool poll_until(Done done, std::chrono::nanoseconds timeout) {
   return poll_until(
-      done, [] {}, timeout);
+      done, [] {}, pauses_per_poll(), timeout);
 }
 
 }  // namespace tw::bench

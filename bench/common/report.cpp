@@ -69,6 +69,7 @@ void print_header(const RunInfo& info, bool bandwidth) {
   std::printf(" Core binding : %s\n", info.binding.c_str());
   std::printf(" Host         : %s\n", host_line().c_str());
   if (!info.clock.empty()) std::printf(" Clock        : %s\n", info.clock.c_str());
+  if (!info.poll.empty()) std::printf(" Poll         : %s\n", info.poll.c_str());
   if (!info.extra.empty()) std::printf(" Settings     : %s\n", info.extra.c_str());
   std::printf("%s\n", kRule);
   if (bandwidth) {
@@ -123,17 +124,21 @@ Json json_report(const RunInfo& info) {
            {"device", info.device},   {"mtu", info.mtu},   {"binding", info.binding},
            {"host", host_line()}};
   if (!info.clock.empty()) doc["clock"] = info.clock;
+  if (!info.poll.empty()) doc["poll"] = info.poll;
   doc["settings"] = info.extra;
   doc["results"] = Json::array();
   return doc;
 }
 
 void emit_latency_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,
-                      const Stats& s) {
+                      const Stats& s, const std::string& poll) {
   if (json) {
-    doc["results"].push_back(json_latency_row(bytes, iterations, s));
+    Json row = json_latency_row(bytes, iterations, s);
+    if (!poll.empty()) row["poll"] = poll;
+    doc["results"].push_back(std::move(row));
   } else {
     print_latency_row(bytes, iterations, s);
+    if (!poll.empty()) std::printf("   poll: %s\n", poll.c_str());
   }
 }
 

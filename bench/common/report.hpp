@@ -28,6 +28,7 @@ struct RunInfo {
   std::string mtu;        // "1024" or "-"
   std::string binding;    // this rank's and the peer's core
   std::string clock;      // how the samples were timed (lap_clock.hpp), or empty
+  std::string poll;       // how the receive poll's pauses are chosen (poll_pauses.hpp), or empty
   std::string extra;      // anything else worth a header line
 };
 std::string host_line();  // hostname, CPU model, cores, kernel
@@ -50,8 +51,9 @@ Json json_bandwidth_row(std::size_t bytes, std::size_t iterations, double second
                         const Stats& per_msg_us);
 
 // One row, as text or (json) appended to doc["results"].
+// `poll`: the row's receive poll (PollPauses::describe()), when it has one.
 void emit_latency_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,
-                      const Stats& s);
+                      const Stats& s, const std::string& poll = {});
 void emit_bandwidth_row(Json& doc, bool json, std::size_t bytes, std::size_t iterations,
                         double seconds, const Stats& s);
 // Barrier rows (tw-barrier, mpi_barrier): header, then one row per algorithm.

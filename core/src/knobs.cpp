@@ -44,8 +44,9 @@ constexpr Knob kKnobs[] = {
    "this rank's index among the ranks on this host"},
   {"TW_BINDING", KnobKind::text, 0, 0, {}, "set by tw-run", "bench",
    "the core binding tw-run applied, printed by the benchmarks"},
-  {"TW_BENCH_PAUSES", KnobKind::count, 0, 64, {}, "2", "bench (latency loops)",
-   "pause instructions between two polls of the latency benchmarks' receive loop"},
+  {"TW_BENCH_PAUSES", KnobKind::count, 0, 64, {}, "chosen per run", "bench (latency loops)",
+   "pause instructions between two polls of the latency benchmarks' receive loop; unset, each "
+   "latency run tries 1, 2 and 3 and keeps the fastest (bandwidth loops: 2)"},
   // Barrier.
   {"TW_BARRIER_SEGMENT_BYTES", KnobKind::bytes, 1, 1ULL << 30, {}, "8192", "barrier",
    "the tree barrier's table goes down in segments of this size, each forwarded as it arrives"},

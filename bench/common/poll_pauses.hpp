@@ -1,0 +1,99 @@
+// How many pauses the latency benchmarks' receive poll (poll.hpp) makes
+// between looks, chosen by each run: the best count depends on where the
+// host puts its two vCPUs, and that changes while the machine runs. When the
+// two sit as if they shared a cache, a reply comes about 60 ns after its
+// message and one pause (20 ns here) a poll is best; when they sit apart it
+// comes after 100 ns or more and polling that often delays the very store it
+// waits for, so two are best (docs/PERFORMANCE.md, "The receive poll").
+//
+// The first 3 x kTrialIterations iterations of a run (before its warm-up)
+// try 1, 2 and 3 pauses, kTrialIterations each, and the rest use the count
+// whose round trips had the lowest median (the fewer pauses on a tie). Both
+// ranks call at(i) at the start of every iteration and choose on their own
+// clocks: each sees the same round trips, half of one apart. TW_BENCH_PAUSES
+// fixes the count and skips the trials. tw-pingpong, ucx_pingpong and
+// shm_floor all choose this way, so their figures still differ by the
+// transport only.
+#pragma once
+
+#include <x86intrin.h>
+
+#include <algorithm>
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "lap_clock.hpp"
+#include "poll.hpp"
+
+namespace tw::bench {
+
+class PollPauses {
+ public:
+  static constexpr std::size_t kTrialIterations = 1000;
+  static constexpr std::array<int, 3> kTried = {1, 2, 3};
+
+  // `tune` false: kPausesPerPoll (or TW_BENCH_PAUSES), no trials (the
+  // bandwidth loops, where a poll ends a whole message).
+  explicit PollPauses(bool tune = true)
+      : fixed_(!tune || std::getenv("TW_BENCH_PAUSES") != nullptr), pauses_(pauses_per_poll()) {}
+
+  // Iterations to run before the warm-up: the trials (0 when fixed).
+  std::size_t lead() const noexcept { return fixed_ ? 0 : kTried.size() * kTrialIterations; }
+
+  // The pauses for iteration `i`, counted from the first trial.
+  int at(std::size_t i) noexcept {
+    if (fixed_ || i > lead()) return pauses_;
+    const std::uint64_t t = __rdtsc();
+    const std::size_t trial = i / kTrialIterations;
+    const std::size_t k = i % kTrialIterations;
+    // gaps_[k - 1] is iteration i - 1's round trip; the trial's last one
+    // comes at the next trial's first iteration.
+    if (i > 0) gaps_[(k == 0 ? kTrialIterations : k) - 1] = t - last_;
+    if (k == 0 && trial > 0) {
+      auto mid = gaps_.begin() + kTrialIterations / 2;
+      std::nth_element(gaps_.begin(), mid, gaps_.end());
+      medians_[trial - 1] = *mid;
+    }
+    last_ = t;
+    if (i < lead()) return kTried[trial];
+    std::size_t best = 0;
+    for (std::size_t j = 1; j < kTried.size(); ++j)
+      if (medians_[j] < medians_[best]) best = j;
+    pauses_ = kTried[best];
+    return pauses_;
+  }
+
+  // What a report says of the run's poll: the count, and the trials'
+  // median half round trips.
+  std::string describe() const {
+    const char* unit = pauses_ == 1 ? " pause a poll" : " pauses a poll";
+    if (fixed_) return std::to_string(pauses_) + unit;
+    char line[160];
+    const double us = 1.0 / ticks_per_us() / 2.0;
+    std::snprintf(line, sizeof line, "%d%s; tried: 1 %.4f us, 2 %.4f, 3 %.4f", pauses_, unit,
+                  static_cast<double>(medians_[0]) * us, static_cast<double>(medians_[1]) * us,
+                  static_cast<double>(medians_[2]) * us);
+    return line;
+  }
+
+  // The report header's line on how the count is chosen.
+  static std::string method() {
+    if (std::getenv("TW_BENCH_PAUSES") != nullptr)
+      return std::to_string(pauses_per_poll()) + " pauses a poll (TW_BENCH_PAUSES)";
+    return "pauses a poll chosen per size: 1, 2 and 3 tried for 1000 iterations each before the "
+           "warm-up, the lowest median round trip kept (each row's poll)";
+  }
+
+ private:
+  bool fixed_;
+  int pauses_;
+  std::uint64_t last_ = 0;
+  std::array<std::uint64_t, kTrialIterations> gaps_{};
+  std::array<std::uint64_t, kTried.size()> medians_{};
+};
+
+}  // namespace tw::bench
