@@ -1,6 +1,6 @@
 # verbs/: the transport layer (tilewire::verbs).
 tw_add_layer(verbs
-  SOURCES src/status.cpp src/remote_buffer.cpp src/host.cpp src/uri.cpp
+  SOURCES src/status.cpp src/remote_buffer.cpp src/host.cpp src/uri.cpp src/endpoint.cpp
           src/completion_queue.cpp src/device.cpp src/probe.cpp src/shm_device.cpp
           src/shm_handshake.cpp src/shm_endpoint.cpp src/shm_completion_queue.cpp
           src/ibverbs_device.cpp src/ibverbs_completion_queue.cpp

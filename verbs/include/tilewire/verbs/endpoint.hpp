@@ -62,46 +62,24 @@ class Endpoint {
   // failed rail; 0 on every other device.
   virtual int rail() const noexcept { return 0; }
 
-  // Convenience forms of post(), inline: on shm a small write costs about
-  // as much as a call, and each call here was one more (docs/PERFORMANCE.md).
+  // Convenience forms of post(). Out of line on purpose: inline in
+  // tw-pingpong's loop, its 8-byte shm round trip on the far vCPU placement
+  // fell into its slow mode four launches in six (0.20 us against 0.14), out
+  // of line none in six (docs/PERFORMANCE.md, "The receive poll").
   Status write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
-               bool signaled = true) noexcept {
-    const WorkRequest wr{wr_id, WorkOp::write, &src, src_offset, length,
-                         dst,   dst_offset,    0,    signaled};
-    return post({&wr, 1});
-  }
+               bool signaled = true) noexcept;
   Status write_with_imm(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                         std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
-                        std::uint32_t imm, bool signaled = true) noexcept {
-    const WorkRequest wr{
-        wr_id, WorkOp::write_with_imm, &src, src_offset, length, dst, dst_offset, imm, signaled};
-    return post({&wr, 1});
-  }
+                        std::uint32_t imm, bool signaled = true) noexcept;
   Status send(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
-              std::size_t length, bool signaled = true) noexcept {
-    const WorkRequest wr{wr_id, WorkOp::send, &src, src_offset, length, {}, 0, 0, signaled};
-    return post({&wr, 1});
-  }
+              std::size_t length, bool signaled = true) noexcept;
 
  protected:
   explicit Endpoint(int peer) noexcept : peer_(peer) {}
 
   // Shared range check of post(): local and remote bounds.
-  static Status check_bounds(const WorkRequest& wr) noexcept {
-    if (wr.length > 0) {
-      if (wr.src == nullptr || wr.src_offset > wr.src->size() ||
-          wr.length > wr.src->size() - wr.src_offset) {
-        return Status::out_of_range;
-      }
-    }
-    if (wr.op != WorkOp::send) {
-      if (wr.dst_offset > wr.dst.length || wr.length > wr.dst.length - wr.dst_offset) {
-        return Status::out_of_range;
-      }
-    }
-    return Status::ok;
-  }
+  static Status check_bounds(const WorkRequest& wr) noexcept;
 
  private:
   int peer_;
