@@ -64,8 +64,8 @@ class Endpoint {
 
   // Convenience forms of post(). Out of line on purpose: inline in
   // tw-pingpong's loop, its 8-byte shm round trip on the far vCPU placement
-  // fell into its slow mode four launches in six (0.20 us against 0.14), out
-  // of line none in six (docs/PERFORMANCE.md, "The receive poll").
+  // fell into its slow mode (0.19-0.23 us against 0.13-0.15) in 31 launches
+  // of 44, out of line in none of 6 (docs/PERFORMANCE.md, "The receive poll").
   Status write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
                bool signaled = true) noexcept;
