@@ -23,11 +23,11 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
-#include <cstdlib>
 #include <string>
 
 #include "lap_clock.hpp"
 #include "poll.hpp"
+#include "tilewire/core/knobs.hpp"
 
 namespace tw::bench {
 
@@ -39,7 +39,7 @@ class PollPauses {
   // `tune` false: kPausesPerPoll (or TW_BENCH_PAUSES), no trials (the
   // bandwidth loops, where a poll ends a whole message).
   explicit PollPauses(bool tune = true)
-      : fixed_(!tune || std::getenv("TW_BENCH_PAUSES") != nullptr), pauses_(pauses_per_poll()) {}
+      : fixed_(!tune || count_is_set()), pauses_(pauses_per_poll()) {}
 
   // Iterations to run before the warm-up: the trials (0 when fixed).
   std::size_t lead() const noexcept { return fixed_ ? 0 : kTried.size() * kTrialIterations; }
@@ -72,23 +72,33 @@ class PollPauses {
   std::string describe() const {
     const char* unit = pauses_ == 1 ? " pause a poll" : " pauses a poll";
     if (fixed_) return std::to_string(pauses_) + unit;
-    char line[160];
     const double us = 1.0 / ticks_per_us() / 2.0;
-    std::snprintf(line, sizeof line, "%d%s; tried: 1 %.4f us, 2 %.4f, 3 %.4f", pauses_, unit,
-                  static_cast<double>(medians_[0]) * us, static_cast<double>(medians_[1]) * us,
-                  static_cast<double>(medians_[2]) * us);
+    std::string line = std::to_string(pauses_) + unit + "; tried:";
+    for (std::size_t j = 0; j < kTried.size(); ++j) {
+      char one[48];
+      std::snprintf(one, sizeof one, "%s %d %.4f%s", j == 0 ? "" : ",", kTried[j],
+                    static_cast<double>(medians_[j]) * us, j == 0 ? " us" : "");
+      line += one;
+    }
     return line;
   }
 
   // The report header's line on how the count is chosen.
   static std::string method() {
-    if (std::getenv("TW_BENCH_PAUSES") != nullptr)
+    if (count_is_set())
       return std::to_string(pauses_per_poll()) + " pauses a poll (TW_BENCH_PAUSES)";
-    return "pauses a poll chosen per size: 1, 2 and 3 tried for 1000 iterations each before the "
-           "warm-up, the lowest median round trip kept (each row's poll)";
+    std::string tried;
+    for (std::size_t j = 0; j < kTried.size(); ++j)
+      tried += (j == 0 ? "" : j + 1 == kTried.size() ? " and " : ", ") + std::to_string(kTried[j]);
+    return "pauses a poll chosen per size: " + tried + " tried for " +
+           std::to_string(kTrialIterations) +
+           " iterations each before the warm-up, the lowest median round trip kept (each row's "
+           "poll)";
   }
 
  private:
+  static bool count_is_set() { return tw::core::knob_count("TW_BENCH_PAUSES").has_value(); }
+
   bool fixed_;
   int pauses_;
   std::uint64_t last_ = 0;
