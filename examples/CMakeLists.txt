@@ -13,6 +13,12 @@ target_link_libraries(custom_operators PRIVATE tilewire::pipeline tw_build_flags
 add_executable(composite_c c/composite.c)
 set_target_properties(composite_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 target_link_libraries(composite_c PRIVATE tilewire::c tw_build_flags)
+# Under clang's sanitizers the instrumented C++ library needs the C++ half
+# of their runtime (UBSan's vptr checks) and libstdc++ beside it, which
+# clang adds only when it links as C++; a C program links as C otherwise.
+if(TW_SANITIZE AND CMAKE_C_COMPILER_ID STREQUAL "Clang")
+  set_target_properties(composite_c PROPERTIES LINKER_LANGUAGE CXX)
+endif()
 
 # The C interface from Fortran through ISO_C_BINDING (README, "Use from
 # Fortran"), where a Fortran compiler is installed.
