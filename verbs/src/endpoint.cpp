@@ -1,22 +1,7 @@
-// Endpoint's convenience posts and the bounds check both backends share.
+// Endpoint's convenience posts (out of line: endpoint.hpp says why).
 #include "tilewire/verbs/endpoint.hpp"
 
 namespace tw::verbs {
-
-Status Endpoint::check_bounds(const WorkRequest& wr) noexcept {
-  if (wr.length > 0) {
-    if (wr.src == nullptr || wr.src_offset > wr.src->size() ||
-        wr.length > wr.src->size() - wr.src_offset) {
-      return Status::out_of_range;
-    }
-  }
-  if (wr.op != WorkOp::send) {
-    if (wr.dst_offset > wr.dst.length || wr.length > wr.dst.length - wr.dst_offset) {
-      return Status::out_of_range;
-    }
-  }
-  return Status::ok;
-}
 
 Status Endpoint::write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                        std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,

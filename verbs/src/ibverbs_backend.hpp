@@ -327,6 +327,9 @@ class IbvEndpoint final : public Endpoint {
     return "on " + dev_.name() + " for peer rank " + std::to_string(peer());
   }
   void modify(ibv_qp_attr& attr, int mask, const char* step, const char* hint = "");
+  inline void fill(ibv_send_wr& s, ibv_sge& g, const WorkRequest& wr, std::size_t done,
+                   std::size_t len, bool last, std::uint32_t& since) const noexcept;
+  inline void account(const ibv_send_wr& s) noexcept;
 
   IbvDevice& dev_;
   IbvCompletionQueue& cq_;

@@ -120,7 +120,72 @@ void IbvEndpoint::connect(std::span<const std::byte> peer_address) {
          "RTS");
 }
 
+// One send-queue entry for bytes [done, done + len) of `wr` (`last`: its
+// final piece). `since` counts the unsignaled entries before it; a run of
+// half the queue is ended by a signaled one, or the queue would fill with
+// entries no completion retires.
+inline void IbvEndpoint::fill(ibv_send_wr& s, ibv_sge& g, const WorkRequest& wr, std::size_t done,
+                              std::size_t len, bool last, std::uint32_t& since) const noexcept {
+  s = ibv_send_wr{};
+  s.wr_id = wr.wr_id;
+  if (len > 0) {
+    g.addr = reinterpret_cast<std::uint64_t>(wr.src->data() + wr.src_offset + done);
+    g.length = static_cast<std::uint32_t>(len);
+    g.lkey = wr.src->lkey_on(rail_);
+    s.sg_list = &g;
+    s.num_sge = 1;
+  }
+  if (wr.op == WorkOp::send) {
+    s.opcode = IBV_WR_SEND;
+  } else {
+    s.opcode =
+        last && wr.op == WorkOp::write_with_imm ? IBV_WR_RDMA_WRITE_WITH_IMM : IBV_WR_RDMA_WRITE;
+    s.wr.rdma.remote_addr = wr.dst.addr + wr.dst_offset + done;
+    s.wr.rdma.rkey = rail_ == 0 ? wr.dst.rkey : wr.dst.rail_rkey;
+  }
+  if (last && wr.op != WorkOp::write) s.imm_data = htonl(wr.imm);
+  if (len > 0 && len <= max_inline_) s.send_flags |= IBV_SEND_INLINE;
+  bool signaled = last && wr.signaled;
+  ++since;
+  if (!signaled && since >= send_depth_ / 2) {
+    signaled = true;  // retire the unsignaled run before the queue fills
+    s.wr_id = kInternalWrId;
+  }
+  if (signaled) {
+    s.send_flags |= IBV_SEND_SIGNALED;
+    since = 0;
+  }
+}
+
+// The bookkeeping of one entry the device took.
+inline void IbvEndpoint::account(const ibv_send_wr& s) noexcept {
+  ++since_signaled_;
+  ++outstanding_;
+  if ((s.send_flags & IBV_SEND_SIGNALED) != 0) {
+    batches_[signaled_tail_++ % batches_.size()] = since_signaled_;
+    since_signaled_ = 0;
+  }
+}
+
 Status IbvEndpoint::post(std::span<const WorkRequest> requests) noexcept {
+  // One request of one piece, the latency-critical case: built on the
+  // stack and posted without the batch's counting and chain (half the
+  // instructions before ibv_post_send; docs/PERFORMANCE.md, "The post").
+  if (requests.size() == 1 && requests[0].length <= max_message_) {
+    const WorkRequest& wr = requests[0];
+    if (const Status st = check_bounds(wr); st != Status::ok) return st;
+    if (outstanding_ >= send_depth_) return Status::busy;
+    ibv_send_wr s;
+    ibv_sge g;
+    std::uint32_t since = since_signaled_;
+    fill(s, g, wr, 0, wr.length, true, since);
+    ibv_send_wr* bad = nullptr;
+    const int rc = ibv_post_send(qp_.get(), &s, &bad);
+    if (rc != 0) return rc == ENOMEM ? Status::busy : Status::error;
+    account(s);
+    return Status::ok;
+  }
+
   // Count the send-queue slots first: a batch is posted whole or not at all.
   std::uint32_t slots = 0;
   for (const WorkRequest& wr : requests) {
@@ -140,39 +205,8 @@ Status IbvEndpoint::post(std::span<const WorkRequest> requests) noexcept {
     std::size_t done = 0;
     do {
       const std::size_t len = std::min(wr.length - done, max_message_);
-      const bool last = done + len == wr.length;
-      ibv_send_wr& s = chain_[used];
-      ibv_sge& g = sges_[used];
-      s = ibv_send_wr{};
-      s.next = &chain_[used + 1];
-      s.wr_id = wr.wr_id;
-      if (len > 0) {
-        g.addr = reinterpret_cast<std::uint64_t>(wr.src->data() + wr.src_offset + done);
-        g.length = static_cast<std::uint32_t>(len);
-        g.lkey = wr.src->lkey_on(rail_);
-        s.sg_list = &g;
-        s.num_sge = 1;
-      }
-      if (wr.op == WorkOp::send) {
-        s.opcode = IBV_WR_SEND;
-      } else {
-        s.opcode = last && wr.op == WorkOp::write_with_imm ? IBV_WR_RDMA_WRITE_WITH_IMM
-                                                           : IBV_WR_RDMA_WRITE;
-        s.wr.rdma.remote_addr = wr.dst.addr + wr.dst_offset + done;
-        s.wr.rdma.rkey = rail_ == 0 ? wr.dst.rkey : wr.dst.rail_rkey;
-      }
-      if (last && wr.op != WorkOp::write) s.imm_data = htonl(wr.imm);
-      if (len > 0 && len <= max_inline_) s.send_flags |= IBV_SEND_INLINE;
-      bool signaled = last && wr.signaled;
-      ++since;
-      if (!signaled && since >= send_depth_ / 2) {
-        signaled = true;  // retire the unsignaled run before the queue fills
-        s.wr_id = kInternalWrId;
-      }
-      if (signaled) {
-        s.send_flags |= IBV_SEND_SIGNALED;
-        since = 0;
-      }
+      fill(chain_[used], sges_[used], wr, done, len, done + len == wr.length, since);
+      chain_[used].next = &chain_[used + 1];
       ++used;
       done += len;
     } while (done < wr.length);
@@ -183,14 +217,8 @@ Status IbvEndpoint::post(std::span<const WorkRequest> requests) noexcept {
   // On failure `bad` is the first request not posted; those before it were.
   const std::size_t posted =
       rc == 0 ? used : (bad == nullptr ? 0 : static_cast<std::size_t>(bad - chain_.data()));
-  for (std::size_t i = 0; i < posted; ++i) {
-    ++since_signaled_;
-    ++outstanding_;
-    if ((chain_[i].send_flags & IBV_SEND_SIGNALED) != 0) {
-      batches_[signaled_tail_++ % batches_.size()] = since_signaled_;
-      since_signaled_ = 0;
-    }
-  }
+  for (std::size_t i = 0; i < posted; ++i)
+    account(chain_[i]);
   if (rc == 0) return Status::ok;
   // Nothing taken and the queue full: the caller may retry the batch. Part
   // of it taken: a retry would repeat that part, so the batch fails.

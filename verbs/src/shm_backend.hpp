@@ -120,7 +120,9 @@ class ShmEndpoint final : public Endpoint {
   std::uint64_t take_wr_id() noexcept { return wr_ids_[wr_ids_taken_++ & (recv_capacity_ - 1)]; }
 
  private:
-  Status post_one(const WorkRequest& wr) noexcept;
+  inline Status write_one(const WorkRequest& wr) noexcept;
+  Status post_one(const WorkRequest& wr) noexcept;  // a send or a write with an immediate
+  Status complete_locally(const WorkRequest& wr) noexcept;
   inline std::byte* translate(const RemoteBuffer& dst, std::uint64_t offset, std::size_t len,
                               Status& st) const noexcept;
   Status deliver(const Completion& c) noexcept;

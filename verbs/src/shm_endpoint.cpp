@@ -131,25 +131,44 @@ Status ShmEndpoint::deliver(const Completion& c) noexcept {
   return Status::ok;
 }
 
+// A plain write, the latency-critical case: its bytes reach the peer after
+// the fewest instructions (every one before the copy's stores retires ahead
+// of them), with no receive of the peer's used and no completion unless
+// signaled. Sends and writes with an immediate go through post_one().
+inline Status ShmEndpoint::write_one(const WorkRequest& wr) noexcept {
+  if (const Status st = check_bounds(wr); st != Status::ok) return st;
+  Status st = Status::ok;
+  std::byte* dst = translate(wr.dst, wr.dst_offset, wr.length, st);
+  if (st != Status::ok) return st;
+  if (wr.length > 0) copy_into_peer(dst, wr.src->data() + wr.src_offset, wr.length);
+  if (wr.length >= kOrderedCopyBytes) _mm_sfence();  // see post_one
+  return wr.signaled ? complete_locally(wr) : Status::ok;
+}
+
+Status ShmEndpoint::complete_locally(const WorkRequest& wr) noexcept {
+  Completion c;
+  c.wr_id = wr.wr_id;
+  c.peer = peer();
+  c.opcode = wr.op == WorkOp::write  ? Opcode::write
+             : wr.op == WorkOp::send ? Opcode::send
+                                     : Opcode::write_with_imm;
+  if (!cq_.push_local(c)) return Status::error;  // our own ring overran: size the queue up
+  return Status::ok;
+}
+
 Status ShmEndpoint::post_one(const WorkRequest& wr) noexcept {
   if (const Status st = check_bounds(wr); st != Status::ok) return st;
   const std::byte* src = wr.length > 0 ? wr.src->data() + wr.src_offset : nullptr;
-  RecvEntry recv{};
-  const bool needs_recv = wr.op != WorkOp::write;
-  std::uint64_t consumed = 0;
-  if (needs_recv) {
-    // Only this endpoint advances `consumed`; `posted` is re-read only when
-    // the receives we already know of are used up, so the peer's counter
-    // line does not bounce on every message.
-    consumed = peer_consumed_;
-    if (peer_posted_ == consumed) {
-      peer_posted_ = peer_recv_->posted.load(std::memory_order_acquire);
-      if (peer_posted_ == consumed) return Status::no_receive;
-    }
-    if (wr.op == WorkOp::send)
-      recv = recv_entries(peer_recv_)[consumed & (peer_recv_->capacity - 1)];
+  // Only this endpoint advances `consumed`; `posted` is re-read only when
+  // the receives we already know of are used up, so the peer's counter
+  // line does not bounce on every message.
+  const std::uint64_t consumed = peer_consumed_;
+  if (peer_posted_ == consumed) {
+    peer_posted_ = peer_recv_->posted.load(std::memory_order_acquire);
+    if (peer_posted_ == consumed) return Status::no_receive;
   }
   if (wr.op == WorkOp::send) {
+    const RecvEntry recv = recv_entries(peer_recv_)[consumed & (peer_recv_->capacity - 1)];
     if (wr.length > recv.length) return Status::too_large;
     if (wr.length > 0) {
       copy_into_peer(peer_base_ + (recv.addr - peer_owner_base_), src, wr.length);
@@ -164,38 +183,28 @@ Status ShmEndpoint::post_one(const WorkRequest& wr) noexcept {
   // later stores: fence them, or the completion below (a plain store) could
   // be seen before the data it announces.
   if (wr.length >= kOrderedCopyBytes) _mm_sfence();
-  if (needs_recv) {
-    Completion c;
-    c.wr_id = peer_endpoint_;  // the receiver swaps in the receive's own wr_id
-    c.byte_len = static_cast<std::uint32_t>(wr.length);
-    c.peer = dev_.rank();
-    c.opcode = wr.op == WorkOp::send ? Opcode::recv : Opcode::recv_rdma_with_imm;
-    c.imm = wr.imm;
-    c.has_imm = wr.op == WorkOp::write_with_imm;
-    // Release the receive before the completion is visible: the owner may
-    // repost the moment it sees the completion. A full completion ring is an
-    // overrun of the peer's queue (fatal on verbs too).
-    peer_consumed_ = consumed + 1;
-    peer_recv_->consumed.store(consumed + 1, std::memory_order_release);
-    if (const Status st = deliver(c); st != Status::ok) return Status::error;
-  }
-  if (wr.signaled) {
-    Completion c;
-    c.wr_id = wr.wr_id;
-    c.peer = peer();
-    c.opcode = wr.op == WorkOp::write  ? Opcode::write
-               : wr.op == WorkOp::send ? Opcode::send
-                                       : Opcode::write_with_imm;
-    if (!cq_.push_local(c)) return Status::error;  // our own ring overran: size the queue up
-  }
-  return Status::ok;
+  Completion c;
+  c.wr_id = peer_endpoint_;  // the receiver swaps in the receive's own wr_id
+  c.byte_len = static_cast<std::uint32_t>(wr.length);
+  c.peer = dev_.rank();
+  c.opcode = wr.op == WorkOp::send ? Opcode::recv : Opcode::recv_rdma_with_imm;
+  c.imm = wr.imm;
+  c.has_imm = wr.op == WorkOp::write_with_imm;
+  // Release the receive before the completion is visible: the owner may
+  // repost the moment it sees the completion. A full completion ring is an
+  // overrun of the peer's queue (fatal on verbs too).
+  peer_consumed_ = consumed + 1;
+  peer_recv_->consumed.store(consumed + 1, std::memory_order_release);
+  if (const Status st = deliver(c); st != Status::ok) return Status::error;
+  return wr.signaled ? complete_locally(wr) : Status::ok;
 }
 
 Status ShmEndpoint::post(std::span<const WorkRequest> requests) noexcept {
   if (!connected()) return Status::error;
   if (lost_.load(std::memory_order_relaxed)) return Status::peer_lost;
   for (const WorkRequest& wr : requests) {
-    if (const Status st = post_one(wr); st != Status::ok) return st;
+    const Status st = wr.op == WorkOp::write ? write_one(wr) : post_one(wr);
+    if (st != Status::ok) return st;
   }
   return Status::ok;
 }

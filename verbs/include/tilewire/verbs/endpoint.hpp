@@ -78,8 +78,19 @@ class Endpoint {
  protected:
   explicit Endpoint(int peer) noexcept : peer_(peer) {}
 
-  // Shared range check of post(): local and remote bounds.
-  static Status check_bounds(const WorkRequest& wr) noexcept;
+  // Shared range check of post(): local and remote bounds. Inline: it runs
+  // on every post, before the bytes go out.
+  static Status check_bounds(const WorkRequest& wr) noexcept {
+    if (wr.length > 0 && (wr.src == nullptr || wr.src_offset > wr.src->size() ||
+                          wr.length > wr.src->size() - wr.src_offset)) {
+      return Status::out_of_range;
+    }
+    if (wr.op != WorkOp::send &&
+        (wr.dst_offset > wr.dst.length || wr.length > wr.dst.length - wr.dst_offset)) {
+      return Status::out_of_range;
+    }
+    return Status::ok;
+  }
 
  private:
   int peer_;
