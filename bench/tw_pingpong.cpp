@@ -52,13 +52,13 @@ Completion next_recv(CompletionQueue& cq, Endpoint& ep) {
   }
 }
 
-// Posts, draining the completion queue while the send queue is full.
-void post_write(CompletionQueue& cq, Endpoint& ep, const MemoryRegion& mr, std::size_t len,
-                const RemoteBuffer& peer, bool with_imm, std::uint32_t imm) {
-  for (;;) {
-    const Status st = with_imm ? ep.write_with_imm(0, mr, 0, len, peer, 0, imm, false)
-                               : ep.write(0, mr, 0, len, peer, 0, false);
-    if (st == Status::ok) return;
+// A post the endpoint did not take: while the send queue is full (busy),
+// drains the completion queue and posts again. Out of the loop's way, so
+// that the loop's post costs what a user's call of Endpoint::write does.
+[[gnu::noinline]] void post_write_again(CompletionQueue& cq, Endpoint& ep, const MemoryRegion& mr,
+                                        std::size_t len, const RemoteBuffer& peer, bool with_imm,
+                                        std::uint32_t imm, Status st) {
+  while (st != Status::ok) {
     if (st != Status::busy)
       throw tw::Error(fmt::format("tw-pingpong: write of {} bytes to rank {}: {}", len, ep.peer(),
                                   status_name(st)));
@@ -67,7 +67,20 @@ void post_write(CompletionQueue& cq, Endpoint& ep, const MemoryRegion& mr, std::
     for (int i = 0; i < n; ++i) {
       if (!batch[i].ok()) throw tw::Error("tw-pingpong: " + describe(batch[i]));
     }
+    st = with_imm ? ep.write_with_imm(0, mr, 0, len, peer, 0, imm, false)
+                  : ep.write(0, mr, 0, len, peer, 0, false);
   }
+}
+
+// Posts, draining the completion queue while the send queue is full.
+[[gnu::always_inline]] inline void post_write(CompletionQueue& cq, Endpoint& ep,
+                                              const MemoryRegion& mr, std::size_t len,
+                                              const RemoteBuffer& peer, bool with_imm,
+                                              std::uint32_t imm) {
+  const Status st = with_imm ? ep.write_with_imm(0, mr, 0, len, peer, 0, imm, false)
+                             : ep.write(0, mr, 0, len, peer, 0, false);
+  if (st != Status::ok) [[unlikely]]
+    post_write_again(cq, ep, mr, len, peer, with_imm, imm, st);
 }
 
 }  // namespace
