@@ -7,7 +7,9 @@
 # connection manager (rdmacm; --server/--client): ucx_perftest's worker-
 # address wire-up needs ud_verbs as its auxiliary transport, and on rxe that
 # UD wire-up times out ("UD endpoint ... unhandled timeout error").
-# Prints the reports one under the other, then the ratios.
+# Prints the reports one under the other, then the ratios: of the medians over
+# the rounds, and the median of the rounds' own ratios (a round runs the three
+# sides in an order that rotates, so none always goes first).
 #
 #   bench/perftest_side_by_side.sh [BUILD_DIR] [ROUNDS]     (on the host)
 set -euo pipefail
@@ -43,28 +45,62 @@ ucx() {
 }
 tw() { "$build/tools/tw-run" -n 2 "$build/bench/tw-pingpong" -d "ibverbs:$d0,ibverbs:$d1" "$@" 2>/dev/null | sed 's/^\[0\] //'; }
 
-declare -a pl tl pb tb ul ub
-for r in $(seq 1 "$rounds"); do
-  echo "=== round $r of $rounds: latency, $lat_size B, $iters iterations"
+# One measurement each, run in the round's order: the guest's speed drifts
+# within a round as well as between rounds, and the side that always ran
+# first would carry the drift. A perftest that failed (its row says "inf")
+# counts as missing.
+lat_perftest() {
   out=$(run_pair ib_write_lat -s $lat_size -n $iters -F); echo "$out"
-  pl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
+  pl[$r]=$(awk -v s=$lat_size '$1==s && NF>=5 && $5!="inf" {print $5}' <<<"$out" | tail -1)
+}
+lat_tw() {
   out=$(tw -s $lat_size -n $iters); echo "$out"
-  tl+=("$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)")
-  ul+=("$(ucx 5 $lat_size -s $lat_size -n $iters)"); echo "ucx_pingpong UCP put latency $lat_size B: t_typical ${ul[-1]} us"
-  echo "=== round $r of $rounds: bandwidth, $bw_size B, $iters iterations"
+  tl[$r]=$(awk -v s=$lat_size '$1==s && NF>=5 {print $5}' <<<"$out" | tail -1)
+}
+lat_ucx() {
+  ul[$r]=$(ucx 5 $lat_size -s $lat_size -n $iters); echo "ucx_pingpong UCP put latency $lat_size B: t_typical ${ul[$r]} us"
+}
+bw_perftest() {
   out=$(run_pair ib_write_bw -s $bw_size -n $iters -F); echo "$out"
-  pb+=("$(awk -v s=$bw_size '$1==s && NF>=4 {print $4}' <<<"$out" | tail -1)")
+  pb[$r]=$(awk -v s=$bw_size '$1==s && NF>=4 && $4!="inf" {print $4}' <<<"$out" | tail -1)
+}
+bw_tw() {
   out=$(tw --bw -s $bw_size -n $iters); echo "$out"
-  tb+=("$(awk -v s=$bw_size '$1==s && NF>=3 {print $3}' <<<"$out" | tail -1)")
-  ub+=("$(ucx 3 $bw_size --bw -s $bw_size -n $iters)"); echo "ucx_pingpong UCP put bandwidth $bw_size B: ${ub[-1]} MB/s"
+  tb[$r]=$(awk -v s=$bw_size '$1==s && NF>=3 {print $3}' <<<"$out" | tail -1)
+}
+bw_ucx() {
+  ub[$r]=$(ucx 3 $bw_size --bw -s $bw_size -n $iters); echo "ucx_pingpong UCP put bandwidth $bw_size B: ${ub[$r]} MB/s"
+}
+sides=(perftest tw ucx)
+declare -A pl tl pb tb ul ub
+for r in $(seq 1 "$rounds"); do
+  order=("${sides[@]:$(( (r - 1) % 3 ))}" "${sides[@]:0:$(( (r - 1) % 3 ))}")
+  echo "=== round $r of $rounds: latency, $lat_size B, $iters iterations (order: ${order[*]})"
+  for side in "${order[@]}"; do "lat_$side"; done
+  echo "=== round $r of $rounds: bandwidth, $bw_size B, $iters iterations (order: ${order[*]})"
+  for side in "${order[@]}"; do "bw_$side"; done
 done
-median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
+median() { printf '%s\n' "$@" | grep -E '^[0-9.]+$' | sort -g | awk '{a[NR]=$1} END {if (NR == 0) print "-"; else print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
+# The median over rounds of tilewire's ratio within each round (ROUND_A
+# tilewire's array name, ROUND_B the peer's), rounds where either is missing
+# left out: a drift between rounds moves both sides of a round alike.
+paired() {
+  local -n a=$1 b=$2
+  local k ratios=()
+  for k in $(seq 1 "$rounds"); do
+    [[ "${a[$k]:-}" =~ ^[0-9.]+$ && "${b[$k]:-}" =~ ^[0-9.]+$ ]] || continue
+    ratios+=("$(awk -v x="${a[$k]}" -v y="${b[$k]}" 'BEGIN{ if (y > 0) printf "%.4f", x / y }')")
+  done
+  if [ ${#ratios[@]} -gt 0 ]; then printf '%.3f' "$(median "${ratios[@]}")"; else echo -; fi
+}
+ratio() { awk -v a="$1" -v b="$2" 'BEGIN{ if (a+0 > 0 && b+0 > 0) printf "%.3f", a / b; else print "-" }'; }
+in_rounds() { local -n v=$1; local k out=(); for k in $(seq 1 "$rounds"); do out+=("${v[$k]:-failed}"); done; echo "${out[*]}"; }
 mpl=$(median "${pl[@]}") mtl=$(median "${tl[@]}") mpb=$(median "${pb[@]}") mtb=$(median "${tb[@]}")
-echo "=== summary (medians of $rounds interleaved rounds; $d1 -> $d0 across the veth)"
-printf '%-34s %12s %12s %8s\n' "" perftest tw-pingpong ratio
-printf '%-34s %12s %12s %8.3f\n' "write latency $lat_size B t_typical [us]" "$mpl" "$mtl" "$(awk -v a="$mtl" -v b="$mpl" 'BEGIN{print a/b}')"
-printf '%-34s %12s %12s %8.3f\n' "write bandwidth $bw_size B [MB/s]" "$mpb" "$mtb" "$(awk -v a="$mtb" -v b="$mpb" 'BEGIN{print a/b}')"
 mul=$(median "${ul[@]}") mub=$(median "${ub[@]}")
-printf '%-34s %12s %12s %8s\n' "UCX put latency $lat_size B [us]" "$mul" "$mtl" "$(awk -v a="$mtl" -v b="$mul" 'BEGIN{ if (b+0 > 0) printf "%.3f", a/b; else print "-" }')"
-printf '%-34s %12s %12s %8s\n' "UCX put bandwidth $bw_size B [MB/s]" "$mub" "$mtb" "$(awk -v a="$mtb" -v b="$mub" 'BEGIN{ if (b+0 > 0) printf "%.3f", a/b; else print "-" }')"
-echo "per round: perftest lat ${pl[*]} | tw lat ${tl[*]} | perftest bw ${pb[*]} | tw bw ${tb[*]} | ucx lat ${ul[*]} | ucx bw ${ub[*]}"
+echo "=== summary ($rounds rounds, the order rotating; $d1 -> $d0 across the veth): medians over the rounds, their ratio, and the median of the rounds' own ratios"
+printf '%-34s %12s %12s %8s %14s\n' "" peer tw-pingpong ratio "ratio a round"
+printf '%-34s %12s %12s %8s %14s\n' "perftest write latency $lat_size B [us]" "$mpl" "$mtl" "$(ratio "$mtl" "$mpl")" "$(paired tl pl)"
+printf '%-34s %12s %12s %8s %14s\n' "perftest write bandwidth $bw_size B [MB/s]" "$mpb" "$mtb" "$(ratio "$mtb" "$mpb")" "$(paired tb pb)"
+printf '%-34s %12s %12s %8s %14s\n' "UCX put latency $lat_size B [us]" "$mul" "$mtl" "$(ratio "$mtl" "$mul")" "$(paired tl ul)"
+printf '%-34s %12s %12s %8s %14s\n' "UCX put bandwidth $bw_size B [MB/s]" "$mub" "$mtb" "$(ratio "$mtb" "$mub")" "$(paired tb ub)"
+echo "per round: perftest lat $(in_rounds pl) | tw lat $(in_rounds tl) | perftest bw $(in_rounds pb) | tw bw $(in_rounds tb) | ucx lat $(in_rounds ul) | ucx bw $(in_rounds ub)"
