@@ -327,6 +327,10 @@ class IbvEndpoint final : public Endpoint {
     return "on " + dev_.name() + " for peer rank " + std::to_string(peer());
   }
   void modify(ibv_qp_attr& attr, int mask, const char* step, const char* hint = "");
+  Status post_write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
+                    std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
+                    bool signaled) noexcept override;
+  inline Status post_single(const WorkRequest& wr) noexcept;  // length <= max_message_
   inline void fill(ibv_send_wr& s, ibv_sge& g, const WorkRequest& wr, std::size_t done,
                    std::size_t len, bool last, std::uint32_t& since) const noexcept;
   inline void account(const ibv_send_wr& s) noexcept;

@@ -167,24 +167,36 @@ inline void IbvEndpoint::account(const ibv_send_wr& s) noexcept {
   }
 }
 
+// One request of one piece, the latency-critical case: built on the stack
+// and posted without the batch's counting and chain (half the instructions
+// before ibv_post_send; docs/PERFORMANCE.md, "The post").
+inline Status IbvEndpoint::post_single(const WorkRequest& wr) noexcept {
+  if (const Status st = check_bounds(wr); st != Status::ok) return st;
+  if (outstanding_ >= send_depth_) return Status::busy;
+  ibv_send_wr s;
+  ibv_sge g;
+  std::uint32_t since = since_signaled_;
+  fill(s, g, wr, 0, wr.length, true, since);
+  ibv_send_wr* bad = nullptr;
+  const int rc = ibv_post_send(qp_.get(), &s, &bad);
+  if (rc != 0) return rc == ENOMEM ? Status::busy : Status::error;
+  account(s);
+  return Status::ok;
+}
+
+// write()'s path: the request is built where post_single() is inline, so it
+// stays in registers instead of being stored for post() to read back.
+Status IbvEndpoint::post_write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
+                               std::size_t length, const RemoteBuffer& dst,
+                               std::uint64_t dst_offset, bool signaled) noexcept {
+  const WorkRequest wr{wr_id, WorkOp::write, &src, src_offset, length,
+                       dst,   dst_offset,    0,    signaled};
+  if (length <= max_message_) return post_single(wr);
+  return post({&wr, 1});
+}
+
 Status IbvEndpoint::post(std::span<const WorkRequest> requests) noexcept {
-  // One request of one piece, the latency-critical case: built on the
-  // stack and posted without the batch's counting and chain (half the
-  // instructions before ibv_post_send; docs/PERFORMANCE.md, "The post").
-  if (requests.size() == 1 && requests[0].length <= max_message_) {
-    const WorkRequest& wr = requests[0];
-    if (const Status st = check_bounds(wr); st != Status::ok) return st;
-    if (outstanding_ >= send_depth_) return Status::busy;
-    ibv_send_wr s;
-    ibv_sge g;
-    std::uint32_t since = since_signaled_;
-    fill(s, g, wr, 0, wr.length, true, since);
-    ibv_send_wr* bad = nullptr;
-    const int rc = ibv_post_send(qp_.get(), &s, &bad);
-    if (rc != 0) return rc == ENOMEM ? Status::busy : Status::error;
-    account(s);
-    return Status::ok;
-  }
+  if (requests.size() == 1 && requests[0].length <= max_message_) return post_single(requests[0]);
 
   // Count the send-queue slots first: a batch is posted whole or not at all.
   std::uint32_t slots = 0;

@@ -120,9 +120,12 @@ class ShmEndpoint final : public Endpoint {
   std::uint64_t take_wr_id() noexcept { return wr_ids_[wr_ids_taken_++ & (recv_capacity_ - 1)]; }
 
  private:
+  Status post_write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
+                    std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
+                    bool signaled) noexcept override;
   inline Status write_one(const WorkRequest& wr) noexcept;
   Status post_one(const WorkRequest& wr) noexcept;  // a send or a write with an immediate
-  Status complete_locally(const WorkRequest& wr) noexcept;
+  Status complete_locally(std::uint64_t wr_id, WorkOp op) noexcept;
   inline std::byte* translate(const RemoteBuffer& dst, std::uint64_t offset, std::size_t len,
                               Status& st) const noexcept;
   Status deliver(const Completion& c) noexcept;

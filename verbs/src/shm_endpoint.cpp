@@ -142,16 +142,16 @@ inline Status ShmEndpoint::write_one(const WorkRequest& wr) noexcept {
   if (st != Status::ok) return st;
   if (wr.length > 0) copy_into_peer(dst, wr.src->data() + wr.src_offset, wr.length);
   if (wr.length >= kOrderedCopyBytes) _mm_sfence();  // see post_one
-  return wr.signaled ? complete_locally(wr) : Status::ok;
+  return wr.signaled ? complete_locally(wr.wr_id, wr.op) : Status::ok;
 }
 
-Status ShmEndpoint::complete_locally(const WorkRequest& wr) noexcept {
+Status ShmEndpoint::complete_locally(std::uint64_t wr_id, WorkOp op) noexcept {
   Completion c;
-  c.wr_id = wr.wr_id;
+  c.wr_id = wr_id;
   c.peer = peer();
-  c.opcode = wr.op == WorkOp::write  ? Opcode::write
-             : wr.op == WorkOp::send ? Opcode::send
-                                     : Opcode::write_with_imm;
+  c.opcode = op == WorkOp::write  ? Opcode::write
+             : op == WorkOp::send ? Opcode::send
+                                  : Opcode::write_with_imm;
   if (!cq_.push_local(c)) return Status::error;  // our own ring overran: size the queue up
   return Status::ok;
 }
@@ -196,7 +196,7 @@ Status ShmEndpoint::post_one(const WorkRequest& wr) noexcept {
   peer_consumed_ = consumed + 1;
   peer_recv_->consumed.store(consumed + 1, std::memory_order_release);
   if (const Status st = deliver(c); st != Status::ok) return Status::error;
-  return wr.signaled ? complete_locally(wr) : Status::ok;
+  return wr.signaled ? complete_locally(wr.wr_id, wr.op) : Status::ok;
 }
 
 Status ShmEndpoint::post(std::span<const WorkRequest> requests) noexcept {
@@ -207,6 +207,18 @@ Status ShmEndpoint::post(std::span<const WorkRequest> requests) noexcept {
     if (st != Status::ok) return st;
   }
   return Status::ok;
+}
+
+// write()'s path: the request is built here, where write_one() is inline,
+// so it stays in registers instead of being stored for post() to read back.
+Status ShmEndpoint::post_write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
+                               std::size_t length, const RemoteBuffer& dst,
+                               std::uint64_t dst_offset, bool signaled) noexcept {
+  if (!connected()) return Status::error;
+  if (lost_.load(std::memory_order_relaxed)) return Status::peer_lost;
+  const WorkRequest wr{wr_id, WorkOp::write, &src, src_offset, length,
+                       dst,   dst_offset,    0,    signaled};
+  return write_one(wr);
 }
 
 Status ShmEndpoint::post_recv(std::uint64_t wr_id, const MemoryRegion* buffer, std::size_t offset,

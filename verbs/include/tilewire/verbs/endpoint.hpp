@@ -62,13 +62,16 @@ class Endpoint {
   // failed rail; 0 on every other device.
   virtual int rail() const noexcept { return 0; }
 
-  // Convenience forms of post(). Out of line on purpose: inline in
-  // tw-pingpong's loop, its 8-byte shm round trip on the far vCPU placement
-  // fell into its slow mode (0.19-0.23 us against 0.13-0.15) in 31 launches
-  // of 44, out of line in none of 6 (docs/PERFORMANCE.md, "The receive poll").
+  // Convenience forms of post(). write(), the latency-critical post, goes to
+  // post_write(), which a backend overrides to skip building a WorkRequest
+  // for post() (instructions a post from tw-pingpong's loop: shm 137 -> 83,
+  // rxe 428 -> 403; docs/PERFORMANCE.md, "The post"). write_with_imm() and
+  // send() build the request out of line.
   Status write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
-               bool signaled = true) noexcept;
+               bool signaled = true) noexcept {
+    return post_write(wr_id, src, src_offset, length, dst, dst_offset, signaled);
+  }
   Status write_with_imm(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                         std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
                         std::uint32_t imm, bool signaled = true) noexcept;
@@ -77,6 +80,12 @@ class Endpoint {
 
  protected:
   explicit Endpoint(int peer) noexcept : peer_(peer) {}
+
+  // write(): what post() does with one WorkOp::write request, the default
+  // building that request.
+  virtual Status post_write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
+                            std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
+                            bool signaled) noexcept;
 
   // Shared range check of post(): local and remote bounds. Inline: it runs
   // on every post, before the bytes go out.
