@@ -33,6 +33,7 @@ struct Shared {
   Line ping;  // written by rank 0
   Line pong;  // written by rank 1 (its own line, so the ack does not bounce the ping's)
   Line result_count;
+  Line choice;  // rank 0's choice of pauses, seq << 2 | pauses (PollPauses::Share)
 };
 
 void spin_until(const std::atomic<std::uint64_t>& v, std::uint64_t want, int pauses) {
@@ -103,7 +104,20 @@ int main(int argc, char** argv) {
 
   std::uint64_t seq = 0;
   for (std::size_t s : sizes) {
-    tw::bench::PollPauses pauses(!bw);
+    tw::bench::PollPauses pauses = bw ? tw::bench::PollPauses() : tw::bench::PollPauses([&](int c) {
+      if (rank == 0) {
+        sh->choice.value.store(seq << 2 | static_cast<std::uint64_t>(c), std::memory_order_release);
+        return c;
+      }
+      std::uint64_t v = 0;
+      if (!tw::bench::poll_until(
+              [&] { return (v = sh->choice.value.load(std::memory_order_acquire)) >> 2 == seq; },
+              [] {}, tw::bench::kPausesPerPoll, std::chrono::seconds(30))) {
+        std::fputs("shm_floor: no poll choice from the other process within 30 s\n", stderr);
+        _exit(1);
+      }
+      return static_cast<int>(v & 3);
+    });
     const std::size_t lead = pauses.lead() + warmup;
     std::vector<double> samples;
     samples.reserve(lead + iters);
@@ -112,13 +126,13 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < lead + iters; ++i) {
       ++seq;
       if (i == lead) t_begin = tw::now_ns();
-      const int p = pauses.at(i);
       if (rank == 0) {
-        clock.lap();
+        const int p = pauses.at(i, clock.lap());
         std::memcpy(dst, src.data(), s);
         sh->ping.value.store(seq, std::memory_order_release);
         spin_until(sh->pong.value, seq, p);
       } else {
+        const int p = pauses.at(i);
         spin_until(sh->ping.value, seq, p);
         if (bw && touch) tw::bench::read_every_byte(dst, s);
         if (!bw) std::memcpy(back, src.data(), s);

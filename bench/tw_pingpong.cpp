@@ -83,6 +83,27 @@ Completion next_recv(CompletionQueue& cq, Endpoint& ep) {
     post_write_again(cq, ep, mr, len, peer, with_imm, imm, st);
 }
 
+// PollPauses::Share over the connection itself (idle peers take no part in
+// it, as they would in a collective): rank 0 writes its choice, tagged with
+// `round` so that one size's is not taken for the last's, into the control
+// byte of rank 1's region, which polls it. Both are between the same two
+// iterations, so nothing else is in flight.
+int share_pauses(CompletionQueue& cq, Endpoint& ep, MemoryRegion& mr, std::size_t control,
+                 const RemoteBuffer& peer, int rank, unsigned round, int choice) {
+  const unsigned tag = round % 63 + 1;  // 1..63, above the choice's two bits
+  if (rank == 0) {
+    mr.data()[0] = static_cast<std::byte>(tag << 2 | static_cast<unsigned>(choice));
+    post_write(cq, ep, mr, 1, peer.slice(control, 1), false, 0);
+    return choice;
+  }
+  const volatile std::byte* at = mr.data() + control;
+  if (!tw::bench::poll_until([&] { return static_cast<unsigned>(*at) >> 2 == tag; }, [] {},
+                             tw::bench::kPausesPerPoll, kTimeout))
+    throw tw::Error("tw-pingpong: no poll choice from rank 0 within " +
+                    std::to_string(kTimeout.count()) + " s");
+  return static_cast<int>(static_cast<unsigned>(*at) & 3U);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -167,9 +188,11 @@ int main(int argc, char** argv) {
     Endpoint& ep = mesh.to(1 - cfg.rank);
     const std::vector<std::size_t> sizes = opt.sizes();
     const std::size_t max_size = std::ranges::max(sizes);
-    // [0, rx): what we send; [rx, 2 rx): where the peer writes.
+    // [0, rx): what we send; [rx, 2 rx): where the peer writes; the byte at
+    // 2 rx: the peer's choice of pauses (share_pauses).
     const std::size_t rx = (max_size + 4095) / 4096 * 4096;
-    auto mr = dev->allocate(2 * rx);
+    const std::size_t control = 2 * rx;
+    auto mr = dev->allocate(control + 64);
     // A channel each way: its own rings and credit words, and its receives
     // (posted by the channel); the hub routes the completions.
     // 16 slots, fewer for large messages (at most 64 MiB a ring: -a goes to 8 MiB).
@@ -239,6 +262,7 @@ int main(int argc, char** argv) {
     }
     if (report && !json) tw::bench::print_header(info, bw);
 
+    unsigned rounds = 0;  // sizes whose poll was chosen (share_pauses)
     for (const std::size_t s : sizes) {
       boot.barrier();
       std::vector<double> samples;
@@ -313,7 +337,9 @@ int main(int argc, char** argv) {
         // in the loop is read back by the post before its stores retire (a
         // failed store-to-load forward, 4 ns a post here).
         const RemoteBuffer into = peer.slice(rx, s);
-        tw::bench::PollPauses pauses;
+        tw::bench::PollPauses pauses([&, round = rounds++](int choice) {
+          return share_pauses(*cq, ep, *mr, control, peer, cfg.rank, round, choice);
+        });
         auto await = [&](std::byte want, int p) {
           if (!tw::bench::poll_until([&] { return *flag == want; }, [] {}, p, kTimeout))
             throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(1 - cfg.rank) +
@@ -323,13 +349,13 @@ int main(int argc, char** argv) {
         const std::size_t lead = pauses.lead() + warmup;
         for (std::size_t i = 0; i < lead + iters; ++i) {
           const auto want = static_cast<std::byte>(i % 255 + 1);
-          const int p = pauses.at(i);
           if (cfg.rank == 0) {
-            clock.lap();
+            const int p = pauses.at(i, clock.lap());
             *stamp = want;
             post_write(*cq, ep, *mr, s, into, false, 0);
             await(want, p);
           } else {
+            const int p = pauses.at(i);
             await(want, p);
             *stamp = want;
             post_write(*cq, ep, *mr, s, into, false, 0);

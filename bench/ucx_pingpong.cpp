@@ -384,18 +384,25 @@ int main(int argc, char** argv) {
         // ucx_perftest's ucp_put_lat: the last byte carries a stamp.
         const volatile std::byte* last = recv + s - 1;
         std::byte* stamp = send + s - 1;
-        tw::bench::PollPauses pauses;
+        // Rank 0's choice of pauses, over the bootstrap (both ranks are
+        // between the same two iterations when it runs).
+        tw::bench::PollPauses pauses([&](int choice) {
+          int theirs = 0;
+          std::memcpy(&theirs, boot.allgather(to_blob(&choice, sizeof choice))[0].data(),
+                      sizeof theirs);
+          return theirs;
+        });
         tw::bench::LapClock clock(samples, 2.0);
         const std::size_t lead = pauses.lead() + warmup;
         for (std::size_t i = 0; i < lead + iters; ++i) {
           const auto want = static_cast<std::byte>(i % 255 + 1);
-          const int p = pauses.at(i);
           if (cfg.rank == 0) {
-            clock.lap();
+            const int p = pauses.at(i, clock.lap());
             *stamp = want;
             link.put_now(send, s, rx);
             await<std::byte>(worker.h, last, want, peer_rank, p);
           } else {
+            const int p = pauses.at(i);
             await<std::byte>(worker.h, last, want, peer_rank, p);
             *stamp = want;
             link.put_now(send, s, rx);

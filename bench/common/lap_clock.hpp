@@ -69,12 +69,13 @@ class LapClock {
       : samples_(samples), us_per_tick_(1.0 / ticks_per_us() / divisor) {}
 
   // At the start of every iteration and once after the last: each call but
-  // the first adds the time since the one before.
-  void lap() {
+  // the first adds the time since the one before. Returns the clock read.
+  std::uint64_t lap() {
     const std::uint64_t t = __rdtsc();
     if (started_) samples_.push_back(static_cast<double>(t - last_) * us_per_tick_);
     last_ = t;
     started_ = true;
+    return t;
   }
 
  private:

@@ -8,12 +8,18 @@
 //
 // The first 3 x kTrialIterations iterations of a run (before its warm-up)
 // try 1, 2 and 3 pauses, kTrialIterations each, and the rest use the count
-// whose round trips had the lowest median (the fewer pauses on a tie). Both
-// ranks call at(i) at the start of every iteration and choose on their own
-// clocks: each sees the same round trips, half of one apart. TW_BENCH_PAUSES
-// fixes the count and skips the trials. tw-pingpong, ucx_pingpong and
-// shm_floor all choose this way, so their figures still differ by the
-// transport only.
+// whose round trips had the lowest median (the fewer pauses on a tie).
+// Rank 0 times the trials on the clock its LapClock reads anyway and tells
+// rank 1 its choice once, between the last trial and the warm-up; rank 1
+// reads no clock. A trial must time exactly the loop it chooses for: in the
+// far placement an 8-byte round trip has two modes 60 ns apart, and a clock
+// read more an iteration (or another layout of the same code) moves it from
+// one to the other, so trials that read a clock the measured loop does not
+// chose counts that were fast only in the trials (docs/PERFORMANCE.md,
+// "The post").
+// TW_BENCH_PAUSES fixes the count and skips the trials. tw-pingpong,
+// ucx_pingpong and shm_floor all choose this way, so their figures still
+// differ by the transport only.
 #pragma once
 
 #include <x86intrin.h>
@@ -23,7 +29,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <string>
+#include <utility>
 
 #include "lap_clock.hpp"
 #include "poll.hpp"
@@ -36,18 +44,25 @@ class PollPauses {
   static constexpr std::size_t kTrialIterations = 1000;
   static constexpr std::array<int, 3> kTried = {1, 2, 3};
 
-  // `tune` false: kPausesPerPoll (or TW_BENCH_PAUSES), no trials (the
-  // bandwidth loops, where a poll ends a whole message).
-  explicit PollPauses(bool tune = true)
-      : fixed_(!tune || count_is_set()), pauses_(pauses_per_poll()) {}
+  // Rank 0 passes its choice and gets it back; rank 1 passes 0 and gets
+  // rank 0's. Called once, when both ranks are between the same two
+  // iterations (nothing in flight); it may block and throw (setup).
+  using Share = std::function<int(int)>;
+
+  // Fixed: kPausesPerPoll (or TW_BENCH_PAUSES), no trials (the bandwidth
+  // loops, where a poll ends a whole message).
+  PollPauses() : fixed_(true), pauses_(pauses_per_poll()) {}
+  // Chosen by trials unless TW_BENCH_PAUSES is set.
+  explicit PollPauses(Share share)
+      : fixed_(count_is_set()), pauses_(pauses_per_poll()), share_(std::move(share)) {}
 
   // Iterations to run before the warm-up: the trials (0 when fixed).
   std::size_t lead() const noexcept { return fixed_ ? 0 : kTried.size() * kTrialIterations; }
 
-  // The pauses for iteration `i`, counted from the first trial.
-  int at(std::size_t i) noexcept {
+  // Rank 0: the pauses for iteration `i`, counted from the first trial; `t`
+  // is the time stamp counter its LapClock read at the iteration's start.
+  int at(std::size_t i, std::uint64_t t) {
     if (fixed_ || i > lead()) return pauses_;
-    const std::uint64_t t = __rdtsc();
     const std::size_t trial = i / kTrialIterations;
     const std::size_t k = i % kTrialIterations;
     // gaps_[k - 1] is iteration i - 1's round trip; the trial's last one
@@ -63,7 +78,15 @@ class PollPauses {
     std::size_t best = 0;
     for (std::size_t j = 1; j < kTried.size(); ++j)
       if (medians_[j] < medians_[best]) best = j;
-    pauses_ = kTried[best];
+    pauses_ = share_(kTried[best]);
+    return pauses_;
+  }
+
+  // Rank 1: the pauses for iteration `i`, rank 0's choice from lead() on.
+  int at(std::size_t i) {
+    if (fixed_ || i > lead()) return pauses_;
+    if (i < lead()) return kTried[i / kTrialIterations];
+    pauses_ = share_(0);
     return pauses_;
   }
 
@@ -92,8 +115,9 @@ class PollPauses {
       tried += (j == 0 ? "" : j + 1 == kTried.size() ? " and " : ", ") + std::to_string(kTried[j]);
     return "pauses a poll chosen per size: " + tried + " tried for " +
            std::to_string(kTrialIterations) +
-           " iterations each before the warm-up, the lowest median round trip kept (each row's "
-           "poll)";
+           " iterations each before the warm-up, the lowest median round trip on rank 0's clock "
+           "kept "
+           "for both (each row's poll)";
   }
 
  private:
@@ -101,6 +125,7 @@ class PollPauses {
 
   bool fixed_;
   int pauses_;
+  Share share_;
   std::uint64_t last_ = 0;
   std::array<std::uint64_t, kTrialIterations> gaps_{};
   std::array<std::uint64_t, kTried.size()> medians_{};
