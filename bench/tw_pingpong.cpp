@@ -84,13 +84,13 @@ Completion next_recv(CompletionQueue& cq, Endpoint& ep) {
 }
 
 // PollPauses::Share over the connection itself (idle peers take no part in
-// it, as they would in a collective): rank 0 writes its choice, tagged with
-// `round` so that one size's is not taken for the last's, into the control
-// byte of rank 1's region, which polls it. Both are between the same two
-// iterations, so nothing else is in flight.
+// it, as they would in a collective): rank 0 writes its count, tagged with
+// the call's number `n` so that one call's is not taken for the last's,
+// into the control byte of rank 1's region, which polls it. Both are
+// between the same two iterations, so nothing else is in flight.
 int share_pauses(CompletionQueue& cq, Endpoint& ep, MemoryRegion& mr, std::size_t control,
-                 const RemoteBuffer& peer, int rank, unsigned round, int choice) {
-  const unsigned tag = round % 63 + 1;  // 1..63, above the choice's two bits
+                 const RemoteBuffer& peer, int rank, unsigned n, int choice) {
+  const unsigned tag = n % 63 + 1;  // 1..63, above the count's two bits
   if (rank == 0) {
     mr.data()[0] = static_cast<std::byte>(tag << 2 | static_cast<unsigned>(choice));
     post_write(cq, ep, mr, 1, peer.slice(control, 1), false, 0);
@@ -262,7 +262,7 @@ int main(int argc, char** argv) {
     }
     if (report && !json) tw::bench::print_header(info, bw);
 
-    unsigned rounds = 0;  // sizes whose poll was chosen (share_pauses)
+    unsigned shares = 0;  // share_pauses calls so far
     for (const std::size_t s : sizes) {
       boot.barrier();
       std::vector<double> samples;
@@ -337,8 +337,8 @@ int main(int argc, char** argv) {
         // in the loop is read back by the post before its stores retire (a
         // failed store-to-load forward, 4 ns a post here).
         const RemoteBuffer into = peer.slice(rx, s);
-        tw::bench::PollPauses pauses([&, round = rounds++](int choice) {
-          return share_pauses(*cq, ep, *mr, control, peer, cfg.rank, round, choice);
+        tw::bench::PollPauses pauses([&](int choice) {
+          return share_pauses(*cq, ep, *mr, control, peer, cfg.rank, shares++, choice);
         });
         auto await = [&](std::byte want, int p) {
           if (!tw::bench::poll_until([&] { return *flag == want; }, [] {}, p, kTimeout))

@@ -7,22 +7,22 @@
 // waits for, so two are best (docs/PERFORMANCE.md, "The receive poll").
 //
 // The first 3 x kTrialIterations iterations of a run (before its warm-up)
-// try 1, 2 and 3 pauses, kTrialIterations each, and the rest use the count
-// whose round trips had the lowest median (the fewer pauses on a tie).
-// Rank 0 times the trials on the clock its LapClock reads anyway and tells
-// rank 1 its choice once, between the last trial and the warm-up; rank 1
-// reads no clock. A trial must time exactly the loop it chooses for: in the
-// far placement an 8-byte round trip has two modes 60 ns apart, and a clock
-// read more an iteration (or another layout of the same code) moves it from
-// one to the other, so trials that read a clock the measured loop does not
-// chose counts that were fast only in the trials (docs/PERFORMANCE.md,
-// "The post").
+// try 1, 2 and 3 pauses, kTrialIterations each; then the count tried just
+// before the fastest of them (lowest median round trip, the fewer pauses on
+// a tie) and the fastest once more, which the run keeps unless this time it
+// lost to the second fastest. Rank 0 times the trials on the clock its
+// LapClock reads anyway and tells rank 1 what to run (after the third trial
+// and at the end); rank 1 reads no clock. Why so: in the far placement an
+// 8-byte round trip has two modes 60 ns apart, and which one a loop falls
+// into depends on its exact work (a clock read more an iteration, or
+// another layout of the same code, moves it) and on the count run before
+// it; so a trial must time exactly the measured loop, and the fastest is
+// tried again from the state its trial started in, and then goes on into
+// the run unchanged (docs/PERFORMANCE.md, "write() without a WorkRequest").
 // TW_BENCH_PAUSES fixes the count and skips the trials. tw-pingpong,
 // ucx_pingpong and shm_floor all choose this way, so their figures still
 // differ by the transport only.
 #pragma once
-
-#include <x86intrin.h>
 
 #include <algorithm>
 #include <array>
@@ -43,10 +43,13 @@ class PollPauses {
  public:
   static constexpr std::size_t kTrialIterations = 1000;
   static constexpr std::array<int, 3> kTried = {1, 2, 3};
+  // Then the count tried before the fastest, and the fastest again.
+  static constexpr std::size_t kTrials = kTried.size() + 2;
 
-  // Rank 0 passes its choice and gets it back; rank 1 passes 0 and gets
-  // rank 0's. Called once, when both ranks are between the same two
-  // iterations (nothing in flight); it may block and throw (setup).
+  // Rank 0 passes the count to run and gets it back; rank 1 passes 0 and
+  // gets rank 0's. Called twice (at the fourth trial and at lead()), when
+  // both ranks are between the same two iterations (nothing in flight); it
+  // may block and throw (setup).
   using Share = std::function<int(int)>;
 
   // Fixed: kPausesPerPoll (or TW_BENCH_PAUSES), no trials (the bandwidth
@@ -57,7 +60,7 @@ class PollPauses {
       : fixed_(count_is_set()), pauses_(pauses_per_poll()), share_(std::move(share)) {}
 
   // Iterations to run before the warm-up: the trials (0 when fixed).
-  std::size_t lead() const noexcept { return fixed_ ? 0 : kTried.size() * kTrialIterations; }
+  std::size_t lead() const noexcept { return fixed_ ? 0 : kTrials * kTrialIterations; }
 
   // Rank 0: the pauses for iteration `i`, counted from the first trial; `t`
   // is the time stamp counter its LapClock read at the iteration's start.
@@ -74,18 +77,29 @@ class PollPauses {
       medians_[trial - 1] = *mid;
     }
     last_ = t;
-    if (i < lead()) return kTried[trial];
-    std::size_t best = 0;
-    for (std::size_t j = 1; j < kTried.size(); ++j)
-      if (medians_[j] < medians_[best]) best = j;
-    pauses_ = share_(kTried[best]);
+    if (trial < kTried.size()) return kTried[trial];
+    if (i == kTried.size() * kTrialIterations) {
+      first_ = fastest(kTried.size());
+      (void)share_(kTried[first_]);
+    }
+    if (i < lead()) return follow(i);
+    const std::size_t second = fastest(first_);
+    pauses_ = share_(kTried[medians_.back() <= medians_[second] ? first_ : second]);
     return pauses_;
   }
 
-  // Rank 1: the pauses for iteration `i`, rank 0's choice from lead() on.
+  // Rank 1: the pauses for iteration `i`, from rank 0's choices after the
+  // first three trials.
   int at(std::size_t i) {
     if (fixed_ || i > lead()) return pauses_;
-    if (i < lead()) return kTried[i / kTrialIterations];
+    if (i < kTried.size() * kTrialIterations) return kTried[i / kTrialIterations];
+    if (i == kTried.size() * kTrialIterations) {
+      const int first = share_(0);
+      first_ = std::min<std::size_t>(
+          static_cast<std::size_t>(std::ranges::find(kTried, first) - kTried.begin()),
+          kTried.size() - 1);
+    }
+    if (i < lead()) return follow(i);
     pauses_ = share_(0);
     return pauses_;
   }
@@ -103,7 +117,10 @@ class PollPauses {
                     static_cast<double>(medians_[j]) * us, j == 0 ? " us" : "");
       line += one;
     }
-    return line;
+    char again[48];
+    std::snprintf(again, sizeof again, "; %d again %.4f", kTried[first_],
+                  static_cast<double>(medians_.back()) * us);
+    return line + again;
   }
 
   // The report header's line on how the count is chosen.
@@ -115,20 +132,39 @@ class PollPauses {
       tried += (j == 0 ? "" : j + 1 == kTried.size() ? " and " : ", ") + std::to_string(kTried[j]);
     return "pauses a poll chosen per size: " + tried + " tried for " +
            std::to_string(kTrialIterations) +
-           " iterations each before the warm-up, the lowest median round trip on rank 0's clock "
-           "kept "
-           "for both (each row's poll)";
+           " iterations each before the warm-up, then the one before the fastest and the fastest "
+           "again (medians of rank 0's round trips), kept unless it then lost to the second "
+           "(each row's poll)";
   }
 
  private:
-  static bool count_is_set() { return tw::core::knob_count("TW_BENCH_PAUSES").has_value(); }
+  // The fourth and fifth trials: the count tried before the fastest (the
+  // state its trial started from), then the fastest again.
+  int follow(std::size_t i) const noexcept {
+    const std::size_t before = first_ == 0 ? 0 : first_ - 1;
+    return kTried[i < (kTried.size() + 1) * kTrialIterations ? before : first_];
+  }
+
+  // The fastest of the first three trials, `skip` aside (kTried.size(): none).
+  std::size_t fastest(std::size_t skip) const noexcept {
+    std::size_t best = kTried.size();
+    for (std::size_t j = 0; j < kTried.size(); ++j)
+      if (j != skip && (best == kTried.size() || medians_[j] < medians_[best])) best = j;
+    return best;
+  }
+
+  static bool count_is_set() {
+    static const bool set = tw::core::knob_count("TW_BENCH_PAUSES").has_value();
+    return set;
+  }
 
   bool fixed_;
   int pauses_;
   Share share_;
   std::uint64_t last_ = 0;
   std::array<std::uint64_t, kTrialIterations> gaps_{};
-  std::array<std::uint64_t, kTried.size()> medians_{};
+  std::array<std::uint64_t, kTrials> medians_{};  // the last: the fastest again
+  std::size_t first_ = 0;                         // the fastest of the first three
 };
 
 }  // namespace tw::bench
