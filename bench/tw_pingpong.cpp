@@ -52,6 +52,19 @@ Completion next_recv(CompletionQueue& cq, Endpoint& ep) {
   }
 }
 
+// After a post the endpoint did not take: throws unless the send queue was
+// only full (busy), then drains the completion queue so that it has room.
+void drain_after(CompletionQueue& cq, const Endpoint& ep, std::size_t len, Status st) {
+  if (st != Status::busy)
+    throw tw::Error(fmt::format("tw-pingpong: write of {} bytes to rank {}: {}", len, ep.peer(),
+                                status_name(st)));
+  Completion batch[16];
+  const int n = cq.poll(batch);
+  for (int i = 0; i < n; ++i) {
+    if (!batch[i].ok()) throw tw::Error("tw-pingpong: " + describe(batch[i]));
+  }
+}
+
 // A post the endpoint did not take: while the send queue is full (busy),
 // drains the completion queue and posts again. Out of the loop's way, so
 // that the loop's post costs what a user's call of Endpoint::write does.
@@ -59,14 +72,7 @@ Completion next_recv(CompletionQueue& cq, Endpoint& ep) {
                                         std::size_t len, const RemoteBuffer& peer, bool with_imm,
                                         std::uint32_t imm, Status st) {
   while (st != Status::ok) {
-    if (st != Status::busy)
-      throw tw::Error(fmt::format("tw-pingpong: write of {} bytes to rank {}: {}", len, ep.peer(),
-                                  status_name(st)));
-    Completion batch[16];
-    const int n = cq.poll(batch);
-    for (int i = 0; i < n; ++i) {
-      if (!batch[i].ok()) throw tw::Error("tw-pingpong: " + describe(batch[i]));
-    }
+    drain_after(cq, ep, len, st);
     st = with_imm ? ep.write_with_imm(0, mr, 0, len, peer, 0, imm, false)
                   : ep.write(0, mr, 0, len, peer, 0, false);
   }
@@ -86,14 +92,19 @@ Completion next_recv(CompletionQueue& cq, Endpoint& ep) {
 // PollPauses::Share over the connection itself (idle peers take no part in
 // it, as they would in a collective): rank 0 writes its count, tagged with
 // the call's number `n` so that one call's is not taken for the last's,
-// into the control byte of rank 1's region, which polls it. Both are
-// between the same two iterations, so nothing else is in flight.
+// from a byte of its own that no message overwrites (a device may read it
+// after the post returns) into the control byte of rank 1's region, which
+// polls it. Both are between the same two iterations, so nothing else is
+// in flight.
 int share_pauses(CompletionQueue& cq, Endpoint& ep, MemoryRegion& mr, std::size_t control,
                  const RemoteBuffer& peer, int rank, unsigned n, int choice) {
   const unsigned tag = n % 63 + 1;  // 1..63, above the count's two bits
   if (rank == 0) {
-    mr.data()[0] = static_cast<std::byte>(tag << 2 | static_cast<unsigned>(choice));
-    post_write(cq, ep, mr, 1, peer.slice(control, 1), false, 0);
+    const std::size_t staging = control + 32;
+    mr.data()[staging] = static_cast<std::byte>(tag << 2 | static_cast<unsigned>(choice));
+    Status st;
+    while ((st = ep.write(0, mr, staging, 1, peer.slice(control, 1), 0, false)) != Status::ok)
+      drain_after(cq, ep, 1, st);
     return choice;
   }
   const volatile std::byte* at = mr.data() + control;
@@ -188,8 +199,8 @@ int main(int argc, char** argv) {
     Endpoint& ep = mesh.to(1 - cfg.rank);
     const std::vector<std::size_t> sizes = opt.sizes();
     const std::size_t max_size = std::ranges::max(sizes);
-    // [0, rx): what we send; [rx, 2 rx): where the peer writes; the byte at
-    // 2 rx: the peer's choice of pauses (share_pauses).
+    // [0, rx): what we send; [rx, 2 rx): where the peer writes; at 2 rx the
+    // peer's choice of pauses, at 2 rx + 32 ours for it (share_pauses).
     const std::size_t rx = (max_size + 4095) / 4096 * 4096;
     const std::size_t control = 2 * rx;
     auto mr = dev->allocate(control + 64);
