@@ -377,8 +377,7 @@ int main(int argc, char** argv) {
     for (const std::size_t s : sizes) {
       boot.barrier();
       std::vector<double> samples;
-      samples.reserve(tw::bench::PollPauses::kTried.size() *
-                          tw::bench::PollPauses::kTrialIterations +
+      samples.reserve(tw::bench::PollPauses::kTrials * tw::bench::PollPauses::kTrialIterations +
                       iters + warmup);
       if (!bw) {
         // ucx_perftest's ucp_put_lat: the last byte carries a stamp.
