@@ -45,6 +45,9 @@ class PollPauses {
   static constexpr std::array<int, 3> kTried = {1, 2, 3};
   // Then the count tried before the fastest, and the fastest again.
   static constexpr std::size_t kTrials = kTried.size() + 2;
+  // The iteration that starts the fourth trial, when rank 0 shares its
+  // first choice.
+  static constexpr std::size_t kFirstChoice = kTried.size() * kTrialIterations;
 
   // Rank 0 passes the count to run and gets it back; rank 1 passes 0 and
   // gets rank 0's. Called twice (at the fourth trial and at lead()), when
@@ -78,7 +81,7 @@ class PollPauses {
     }
     last_ = t;
     if (trial < kTried.size()) return kTried[trial];
-    if (i == kTried.size() * kTrialIterations) {
+    if (i == kFirstChoice) {
       first_ = fastest(kTried.size());
       (void)share_(kTried[first_]);
     }
@@ -92,8 +95,8 @@ class PollPauses {
   // first three trials.
   int at(std::size_t i) {
     if (fixed_ || i > lead()) return pauses_;
-    if (i < kTried.size() * kTrialIterations) return kTried[i / kTrialIterations];
-    if (i == kTried.size() * kTrialIterations) {
+    if (i < kFirstChoice) return kTried[i / kTrialIterations];
+    if (i == kFirstChoice) {
       const int first = share_(0);
       first_ = std::min<std::size_t>(
           static_cast<std::size_t>(std::ranges::find(kTried, first) - kTried.begin()),
@@ -142,7 +145,7 @@ class PollPauses {
   // state its trial started from), then the fastest again.
   int follow(std::size_t i) const noexcept {
     const std::size_t before = first_ == 0 ? 0 : first_ - 1;
-    return kTried[i < (kTried.size() + 1) * kTrialIterations ? before : first_];
+    return kTried[i < kFirstChoice + kTrialIterations ? before : first_];
   }
 
   // The fastest of the first three trials, `skip` aside (kTried.size(): none).

@@ -82,7 +82,9 @@ class Endpoint {
   explicit Endpoint(int peer) noexcept : peer_(peer) {}
 
   // write(): what post() does with one WorkOp::write request, the default
-  // building that request.
+  // building that request. Each override builds it in place from the
+  // arguments: through a helper returning the request, GCC 12 copies `dst`
+  // to the stack (shm 83 -> 87 instructions a post).
   virtual Status post_write(std::uint64_t wr_id, const MemoryRegion& src, std::size_t src_offset,
                             std::size_t length, const RemoteBuffer& dst, std::uint64_t dst_offset,
                             bool signaled) noexcept;
