@@ -9,7 +9,9 @@
 # UD wire-up times out ("UD endpoint ... unhandled timeout error").
 # Prints the reports one under the other, then the ratios: of the medians over
 # the rounds, and the median of the rounds' own ratios (a round runs the three
-# sides in an order that rotates, so none always goes first).
+# sides in an order that rotates, so none always goes first). Then UCX's and
+# tilewire's latency loops in one launch (ucx_pingpong --beside, alternating
+# in blocks), where both share the guest's mode of the moment.
 #
 #   bench/perftest_side_by_side.sh [BUILD_DIR] [ROUNDS]     (on the host)
 set -euo pipefail
@@ -17,10 +19,10 @@ here=$(cd "$(dirname "$0")" && pwd)
 build=$(cd "${1:-$here/../build/default}" && pwd)
 rounds=${2:-3}
 if [ -z "${TW_GUEST_DEVS:-}" ]; then
-  exec "$here/../tools/softroce-vm/run" -s 4 -m 1024 -t 900 -C "$build" -- "$here/perftest_side_by_side.sh" "$build" "$rounds"
+  exec "$here/../tools/softroce-vm/run" -s 4 -m 1024 -t $((300 + 60 * rounds)) -C "$build" -- "$here/perftest_side_by_side.sh" "$build" "$rounds"
 fi
 
-lat_size=2 bw_size=65536 iters=1000
+lat_size=2 bw_size=65536 iters=1000 beside_n=15000 beside_launches=3
 d0=$TW_GUEST_RXE0 d1=$TW_GUEST_RXE1 g0=$TW_GUEST_GID0 g1=$TW_GUEST_GID1 ip0=$TW_GUEST_IP0 ip1=$TW_GUEST_IP1
 run_pair() {  # server args / client args: perftest over the veth
   "$@" -d "$d0" -x "$g0" > /tmp/server.out 2>&1 &
@@ -35,13 +37,28 @@ run_pair() {  # server args / client args: perftest over the veth
 # connects from its own; prints column COLUMN of the report's SIZE row
 # (ucx COLUMN SIZE ucx_pingpong-options; "missing" if
 # not built, "failed" if it did not run).
-ucx() {
-  [ -x "$build/bench/ucx_pingpong" ] || { echo missing; return; }
-  local column=$1 size=$2; shift 2
+ucx_run() {
   UCX_TLS=rc_verbs,self UCX_IB_GID_INDEX=$g0 "$build/tools/tw-run" -n 2 sh -c \
     "UCX_NET_DEVICES=\$( [ \"\$TW_RANK\" = 0 ] && echo $d0 || echo $d1 ):1 exec '$build/bench/ucx_pingpong' --server $ip0 --client $ip1 $*" \
     > /tmp/ucx.out 2>&1 || true
+}
+ucx() {
+  [ -x "$build/bench/ucx_pingpong" ] || { echo missing; return; }
+  local column=$1 size=$2; shift 2
+  ucx_run "$@"
   sed 's/^\[0\] //' /tmp/ucx.out | awk -v c="$column" -v s="$size" '$1==s && NF>=c {print $c; found=1} END {if (!found) print "failed"}' | tail -1
+}
+# UCX's latency loop and tilewire's in one launch (ucx_pingpong --beside,
+# alternating in blocks), where both share the guest's mode: UCX's best,
+# tilewire's best, and the median of the launch's cycles' own ratios.
+beside() {
+  [ -x "$build/bench/ucx_pingpong" ] || { echo missing; return; }
+  ucx_run --beside "ibverbs:$d0,ibverbs:$d1" -s $lat_size -n $beside_n --json
+  sed 's/^\[0\] //' /tmp/ucx.out | python3 -c 'import json, sys
+for line in sys.stdin:
+    if line.startswith("{"):
+        r = json.loads(line)["results"][-1]
+        print("%.2f %.2f %.3f" % (r["ucx_best_us"], r["tilewire_best_us"], r["ratio_by_cycle"]["median"]))' | tail -1
 }
 tw() { "$build/tools/tw-run" -n 2 "$build/bench/tw-pingpong" -d "ibverbs:$d0,ibverbs:$d1" "$@" 2>/dev/null | sed 's/^\[0\] //'; }
 
@@ -104,3 +121,10 @@ printf '%-34s %12s %12s %8s %14s\n' "perftest write bandwidth $bw_size B [MB/s]"
 printf '%-34s %12s %12s %8s %14s\n' "UCX put latency $lat_size B [us]" "$mul" "$mtl" "$(ratio "$mtl" "$mul")" "$(paired tl ul)"
 printf '%-34s %12s %12s %8s %14s\n' "UCX put bandwidth $bw_size B [MB/s]" "$mub" "$mtb" "$(ratio "$mtb" "$mub")" "$(paired tb ub)"
 echo "per round: perftest lat $(in_rounds pl) | tw lat $(in_rounds tl) | perftest bw $(in_rounds pb) | tw bw $(in_rounds tb) | ucx lat $(in_rounds ul) | ucx bw $(in_rounds ub)"
+bu=() bt=() br=()
+for k in $(seq 1 $beside_launches); do
+  read -r u t q <<<"$(beside)"
+  echo "=== in one launch ($k of $beside_launches): ucx_pingpong --beside, $lat_size B, $beside_n iterations each side: UCX ${u:-failed} us, tw ${t:-} us, tw/UCX by cycle ${q:-}"
+  [[ "${q:-}" =~ ^[0-9.]+$ ]] && { bu+=("$u"); bt+=("$t"); br+=("$q"); }
+done
+echo "in one launch, medians of ${#br[@]} launches: UCX $(median "${bu[@]}") us, tw-pingpong's loop $(median "${bt[@]}") us, tw/UCX by cycle $(median "${br[@]}")"

@@ -10,13 +10,19 @@
 # over launches and tilewire's ratio to each (the floor's, tilewire's and
 # ucx_pingpong's latencies read from --json, to 0.1 ns). Every side is
 # pinned to cores 0 and 1. A peer that is not installed is reported missing.
+# Then the same latencies in one launch (ucx_pingpong --beside shm: UCX's
+# loop and tilewire's alternating in blocks, each at its best count of
+# pauses a poll), where both sides share the placement of the host's two
+# vCPUs, which changes from launch to launch (0.06 to 0.5 us at 8 B here):
+# per size the medians over launches of each side's figure and of the
+# launches' own ratios (the median over each launch's cycles).
 #
 #   bench/shm_side_by_side.sh [BUILD_DIR] [ROUNDS]
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 b=$(cd "${1:-$here/../build/default}" && pwd)
 rounds=${2:-5}
-lat_n=20000 bw_n=200 big=$((4 << 20))
+lat_n=20000 bw_n=200 big=$((4 << 20)) beside_n=150000
 sizes=(8 4096 65536)
 mpi=(mpirun --allow-run-as-root --oversubscribe -np 2 --bind-to core)
 have_mpi=0; [ -x "$b/bench/mpi_pingpong" ] && command -v mpirun > /dev/null && have_mpi=1
@@ -43,8 +49,16 @@ ucx() {
     awk -v c="$column" '$1=="Final:" {print $c}'
   wait "$server" 2> /dev/null || true
 }
+# ucx_pingpong --beside's row: UCX's best, tilewire's best, the ratio by cycle.
+beside() {
+  sed 's/^\[0\] //' | python3 -c 'import json, sys
+for line in sys.stdin:
+    if line.startswith("{"):
+        r = json.loads(line)["results"][-1]
+        print("%.4f %.4f %.3f" % (r["ucx_best_us"], r["tilewire_best_us"], r["ratio_by_cycle"]["median"]))' | tail -1
+}
 median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
-declare -A fl tl ul ml pl
+declare -A fl tl ul ml pl bu bt br
 declare -a fb tb ub mb fbt tbt pb pbt
 for r in $(seq 1 "$rounds"); do
   line="round $r:"
@@ -55,7 +69,11 @@ for r in $(seq 1 "$rounds"); do
     [ $have_ucx = 1 ] && ul[$s]+=" $(ucx ucp_put_lat "$s" $lat_n 3)"
     [ $have_ucxp = 1 ] && { out=$(ucxp -s "$s" -n $lat_n --json); pl[$s]+=" $(typical <<<"$out")"; }
     [ $have_mpi = 1 ] && ml[$s]+=" $("${mpi[@]}" "$b/bench/mpi_pingpong" -s "$s" -n $lat_n 2>/dev/null | col "$s" 5)"
-    line+=" $s B [us] floor ${fl[$s]##* } tw ${tl[$s]##* } ucx ${ul[$s]:+${ul[$s]##* }} ucx_pingpong ${pl[$s]:+${pl[$s]##* }} mpi ${ml[$s]:+${ml[$s]##* }} |"
+    if [ $have_ucxp = 1 ]; then
+      read -r u t q <<<"$(ucxp --beside shm -s "$s" -n $beside_n --json | beside)"
+      bu[$s]+=" $u" bt[$s]+=" $t" br[$s]+=" $q"
+    fi
+    line+=" $s B [us] floor ${fl[$s]##* } tw ${tl[$s]##* } ucx ${ul[$s]:+${ul[$s]##* }} ucx_pingpong ${pl[$s]:+${pl[$s]##* }} mpi ${ml[$s]:+${ml[$s]##* }} beside: tw ${bt[$s]:+${bt[$s]##* }} ucx ${bu[$s]:+${bu[$s]##* }} |"
   done
   fb+=("$("$b/bench/shm_floor" --bw -s $big -n $bw_n | col $big 4)")
   tb+=("$("$b/tools/tw-run" -n 2 "$b/bench/tw-pingpong" -d shm --bw -s $big -n $bw_n 2>/dev/null | col $big 4)")
@@ -87,3 +105,12 @@ P=$([ $have_ucxp = 1 ] && median "${pb[@]}" || echo 0)
 echo "| 4 MiB bandwidth | $F GB/s | $T GB/s | $(shown "$U" GB/s) | $(shown "$P" GB/s) | $(shown "$M" GB/s) | $(ratio "$T" "$F") | $(ratio "$T" "$U") | $(ratio "$T" "$P") | $(ratio "$T" "$M") |"
 F=$(median "${fbt[@]}") T=$(median "${tbt[@]}") P=$([ $have_ucxp = 1 ] && median "${pbt[@]}" || echo 0)
 echo "| 4 MiB bandwidth, the receiver reads every byte (window 1) | $F GB/s | $T GB/s | no touch mode in ucx_perftest | $(shown "$P" GB/s) | no touch mode in mpi_pingpong | $(ratio "$T" "$F") | - | $(ratio "$T" "$P") | - |"
+if [ $have_ucxp = 1 ]; then
+  echo "in one launch (ucx_pingpong --beside shm, $beside_n iterations each side), medians of $rounds launches:"
+  echo "| size | tilewire | UCX put | tw/UCX | tw/UCX by launch (each launch's median over its cycles) |"
+  echo "|---|---|---|---|---|"
+  for s in "${sizes[@]}"; do
+    t=$(median ${bt[$s]}) u=$(median ${bu[$s]})
+    echo "| $s B half RTT | $t us | $u us | $(ratio "$t" "$u") | $(median ${br[$s]}) |"
+  done
+fi

@@ -71,7 +71,7 @@ if(TW_BUILD_BENCH)
   set_tests_properties(bench.tw_pingpong_channel PROPERTIES LABELS "host" TIMEOUT 150)
   if(TW_WITH_UCX)
     add_test(NAME bench.ucx_pingpong
-             COMMAND sh -c "for m in '-a -n 200' '--bw -s 1048576 -n 50' '--bw --touch -s 1048576 -n 50' '-s 64 -n 200 --server 127.0.0.1'; do '$<TARGET_FILE:tw-run>' -n 2 --timeout 60 '$<TARGET_FILE:ucx_pingpong>' $m || exit 1; done")
+             COMMAND sh -c "for m in '-a -n 200' '--bw -s 1048576 -n 50' '--bw --touch -s 1048576 -n 50' '-s 64 -n 200 --server 127.0.0.1' '--beside shm -s 4096 -n 3000'; do '$<TARGET_FILE:tw-run>' -n 2 --timeout 60 '$<TARGET_FILE:ucx_pingpong>' $m || exit 1; done")
     set_tests_properties(bench.ucx_pingpong PROPERTIES LABELS "host" TIMEOUT 300 ENVIRONMENT "UCX_TLS=tcp,sm,self")
   endif()
 endif()

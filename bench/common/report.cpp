@@ -72,7 +72,9 @@ void print_header(const RunInfo& info, bool bandwidth) {
   if (!info.poll.empty()) std::printf(" Poll         : %s\n", info.poll.c_str());
   if (!info.extra.empty()) std::printf(" Settings     : %s\n", info.extra.c_str());
   std::printf("%s\n", kRule);
-  if (bandwidth) {
+  if (!info.columns.empty()) {
+    std::printf(" %s\n", info.columns.c_str());
+  } else if (bandwidth) {
     std::printf(
         " #bytes     #iterations    BW average[MB/sec]   BW average[GB/sec]   MsgRate[Mpps]   "
         "t_typical[usec]   t_p99[usec]\n");

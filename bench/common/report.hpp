@@ -30,6 +30,7 @@ struct RunInfo {
   std::string clock;      // how the samples were timed (lap_clock.hpp), or empty
   std::string poll;       // how the receive poll's pauses are chosen (poll_pauses.hpp), or empty
   std::string extra;      // anything else worth a header line
+  std::string columns;    // the rows' column line, when not perftest's
 };
 std::string host_line();  // hostname, CPU model, cores, kernel
 
