@@ -10,11 +10,13 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(TW_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(TW_BUILD_BENCH "Build the benchmarks" ON)
+option(TW_BUILD_RELAY "Build the image relay (tilewire::relay, tw-relay, tw-demo --serve; Boost.Beast, TurboJPEG)" ON)
 set(TW_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined or thread (empty: none)")
 option(TW_WERROR "Treat warnings as errors" OFF)
 option(TW_BUILD_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(TilewireCompilerCache)
 include(TilewireDependencies)
 include(TilewireWarnings)
 
@@ -26,7 +28,9 @@ add_subdirectory(routing)
 add_subdirectory(verbs)
 add_subdirectory(barrier)
 add_subdirectory(pipeline)
-add_subdirectory(relay)
+if(TW_BUILD_RELAY)
+  add_subdirectory(relay)
+endif()
 if(TW_WITH_MPI)
   add_subdirectory(mpi)
 endif()
@@ -35,8 +39,9 @@ add_subdirectory(support)
 add_subdirectory(tools)
 add_subdirectory(examples)
 # The frame model's library: for tw-model and for its tests (also in the
-# sanitizer builds, which leave out the benchmarks).
-if(TW_BUILD_BENCH OR TW_BUILD_TESTS)
+# ASan build, which leaves out the benchmarks; not in TSan's, which runs
+# only the suites with threads).
+if((TW_BUILD_BENCH OR TW_BUILD_TESTS) AND NOT TW_SANITIZE STREQUAL "thread")
   add_subdirectory(bench/model)
 endif()
 if(TW_BUILD_BENCH)

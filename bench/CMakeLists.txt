@@ -79,11 +79,13 @@ add_executable(tw-model model/tw_model.cpp model/paper_report.cpp model/validati
 target_link_libraries(tw-model PRIVATE tw_frame_model tw_bench_canvas CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-model)
 
-# The relay's codecs: bytes per frame, encode time and PSNR per codec and quality.
-add_executable(relay_codecs relay_codecs.cpp)
-target_include_directories(relay_codecs PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(relay_codecs PRIVATE tw_bench_common tw_support tilewire::relay CLI11::CLI11 fmt::fmt tw_build_flags)
-install(TARGETS relay_codecs)
+if(TARGET tw_relay)
+  # The relay's codecs: bytes per frame, encode time and PSNR per codec and quality.
+  add_executable(relay_codecs relay_codecs.cpp)
+  target_include_directories(relay_codecs PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(relay_codecs PRIVATE tw_bench_common tw_support tilewire::relay CLI11::CLI11 fmt::fmt tw_build_flags)
+  install(TARGETS relay_codecs)
+endif()
 
 # The bootstrap root's set-up collectives against N (tw-run -n N).
 add_executable(tw-bootstrap tw_bootstrap.cpp)

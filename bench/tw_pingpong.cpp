@@ -117,6 +117,9 @@ int share_pauses(CompletionQueue& cq, Endpoint& ep, MemoryRegion& mr, std::size_
 
 }  // namespace
 
+// Only building the option table can throw outside main's try (std::bad_alloc),
+// and terminating is then the right end.
+// NOLINTNEXTLINE(bugprone-exception-escape)
 int main(int argc, char** argv) {
   CLI::App app{
       "tw-pingpong: tilewire latency and bandwidth between two ranks (run under tw-run -n 2)"};

@@ -230,6 +230,9 @@ void await(ucp_worker_h worker, const volatile T* at, T want, int peer,
 
 }  // namespace
 
+// Only building the option table can throw outside main's try (std::bad_alloc),
+// and terminating is then the right end.
+// NOLINTNEXTLINE(bugprone-exception-escape)
 int main(int argc, char** argv) {
   CLI::App app{
       "ucx_pingpong: UCX (UCP put) latency and bandwidth between two ranks (run under "

@@ -17,11 +17,14 @@ endfunction()
 tw_require_pkg(IBVERBS libibverbs libibverbs-dev)
 tw_require_pkg(HWLOC hwloc libhwloc-dev)
 tw_require_pkg(PNG libpng libpng-dev)
-tw_require_pkg(TURBOJPEG libturbojpeg libturbojpeg0-dev)
-# Boost.Beast (header-only) serves the relay's HTTP and WebSocket.
-find_package(Boost 1.74 QUIET)
-if(NOT Boost_FOUND)
-  message(FATAL_ERROR "tilewire's relay needs Boost.Beast: apt-get install libboost-dev   (or run tools/setup)")
+if(TW_BUILD_RELAY)
+  tw_require_pkg(TURBOJPEG libturbojpeg libturbojpeg0-dev)
+  # Boost.Beast (header-only) serves the relay's HTTP and WebSocket.
+  find_package(Boost 1.74 QUIET)
+  if(NOT Boost_FOUND)
+    message(FATAL_ERROR "tilewire's relay needs Boost.Beast: apt-get install libboost-dev   "
+                        "(or run tools/setup --relay, or configure with -DTW_BUILD_RELAY=OFF)")
+  endif()
 endif()
 
 find_package(fmt QUIET CONFIG)

@@ -30,3 +30,14 @@ function(tw_add_layer name)
   install(TARGETS tw_${name} EXPORT ${ARG_EXPORT})
   install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 endfunction()
+
+# tw_c_program(<target>): a C99 program of the C interface. Under clang's
+# sanitizers the instrumented C++ library needs the C++ half of their
+# runtime (UBSan's vptr checks) and libstdc++ beside it, which clang adds
+# only when it links as C++; a C program links as C otherwise.
+function(tw_c_program target)
+  set_target_properties(${target} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  if(TW_SANITIZE AND CMAKE_C_COMPILER_ID STREQUAL "Clang")
+    set_target_properties(${target} PROPERTIES LINKER_LANGUAGE CXX)
+  endif()
+endfunction()

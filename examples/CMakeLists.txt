@@ -11,20 +11,16 @@ target_link_libraries(custom_operators PRIVATE tilewire::pipeline tw_build_flags
 
 # The C interface from C (README, "Use from C").
 add_executable(composite_c c/composite.c)
-set_target_properties(composite_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+tw_c_program(composite_c)
 target_link_libraries(composite_c PRIVATE tilewire::c tw_build_flags)
-# Under clang's sanitizers the instrumented C++ library needs the C++ half
-# of their runtime (UBSan's vptr checks) and libstdc++ beside it, which
-# clang adds only when it links as C++; a C program links as C otherwise.
-if(TW_SANITIZE AND CMAKE_C_COMPILER_ID STREQUAL "Clang")
-  set_target_properties(composite_c PROPERTIES LINKER_LANGUAGE CXX)
-endif()
 
 # The C interface from Fortran through ISO_C_BINDING (README, "Use from
 # Fortran"), where a Fortran compiler is installed.
+# Not under clang's sanitizers: gfortran would link GCC's sanitizer runtime
+# against a library instrumented for clang's (the GCC builds run it).
 include(CheckLanguage)
 check_language(Fortran)
-if(CMAKE_Fortran_COMPILER)
+if(CMAKE_Fortran_COMPILER AND NOT (TW_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang"))
   enable_language(Fortran)
   add_executable(composite_fortran fortran/composite.f90)
   target_link_libraries(composite_fortran PRIVATE tilewire::c)

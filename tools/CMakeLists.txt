@@ -9,11 +9,19 @@ target_link_libraries(tw-run PRIVATE tw_support CLI11::CLI11 fmt::fmt tw_build_f
 
 install(TARGETS tw-info tw-run)
 
-add_executable(tw-demo tw-demo/main.cpp)
-target_link_libraries(tw-demo PRIVATE tilewire::pipeline tilewire::relay tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
+# The demo; its live view (--serve) where the relay is built.
+if(TARGET tw_relay)
+  add_executable(tw-demo tw-demo/main.cpp tw-demo/live_view.cpp)
+  target_link_libraries(tw-demo PRIVATE tilewire::relay)
+else()
+  add_executable(tw-demo tw-demo/main.cpp tw-demo/live_view_off.cpp)
+endif()
+target_link_libraries(tw-demo PRIVATE tilewire::pipeline tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-demo)
 
 # The image relay on its own: a remote site's relay, or a second view.
-add_executable(tw-relay tw-relay/main.cpp)
-target_link_libraries(tw-relay PRIVATE tilewire::relay CLI11::CLI11 fmt::fmt tw_build_flags)
-install(TARGETS tw-relay)
+if(TARGET tw_relay)
+  add_executable(tw-relay tw-relay/main.cpp)
+  target_link_libraries(tw-relay PRIVATE tilewire::relay CLI11::CLI11 fmt::fmt tw_build_flags)
+  install(TARGETS tw-relay)
+endif()

@@ -39,7 +39,7 @@ class Compositor(Area):
     title = "Compositing kernels against pixman, the compiler, memcpy and the triad"
 
     def steps(self):
-        t = "0.05" if self.ctx.quick else "0.5"
+        t = self.ctx.min_time
         return [Step(f"compositor.{launch}",
                      [self.ctx.bench("compositor_bench"), f"--benchmark_filter={FRAME_SIZE}$",
                       "--benchmark_format=json", f"--benchmark_min_time={t}"], estimate=15 if self.ctx.quick else 60)
@@ -70,7 +70,7 @@ class Accuracy(Area):
 
     def steps(self):
         c = self.ctx
-        reps = "3" if c.quick else "15"
+        reps = "1" if c.smoke else "3" if c.quick else "15"
         out = [Step(f"accuracy.kernels.{launch}", [c.bench("tw-accuracy"), "--json", "--reps", reps],
                     estimate=10 if c.quick else 40) for launch in range(c.launches)]
         frame = [c.bench("tw-accuracy"), "--frame", "--json"]
@@ -126,7 +126,7 @@ class Router(Area):
     title = "Router"
 
     def steps(self):
-        t = "0.05" if self.ctx.quick else "0.5"
+        t = self.ctx.min_time
         return [Step(f"router.{launch}", [self.ctx.bench("router_bench"), "--benchmark_format=json",
                                           f"--benchmark_min_time={t}"], estimate=10 if self.ctx.quick else 40)
                 for launch in range(self.ctx.launches)]

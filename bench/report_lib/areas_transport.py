@@ -21,7 +21,8 @@ class PingPong(Area):
     def __init__(self, ctx):
         super().__init__(ctx)
         q = ctx.quick
-        self.lat_n, self.bw_n, self.touch_n = (1000, 50, 50) if q else (10000, 200, 200)
+        self.lat_n, self.bw_n, self.touch_n = ((200, 20, 20) if ctx.smoke else (1000, 50, 50) if q
+                                               else (10000, 200, 200))
         c = ctx
         self.sides = [("tilewire", None, c.twrun(2) + [c.bench("tw-pingpong"), "-d", "shm"], {}),
                       ("raw floor (shm_floor)", None, [c.bench("shm_floor")], {}),
@@ -43,7 +44,8 @@ class PingPong(Area):
                 if why:
                     continue
                 for mode, args in self.modes(label):
-                    out.append(Step(self.key(mode, label, launch), cmd + args + ["--json"], env,
+                    out.append(Step(self.key(mode, label, launch), cmd + args + ["--json"],
+                                    {**env, **self.ctx.latency_env},
                                     estimate=8 if mode != "touch" else 3,
                                     peer=label.startswith(("UCX", "Open MPI"))))
         return out

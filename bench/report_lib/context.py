@@ -6,13 +6,22 @@ import shutil
 
 
 class Context:
-    def __init__(self, build, quick, softroce, repo):
+    def __init__(self, build, quick, softroce, repo, smoke=False):
         self.build = build
         self.repo = repo
-        self.quick = quick
+        # smoke: the quick run cut to one launch and the least work that
+        # still gives every figure a value (the test suite's check that the
+        # report and every benchmark it reads still fit together).
+        self.smoke = smoke
+        self.quick = quick or smoke
         self.softroce = softroce
         self.nproc = os.cpu_count() or 1
-        self.launches = 2 if quick else 5
+        self.launches = 1 if smoke else 2 if quick else 5
+        # Google Benchmark's --benchmark_min_time, seconds.
+        self.min_time = "0.002" if smoke else "0.05" if quick else "0.5"
+        # The latency loops' receive poll: chosen by trials of their own,
+        # which a smoke run skips (TW_BENCH_PAUSES fixes the count).
+        self.latency_env = {"TW_BENCH_PAUSES": "1"} if smoke else {}
 
     def bench(self, name):
         return os.path.join(self.build, "bench", name)

@@ -1,5 +1,5 @@
 // StageEngine: one progress loop per rank that serves all of its stages and
-// display tiles for one frame (docs/ARCHITECTURE.md, "Stage engine"). Internal to
+// display tiles for one frame (docs/ARCHITECTURE.md, "One frame"). Internal to
 // the layer.
 //
 // Every pair of ranks whose routes meet has one Channel each way (made on

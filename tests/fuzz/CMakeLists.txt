@@ -20,7 +20,7 @@ function(tw_fuzz_target name)
   add_test(NAME fuzz.${name}
            COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
                    sh -c "rm -rf '${scratch}' && mkdir -p '${scratch}' && exec '$<TARGET_FILE:${target}>' -seed=1 -artifact_prefix='${CMAKE_CURRENT_BINARY_DIR}/${name}-' -max_total_time=${TW_FUZZ_SECONDS} -print_final_stats=1 '${scratch}' '${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name}'")
-  set_tests_properties(fuzz.${name} PROPERTIES LABELS "fuzz" TIMEOUT 300)
+  set_tests_properties(fuzz.${name} PROPERTIES LABELS "fuzz" TIMEOUT 300 PROCESSORS 1)
   # Each seed on its own, in a process of its own: the run ends in whatever
   # state that input left (a timed run ends wherever the clock stops it), so
   # teardown at exit is checked deterministically, seed by seed.

@@ -1,9 +1,10 @@
 #!/usr/bin/python3
-"""Runs `bench/report --quick` on a build and checks the report's structure
-(never its speed): every area's section, its table or a reason, the plots,
-results.json with every section, and each figure's command.
+"""Runs `bench/report --smoke` (or --quick) on a build and checks the
+report's structure (never its speed): every area's section, its table or a
+reason, the plots, results.json with every section, and each figure's
+command.
 
-  check_quick.py REPO BUILD OUT"""
+  check_quick.py REPO BUILD OUT [--quick]"""
 
 import json
 import os
@@ -11,6 +12,7 @@ import subprocess
 import sys
 
 repo, build, out = sys.argv[1:4]
+mode = sys.argv[4] if len(sys.argv) > 4 else "--smoke"
 SECTIONS = {
     "pingpong": "## Ping-pong on shared memory",
     "barrier": "## Barrier and routing-record exchange",
@@ -25,7 +27,7 @@ SECTIONS = {
 PLOTS = ("pingpong_latency.png", "pingpong_bandwidth.png", "barrier.png", "accuracy.png",
          "pipeline_latency.png", "frame_vs_n.png")
 
-status = subprocess.run([os.path.join(repo, "bench", "report"), "--quick", "--build", build, "--out", out]).returncode
+status = subprocess.run([os.path.join(repo, "bench", "report"), mode, "--build", build, "--out", out]).returncode
 problems = [] if status == 0 else [f"bench/report exited with {status}"]
 with open(os.path.join(out, "REPORT.md")) as f:
     md = f.read()

@@ -23,10 +23,9 @@
 #include <vector>
 
 #include "layout_file.hpp"
+#include "live_view.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
-#include "tilewire/relay/relay_sink.hpp"
-#include "tilewire/relay/server.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "volume_scene.hpp"
@@ -86,11 +85,6 @@ struct FrameView {
   double azimuth = 0, elevation = 0;
   std::int32_t stop = 0;
 };
-// Where the display ranks' relay sinks send their frames (rank 0's relay).
-struct RelayAddress {
-  std::uint16_t port = 0;
-  char token[40] = {};
-};
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
@@ -100,6 +94,9 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
+// Only building the option table can throw outside main's try (std::bad_alloc),
+// and terminating is then the right end.
+// NOLINTNEXTLINE(bugprone-exception-escape)
 int main(int argc, char** argv) {
   CLI::App app{"tw-demo: ray-cast a synthetic volume on N ranks and composite it through tilewire"};
   std::string layout_out;
@@ -224,40 +221,13 @@ int main(int argc, char** argv) {
       make_dirs(out);
       pipeline.add_sink(sink);
     }
-    // The relay: a server on rank 0, a sink on every display rank (rank 0's
-    // publishes in process, the others feed rank 0's relay).
-    std::unique_ptr<tw::relay::Server> server;
-    std::unique_ptr<tw::relay::RelaySink> relay;
+    // The live view: a relay on rank 0, a sink on every display rank (rank
+    // 0's publishes in process, the others feed rank 0's relay).
+    std::unique_ptr<tw::demo::LiveView> live;
     if (serving) {
-      RelayAddress addr;
-      tw::relay::ServerOptions so;
-      so.listen_on(serve);  // every rank: a bad one fails everywhere, not only on rank 0
-      if (me == 0) {
-        server = std::make_unique<tw::relay::Server>(so);
-        addr.port = server->port();
-        std::snprintf(addr.token, sizeof(addr.token), "%s", server->token().c_str());
-        fmt::print("tw-demo: watch and steer at {}\n", server->url());
-        std::fflush(stdout);
-      }
-      const auto all = boot.allgather(std::as_bytes(std::span(&addr, 1)));
-      std::memcpy(&addr, all[0].data(), sizeof(addr));
-      if (shows) {
-        tw::relay::RelaySinkOptions ro;
-        ro.encode = {tw::relay::parse_codec(codec_name), quality};
-        ro.budget_bytes_per_second = budget_mbps * 1e6;
-        ro.vds_width = vw;
-        ro.vds_height = vh;
-        for (const auto& d : cfg.displays)
-          ro.displays.push_back(d.rect);
-        std::vector<std::string> feeds = relay_to;
-        // The other display ranks reach rank 0's relay where it listens (a
-        // wall across hosts needs --serve on an address they can reach).
-        if (me != 0)
-          feeds.push_back("ws://" + (so.address == "0.0.0.0" ? "127.0.0.1" : so.address) + ":" +
-                          std::to_string(addr.port) + "/feed?token=" + addr.token);
-        relay = std::make_unique<tw::relay::RelaySink>(ro, server.get(), feeds);
-        pipeline.add_sink(*relay);
-      }
+      live = std::make_unique<tw::demo::LiveView>(
+          tw::demo::LiveViewOptions{serve, relay_to, codec_name, quality, budget_mbps}, boot,
+          pipeline, cfg, shows);
       std::signal(SIGINT, on_signal);
       std::signal(SIGTERM, on_signal);
     }
@@ -284,8 +254,8 @@ int main(int argc, char** argv) {
       // Rank 0's view for this frame: the orbit, or where a viewer dragged it.
       FrameView ours{azimuth + (frames > 0 ? 360.0 * f / frames : 3.0 * f), elevation,
                      g_stop != 0 ? 1 : 0};
-      if (server) {
-        const tw::relay::View v = server->view();
+      if (live) {
+        const tw::demo::Steering v = live->steering();
         if (v.seq > 0) {
           steered = v.seq;
           ours.azimuth = v.azimuth, ours.elevation = v.elevation;
@@ -321,11 +291,7 @@ int main(int argc, char** argv) {
       img.x = fp.x;
       img.y = fp.y;
       img.layer = layer;
-      if (relay) {
-        relay->annotate("render_ms", ms(r1 - r0));
-        relay->annotate("azimuth", view.azimuth);
-        relay->annotate("elevation", view.elevation);
-      }
+      if (live) live->annotate(ms(r1 - r0), view.azimuth, view.elevation);
       pipeline.composite(img, tw::Deadline::after(std::chrono::seconds(timeout_s)));
       if (f == 0 && me == 0 && !layout_out.empty()) {
         tw::support::write_layout(layout_out, pipeline.layout());
@@ -365,14 +331,7 @@ int main(int argc, char** argv) {
       if (shows && write_pngs) fmt::print("tw-demo: rank {} wrote {}\n", me, sink.last_path());
       std::fflush(stdout);
     }
-    relay.reset();  // its last frame is published now
-    if (server) {
-      const tw::relay::ServerCounters c = server->counters();
-      fmt::print(
-          "tw-demo: relay: {} frames published, {} sent to viewers, {} dropped for slow viewers, "
-          "{} steering requests\n",
-          c.published, c.sent, c.dropped, steered);
-    }
+    if (live) live->finish(steered);
     if (me == 0)
       fmt::print(
           "tw-demo: {} frames, medians: render {:.1f} ms, slowest composite {:.3f} ms, compositing "

@@ -1,5 +1,5 @@
 // DisseminationBarrier: ceil(log2 N) rounds, and with records, the
-// all-gather of Bruck et al. in the same rounds (docs/ARCHITECTURE.md, "Barrier").
+// all-gather of Bruck et al. in the same rounds (docs/ARCHITECTURE.md, "One frame").
 //
 // In round j rank r writes to r + 2^j and waits for r - 2^j. With records,
 // what it writes is every record it holds: after round j a rank has the

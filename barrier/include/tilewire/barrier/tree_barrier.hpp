@@ -1,5 +1,5 @@
 // TreeBarrier: a combining k-ary tree over RDMA writes that is also the
-// all-gather of one fixed-size record per rank (docs/ARCHITECTURE.md, "Barrier").
+// all-gather of one fixed-size record per rank (docs/ARCHITECTURE.md, "One frame").
 //
 // Subtrees cover contiguous rank ranges, so a node forwards its whole
 // subtree's records to its parent in one write_with_imm; the root then writes

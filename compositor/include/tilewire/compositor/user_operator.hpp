@@ -1,7 +1,7 @@
 // User-defined compositing operators: a renderer's own rule (maximum-intensity
 // projection that keeps the depth of the maximum, front to back through a
 // transfer function, ...) that the pipeline composites with exactly as with
-// a built-in operator (docs/ARCHITECTURE.md, "Custom operators").
+// a built-in operator (docs/ARCHITECTURE.md, "The nouns").
 //
 // The pipeline relies on one property it cannot check: background (all-zero
 // colour, depth +inf) is the operator's identity, op(x, background) ==

@@ -1,6 +1,6 @@
 // DisplaySink: where a display rank's finished frame goes. PNG files now; an
 // image relay for remote viewers is one more sink (docs/ARCHITECTURE.md,
-// "Displays"), so a sink must never stall the pipeline for long.
+// "The nouns"), so a sink must never stall the pipeline for long.
 #pragma once
 
 #include <string>

@@ -1,6 +1,6 @@
 // Layout: the Virtual Display Surface (VDS), its tiles, the image sources
 // placed on it at (x, y, height) and the displays that show parts of it
-// (docs/ARCHITECTURE.md, "Routing"). Plain data, validated once, identical on every rank.
+// (docs/ARCHITECTURE.md, "The nouns"). Plain data, validated once, identical on every rank.
 #pragma once
 
 #include <algorithm>

@@ -1,6 +1,6 @@
 // Router: from a layout to routes, a pure and deterministic function that
 // every rank evaluates itself on the same exchanged records, so no route
-// messages travel (docs/ARCHITECTURE.md, "Routing").
+// messages travel (docs/ARCHITECTURE.md, "The nouns").
 //
 // A tile's pipeline lists the sources that overlap it in pipeline order.
 // Front to back (under, depth, max, add): larger layer first, equal layers by

@@ -1,5 +1,5 @@
 // Channel: a one-directional stream of fixed-size slots in receiver-owned
-// memory with credit-based flow control (docs/ARCHITECTURE.md, "Channels").
+// memory with credit-based flow control (docs/ARCHITECTURE.md, "The nouns").
 //
 // The sender writes slot seq % slots with write_with_imm (imm = seq); each
 // slot starts with a SlotHeader stamped with the sequence. The receiver
