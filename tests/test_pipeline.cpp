@@ -20,6 +20,7 @@
 
 #include "multiprocess.hpp"
 #include "rank_context.hpp"
+#include "sanitizer.hpp"
 #include "scenes.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/precision.hpp"
@@ -400,9 +401,9 @@ TEST(Soak, RandomPipelinesFramesAndDelaysStayExactAndFlat) {
         continue;
       }
       EXPECT_EQ(open_fds(), fds_base) << "after pipeline " << e;
-#if !defined(__SANITIZE_ADDRESS__)  // ASan's quarantine keeps freed memory on purpose
-      EXPECT_LE(resident_bytes(), rss_base + (16U << 20)) << "after pipeline " << e;
-#endif
+      // ASan's quarantine keeps freed memory on purpose.
+      if (!test::kAddressSanitizer)
+        EXPECT_LE(resident_bytes(), rss_base + (16U << 20)) << "after pipeline " << e;
     }
     unsetenv("TW_IDLE_FRAMES");
     // Some rank displays in every pipeline: the frames were checked somewhere.
