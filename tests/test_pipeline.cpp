@@ -402,8 +402,9 @@ TEST(Soak, RandomPipelinesFramesAndDelaysStayExactAndFlat) {
       }
       EXPECT_EQ(open_fds(), fds_base) << "after pipeline " << e;
       // ASan's quarantine keeps freed memory on purpose.
-      if (!test::kAddressSanitizer)
+      if (!test::kAddressSanitizer) {
         EXPECT_LE(resident_bytes(), rss_base + (16U << 20)) << "after pipeline " << e;
+      }
     }
     unsetenv("TW_IDLE_FRAMES");
     // Some rank displays in every pipeline: the frames were checked somewhere.
