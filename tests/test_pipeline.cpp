@@ -875,6 +875,30 @@ TEST(PipelineFootprint, PeersFollowTheRoutesAndIdlePairsClose) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
 }
 
+// A frame whose connected pairs have nothing to send ends as soon as the
+// last grant is checked: no wait of the stage engine runs out its liveness
+// slice (each such frame slept one, 100 ms, while the check of the frame's
+// last grant was not counted as progress). Counted, not timed.
+TEST(PipelineFootprint, SilentConnectedPairsEndTheFrameWithoutAWait) {
+  constexpr int kRanks = 4;
+  constexpr int kIdle = 6;
+  auto body = [&](const verbs::BootstrapConfig& c) {
+    QuadJob job(c, kIdle);
+    Pipeline& pipe = *job.pipe;
+    SourceImage none;
+    const std::uint32_t peers = c.rank == 0 ? kRanks - 1 : 1;
+    const Deadline d = Deadline::after(std::chrono::seconds(60));
+    (void)pipe.composite(job.tile, d);
+    for (int f = 1; f <= kIdle; ++f) {
+      (void)pipe.composite(none, d);
+      EXPECT_EQ(pipe.stats().connected_peers, peers) << "frame " << f;
+      EXPECT_EQ(pipe.stats().idle_waits, 0U) << "frame " << f << " waited out a slice";
+    }
+    job.ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
+}
+
 // Declared frames connect while the renderer renders: the pairs a declared
 // frame meets first are made on the pipeline's own thread before
 // composite(), which then connects nothing; ranks that call composite()

@@ -519,13 +519,17 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     if (const Status st = conns_->hub().progress(); st != Status::ok)
       fail(w, verbs::describe(conns_->hub().error()), conns_->hub().error().peer);
     check_aborted(w);
-    if (unchecked_ > 0) check_grants(w);
-    bool progressed = pump_receivers(w, stats);
+    // A grant checked is progress too: it may have been the frame's last
+    // event (a connected peer with nothing to send), and waiting then would
+    // sleep a whole slice for nothing.
+    bool progressed = unchecked_ > 0 && check_grants(w);
+    progressed = pump_receivers(w, stats) || progressed;
     progressed = pump_sends(w, stats) || progressed;
     if (progressed) continue;
     const Deadline slice = Deadline::after(verbs::kLivenessSlice);
     const Status st = conns_->hub().wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
     if (st == Status::ok) continue;
+    ++stats.idle_waits;
     if (st != Status::timeout)
       fail(w, verbs::describe(conns_->hub().error()), conns_->hub().error().peer);
     // A rank the job's liveness knows lost (rxe reports no error for it).

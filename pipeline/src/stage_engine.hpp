@@ -112,7 +112,9 @@ class StageEngine {
                       std::uint32_t layout_checksum);
   // Each peer's grant, once it has arrived, against what this rank sends it:
   // a disagreement fails the frame at once, naming the peer.
-  void check_grants(const FrameWork& w);
+  // Checks the grants that have arrived; true if it checked any (the
+  // progress loop then looks at its counters again before it waits).
+  bool check_grants(const FrameWork& w);
   std::uint32_t packets_to(int peer) const noexcept;
   // A peer told this rank of a lost rank (ChannelHub::abort): throws.
   void check_aborted(const FrameWork& w);

@@ -62,7 +62,8 @@ std::uint32_t StageEngine::packets_to(int peer) const noexcept {
   return it != outbound_.end() && it->peer == peer ? it->messages : 0;
 }
 
-void StageEngine::check_grants(const FrameWork& w) {
+bool StageEngine::check_grants(const FrameWork& w) {
+  const std::size_t before = unchecked_;
   for (const int p : conns_->peers()) {
     Link& l = *conns_->find(p);
     if (l.grant_checked) continue;
@@ -83,6 +84,7 @@ void StageEngine::check_grants(const FrameWork& w) {
                " packets from this rank, whose routes send it " + std::to_string(mine),
            p);
   }
+  return unchecked_ != before;
 }
 
 }  // namespace tw::pipeline

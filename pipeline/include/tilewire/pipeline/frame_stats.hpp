@@ -34,6 +34,10 @@ struct FrameStats {
   std::uint64_t bytes_received = 0;      // payload bytes, headers included
   std::uint64_t pixels_composited = 0;   // own pixels merged into packets (copies included)
   std::uint64_t deferred_packets = 0;    // waited for credit in a tile buffer
+  // The stage engine's waits that ended with nothing arrived (a liveness
+  // slice, 100 ms, passed): a peer far behind, or a wakeup missed. 0 when
+  // every rank is in the frame.
+  std::uint32_t idle_waits = 0;
   // What this rank holds for the transport: peers its stage engine has
   // channels to, queue pairs (endpoints) of the engine and the barrier, the
   // bytes they register (pinned on ibverbs), the receive side's share (the
