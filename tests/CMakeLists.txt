@@ -101,6 +101,12 @@ if(NOT TW_TSAN_THREADS_ONLY)
   tw_gtest(tw_tests_error_bounds LABELS compositor)
 endif()
 
+# tw-run stops every rank's process group, also what a failed rank left.
+if(NOT TW_SANITIZE)
+  add_test(NAME tools.tw_run_groups COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/tw-run-groups.sh $<TARGET_FILE:tw-run>)
+  set_tests_properties(tools.tw_run_groups PROPERTIES LABELS "tools;host" TIMEOUT 120)
+endif()
+
 # The example runs for real, two ranks under tw-run.
 add_test(NAME example.tile_stream COMMAND $<TARGET_FILE:tw-run> -n 2 --timeout 60 $<TARGET_FILE:tile_stream> 200)
 set_tests_properties(example.tile_stream PROPERTIES LABELS "threads;host" PROCESSORS 2)

@@ -146,6 +146,10 @@ int main(int argc, char** argv) {
       return 2;
     }
     if (pid == 0) {
+      // Each rank leads a process group of its own, so stopping it stops
+      // what it started too (a shell's children would otherwise outlive it
+      // and hold its output open).
+      setpgid(0, 0);
       dup2(out[1], STDOUT_FILENO);
       dup2(err[1], STDERR_FILENO);
       setenv("TW_RANK", std::to_string(r).c_str(), 1);
@@ -174,6 +178,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "tw-run: cannot start '%s': %s\n", args[0], std::strerror(errno));
       _exit(127);
     }
+    setpgid(pid, pid);  // also here: the child may not have run yet when we signal
     ::close(out[1]);
     ::close(err[1]);
     rk.pid = pid;
@@ -200,10 +205,11 @@ int main(int argc, char** argv) {
   int failed_status = 0;
   std::int64_t kill_at = INT64_MAX;  // SIGKILL stragglers after a grace period
   bool stopping = false;
+  // Every rank's whole process group, also of a rank that has exited: what
+  // it left running is still the job's (ESRCH once the group is gone).
   auto stop_all = [&](int sig) {
-    for (auto& rk : ranks) {
-      if (!rk.exited) ::kill(rk.pid, sig);
-    }
+    for (auto& rk : ranks)
+      ::kill(-rk.pid, sig);
   };
   while (running > 0 || std::any_of(ranks.begin(), ranks.end(),
                                     [](const Rank& r) { return r.out >= 0 || r.err >= 0; })) {
