@@ -102,6 +102,9 @@ std::string describe_status(int status) {
 
 }  // namespace
 
+// Only building the option table can throw outside main's handlers
+// (std::bad_alloc), and terminating is then the right end.
+// NOLINTNEXTLINE(bugprone-exception-escape)
 int main(int argc, char** argv) {
   CLI::App app{"tw-run: start N tilewire ranks on this host"};
   int n = 1;
@@ -171,6 +174,7 @@ int main(int argc, char** argv) {
         setenv("TW_BINDING", "none", 1);
       }
       std::vector<char*> args;
+      args.reserve(command.size() + 1);
       for (auto& a : command)
         args.push_back(a.data());
       args.push_back(nullptr);
