@@ -139,6 +139,11 @@ TEST(Knobs, StatesSayWhereEachValueCameFrom) {
   const auto unknown = unknown_knobs();
   EXPECT_NE(std::find(unknown.begin(), unknown.end(), "TW_SPINNS"), unknown.end());
   EXPECT_EQ(std::find(unknown.begin(), unknown.end(), "TW_SPIN_NS"), unknown.end());
+  // What every program says of it once (warn_unknown_knobs_once), with the
+  // nearest name where one is two edits away at most.
+  EXPECT_NE(unknown_knob_warning("TW_SPINNS").find("did you mean TW_SPIN_NS?"), std::string::npos);
+  EXPECT_NE(unknown_knob_warning("TW_NOTHING_LIKE_IT").find("tw-info lists them"),
+            std::string::npos);
 }
 
 // The readers use the table: a bad TW_SPIN_NS fails the completion queue's

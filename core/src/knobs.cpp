@@ -2,9 +2,12 @@
 // used (one line each) and measured in docs/PERFORMANCE.md.
 #include "tilewire/core/knobs.hpp"
 
+#include <algorithm>
 #include <charconv>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <mutex>
 
 #include "tilewire/core/error.hpp"
 
@@ -81,6 +84,7 @@ constexpr Knob kKnobs[] = {
 // clang-format on
 
 const char* raw(std::string_view name) {
+  warn_unknown_knobs_once();
   const std::string n(name);
   const char* v = std::getenv(n.c_str());
   return v != nullptr && *v != '\0' ? v : nullptr;
@@ -235,6 +239,46 @@ std::vector<KnobState> knob_states() {
   return out;
 }
 
+namespace {
+
+// Edits (insert, delete, replace) from a to b, for "did you mean".
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j)
+    row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+}  // namespace
+
+std::string unknown_knob_warning(std::string_view name) {
+  std::string_view closest;
+  std::size_t best = 3;  // at most two edits away
+  for (const Knob& k : kKnobs)
+    if (const std::size_t d = edit_distance(name, k.name); d < best) best = d, closest = k.name;
+  std::string out = "tilewire: " + std::string(name) + " is set, but tilewire has no such variable";
+  out +=
+      closest.empty() ? " (tw-info lists them)" : " (did you mean " + std::string(closest) + "?)";
+  return out;
+}
+
+void warn_unknown_knobs_once() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    for (const std::string& u : unknown_knobs())
+      std::fprintf(stderr, "%s\n", unknown_knob_warning(u).c_str());
+  });
+}
+
 std::vector<std::string> unknown_knobs() {
   std::vector<std::string> out;
   for (char** e = environ; e != nullptr && *e != nullptr; ++e) {
@@ -244,9 +288,11 @@ std::vector<std::string> unknown_knobs() {
     bool known = false;
     for (const Knob& k : kKnobs)
       known = known || k.name == name;
-    // The soft-RoCE harness and the fuzz runner have variables of their own.
+    // The soft-RoCE harness, the fuzz runner and the test scripts have
+    // variables of their own.
     if (!known && !name.starts_with("TW_SOFTROCE_") && !name.starts_with("TW_GUEST_") &&
-        !name.starts_with("TW_FUZZ_"))
+        !name.starts_with("TW_FUZZ_") && !name.starts_with("TW_TEST_RAIL_") &&
+        name != "TW_MODEL_IN_GUEST")
       out.emplace_back(name);
   }
   return out;

@@ -22,6 +22,7 @@
 
 #include "loopback_port.hpp"
 #include "tilewire/core/clock.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "topology.hpp"
 
 namespace {
@@ -130,6 +131,7 @@ int main(int argc, char** argv) {
   const auto topo = tw::tools::topology_summary();
   std::vector<Rank> ranks(static_cast<std::size_t>(n));
 
+  tw::core::warn_unknown_knobs_once();  // the ranks inherit the environment
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   std::signal(SIGPIPE, SIG_IGN);

@@ -65,5 +65,11 @@ std::vector<KnobState> knob_states();
 // TW_* variables set in the environment that no table entry names (a typo
 // such as TW_SPINNS would otherwise be ignored without a word).
 std::vector<std::string> unknown_knobs();
+// Says once a process, on stderr, which TW_* variables no knob names (with
+// the nearest name). The first read of any knob calls it; a program that
+// reads none (tw-run) calls it itself.
+void warn_unknown_knobs_once();
+// Its line for one such variable.
+std::string unknown_knob_warning(std::string_view name);
 
 }  // namespace tw::core
