@@ -49,7 +49,7 @@ target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_support tilewire::p
 install(TARGETS tw-pipeline)
 
 add_executable(tw-barrier-model barrier_model.cpp)
-target_link_libraries(tw-barrier-model PRIVATE tilewire::barrier CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-barrier-model PRIVATE tilewire::barrier tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-barrier-model)
 
 # The PNG plots' raster (through the pipeline's PNG writer).

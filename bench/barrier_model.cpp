@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "cli.hpp"
 #include "tilewire/barrier/exchange_model.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 
@@ -70,6 +71,7 @@ int main(int argc, char** argv) {
          "--measured", measured,
          "N:us pairs of the measured tree barrier (k = the first fan-out) to validate against")
       ->delimiter(',');
+  tw::cli::harden(app, "tw-barrier-model");
   CLI11_PARSE(app, argc, argv);
   // Presets: the figures measured on this project's host and guest (see the
   // barrier issue's closing note for the commands).

@@ -18,7 +18,7 @@ int main(int argc, char** argv) {
   opt.iters = 10000;
   opt.warmup = 1000;
   tw::bench::add_bench_options(app, opt, tw::bench::kIterations, "calls per operation");
-  if (const auto rc = tw::bench::parse_command_line(app, argc, argv)) {
+  if (const auto rc = tw::bench::parse_command_line(app, "mpi_barrier", argc, argv)) {
     MPI_Finalize();
     return *rc;
   }

@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   tw::bench::BenchOptions opt;
   tw::bench::add_bench_options(app, opt,
                                tw::bench::kSizes | tw::bench::kBandwidth | tw::bench::kWindow);
-  if (const auto rc = tw::bench::parse_command_line(app, argc, argv)) {
+  if (const auto rc = tw::bench::parse_command_line(app, "mpi_pingpong", argc, argv)) {
     MPI_Finalize();
     return *rc;
   }

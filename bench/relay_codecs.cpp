@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "cli.hpp"
 #include "common/report.hpp"
 #include "tilewire/core/clock.hpp"
 #include "tilewire/relay/codec.hpp"
@@ -51,8 +52,9 @@ int main(int argc, char** argv) {
   app.add_option("--sizes", sizes, "frame sizes WxH")->delimiter(',')->capture_default_str();
   app.add_option("--iterations", iterations, "encodes per codec and quality")
       ->capture_default_str()
-      ->check(CLI::Range(3, 100000));
+      ->check(tw::cli::Range(3, 100000));
   app.add_flag("--json", json, "JSON instead of a table");
+  tw::cli::harden(app, "relay_codecs");
   CLI11_PARSE(app, argc, argv);
 
   struct Setting {

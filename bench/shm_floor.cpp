@@ -15,6 +15,7 @@
 #include <cstring>
 #include <vector>
 
+#include "cli.hpp"
 #include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
@@ -56,6 +57,7 @@ int main(int argc, char** argv) {
   app.add_flag("--touch", touch,
                "bandwidth: the receiver reads every byte of each message before it answers (as "
                "a compositing stage does)");
+  tw::cli::harden(app, "shm_floor");
   CLI11_PARSE(app, argc, argv);
   const auto [size, iters, warmup, window, all, bw, json] = opt;
 

@@ -21,6 +21,7 @@
 
 #include <nlohmann/json.hpp>
 #include "canvas.hpp"
+#include "cli.hpp"
 #include "frame_accuracy.hpp"
 #include "tilewire/compositor/kernels.hpp"
 #include "tilewire/compositor/reference.hpp"
@@ -228,27 +229,42 @@ int main(int argc, char** argv) {
   tw::bench::FrameAccuracyOptions fo;
   app.add_flag("--json", json, "print the table as JSON");
   app.add_option("--plot", plot_path, "write a PNG of speed against error");
-  app.add_option("--reps", reps, "timed repetitions per kernel (median)")->capture_default_str();
+  app.add_option("--reps", reps, "timed repetitions per kernel (median)")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 1'000'000));
   app.add_flag(
       "--frame", frame,
       "whole frames through Pipeline::composite (forked ranks over shm) instead of kernels");
   app.add_option("--ranks", fo.ranks, "--frame: layer counts of the sweep")
       ->delimiter(',')
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 4096));
   app.add_option("--hard-ranks", fo.hard_ranks, "--frame: layer count of the hard cases")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 4096));
   app.add_option("--scenes", fo.scenes,
                  "--frame: hard cases to run (alternating, saturated, gaps, thin, depth_ties, "
                  "depth_nan, denormal; default all)")
-      ->delimiter(',');
-  app.add_option("-W,--width", fo.width, "--frame: VDS width")->capture_default_str();
-  app.add_option("-H,--height", fo.height, "--frame: VDS height")->capture_default_str();
-  app.add_option("--frames", fo.frames, "--frame: timed frames per job")->capture_default_str();
+      ->delimiter(',')
+      ->check(CLI::IsMember(
+          {"alternating", "saturated", "gaps", "thin", "depth_ties", "depth_nan", "denormal"}));
+  app.add_option("-W,--width", fo.width, "--frame: VDS width")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 16384));
+  app.add_option("-H,--height", fo.height, "--frame: VDS height")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 16384));
+  app.add_option("--frames", fo.frames, "--frame: timed frames per job")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 1'000'000));
   app.add_option("--min-seconds", fo.min_seconds, "--frame: timed seconds per job, at least")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::RealRange(0, 3600));
   app.add_option("--rounds", fo.rounds, "--frame: rounds of the sweep, interleaved (median)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 1000));
   app.add_flag("--markdown", fo.markdown, "--frame: the table in Markdown (the README's)");
+  tw::cli::harden(app, "tw-accuracy");
   CLI11_PARSE(app, argc, argv);
   if (frame) {
     fo.json = json;

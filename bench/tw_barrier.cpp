@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <vector>
 
+#include "cli.hpp"
 #include "options.hpp"
 #include "report.hpp"
 #include "tilewire/barrier/dissemination_barrier.hpp"
@@ -26,6 +27,7 @@ int main(int argc, char** argv) {
   tw::bench::add_bench_options(app, opt, tw::bench::kIterations, "barriers per configuration");
   app.add_option("-k,--fanout", ks, "tree fan-outs to measure")->delimiter(',');
   app.add_option("-d,--device", uri, "transport URI (default: TW_TRANSPORT, else auto)");
+  tw::cli::harden(app, "tw-barrier");
   CLI11_PARSE(app, argc, argv);
   const std::size_t iters = opt.iters, warmup = opt.warmup;
   const bool json = opt.json;

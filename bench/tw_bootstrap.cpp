@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <vector>
 
+#include "cli.hpp"
 #include "options.hpp"
 #include "report.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
@@ -44,6 +45,7 @@ int main(int argc, char** argv) {
   app.add_option("--barriers", barriers, "tree barriers constructed (timed each)")
       ->capture_default_str();
   app.add_option("-d,--device", uri, "transport URI for the barrier (default: TW_TRANSPORT)");
+  tw::cli::harden(app, "tw-bootstrap");
   CLI11_PARSE(app, argc, argv);
   try {
     const verbs::BootstrapConfig cfg = verbs::BootstrapConfig::from_environment();

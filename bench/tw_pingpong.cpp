@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "cli.hpp"
 #include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
@@ -153,6 +154,7 @@ int main(int argc, char** argv) {
                "queue");
   app.add_option("--spin-us", spin_us,
                  "busy-poll this long before blocking (default: spin throughout; TW_SPIN_NS)");
+  tw::cli::harden(app, "tw-pingpong");
   CLI11_PARSE(app, argc, argv);
   const auto [size, iters, warmup, window, all, bw, json] = opt;
 

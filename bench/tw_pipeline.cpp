@@ -23,6 +23,7 @@
 #include <random>
 #include <vector>
 
+#include "cli.hpp"
 #include "pipeline_floor.hpp"
 #include "pipeline_scene.hpp"
 #include "report.hpp"
@@ -312,12 +313,17 @@ int main(int argc, char** argv) {
   app.add_option("--budget", budget,
                  "error budget in 8-bit LSB (mixed-precision intermediates), 'speed' for one "
                  "format throughout, or 'default' (PipelineConfig's)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::RealRangeOr(0, 1e6, {"speed", "default"}));
   app.add_option("--mode", mode, "frame (blend: the same) or latency")
       ->check(CLI::IsMember({"frame", "blend", "latency"}))
       ->capture_default_str();
-  app.add_option("-W,--width", width, "VDS width (frame)")->capture_default_str();
-  app.add_option("-H,--height", height, "VDS height (frame)")->capture_default_str();
+  app.add_option("-W,--width", width, "VDS width (frame)")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 65536));
+  app.add_option("-H,--height", height, "VDS height (frame)")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 65536));
   app.add_option("--op", op_name, "under, over or depth")
       ->check(CLI::IsMember({"under", "over", "depth"}))
       ->capture_default_str();
@@ -329,7 +335,8 @@ int main(int argc, char** argv) {
   app.add_flag("--no-floor", no_floor, "skip measuring this host's copy and kernel rates");
   app.add_option("--render-us", render_us,
                  "frame: CPU time of a stand-in render before each composite (us)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::RealRange(0, 1e7));
   app.add_flag("--predict", predict,
                "frame: every rank predicts every rank's placement; no exchange");
   app.add_flag("--declare", declare,
@@ -339,9 +346,14 @@ int main(int argc, char** argv) {
   app.add_option("--slots", slots, "channel slots per rank pair (a power of two)")
       ->capture_default_str();
   app.add_option("-p,--packets", packets, "latency: packets per tile to measure")->delimiter(',');
-  app.add_option("-n,--frames", frames, "measured frames per configuration")->capture_default_str();
-  app.add_option("--warmup", warmup, "frames run first and dropped")->capture_default_str();
+  app.add_option("-n,--frames", frames, "measured frames per configuration")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 10'000'000));
+  app.add_option("--warmup", warmup, "frames run first and dropped")
+      ->capture_default_str()
+      ->check(tw::cli::Range(0, 10'000'000));
   app.add_flag("--json", json, "print the report as JSON");
+  tw::cli::harden(app, "tw-pipeline");
   CLI11_PARSE(app, argc, argv);
   try {
     const verbs::BootstrapConfig bc = verbs::BootstrapConfig::from_environment();

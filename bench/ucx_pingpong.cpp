@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "beside.hpp"
+#include "cli.hpp"
 #include "lap_clock.hpp"
 #include "options.hpp"
 #include "poll.hpp"
@@ -257,6 +258,7 @@ int main(int argc, char** argv) {
                  "beside UCX's in this launch, alternating in blocks of " +
                      std::to_string(Beside::kBlock) +
                      " iterations at each count of pauses a poll; -n is each side's total");
+  tw::cli::harden(app, "ucx_pingpong");
   CLI11_PARSE(app, argc, argv);
   const auto [size, iters, warmup, window, all, bw, json] = opt;
   if (!beside.empty() && bw) {

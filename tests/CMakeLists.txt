@@ -101,8 +101,11 @@ if(NOT TW_TSAN_THREADS_ONLY)
   tw_gtest(tw_tests_error_bounds LABELS compositor)
 endif()
 
-# tw-run stops every rank's process group, also what a failed rank left.
+# tw-run stops every rank's process group, also what a failed rank left;
+# every program refuses a bad argument naming the flag, value and range.
 if(NOT TW_SANITIZE)
+  add_test(NAME tools.bad_arguments COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/bad-arguments.sh ${CMAKE_BINARY_DIR})
+  set_tests_properties(tools.bad_arguments PROPERTIES LABELS "tools;host" TIMEOUT 120)
   add_test(NAME tools.tw_run_groups COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/tw-run-groups.sh $<TARGET_FILE:tw-run>)
   set_tests_properties(tools.tw_run_groups PROPERTIES LABELS "tools;host" TIMEOUT 120)
 endif()

@@ -22,6 +22,6 @@ install(TARGETS tw-demo)
 # The image relay on its own: a remote site's relay, or a second view.
 if(TARGET tw_relay)
   add_executable(tw-relay tw-relay/main.cpp)
-  target_link_libraries(tw-relay PRIVATE tilewire::relay CLI11::CLI11 fmt::fmt tw_build_flags)
+  target_link_libraries(tw-relay PRIVATE tilewire::relay tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
   install(TARGETS tw-relay)
 endif()

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "cli.hpp"
 #include "report.hpp"
 
 namespace tw::bench {
@@ -41,21 +42,31 @@ enum BenchFlags : unsigned {
 inline void add_bench_options(CLI::App& app, BenchOptions& o, unsigned flags,
                               const std::string& what = "iterations per size") {
   if ((flags & kSizes) != 0) {
-    app.add_option("-s,--size", o.size, "message size in bytes")->capture_default_str();
+    app.add_option("-s,--size", o.size, "message size in bytes")
+        ->capture_default_str()
+        ->check(tw::cli::Range(1, std::int64_t{1} << 30));
     app.add_flag("-a,--all", o.all, "all sizes 2 B .. 8 MiB");
   }
-  app.add_option("-n,--iters", o.iters, "measured " + what)->capture_default_str();
-  app.add_option("--warmup", o.warmup, "iterations run first and dropped")->capture_default_str();
+  // What cannot be measured is refused, not printed as a row.
+  app.add_option("-n,--iters", o.iters, "measured " + what)
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, std::int64_t{1} << 40));
+  app.add_option("--warmup", o.warmup, "iterations run first and dropped")
+      ->capture_default_str()
+      ->check(tw::cli::Range(0, std::int64_t{1} << 40));
   if ((flags & kBandwidth) != 0) app.add_flag("--bw", o.bw, "bandwidth instead of latency");
   if ((flags & kWindow) != 0)
     app.add_option("--window", o.window, "bandwidth: outstanding messages (as perftest -t)")
-        ->capture_default_str();
+        ->capture_default_str()
+        ->check(tw::cli::Range(1, 65536));
   app.add_flag("--json", o.json, "print the report as JSON");
 }
 
 // Parses the command line; the exit status when the program should stop
 // (--help, a bad flag), else nothing. MPI programs finalize before they go.
-inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** argv) {
+inline std::optional<int> parse_command_line(CLI::App& app, const std::string& program, int argc,
+                                             char** argv) {
+  tw::cli::harden(app, program);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <exception>
 
+#include "cli.hpp"
 #include "measured_fit.hpp"
 #include "tilewire/compositor/pixel.hpp"
 #include "tilewire/core/error.hpp"
@@ -208,7 +209,8 @@ int main(int argc, char** argv) {
   app.add_option("--budget", budget,
                  "blend: the error budget in 8-bit LSB that picks the intermediates (as "
                  "PipelineConfig::error_budget_lsb), or 'speed' for the source format throughout")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::RealRangeOr(0, 1e6, {"speed"}));
   app.add_option("--wire-bpp", wire_bpp, "bytes per pixel on the wire (overrides --scene)");
   app.add_option("--acquire-bpp", acquire_bpp, "bytes per pixel acquired (overrides --scene)");
   app.add_option("--display-bpp", display_bpp, "bytes per pixel displayed (overrides --scene)");
@@ -228,11 +230,14 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--displays", displays, "display grid CxR for a generated layout")
       ->capture_default_str();
-  app.add_option("-N,--ranks", ns, "rank counts")->delimiter(',');
+  app.add_option("-N,--ranks", ns, "rank counts")
+      ->delimiter(',')
+      ->check(tw::cli::Range(1, 1 << 24));
   app.add_option("--validate", validate_path,
                  "tw-pipeline --json frame reports (one a line) to set beside the model");
   app.add_option("--plot", plot_path, "write a PNG of the terms against N");
   app.add_flag("--json", json, "print JSON");
+  tw::cli::harden(app, "tw-model");
   CLI11_PARSE(app, argc, argv);
   try {
     if (paper) {

@@ -22,9 +22,11 @@
 #include <string>
 #include <vector>
 
+#include "cli.hpp"
 #include "layout_file.hpp"
 #include "live_view.hpp"
 #include "tilewire/compositor/precision.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
@@ -34,10 +36,6 @@ namespace {
 
 using tw::compositor::Operator;
 using tw::compositor::PixelFormat;
-
-bool parse_pair(const std::string& s, int& a, int& b) {
-  return std::sscanf(s.c_str(), "%dx%d", &a, &b) == 2 && a > 0 && b > 0;
-}
 
 void quantize(const std::vector<float>& rgba, PixelFormat f, std::vector<std::byte>& out) {
   const std::size_t n = rgba.size();
@@ -113,7 +111,7 @@ int main(int argc, char** argv) {
   app.add_option("--frames", frames,
                  "frames; the camera orbits once over them (0 with --serve: until interrupted)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(tw::cli::Range(0, 1'000'000'000));
   app.add_option("--mode", mode_name, "volume (translucent, under) or iso (opaque surface, depth)")
       ->check(CLI::IsMember({"volume", "iso"}))
       ->capture_default_str();
@@ -121,12 +119,13 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "directory for the PNG frames")->capture_default_str();
   app.add_option("--tile", tile, "tile size in pixels (square)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(tw::cli::Range(1, 65536));
   app.add_option("--voxels", voxels, "volume resolution per side")
       ->capture_default_str()
-      ->check(CLI::Range(8, 1024));
+      ->check(tw::cli::Range(8, 1024));
   app.add_option("--budget", budget, "error budget in 8-bit LSB for the automatic pixel format")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::RealRange(0, 1e6));
   app.add_option("--format", format_name, "auto, rgba8, rgba16 or rgba32f")
       ->check(CLI::IsMember({"auto", "rgba8", "rgba16", "rgba32f"}))
       ->capture_default_str();
@@ -136,7 +135,9 @@ int main(int argc, char** argv) {
   app.add_option("--layout-out", layout_out,
                  "write the first frame's layout (the exchanged placements) as JSON, for "
                  "tw-model --layout");
-  app.add_option("--timeout", timeout_s, "deadline of each frame, seconds")->capture_default_str();
+  app.add_option("--timeout", timeout_s, "deadline of each frame, seconds")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 86400));
   app.add_flag("--predict", predict,
                "every rank predicts every brick's footprint and layer from the camera: frames "
                "without an exchange");
@@ -153,10 +154,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--relay-budget", budget_mbps,
                  "relay byte rate per display in MB/s: the JPEG quality follows it (0: fixed)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(tw::cli::RealRange(0, 1e6));
   app.add_option("--quality", quality, "relay JPEG quality")
       ->capture_default_str()
-      ->check(CLI::Range(1, 100));
+      ->check(tw::cli::Range(1, 100));
+  tw::cli::harden(app, "tw-demo");
   CLI11_PARSE(app, argc, argv);
   const bool serving = app.count("--serve") > 0;
   if (serving && serve.empty()) serve = "127.0.0.1:8080";
@@ -167,12 +170,18 @@ int main(int argc, char** argv) {
   const bool write_pngs = !serving || app.count("--out") > 0;
 
   try {
-    int vw = 0, vh = 0, wc = 0, wr = 0;
-    if (!parse_pair(size, vw, vh)) throw tw::Error("tw-demo: --size " + size + ": expected WxH");
-    if (!parse_pair(walls, wc, wr))
-      throw tw::Error("tw-demo: --displays " + walls + ": expected CxR");
+    const auto [vw, vh] = tw::cli::parse_pair("tw-demo", "--size", size, 65536);
+    const auto [wc, wr] = tw::cli::parse_pair("tw-demo", "--displays", walls, 256);
+    // Each rank holds its brick's image (float RGBA and depth, then the
+    // wire format's copy) and the pipeline's buffers, up to the whole VDS;
+    // ranks share the host's memory.
+    const double per_rank = static_cast<double>(vw) * vh * (16 + 4 + 16 + 16);
     const tw::verbs::BootstrapConfig bc = tw::verbs::BootstrapConfig::from_environment();
     const int n = bc.size, me = bc.rank;
+    const auto local = tw::core::knob_count_or("TW_LOCAL_SIZE", 1);
+    tw::cli::require_memory(
+        "tw-demo", "--size " + size + " on " + std::to_string(local) + " rank(s) of this host",
+        per_rank * static_cast<double>(local));
     if (wc * wr > n)
       throw tw::Error("tw-demo: a " + walls + " wall needs " + std::to_string(wc * wr) +
                       " ranks (display d runs on rank d); run with tw-run -n " +
@@ -339,7 +348,9 @@ int main(int argc, char** argv) {
           totals.size(), median(renders), median(composites), median(totals));
     boot.barrier();
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "tw-demo: %s\n", e.what());
+    // Errors of the argument checks name the program already.
+    const std::string_view m = e.what();
+    std::fprintf(stderr, "%s%s\n", m.starts_with("tw-demo: ") ? "" : "tw-demo: ", e.what());
     return 1;
   }
   return 0;

@@ -7,6 +7,7 @@
 #include <exception>
 #include <nlohmann/json.hpp>
 
+#include "cli.hpp"
 #include "tilewire/compositor/simd.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/device.hpp"
@@ -47,6 +48,7 @@ int main(int argc, char** argv) {
       "tw-info: transports, RDMA devices, kernel level, topology and knobs tilewire sees here"};
   bool json = false;
   app.add_flag("--json", json, "machine-readable output");
+  tw::cli::harden(app, "tw-info");
   CLI11_PARSE(app, argc, argv);
 
   const auto transports = tw::verbs::transports_built();

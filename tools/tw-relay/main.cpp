@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "cli.hpp"
 #include "tilewire/core/error.hpp"
 #include "tilewire/relay/relay_sink.hpp"
 #include "tilewire/relay/server.hpp"
@@ -28,7 +29,9 @@ int main(int argc, char** argv) {
   app.add_option("--token", token, "access token (default: random, printed)");
   app.add_option("--from", from, "take frames from this relay: ws://host:port/ws?token=T");
   app.add_option("--to", to, "push every frame on to this relay: ws://host:port/feed?token=T");
-  app.add_option("--seconds", seconds, "stop after this long (0: when interrupted)");
+  app.add_option("--seconds", seconds, "stop after this long (0: when interrupted)")
+      ->check(tw::cli::RealRange(0, 1e7));
+  tw::cli::harden(app, "tw-relay");
   CLI11_PARSE(app, argc, argv);
   try {
     tw::relay::ServerOptions so;

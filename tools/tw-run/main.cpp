@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "cli.hpp"
 #include "loopback_port.hpp"
 #include "tilewire/core/clock.hpp"
 #include "tilewire/core/knobs.hpp"
@@ -112,13 +113,14 @@ int main(int argc, char** argv) {
   std::string bind = "core";
   double timeout_s = 0;
   std::vector<std::string> command;
-  app.add_option("-n,--np", n, "number of ranks")->check(CLI::Range(1, 4096));
+  app.add_option("-n,--np", n, "number of ranks")->check(tw::cli::Range(1, 4096));
   app.add_option("--bind", bind, "core: bind rank r to core r % cores; none: no binding")
       ->check(CLI::IsMember({"core", "none"}));
   app.add_option("--timeout", timeout_s, "kill the job after this many seconds (0: never)");
   // Everything from the program name on belongs to the program.
   app.prefix_command(true);
   app.footer("usage: tw-run -n N [--bind core|none] [--timeout S] program [args...]");
+  tw::cli::harden(app, "tw-run");
   CLI11_PARSE(app, argc, argv);
   command = app.remaining();
   if (command.empty()) {
