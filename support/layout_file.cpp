@@ -1,8 +1,12 @@
 // Layout files (layout_file.hpp).
 #include "layout_file.hpp"
 
+#include <cerrno>
+#include <cstdio>
+
 #include <fstream>
 
+#include "tilewire/core/atomic_file.hpp"
 #include "tilewire/core/error.hpp"
 
 namespace tw::support {
@@ -111,9 +115,11 @@ Json layout_json(const routing::Layout& l) {
 }
 
 void write_layout(const std::string& path, const routing::Layout& l) {
-  std::ofstream out(path);
-  out << layout_json(l).dump(1) << "\n";
-  if (!out) throw Error("layout file: cannot write '" + path + "'");
+  // Whole or not at all: a full disk leaves no empty layout file behind.
+  AtomicFile f(path);
+  const std::string text = layout_json(l).dump(1) + "\n";
+  if (std::fwrite(text.data(), 1, text.size(), f.get()) != text.size()) f.fail("write", errno);
+  f.commit();
 }
 
 }  // namespace tw::support

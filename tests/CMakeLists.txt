@@ -203,6 +203,10 @@ if(TARGET tw_relay AND NOT TW_SANITIZE)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/relay/stalled_viewer_test.py
                    $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo>)
   set_tests_properties(relay.stalled_viewer PROPERTIES LABELS "relay;host" TIMEOUT 400 PROCESSORS 2)
+  # A live session keeps a ring of its last frames' PNGs, not a disk's worth.
+  add_test(NAME demo.live_keeps_a_ring
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/live-demo-keeps.sh $<TARGET_FILE:tw-run> $<TARGET_FILE:tw-demo>)
+  set_tests_properties(demo.live_keeps_a_ring PROPERTIES LABELS "relay;host" TIMEOUT 180 PROCESSORS 2)
 endif()
 
 add_test(NAME example.custom_operators

@@ -1,10 +1,18 @@
 // core/: the knob table and its strict parser, the clock and deadlines.
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <csignal>
 #include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <string>
 
+#include "tilewire/core/atomic_file.hpp"
 #include "tilewire/core/clock.hpp"
 #include "tilewire/core/error.hpp"
 #include "tilewire/core/knobs.hpp"
@@ -167,6 +175,57 @@ TEST(Clock, DeadlinesExpireAndRoundUpForPoll) {
   const int ms = Deadline::after(std::chrono::microseconds(1500)).poll_timeout_ms();
   EXPECT_GE(ms, 1);
   EXPECT_LE(ms, 2);
+}
+
+// A file written whole, or not at all: the full disk is a file-size limit
+// (RLIMIT_FSIZE: writes past it fail with EFBIG, as ENOSPC would on a full
+// filesystem), and neither the file nor its partial copy may be left.
+TEST(AtomicFile, WholeOrNotAtAllAndTheErrorNamesThePath) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("tw-atomic-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string path = (dir / "frame.bin").string();
+  const std::string bytes(256 * 1024, 'x');
+  {
+    AtomicFile f(path);
+    ASSERT_EQ(std::fwrite(bytes.data(), 1, bytes.size(), f.get()), bytes.size());
+    f.commit();
+  }
+  EXPECT_EQ(fs::file_size(path), bytes.size());
+  fs::remove(path);
+
+  rlimit old{};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &old), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  rlimit small = old;
+  small.rlim_cur = 4096;
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &small), 0);
+  std::string error;
+  try {
+    AtomicFile f(path);
+    (void)std::fwrite(bytes.data(), 1, bytes.size(), f.get());
+    f.commit();
+  } catch (const Error& e) {
+    error = e.what();
+  }
+  setrlimit(RLIMIT_FSIZE, &old);
+  std::signal(SIGXFSZ, old_handler);
+  EXPECT_NE(error.find("writing " + path), std::string::npos) << error;
+  EXPECT_NE(error.find(std::strerror(EFBIG)), std::string::npos) << error;
+  EXPECT_TRUE(fs::is_empty(dir)) << "a partial or truncated file was left in " << dir;
+  // A place that cannot be written is named too.
+  EXPECT_THROW(
+      {
+        try {
+          AtomicFile f("/nonexistent-dir/frame.png");
+        } catch (const Error& e) {
+          EXPECT_NE(std::string(e.what()).find("cannot create /nonexistent-dir/frame.png"),
+                    std::string::npos);
+          throw;
+        }
+      },
+      Error);
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -7,16 +7,13 @@
 #include <memory>
 #include <vector>
 
+#include "tilewire/core/atomic_file.hpp"
 #include "tilewire/core/error.hpp"
 #include "tilewire/pipeline/display_sink.hpp"
 
 namespace tw::pipeline {
 
 namespace {
-struct FileCloser {
-  void operator()(std::FILE* f) const noexcept { std::fclose(f); }
-};
-
 // Premultiplied -> straight, rounded; alpha 0 gives black.
 std::uint16_t unpremultiply(double c, double a, double max) {
   if (a <= 0) return 0;
@@ -87,24 +84,26 @@ void write_png(const Framebuffer& fb, const std::string& path) {
     }
   }
 
-  std::unique_ptr<std::FILE, FileCloser> f(std::fopen(path.c_str(), "wb"));
-  if (!f) throw Error("write_png: cannot open " + path + ": " + std::strerror(errno));
-  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
-  png_infop info = png != nullptr ? png_create_info_struct(png) : nullptr;
-  if (png == nullptr || info == nullptr) {
-    png_destroy_write_struct(&png, nullptr);
-    throw Error("write_png: libpng could not start writing " + path);
-  }
-  // libpng reports errors by longjmp; nothing with a destructor lives
-  // between here and the end of the writes.
-  if (setjmp(png_jmpbuf(png))) {  // NOLINT(cert-err52-cpp)
-    png_destroy_write_struct(&png, &info);
-    throw Error("write_png: libpng failed writing " + path);
-  }
+  // Whole or not at all: a full disk leaves no truncated PNG behind.
+  AtomicFile f(path);
   std::vector<png_bytep> row_ptrs(h);
   const std::size_t stride = w * 4 * (eight ? 1 : 2);
   for (std::size_t y = 0; y < h; ++y)
     row_ptrs[y] = rows.data() + y * stride;
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png != nullptr ? png_create_info_struct(png) : nullptr;
+  if (png == nullptr || info == nullptr) {
+    png_destroy_write_struct(&png, nullptr);
+    f.fail("libpng could not start", 0);
+  }
+  // libpng reports errors by longjmp; nothing with a destructor is made
+  // between here and the end of the writes. Its write errors are fwrite's
+  // (a full disk: ENOSPC), whose errno is still set.
+  if (setjmp(png_jmpbuf(png))) {  // NOLINT(cert-err52-cpp)
+    const int err = errno;
+    png_destroy_write_struct(&png, &info);
+    f.fail("libpng failed", err);
+  }
   png_init_io(png, f.get());
   png_set_IHDR(png, info, static_cast<png_uint_32>(w), static_cast<png_uint_32>(h), eight ? 8 : 16,
                PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
@@ -114,8 +113,7 @@ void write_png(const Framebuffer& fb, const std::string& path) {
   png_write_image(png, row_ptrs.data());
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
-  if (std::fflush(f.get()) != 0)
-    throw Error("write_png: writing " + path + ": " + std::strerror(errno));
+  f.commit();
 }
 
 void PngSink::present(const Framebuffer& fb, const FrameStats& stats) {

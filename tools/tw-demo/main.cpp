@@ -17,7 +17,9 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <deque>
 #include <numeric>
 #include <string>
 #include <vector>
@@ -105,6 +107,7 @@ int main(int argc, char** argv) {
   std::string serve, codec_name = "jpeg";
   std::vector<std::string> relay_to;
   int quality = 80;
+  int keep = 100;
   double budget_mbps = 0;
   double budget = 2.0, azimuth = 30, elevation = 20;
   app.add_option("--size", size, "VDS size WxH")->capture_default_str();
@@ -160,6 +163,11 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(tw::cli::Range(1, 100));
   tw::cli::harden(app, "tw-demo");
+  app.add_option("--keep", keep,
+                 "a live session (--serve --frames 0 --out DIR): PNGs of only the last this many "
+                 "frames are kept")
+      ->capture_default_str()
+      ->check(tw::cli::Range(1, 1'000'000));
   CLI11_PARSE(app, argc, argv);
   const bool serving = app.count("--serve") > 0;
   if (serving && serve.empty()) serve = "127.0.0.1:8080";
@@ -259,6 +267,7 @@ int main(int argc, char** argv) {
     std::vector<std::byte> pixels;
     std::vector<double> totals, composites, renders;
     std::uint64_t steered = 0;
+    std::deque<std::string> written;  // --frames 0: the PNGs kept
     for (int f = 0; frames == 0 || f < frames; ++f) {
       // Rank 0's view for this frame: the orbit, or where a viewer dragged it.
       FrameView ours{azimuth + (frames > 0 ? 360.0 * f / frames : 3.0 * f), elevation,
@@ -337,7 +346,18 @@ int main(int argc, char** argv) {
             ms(st.display_ns), cmax, tmax, static_cast<double>(bytes) / 1e6,
             tw::compositor::format_name(cfg.format));
       }
-      if (shows && write_pngs) fmt::print("tw-demo: rank {} wrote {}\n", me, sink.last_path());
+      if (shows && write_pngs) {
+        fmt::print("tw-demo: rank {} wrote {}\n", me, sink.last_path());
+        // A session until interrupted keeps a ring of the last frames, not
+        // a disk's worth.
+        if (frames == 0) {
+          written.push_back(sink.last_path());
+          if (written.size() > static_cast<std::size_t>(keep)) {
+            std::remove(written.front().c_str());
+            written.pop_front();
+          }
+        }
+      }
       std::fflush(stdout);
     }
     if (live) live->finish(steered);
