@@ -7,10 +7,12 @@
 #include <cstring>
 #include <exception>
 #include <memory>
+#include <mutex>
 #include <new>
 #include <string>
 #include <string_view>
 #include <type_traits>
+#include <unordered_set>
 #include <vector>
 
 #include "tilewire/core/error.hpp"
@@ -24,6 +26,10 @@ struct tw_context {
   std::unique_ptr<tw::verbs::Bootstrap> boot;
   std::unique_ptr<tw::verbs::Device> device;
   std::string description;
+  // Its pipelines keep it alive: a context closed before them is freed
+  // with the last one (tw_context_close, tw_pipeline_destroy).
+  int pipelines = 0;
+  bool closed = false;
 };
 
 struct tw_pipeline {
@@ -37,6 +43,38 @@ namespace tw::capi {
 
 // This thread's message of its last failed call (tw_last_error()).
 std::string& last_error();
+
+// The handles this process has handed out and not yet closed or destroyed:
+// a call with any other pointer (closed twice, used after destroy, never
+// ours) is refused with TW_ERROR_ARGUMENT instead of followed. A freed
+// handle whose address a new handle reuses cannot be told apart
+// (tilewire.h says so).
+class Handles {
+ public:
+  static Handles& get() {
+    static Handles h;
+    return h;
+  }
+  void add(const void* h) {
+    const std::lock_guard lock(m_);
+    live_.insert(h);
+  }
+  bool remove(const void* h) {
+    const std::lock_guard lock(m_);
+    return live_.erase(h) == 1;
+  }
+  bool live(const void* h) const {
+    const std::lock_guard lock(m_);
+    return live_.contains(h);
+  }
+
+ private:
+  mutable std::mutex m_;
+  std::unordered_set<const void*> live_;
+};
+inline bool live(const void* h) {
+  return h != nullptr && Handles::get().live(h);
+}
 
 inline tw_status fail(tw_status s, std::string message) {
   last_error() = std::move(message);

@@ -19,7 +19,9 @@ namespace {
 
 using tw::capi::fail;
 using tw::capi::guarded;
+using tw::capi::Handles;
 using tw::capi::last_error;
+using tw::capi::live;
 using tw::capi::raw;
 using tw::compositor::Operator;
 using tw::compositor::PixelFormat;
@@ -123,27 +125,38 @@ tw_status tw_context_open(const char* transport, tw_context** out) {
                                 tw::verbs::DeviceOptions{ctx->config.rank, ctx->config.job_key});
     ctx->description = ctx->device->describe();
   });
-  if (s == TW_OK) *out = ctx.release();
+  if (s == TW_OK) {
+    *out = ctx.release();
+    Handles::get().add(*out);
+  }
   return s;
 }
 
 int tw_context_rank(const tw_context* ctx) {
-  return ctx != nullptr ? ctx->config.rank : -1;
+  return live(ctx) ? ctx->config.rank : -1;
 }
 int tw_context_size(const tw_context* ctx) {
-  return ctx != nullptr ? ctx->config.size : 0;
+  return live(ctx) ? ctx->config.size : 0;
 }
 const char* tw_context_describe(const tw_context* ctx) {
-  return ctx != nullptr ? ctx->description.c_str() : "";
+  return live(ctx) ? ctx->description.c_str() : "";
 }
 
 tw_status tw_context_barrier(tw_context* ctx) {
-  if (ctx == nullptr) return fail(TW_ERROR_ARGUMENT, "tw_context_barrier: ctx is NULL");
+  if (!live(ctx))
+    return fail(TW_ERROR_ARGUMENT, ctx == nullptr ? "tw_context_barrier: ctx is NULL"
+                                                  : "tw_context_barrier: not an open context");
   return guarded([&] { ctx->boot->barrier(); });
 }
 
-void tw_context_close(tw_context* ctx) {
-  delete ctx;
+tw_status tw_context_close(tw_context* ctx) {
+  if (ctx == nullptr) return TW_OK;
+  if (!Handles::get().remove(ctx))
+    return fail(TW_ERROR_ARGUMENT, "tw_context_close: not an open context (closed twice?)");
+  ctx->closed = true;
+  if (ctx->pipelines == 0) delete ctx;  // else with its last pipeline
+  last_error().clear();
+  return TW_OK;
 }
 
 void tw_pipeline_config_init(tw_pipeline_config* cfg) {
@@ -201,6 +214,7 @@ tw_status tw_pipeline_create(tw_context* ctx, const tw_pipeline_config* cfg, tw_
   *out = nullptr;
   if (ctx == nullptr || cfg == nullptr)
     return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: ctx or cfg is NULL");
+  if (!live(ctx)) return fail(TW_ERROR_ARGUMENT, "tw_pipeline_create: ctx is not an open context");
   tw::pipeline::PipelineConfig pc;
   if (!operator_of(cfg->op, pc.op))
     return fail(TW_ERROR_ARGUMENT,
@@ -236,12 +250,23 @@ tw_status tw_pipeline_create(tw_context* ctx, const tw_pipeline_config* cfg, tw_
     if (pc.packet_bytes == 0) pc.packet_bytes = tw::pipeline::packet_bytes_from_env();
     p->pipeline = std::make_unique<tw::pipeline::Pipeline>(*ctx->device, *ctx->boot, pc);
   });
-  if (s == TW_OK) *out = p.release();
+  if (s == TW_OK) {
+    *out = p.release();
+    ++ctx->pipelines;
+    Handles::get().add(*out);
+  }
   return s;
 }
 
-void tw_pipeline_destroy(tw_pipeline* p) {
-  delete p;
+tw_status tw_pipeline_destroy(tw_pipeline* p) {
+  if (p == nullptr) return TW_OK;
+  if (!Handles::get().remove(p))
+    return fail(TW_ERROR_ARGUMENT, "tw_pipeline_destroy: not a live pipeline (destroyed twice?)");
+  tw_context* ctx = p->ctx;
+  delete p;  // the pipeline before its context's device and bootstrap
+  if (--ctx->pipelines == 0 && ctx->closed) delete ctx;
+  last_error().clear();
+  return TW_OK;
 }
 
 namespace {
@@ -271,6 +296,7 @@ tw_status image_of(const char* call, const tw_image& image, tw::pipeline::Source
 tw_status tw_composite(tw_pipeline* p, const tw_image* image, double timeout_seconds) {
   if (p == nullptr || image == nullptr)
     return fail(TW_ERROR_ARGUMENT, "tw_composite: pipeline or image is NULL");
+  if (!live(p)) return fail(TW_ERROR_ARGUMENT, "tw_composite: not a live pipeline (destroyed?)");
   tw::pipeline::SourceImage img;
   if (const tw_status s = image_of("tw_composite", *image, img); s != TW_OK) return s;
   p->framebuffer = nullptr;
@@ -284,6 +310,8 @@ tw_status tw_composite_images(tw_pipeline* p, const tw_image* images, int32_t co
     return fail(TW_ERROR_ARGUMENT, "tw_composite_images: pipeline NULL, or " +
                                        std::to_string(count) + " images at " +
                                        (images == nullptr ? "NULL" : "an address"));
+  if (!live(p))
+    return fail(TW_ERROR_ARGUMENT, "tw_composite_images: not a live pipeline (destroyed?)");
   p->images.resize(static_cast<std::size_t>(count));
   for (int32_t i = 0; i < count; ++i)
     if (const tw_status s =
@@ -298,6 +326,8 @@ tw_status tw_composite_images(tw_pipeline* p, const tw_image* images, int32_t co
 tw_status tw_framebuffer_get(const tw_pipeline* p, tw_framebuffer* out) {
   if (p == nullptr || out == nullptr)
     return fail(TW_ERROR_ARGUMENT, "tw_framebuffer_get: pipeline or out is NULL");
+  if (!live(p))
+    return fail(TW_ERROR_ARGUMENT, "tw_framebuffer_get: not a live pipeline (destroyed?)");
   *out = tw_framebuffer{};
   if (const tw::pipeline::Framebuffer* fb = p->framebuffer) {
     out->format = format_to_c(fb->format);
@@ -317,6 +347,8 @@ tw_status tw_framebuffer_get(const tw_pipeline* p, tw_framebuffer* out) {
 tw_status tw_frame_stats_get(const tw_pipeline* p, tw_frame_stats* out) {
   if (p == nullptr || out == nullptr)
     return fail(TW_ERROR_ARGUMENT, "tw_frame_stats_get: pipeline or out is NULL");
+  if (!live(p))
+    return fail(TW_ERROR_ARGUMENT, "tw_frame_stats_get: not a live pipeline (destroyed?)");
   const tw::pipeline::FrameStats& s = p->pipeline->stats();
   *out = tw_frame_stats{};
   out->frame = s.frame;

@@ -18,6 +18,9 @@ extern "C" tw_status tw_context_open_mpi(MPI_Comm comm, const char* transport, t
                                           tw::mpi::device_options(*ctx->boot));
     ctx->description = ctx->device->describe();
   });
-  if (s == TW_OK) *out = ctx.release();
+  if (s == TW_OK) {
+    *out = ctx.release();
+    tw::capi::Handles::get().add(*out);
+  }
   return s;
 }

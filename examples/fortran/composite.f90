@@ -54,10 +54,10 @@ module tilewire
       import :: c_int, c_ptr
       type(c_ptr), value :: ctx
     end function
-    subroutine tw_context_close(ctx) bind(C)
-      import :: c_ptr
+    integer(c_int) function tw_context_close(ctx) bind(C)
+      import :: c_ptr, c_int
       type(c_ptr), value :: ctx
-    end subroutine
+    end function
     subroutine tw_pipeline_config_init(cfg) bind(C)
       import :: tw_pipeline_config
       type(tw_pipeline_config) :: cfg
@@ -68,10 +68,10 @@ module tilewire
       type(tw_pipeline_config), intent(in) :: cfg
       type(c_ptr) :: pipe
     end function
-    subroutine tw_pipeline_destroy(pipe) bind(C)
-      import :: c_ptr
+    integer(c_int) function tw_pipeline_destroy(pipe) bind(C)
+      import :: c_ptr, c_int
       type(c_ptr), value :: pipe
-    end subroutine
+    end function
     integer(c_int) function tw_composite(pipe, image, timeout) bind(C)
       import :: c_int, c_ptr, c_double, tw_image
       type(c_ptr), value :: pipe
@@ -178,8 +178,8 @@ program composite_fortran
         '), ', worst, ' LSB from float64'
   end if
   if (tw_context_barrier(ctx) /= TW_OK) call fail('tw_context_barrier')
-  call tw_pipeline_destroy(pipe)
-  call tw_context_close(ctx)
+  if (tw_pipeline_destroy(pipe) /= TW_OK) call fail('tw_pipeline_destroy')
+  if (tw_context_close(ctx) /= TW_OK) call fail('tw_context_close')
   deallocate(rgba)  ! the main program's arrays live to the end: free it ourselves
 
 contains

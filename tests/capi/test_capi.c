@@ -99,6 +99,44 @@ static void user_operator_and_several_images(tw_context* ctx, int size) {
         "a nameless operator was accepted");
 }
 
+/* The common misuse gets a status, not a crash: a context closed before its
+ * pipeline stays alive for it, and a handle
+ * used after it was destroyed or closed, or closed twice, is refused.
+ * Ends with ctx closed. */
+static void misuse_is_refused(tw_context* ctx) {
+  tw_pipeline_config cfg;
+  tw_pipeline_config_init(&cfg);
+  cfg.vds_width = 64;
+  cfg.vds_height = 64;
+  cfg.tile_width = 64;
+  cfg.tile_height = 64;
+  tw_display d = {0, 0, 0, 64, 64};
+  cfg.displays = &d;
+  cfg.display_count = 1;
+  tw_pipeline* p = NULL;
+  CHECK(tw_pipeline_create(ctx, &cfg, &p) == TW_OK, "misuse pipeline: %s", tw_last_error());
+  /* Every rank has made its pipeline before any destroys it. */
+  CHECK(tw_context_barrier(ctx) == TW_OK, "barrier: %s", tw_last_error());
+  CHECK(tw_context_close(ctx) == TW_OK, "close with a pipeline alive: %s", tw_last_error());
+  CHECK(tw_context_close(ctx) == TW_ERROR_ARGUMENT, "a context closed twice was accepted");
+  CHECK(strstr(tw_last_error(), "closed twice") != NULL, "message '%s'", tw_last_error());
+  CHECK(tw_context_barrier(ctx) == TW_ERROR_ARGUMENT, "barrier on a closed context accepted");
+  tw_pipeline* q = NULL;
+  CHECK(tw_pipeline_create(ctx, &cfg, &q) == TW_ERROR_ARGUMENT && q == NULL,
+        "a pipeline made on a closed context");
+  uint8_t px[4 * 16 * 16];
+  memset(px, 0x40, sizeof(px));
+  tw_image img = {TW_FORMAT_RGBA8, 16, 16, 0, px, NULL, 8 * rank, 8 * rank, rank};
+  /* The pipeline still holds the closed context: destroying it frees both
+   * (the sanitizer builds see a double free or a leak here). */
+  CHECK(tw_pipeline_destroy(p) == TW_OK, "destroy: %s", tw_last_error());
+  CHECK(tw_pipeline_destroy(p) == TW_ERROR_ARGUMENT, "a pipeline destroyed twice was accepted");
+  CHECK(tw_composite(p, &img, 30.0) == TW_ERROR_ARGUMENT, "composite after destroy accepted");
+  CHECK(strstr(tw_last_error(), "not a live pipeline") != NULL, "message '%s'", tw_last_error());
+  tw_frame_stats st;
+  CHECK(tw_frame_stats_get(p, &st) == TW_ERROR_ARGUMENT, "stats after destroy accepted");
+}
+
 int main(void) {
   tw_context* ctx = NULL;
   tw_status s = tw_context_open(NULL, &ctx);
@@ -205,9 +243,8 @@ int main(void) {
   CHECK(tw_context_barrier(ctx) == TW_OK, "barrier: %s", tw_last_error());
   tw_pipeline_destroy(p);
   user_operator_and_several_images(ctx, size);
-  tw_context_close(ctx);
-  tw_pipeline_destroy(NULL);
-  tw_context_close(NULL);
+  misuse_is_refused(ctx);
+  CHECK(tw_pipeline_destroy(NULL) == TW_OK && tw_context_close(NULL) == TW_OK, "NULL refused");
   if (failures > 0) fprintf(stderr, "test_capi: rank %d: %d checks failed\n", rank, failures);
   return failures > 0 ? 1 : 0;
 }

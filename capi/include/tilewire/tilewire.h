@@ -85,7 +85,10 @@ TW_API const char* tw_context_describe(const tw_context* ctx);
 /* Collective: every rank waits for all (e.g. before tw_pipeline_destroy),
  * within the bootstrap's deadline (TW_BOOTSTRAP_TIMEOUT_MS, 60 s). */
 TW_API tw_status tw_context_barrier(tw_context* ctx);
-TW_API void tw_context_close(tw_context* ctx); /* NULL is fine */
+/* NULL is fine. Its pipelines keep it alive: closed before them, it is
+ * freed with the last one. A handle closed already (or never opened)
+ * returns TW_ERROR_ARGUMENT. */
+TW_API tw_status tw_context_close(tw_context* ctx);
 
 /* ---- Pipeline: one compositing configuration on the VDS ---- */
 
@@ -156,7 +159,12 @@ TW_API tw_status tw_pipeline_create(tw_context* ctx, const tw_pipeline_config* c
                                     tw_pipeline** out);
 /* Destroy once every rank's last tw_composite has returned (a
  * tw_context_barrier), else a rank still in that frame sees this one lost. */
-TW_API void tw_pipeline_destroy(tw_pipeline* p); /* NULL is fine */
+/* NULL is fine; destroyed twice: TW_ERROR_ARGUMENT. Every call taking a
+ * pipeline or context refuses one that was destroyed, closed or never
+ * returned by this library with TW_ERROR_ARGUMENT. What cannot be checked:
+ * a freed handle whose address a later handle happens to reuse is taken
+ * as that later handle. */
+TW_API tw_status tw_pipeline_destroy(tw_pipeline* p);
 
 /* A rendered, premultiplied image placed on the VDS at (x, y, layer); read
  * during the call only. */
