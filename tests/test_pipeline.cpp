@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 #include <thread>
 
@@ -1083,27 +1084,75 @@ TEST(PipelineOversubscribed, FlatBarrierAndNoSpinGiveTheSameFrame) {
 
 // ---- failures --------------------------------------------------------------
 
-TEST(PipelineErrors, MismatchedFormatIsNamed) {
-  auto body = [](const verbs::BootstrapConfig& c) {
+// Ranks whose shared configuration differs (a renderer that passes its own
+// sizes on each rank) are refused at construction, every rank with the same
+// error naming the first rank that differs, the setting and both values;
+// they used to be created and then fail the first frame with a rank "lost".
+TEST(PipelineErrors, AConfigThatDiffersIsNamedAtConstruction) {
+  struct Case {
+    const char* what;
+    std::function<void(PipelineConfig&)> on_rank_1;
+    const char* named;
+  };
+  const std::vector<Case> cases = {
+      {"format", [](PipelineConfig& c) { c.format = PixelFormat::rgba16; },
+       "rank 1 has format rgba16, rank 0 rgba8"},
+      {"VDS", [](PipelineConfig& c) { c.vds_width = 96; }, "rank 1 has VDS 96x128, rank 0 128x128"},
+      {"tiles", [](PipelineConfig& c) { c.tile_height = 32; },
+       "rank 1 has tiles 64x32, rank 0 64x64"},
+      {"displays",
+       [](PipelineConfig& c) {
+         c.displays = {{1, {0, 0, 128, 128}}};
+       },
+       "rank 1 has displays rank 1 at 0,0 128x128, rank 0 rank 0 at 0,0 128x128"},
+      {"budget", [](PipelineConfig& c) { c.error_budget_lsb = 2; },
+       "rank 1 has error budget 2, rank 0 0.55"},
+      {"packet", [](PipelineConfig& c) { c.packet_bytes = 32768; },
+       "rank 1 has packet bytes 32768, rank 0 65536"},
+  };
+  auto body = [&](const verbs::BootstrapConfig& c) {
     tw::testing::RankContext ctx(c, 64);
-    PipelineConfig cfg;
-    cfg.vds_width = 128;
-    cfg.vds_height = 128;
-    cfg.tile_width = cfg.tile_height = 64;
-    cfg.format = c.rank == 1 ? PixelFormat::rgba16 : PixelFormat::rgba8;
-    Pipeline pipe(*ctx.device, ctx.boot, cfg);
-    TestImage img;
-    make_image(img, 5, c.rank, 0, cfg.format, cfg.op, 128, 128);
-    try {
-      pipe.composite(img.view, Deadline::after(std::chrono::seconds(20)));
-      ADD_FAILURE() << "a frame with mismatched formats went through";
-    } catch (const Error& e) {
-      const std::string m = e.what();
-      EXPECT_NE(m.find(c.rank == 1 ? "rank 0 composites rgba8" : "rank 1 composites rgba16"),
-                std::string::npos)
-          << m;
+    const auto base = [] {
+      PipelineConfig cfg;
+      cfg.vds_width = 128;
+      cfg.vds_height = 128;
+      cfg.tile_width = cfg.tile_height = 64;
+      cfg.packet_bytes = 65536;
+      cfg.displays = {{0, {0, 0, 128, 128}}};
+      return cfg;
+    };
+    for (const Case& k : cases) {
+      PipelineConfig cfg = base();
+      if (c.rank == 1) k.on_rank_1(cfg);
+      try {
+        Pipeline pipe(*ctx.device, ctx.boot, cfg);
+        ADD_FAILURE() << k.what << ": ranks that differ were both created";
+      } catch (const Error& e) {
+        const std::string m = e.what();
+        EXPECT_NE(m.find(k.named), std::string::npos) << k.what << ": " << m;
+        EXPECT_EQ(m.find("lost"), std::string::npos) << m;
+      }
     }
-    // An image of the wrong format is refused before anything moves.
+    // What no rank may use is named before the ranks compare.
+    PipelineConfig bad = base();
+    if (c.rank == 1) bad.error_budget_lsb = std::nan("");
+    EXPECT_THROW(
+        {
+          try {
+            Pipeline pipe(*ctx.device, ctx.boot, bad);
+          } catch (const Error& e) {
+            EXPECT_NE(std::string(e.what()).find("rank 1: error_budget_lsb nan"), std::string::npos)
+                << e.what();
+            throw;
+          }
+        },
+        Error);
+    // An image of another format than the pipeline's is refused before
+    // anything moves.
+    PipelineConfig same = base();
+    Pipeline pipe(*ctx.device, ctx.boot, same);
+    TestImage img;
+    make_image(img, 5, c.rank, 0, same.format, same.op, 128, 128);
     img.view.format = PixelFormat::rgba32f;
     EXPECT_THROW(pipe.composite(img.view, Deadline::after(std::chrono::seconds(5))), Error);
     ctx.boot.barrier();

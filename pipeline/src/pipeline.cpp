@@ -1,8 +1,10 @@
 // Pipeline: one frame = bounds, exchange, route, stage engine, display barrier.
 #include "tilewire/pipeline/pipeline.hpp"
 
+#include <cstdio>
 #include <cstring>
 #include <string>
+#include <string_view>
 
 #include "ahead_thread.hpp"
 #include "packet_check.hpp"
@@ -46,7 +48,15 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
     order_ = routing::order_for(config_.op);
     depth_planes_ = config_.op == Operator::depth;
   }
-  agree_on_operator(op_problem);
+  // What no rank can use, said before the ranks compare their configs.
+  if (op_problem.empty() && !(config_.error_budget_lsb >= 0))
+    op_problem = "error_budget_lsb " + std::to_string(config_.error_budget_lsb) +
+                 " is not a number of LSB at least 0 (kSpeedFirst for none)";
+  if (op_problem.empty() &&
+      (config_.packet_bytes < kMinPacketBytes || config_.packet_bytes > kMaxPacketBytes))
+    op_problem = "packet_bytes " + std::to_string(config_.packet_bytes) + " is outside " +
+                 std::to_string(kMinPacketBytes) + ".." + std::to_string(kMaxPacketBytes);
+  agree_on_config(op_problem);
   if (config_.displays.empty())
     config_.displays.push_back(Display{0, Rect{0, 0, config_.vds_width, config_.vds_height}});
   layout_.vds_width = config_.vds_width;
@@ -101,28 +111,83 @@ Pipeline::Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig
   }
 }
 
-// Before anything is connected, so a disagreement leaves no rank waiting:
-// each rank sends its operator's description (or what is wrong with its
-// own), and every rank throws the same error naming the first that differs.
-void Pipeline::agree_on_operator(const std::string& local_problem) {
-  std::string mine;
-  if (!local_problem.empty())
-    mine = "!" + local_problem;
-  else if (const compositor::UserOperator* user = config_.user_operator.get())
-    mine = "user operator " + user->describe();
+namespace {
+
+// The configuration every rank must share, one "name: value" line each (the
+// order fixed), so ranks compare it line by line and name what differs.
+std::string shared_config_lines(const PipelineConfig& c) {
+  std::string s;
+  const auto line = [&](const char* name, const std::string& value) {
+    s += name;
+    s += ": ";
+    s += value;
+    s += '\n';
+  };
+  if (const compositor::UserOperator* user = c.user_operator.get())
+    line("operator", "user operator " + user->describe());
   else
-    mine = "built-in operator " + std::string(compositor::operator_name(config_.op));
+    line("operator", "built-in operator " + std::string(compositor::operator_name(c.op)));
+  line("format", std::string(compositor::format_name(c.format)));
+  line("VDS", std::to_string(c.vds_width) + "x" + std::to_string(c.vds_height));
+  line("tiles", std::to_string(c.tile_width) + "x" + std::to_string(c.tile_height));
+  std::string displays;
+  for (const Display& d : c.displays)
+    displays += (displays.empty() ? "" : ", ") + std::string("rank ") + std::to_string(d.rank) +
+                " at " + std::to_string(d.rect.x) + "," + std::to_string(d.rect.y) + " " +
+                std::to_string(d.rect.w) + "x" + std::to_string(d.rect.h);
+  line("displays", displays.empty() ? "rank 0 shows the VDS" : displays);
+  char budget[32];
+  std::snprintf(budget, sizeof(budget), "%.17g", c.error_budget_lsb);
+  line("error budget", budget);
+  line("packet bytes", std::to_string(c.packet_bytes));
+  line("channel slots", std::to_string(c.channel_slots));
+  line("barrier fan-out", std::to_string(c.barrier_fanout));
+  line("depth wire", c.depth_wire == DepthWire::opaque24 ? "opaque24" : "float32");
+  line("images a rank", std::to_string(c.max_images_per_rank));
+  line("predictor", c.predictor ? "set" : "none");
+  return s;
+}
+
+std::string_view nth_line(std::string_view text, std::size_t n) {
+  for (std::size_t i = 0; i < n && !text.empty(); ++i) {
+    const auto nl = text.find('\n');
+    text = nl == std::string_view::npos ? std::string_view{} : text.substr(nl + 1);
+  }
+  return text.substr(0, text.find('\n'));
+}
+
+}  // namespace
+
+// Before anything is connected, so a disagreement leaves no rank waiting:
+// each rank sends its shared configuration (or what is wrong with its
+// own), and every rank throws the same error naming the first rank that
+// differs, the setting and both values. A configuration that disagrees
+// would otherwise fail in the first frame as a rank "lost".
+void Pipeline::agree_on_config(const std::string& local_problem) {
+  const std::string mine =
+      local_problem.empty() ? shared_config_lines(config_) : "!" + local_problem;
   const std::vector<verbs::Blob> all = boot_.allgather(std::as_bytes(std::span(mine)));
   const auto text = [&](std::size_t r) {
-    return std::string(reinterpret_cast<const char*>(all[r].data()), all[r].size());
+    return std::string_view(reinterpret_cast<const char*>(all[r].data()), all[r].size());
   };
   for (std::size_t r = 0; r < all.size(); ++r)
-    if (const std::string t = text(r); !t.empty() && t[0] == '!')
-      throw Error("pipeline: rank " + std::to_string(r) + ": " + t.substr(1));
-  for (std::size_t r = 1; r < all.size(); ++r)
-    if (all[r] != all[0])
-      throw Error("pipeline: rank " + std::to_string(r) + " composites with " + text(r) +
-                  ", rank 0 with " + text(0) + ": every rank must register the same operator");
+    if (const std::string_view t = text(r); !t.empty() && t[0] == '!')
+      throw Error("pipeline: rank " + std::to_string(r) + ": " + std::string(t.substr(1)));
+  for (std::size_t r = 1; r < all.size(); ++r) {
+    if (all[r] == all[0]) continue;
+    for (std::size_t i = 0;; ++i) {
+      const std::string_view a = nth_line(text(0), i), b = nth_line(text(r), i);
+      if (a == b && !a.empty()) continue;
+      const std::string_view name = b.substr(0, b.find(':'));
+      const auto value = [](std::string_view l) { return std::string(l.substr(l.find(": ") + 2)); };
+      if (name == "operator")
+        throw Error("pipeline: rank " + std::to_string(r) + " composites with " + value(b) +
+                    ", rank 0 with " + value(a) + ": every rank must register the same operator");
+      throw Error("pipeline: rank " + std::to_string(r) + " has " + std::string(name) + " " +
+                  value(b) + ", rank 0 " + value(a) +
+                  ": every rank must create the pipeline with the same " + std::string(name));
+    }
+  }
 }
 
 Pipeline::~Pipeline() = default;

@@ -243,6 +243,23 @@ int main(void) {
   CHECK(tw_context_barrier(ctx) == TW_OK, "barrier: %s", tw_last_error());
   tw_pipeline_destroy(p);
   user_operator_and_several_images(ctx, size);
+  /* Values no pipeline can use are refused on every rank, naming them. */
+  {
+    tw_pipeline_config bad;
+    tw_pipeline_config_init(&bad);
+    bad.vds_width = bad.vds_height = 64;
+    bad.tile_width = bad.tile_height = 64;
+    bad.packet_bytes = SIZE_MAX;
+    tw_pipeline* none = NULL;
+    CHECK(tw_pipeline_create(ctx, &bad, &none) != TW_OK && none == NULL, "packet_bytes SIZE_MAX");
+    CHECK(strstr(tw_last_error(), "packet_bytes") != NULL, "message '%s'", tw_last_error());
+    tw_pipeline_config_init(&bad);
+    bad.vds_width = bad.vds_height = 64;
+    bad.tile_width = bad.tile_height = 64;
+    bad.error_budget_lsb = NAN;
+    CHECK(tw_pipeline_create(ctx, &bad, &none) != TW_OK && none == NULL, "error_budget_lsb NAN");
+    CHECK(strstr(tw_last_error(), "error_budget_lsb") != NULL, "message '%s'", tw_last_error());
+  }
   misuse_is_refused(ctx);
   CHECK(tw_pipeline_destroy(NULL) == TW_OK && tw_context_close(NULL) == TW_OK, "NULL refused");
   if (failures > 0) fprintf(stderr, "test_capi: rank %d: %d checks failed\n", rank, failures);

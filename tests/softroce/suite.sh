@@ -31,13 +31,13 @@ export TW_TEST_SCALE=0.01 GTEST_COLOR=no
 # the killed-rank tests pass through the job's liveness connections.)
 "$build/tests/tw_tests_barrier" --gtest_filter='Ranks/TreeBarrierN.*/1:Ranks/TreeBarrierN.*/2:Ranks/DisseminationExchangeN.*/3:DisseminationBarrier.*:TreeBarrier.*:TreeShape.*:ExchangeChoice.*-TreeBarrier.SegmentedTableForwardedAsItArrives:TreeBarrier.GroupedTreeExchangesAndRankZeroDecides'
 # The pipeline end to end on ibverbs, small: two and three ranks, the
-# integer formats, every operator at N = 3 in rgba8, a mismatched format,
+# integer formats, every operator at N = 3 in rgba8, configs that differ,
 # both record exchanges, a declared frame, a predicted layout, what a rank
 # holds for the transport, and a killed rank named by every survivor in
 # each place it can die (Liveness.*: the detection times are printed). Not
 # the silent-pairs count of waited-out slices: under emulation a peer may
 # be descheduled for a slice.
-"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.MismatchedFormatIsNamed:PipelineExchange.*:PipelineDeclare.DeclaredFramesAreTheOneCallFramesBitForBit:PipelinePredict.PredictedFramesAreTheExchangedFramesBitForBit:PipelineFootprint.*:Liveness.*-PipelineFootprint.SilentConnectedPairsEndTheFrameWithoutAWait'
+"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.AConfigThatDiffersIsNamedAtConstruction:PipelineExchange.*:PipelineDeclare.DeclaredFramesAreTheOneCallFramesBitForBit:PipelinePredict.PredictedFramesAreTheExchangedFramesBitForBit:PipelineFootprint.*:Liveness.*-PipelineFootprint.SilentConnectedPairsEndTheFrameWithoutAWait'
 # Device open by name and by auto, with the GID chosen automatically.
 "$build/tools/tw-info" --json > /tmp/tw-info.json
 grep -q '"available":true' /tmp/tw-info.json || { echo "tw-info sees no RDMA device in the guest" >&2; exit 1; }

@@ -56,6 +56,9 @@ namespace tw::pipeline {
 // packet's fixed cost shrinks with its size faster than the pipeline fill
 // (N - 1) dt grows (docs/PERFORMANCE.md, "Packet size"). TW_PACKET_BYTES.
 inline constexpr std::size_t kDefaultPacketBytes = 65536;
+// What a packet may be (as TW_PACKET_BYTES): a slot holds one.
+inline constexpr std::size_t kMinPacketBytes = 64;
+inline constexpr std::size_t kMaxPacketBytes = std::size_t{64} << 20;
 
 // What a depth frame's packets carry between ranks.
 enum class DepthWire : std::uint8_t {
@@ -203,7 +206,9 @@ class Pipeline {
                   FrameStats& st, Deadline deadline);
   std::string who() const;
   // Construction: every rank's operator against rank 0's (a collective).
-  void agree_on_operator(const std::string& local_problem);
+  // Every rank's configuration against rank 0's (each throws the same
+  // error naming the first rank that differs and both values).
+  void agree_on_config(const std::string& local_problem);
   // The intermediate for a tile of `layers` layers (all sources with
   // pixels: the frame's widest, which sizes every tile's packet grid).
   compositor::IntermediateChoice intermediate(int layers) const;
