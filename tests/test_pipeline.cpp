@@ -1160,6 +1160,41 @@ TEST(PipelineErrors, AConfigThatDiffersIsNamedAtConstruction) {
   tw::testing::expect_all_ok(tw::testing::run_ranks(2, body));
 }
 
+// A deadline that passes is called a deadline, not a loss: rank 0 gives its
+// frame no time at all while rank 1, alive, has not come yet; rank 0 must
+// not say rank 1 was lost.
+TEST(PipelineErrors, APassedDeadlineIsNotCalledALoss) {
+  auto body = [](const verbs::BootstrapConfig& c) {
+    tw::testing::RankContext ctx(c, 64);
+    PipelineConfig cfg;
+    cfg.vds_width = 128;
+    cfg.vds_height = 128;
+    cfg.tile_width = cfg.tile_height = 64;
+    Pipeline pipe(*ctx.device, ctx.boot, cfg);
+    TestImage img;
+    make_image(img, 5, c.rank, 0, cfg.format, cfg.op, 128, 128);
+    if (c.rank == 1) {
+      // A perturbation, not a synchronisation: rank 1 comes late.
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      try {
+        pipe.composite(img.view, Deadline::after(std::chrono::seconds(20)));
+      } catch (const Error&) {  // told of rank 0's failure: either word is fair here
+      }
+    } else {
+      try {
+        pipe.composite(img.view, Deadline::after(std::chrono::nanoseconds(0)));
+        ADD_FAILURE() << "a frame with no time went through";
+      } catch (const Error& e) {
+        const std::string m = e.what();
+        EXPECT_NE(m.find("deadline passed"), std::string::npos) << m;
+        EXPECT_EQ(m.find("was lost"), std::string::npos) << m;
+      }
+    }
+    ctx.boot.barrier();
+  };
+  tw::testing::expect_all_ok(tw::testing::run_ranks(2, body));
+}
+
 TEST(PipelineErrors, TileRowLargerThanAPacketIsRefused) {
   auto body = [](const verbs::BootstrapConfig& c) {
     tw::testing::RankContext ctx(c, 64);

@@ -170,9 +170,13 @@ void DisseminationBarrier::abort(int lost, const std::string& why, bool timed_ou
                                          false);  // best effort: it may be gone too
     }
   }
+  // "Lost" only for a rank known gone; a deadline is a deadline.
+  if (timed_out)
+    throw Error("dissemination barrier, epoch " + std::to_string(epoch_) + " on rank " +
+                std::to_string(me) + ": deadline passed: " + why +
+                " (is that rank alive and in the same frame?)");
   throw Error("dissemination barrier, epoch " + std::to_string(epoch_) + " on rank " +
-              std::to_string(me) + ": " + (timed_out ? "" : "peer lost: ") + "rank " +
-              std::to_string(lost) + " was lost (" +
+              std::to_string(me) + ": peer lost: rank " + std::to_string(lost) + " was lost (" +
               (lost == boot_.rank() ? "this rank, held responsible: " : "") + why + ")");
 }
 

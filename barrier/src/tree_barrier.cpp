@@ -190,10 +190,16 @@ void TreeBarrier::abort(int lost, const std::string& why, bool timed_out) {
         0, *table_[0], 0, 0, peer_table_[0][static_cast<std::size_t>(p)], 0,
         kAbort | (static_cast<std::uint32_t>(lost) & kLowMask), false);
   }
+  // "Lost" only for a rank known gone; a deadline is a deadline (the rank
+  // may be alive and late, or in another frame).
+  if (timed_out)
+    throw Error("tree barrier, epoch " + std::to_string(epoch_) + " on rank " +
+                std::to_string(boot_.rank()) + ": deadline passed: " + why +
+                " (is that rank alive and in the same frame?)");
   throw Error("tree barrier, epoch " + std::to_string(epoch_) + " on rank " +
-              std::to_string(boot_.rank()) + ": " + (timed_out ? "" : "peer lost: ") + "rank " +
-              std::to_string(lost) + " was lost (" +
-              (lost == boot_.rank() ? "this rank, held responsible: " : "") + why + ")");
+              std::to_string(boot_.rank()) + ": peer lost: rank " + std::to_string(lost) +
+              " was lost (" + (lost == boot_.rank() ? "this rank, held responsible: " : "") + why +
+              ")");
 }
 
 std::uint64_t TreeBarrier::arrived(int k) const noexcept {
