@@ -59,6 +59,7 @@ void expect_refused(const char* name, const char* value, const std::string& expe
 TEST(Knobs, CountsAreStrict) {
   expect_refused("TW_SPIN_NS", "-5", "a decimal count in 0..");
   expect_refused("TW_SPIN_NS", "abc", "a decimal count");
+  expect_refused("TW_SPIN_NS", "60000000000", "a decimal count in 0..100000000");
   expect_refused("TW_SPIN_NS", "12us", "a decimal count");
   expect_refused("TW_SPIN_NS", "99999999999999999999999", "a decimal count");
   expect_refused("TW_PACKET_BYTES", "63", "in 64..");

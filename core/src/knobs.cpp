@@ -17,16 +17,20 @@ namespace tw::core {
 namespace {
 
 constexpr std::uint64_t kInt32Max = 0x7fff'ffff;
-constexpr std::uint64_t kMinute_ns = 60'000'000'000ULL;
+// A spin of seconds is no spin: a wait that spins or yields longer than a
+// frame takes holds a core for nothing (and a value of minutes stalled runs
+// for minutes).
+constexpr std::uint64_t kMaxSpin_ns = 100'000'000ULL;     // 100 ms
+constexpr std::uint64_t kMaxYield_ns = 1'000'000'000ULL;  // 1 s
 
 // clang-format off
 constexpr Knob kKnobs[] = {
   // Transport (verbs/).
   {"TW_TRANSPORT", KnobKind::text, 0, 0, {}, "auto", "verbs",
    "transport URI when a program gives none: shm, ibverbs:<dev>[:<port>[:<gid>]], auto"},
-  {"TW_SPIN_NS", KnobKind::count, 0, kMinute_ns, {}, "20000, or 0 when the host's ranks outnumber its CPUs", "verbs",
+  {"TW_SPIN_NS", KnobKind::count, 0, kMaxSpin_ns, {}, "20000, or 0 when the host's ranks outnumber its CPUs", "verbs",
    "busy-poll time of a wait before it yields its core"},
-  {"TW_YIELD_NS", KnobKind::count, 0, kMinute_ns, {}, "1000000", "verbs (shm)",
+  {"TW_YIELD_NS", KnobKind::count, 0, kMaxYield_ns, {}, "1000000", "verbs (shm)",
    "time a shm wait yields its core between polls before it sleeps on its eventfd"},
   {"TW_SHM_ARENA_BYTES", KnobKind::bytes, 1ULL << 20, 1ULL << 46, {}, "8g", "verbs (shm)",
    "address space reserved per rank for shm memory (pages cost nothing until touched)"},

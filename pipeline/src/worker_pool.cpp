@@ -6,6 +6,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <mutex>
 
 #include "tilewire/core/clock.hpp"
 #include "tilewire/core/knobs.hpp"
@@ -78,10 +80,22 @@ void WorkerPool::worker_main(int worker) noexcept {
 }
 
 int default_threads() {
-  if (const auto t = core::knob_count("TW_THREADS")) return static_cast<int>(*t);
   cpu_set_t set;
   CPU_ZERO(&set);
   const int mine = sched_getaffinity(0, sizeof(set), &set) == 0 ? CPU_COUNT(&set) : 1;
+  if (const auto t = core::knob_count("TW_THREADS")) {
+    // Asked for, so given; but threads that outnumber the CPUs wait for each
+    // other's time slices (256 on 2 CPUs ran 3000 times slower): say so once.
+    static std::once_flag warned;
+    if (static_cast<int>(*t) > mine)
+      std::call_once(warned, [&] {
+        std::fprintf(stderr,
+                     "tilewire: TW_THREADS=%llu is more than the %d CPUs this rank may run on: "
+                     "its threads will wait for each other\n",
+                     static_cast<unsigned long long>(*t), mine);
+      });
+    return static_cast<int>(*t);
+  }
   const int local = verbs::local_ranks();
   if (local <= 0 || verbs::oversubscribed()) return 1;
   const long online = sysconf(_SC_NPROCESSORS_ONLN);
