@@ -41,6 +41,9 @@ if [ -x "$b/bench/tw-pingpong" ]; then
   refuses bench/tw-accuracy "tw-accuracy: --ranks 0: expected" --frame --ranks 0
   refuses bench/tw-accuracy "tw-accuracy: --scenes bogus" --frame --scenes bogus
   refuses bench/tw-model "tw-model: --ranks 2147483647: expected" -N 2147483647
+  # The in-process fault transport across processes says what it is.
+  refuses tools/tw-run "joins threads of one process only" -n 2 --timeout 30 \
+    "$b/bench/tw-pingpong" -d loop -n 10
 fi
 if [ -x "$b/tools/tw-relay" ]; then
   refuses tools/tw-relay "tw-relay: --seconds nan: expected" --seconds nan

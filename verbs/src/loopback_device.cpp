@@ -16,6 +16,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include <unistd.h>
+
 #include "backends.hpp"
 #include "tilewire/verbs/device.hpp"
 #include "tilewire/verbs/loopback.hpp"
@@ -196,10 +198,14 @@ class LoopCompletionQueue final : public CompletionQueue {
   std::vector<Delayed> delayed_;
 };
 
+// The process is part of the address: loop connects threads of one process,
+// and an address from another process (-d loop under tw-run) must be
+// refused at connect, not taken for a local endpoint with the same number.
 struct LoopAddress {
   std::uint32_t magic;
   std::int32_t rank;
-  std::uint64_t endpoint;
+  std::uint32_t process;
+  std::uint32_t endpoint;
 };
 static_assert(sizeof(LoopAddress) == 16);
 
@@ -228,7 +234,8 @@ class LoopEndpoint final : public Endpoint {
   }
 
   std::vector<std::byte> address() const override {
-    const LoopAddress a{kLoopMagic, rank_, id_};
+    const LoopAddress a{kLoopMagic, rank_, static_cast<std::uint32_t>(::getpid()),
+                        static_cast<std::uint32_t>(id_)};
     std::vector<std::byte> out(sizeof(a));
     std::memcpy(out.data(), &a, sizeof(a));
     return out;
@@ -243,6 +250,11 @@ class LoopEndpoint final : public Endpoint {
     if (a.magic != kLoopMagic || a.rank != peer())
       throw Error("loop connect to rank " + std::to_string(peer()) +
                   ": not a loopback address of that rank (another transport or job?)");
+    if (a.process != static_cast<std::uint32_t>(::getpid()))
+      throw Error("loop connect to rank " + std::to_string(peer()) +
+                  ": that rank is another process, and the loop transport joins threads of "
+                  "one process only (it is the tests' fault injector): use shm between "
+                  "processes on one host");
     std::lock_guard lock(fabric_->mu);
     const auto it = fabric_->endpoints.find(a.endpoint);
     if (it == fabric_->endpoints.end())
