@@ -106,20 +106,29 @@ int main(int argc, char** argv) {
 
   std::uint64_t seq = 0;
   for (std::size_t s : sizes) {
-    tw::bench::PollPauses pauses = bw ? tw::bench::PollPauses() : tw::bench::PollPauses([&](int c) {
-      if (rank == 0) {
-        sh->choice.value.store(seq << 2 | static_cast<std::uint64_t>(c), std::memory_order_release);
-        return c;
-      }
-      std::uint64_t v = 0;
-      if (!tw::bench::poll_until(
-              [&] { return (v = sh->choice.value.load(std::memory_order_acquire)) >> 2 == seq; },
-              [] {}, tw::bench::kPausesPerPoll, std::chrono::seconds(30))) {
-        std::fputs("shm_floor: no poll choice from the other process within 30 s\n", stderr);
-        _exit(1);
-      }
-      return static_cast<int>(v & 3);
-    });
+    tw::bench::PollPauses pauses =
+        bw ? tw::bench::PollPauses()
+           : tw::bench::PollPauses(
+                 [&](int c) {
+                   if (rank == 0) {
+                     sh->choice.value.store(seq << 2 | static_cast<std::uint64_t>(c),
+                                            std::memory_order_release);
+                     return c;
+                   }
+                   std::uint64_t v = 0;
+                   if (!tw::bench::poll_until(
+                           [&] {
+                             return (v = sh->choice.value.load(std::memory_order_acquire)) >> 2 ==
+                                    seq;
+                           },
+                           [] {}, tw::bench::kPausesPerPoll, std::chrono::seconds(30))) {
+                     std::fputs("shm_floor: no poll choice from the other process within 30 s\n",
+                                stderr);
+                     _exit(1);
+                   }
+                   return static_cast<int>(v & 3);
+                 },
+                 s);
     const std::size_t lead = pauses.lead() + warmup;
     std::vector<double> samples;
     samples.reserve(lead + iters);

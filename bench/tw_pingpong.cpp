@@ -352,9 +352,11 @@ int main(int argc, char** argv) {
         // in the loop is read back by the post before its stores retire (a
         // failed store-to-load forward, 4 ns a post here).
         const RemoteBuffer into = peer.slice(rx, s);
-        tw::bench::PollPauses pauses([&](int choice) {
-          return share_pauses(*cq, ep, *mr, control, peer, cfg.rank, shares++, choice);
-        });
+        tw::bench::PollPauses pauses(
+            [&](int choice) {
+              return share_pauses(*cq, ep, *mr, control, peer, cfg.rank, shares++, choice);
+            },
+            s);
         auto await = [&](std::byte want, int p) {
           if (!tw::bench::poll_until([&] { return *flag == want; }, [] {}, p, kTimeout))
             throw tw::Error("tw-pingpong: nothing from rank " + std::to_string(1 - cfg.rank) +

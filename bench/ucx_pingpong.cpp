@@ -487,12 +487,14 @@ int main(int argc, char** argv) {
         std::byte* stamp = send + s - 1;
         // Rank 0's choice of pauses, over the bootstrap (both ranks are
         // between the same two iterations when it runs).
-        tw::bench::PollPauses pauses([&](int choice) {
-          int theirs = 0;
-          std::memcpy(&theirs, boot.allgather(to_blob(&choice, sizeof choice))[0].data(),
-                      sizeof theirs);
-          return theirs;
-        });
+        tw::bench::PollPauses pauses(
+            [&](int choice) {
+              int theirs = 0;
+              std::memcpy(&theirs, boot.allgather(to_blob(&choice, sizeof choice))[0].data(),
+                          sizeof theirs);
+              return theirs;
+            },
+            s);
         tw::bench::LapClock clock(samples, 2.0);
         const std::size_t lead = pauses.lead() + warmup;
         for (std::size_t i = 0; i < lead + iters; ++i) {

@@ -58,9 +58,15 @@ class PollPauses {
   // Fixed: kPausesPerPoll (or TW_BENCH_PAUSES), no trials (the bandwidth
   // loops, where a poll ends a whole message).
   PollPauses() : fixed_(true), pauses_(pauses_per_poll()) {}
-  // Chosen by trials unless TW_BENCH_PAUSES is set.
-  explicit PollPauses(Share share)
-      : fixed_(count_is_set()), pauses_(pauses_per_poll()), share_(std::move(share)) {}
+  // The largest message whose round trip the trials choose for: above it a
+  // poll's pauses are noise beside the copy, and 5,000 trial round trips of
+  // a huge message would outlast the run asked for (-s 1000000000 -n 2).
+  static constexpr std::size_t kLargestChosen = 1 << 20;
+  // Chosen by trials for messages of `bytes` unless TW_BENCH_PAUSES is set.
+  PollPauses(Share share, std::size_t bytes)
+      : fixed_(count_is_set() || bytes > kLargestChosen),
+        pauses_(pauses_per_poll()),
+        share_(std::move(share)) {}
 
   // Iterations to run before the warm-up: the trials (0 when fixed).
   std::size_t lead() const noexcept { return fixed_ ? 0 : kTrials * kTrialIterations; }
