@@ -34,20 +34,25 @@ JSON
 "$model" --layout "$dir/layout.json" --json >"$dir/l.json" || fail "a layout file exited $?"
 grep -q '"ranks":3' "$dir/l.json" || fail "the layout file's N is not 3"
 
-# Bad parameters: exit 1 and a message naming the parameter.
+# Bad parameters: a nonzero exit (1 from the model's checks, 105 from the
+# command line's) and a message naming the parameter.
 expect_error() {
   local what=$1; shift
   local err
   err=$("$model" "$@" 2>&1 >/dev/null)
   local rc=$?
-  [ "$rc" -eq 1 ] || fail "'$*' exited $rc, expected 1"
+  [ "$rc" -eq 1 ] || [ "$rc" -eq 105 ] || fail "'$*' exited $rc, expected 1 or 105"
   grep -q -- "$what" <<<"$err" || fail "'$*' did not name $what: $err"
 }
 expect_error "packet size 0" --packet 0
-expect_error "N = 0" -N 0
+expect_error "tw-model: --ranks 0: expected a whole number from 1" -N 0
 expect_error "acquisition rate" --acquire-gbs -3
 expect_error "link bandwidth" --link-gbs 0
 echo '{"width": 512,' >"$dir/bad.json"
 expect_error "is not JSON" --layout "$dir/bad.json"
 expect_error "cannot read the machine file" --machine "$dir/none.json"
+echo '{"hop_us": 1e308}' >"$dir/far.json"
+expect_error "machine key 'hop_us' is 1e+308: expected a number from 0 to 1e12" --machine "$dir/far.json"
+echo '{"hop_us": 1e400}' >"$dir/past.json"
+expect_error "is not JSON it can read" --machine "$dir/past.json"
 echo "model_cli: passed"

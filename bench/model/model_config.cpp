@@ -16,16 +16,23 @@ Json parse_file(const std::string& path, const char* what) {
   if (!in) throw Error(std::string("tw-model: cannot read the ") + what + " file '" + path + "'");
   try {
     return Json::parse(in);
-  } catch (const Json::parse_error& e) {
+  } catch (const Json::exception& e) {  // a syntax error, or a number past a double (1e400)
     throw Error(std::string("tw-model: the ") + what + " file '" + path +
-                "' is not JSON: " + e.what());
+                "' is not JSON it can read: " + e.what());
   }
 }
 
+// Rates, times and sizes of a machine: finite, not negative, and short of
+// absurd (a hop of 1e308 us modelled a table of inf).
 double number(const Json& j, const std::string& key, const char* where) {
+  constexpr double kMost = 1e12;
   if (!j.is_number())
     throw Error(std::string("tw-model: ") + where + " key '" + key + "' must be a number");
-  return j.get<double>();
+  const double d = j.get<double>();
+  if (!(d >= 0 && d <= kMost))
+    throw Error(std::string("tw-model: ") + where + " key '" + key + "' is " + j.dump() +
+                ": expected a number from 0 to 1e12");
+  return d;
 }
 
 int integer(const Json& v, const std::string& key, const char* where) {
