@@ -375,7 +375,9 @@ int main(int argc, char** argv) {
       if (!json) fmt::print("\nplot: {}\n", plot_path);
     }
   } catch (const std::exception& e) {
-    fmt::print(stderr, "tw-model: {}\n", e.what());
+    // The model's own errors name the program already.
+    const std::string_view m = e.what();
+    fmt::print(stderr, "{}{}\n", m.starts_with("tw-model: ") ? "" : "tw-model: ", m);
     return 1;
   }
   return 0;
