@@ -38,7 +38,11 @@ struct Losses {
 
 class LossJob {
  public:
-  LossJob(int ranks, int victim) : ranks_(ranks), victim_(victim) {
+  // leave: survivors leave as soon as they have seen the loss, as a real
+  // program does, so a slower one may see a faster one's connections break
+  // first (and must still name the victim).
+  LossJob(int ranks, int victim, bool leave = false)
+      : ranks_(ranks), victim_(victim), leave_(leave) {
     void* mem =
         mmap(nullptr, sizeof(Losses), PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
     losses_ = new (mem) Losses{};
@@ -64,6 +68,7 @@ class LossJob {
     EXPECT_NE(what.find("rank " + std::to_string(victim_)), std::string::npos) << what;
     EXPECT_FALSE(deadline.expired()) << "named only at the deadline: " << what;
     losses_->reported.fetch_add(1);
+    if (leave_) return;
     const Deadline stay = Deadline::after(std::chrono::seconds(60));
     while (losses_->reported.load() < ranks_ - 1 && !stay.expired())
       std::this_thread::yield();
@@ -100,6 +105,7 @@ class LossJob {
 
  private:
   int ranks_, victim_;
+  bool leave_ = false;
   Losses* losses_ = nullptr;
 };
 
@@ -184,6 +190,33 @@ TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
       }
     });
   });
+}
+
+// As a job started by hand: the survivors leave the moment they know, so
+// the first to know tears its connections down while the others may still
+// be writing to it; each must still name the victim, not the survivor that
+// left (the job's liveness names the first loss: Bootstrap::blame). A race,
+// so a few jobs.
+TEST(Liveness, SurvivorsThatLeaveAtOnceStillNameTheKilledRank) {
+  for (int job_no = 0; job_no < 5; ++job_no) {
+    LossJob job(4, 2, true);
+    job.run([&](const verbs::BootstrapConfig& c) {
+      tw::testing::RankContext ctx(c, 64);
+      pipeline::Pipeline pipe(*ctx.device, ctx.boot, frame_config());
+      const FrameImage img(c.rank);
+      const Deadline deadline = Deadline::after(std::chrono::seconds(30));
+      job.expect_loss(c.rank, deadline, [&] {
+        for (int f = 0; f < 1000; ++f) {
+          if (job.is_victim(c.rank) && f == 20) job.die();
+          // A render, as tw-demo's: all but the root come to the frame
+          // late, so the root learns first and leaves while they still
+          // write to it. A perturbation, not a synchronisation.
+          if (c.rank != 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+          (void)pipe.composite(img.view, deadline);
+        }
+      });
+    });
+  }
 }
 
 // With a predicted layout there is no exchange: the survivors are already

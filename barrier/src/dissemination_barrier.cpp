@@ -104,9 +104,12 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
       const std::size_t len = static_cast<std::size_t>(me + 1) * rec - lo;
       if (st == Status::ok) st = ep.write_with_imm(0, buf, lo, len, dst, lo, imm, false);
     }
-    if (st != Status::ok)
-      abort(to,
-            "round " + std::to_string(j) + " to it failed: " + std::string(verbs::status_name(st)));
+    if (st != Status::ok) {
+      const detail::Blamed b = detail::blame_for(
+          boot_, to,
+          "round " + std::to_string(j) + " to it failed: " + std::string(verbs::status_name(st)));
+      abort(b.rank, b.why);
+    }
     int& slot = arrived_[slot_of(static_cast<std::uint32_t>(par), static_cast<std::uint32_t>(j))];
     while (slot == 0) {
       Completion batch[16];
@@ -143,7 +146,7 @@ void DisseminationBarrier::take(const Completion& c) {
   // ends) while this rank still waits for another: that is a loss only once
   // this rank needs it.
   if (!c.ok()) {
-    if (needed(c.peer)) abort(c.peer, describe(c));
+    if (needed(c.peer)) abort_for(c);
     gone_ = c.peer;
     gone_why_ = describe(c);
     return;
@@ -178,6 +181,11 @@ void DisseminationBarrier::abort(int lost, const std::string& why, bool timed_ou
   throw Error("dissemination barrier, epoch " + std::to_string(epoch_) + " on rank " +
               std::to_string(me) + ": peer lost: rank " + std::to_string(lost) + " was lost (" +
               (lost == boot_.rank() ? "this rank, held responsible: " : "") + why + ")");
+}
+
+void DisseminationBarrier::abort_for(const Completion& failed) {
+  const detail::Blamed b = detail::blame_for(boot_, failed);
+  abort(b.rank, b.why);
 }
 
 void DisseminationBarrier::wait(Deadline deadline) {

@@ -202,13 +202,18 @@ void TreeBarrier::abort(int lost, const std::string& why, bool timed_out) {
               ")");
 }
 
+void TreeBarrier::abort_for(const Completion& failed) {
+  const detail::Blamed b = detail::blame_for(boot_, failed);
+  abort(b.rank, b.why);
+}
+
 std::uint64_t TreeBarrier::arrived(int k) const noexcept {
   return counted_[static_cast<std::size_t>(k)];
 }
 
 void TreeBarrier::take(std::span<const Completion> batch) {
   for (const Completion& c : batch) {
-    if (!c.ok()) abort(c.peer, describe(c));
+    if (!c.ok()) abort_for(c);
     if (c.opcode != Opcode::recv_rdma_with_imm) continue;
     mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
     const std::uint32_t type = c.imm & kTypeMask;
@@ -238,7 +243,10 @@ void TreeBarrier::send(int k, const verbs::MemoryRegion& buf, std::size_t off, s
   const auto imm = type | (static_cast<std::uint32_t>(e) & kLowMask);
   const Status st = mesh_->to(peer).write_with_imm(
       0, buf, off, len, peer_table_[e & 1][static_cast<std::size_t>(peer)], off, imm, false);
-  if (st != Status::ok) abort(peer, std::string(verbs::status_name(st)));
+  if (st != Status::ok) {
+    const detail::Blamed b = detail::blame_for(boot_, peer, std::string(verbs::status_name(st)));
+    abort(b.rank, b.why);
+  }
 }
 
 // When a rank dies and the transport does not say so (RC on some devices

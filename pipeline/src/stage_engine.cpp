@@ -70,6 +70,22 @@ void StageEngine::check_aborted(const FrameWork& w) {
               "reported by rank " + std::to_string(a.from) + ")");
 }
 
+// The transport failed towards `peer`: the job's liveness may know the rank
+// that was lost first (the peer may only have left after it: Bootstrap::blame).
+void StageEngine::fail_towards(const FrameWork& w, const std::string& what, int peer) {
+  const int who = boot_.blame(peer);
+  if (who == peer) fail(w, what, peer);
+  fail(w,
+       "peer lost: " + boot_.lost_reason() + "; then rank " + std::to_string(peer) +
+           "'s connection failed: " + what,
+       who);
+}
+
+void StageEngine::fail_for(const FrameWork& w) {
+  const verbs::Completion& c = conns_->hub().error();
+  fail_towards(w, verbs::describe(c), c.peer);
+}
+
 void StageEngine::fail(const FrameWork& w, const std::string& what, int peer) {
   lost_ = peer;
   if (peer >= 0) tell_peers_lost(peer);
@@ -152,10 +168,10 @@ bool StageEngine::send_packet(const FrameWork& w, Stage& s, int packet, int dest
   if (how == Payload::composite)  // straight into the slot: no tile-buffer copy
     produce(w, s, packet, src, up_format, packet_output(w, s, packet, slot + sizeof(h)));
   if (const Status st = l.tx.commit(h.tile, sizeof(h) + bytes); st != Status::ok)
-    fail(w,
-         std::string("sending a packet of tile ") + std::to_string(h.tile) + ": " +
-             std::string(status_name(st)),
-         dest);
+    fail_towards(w,
+                 std::string("sending a packet of tile ") + std::to_string(h.tile) + ": " +
+                     std::string(status_name(st)),
+                 dest);
   ++stats.packets_sent;
   stats.bytes_sent += sizeof(h) + bytes;
   stats.bytes_sent_by_format[static_cast<std::size_t>(of)] += bytes;
@@ -261,7 +277,7 @@ bool StageEngine::pump_receivers(const FrameWork& w, FrameStats& stats) {
         forward(w, s, h, pixels, format, stats);
       }
       if (const Status st = l.rx.release(); st != Status::ok)
-        fail(w, "returning credit: " + std::string(status_name(st)), p);
+        fail_towards(w, "returning credit: " + std::string(status_name(st)), p);
     }
     if (l.rx.corrupt()) fail(w, "a slot with the wrong sequence number arrived", p);
   }
@@ -516,8 +532,7 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
   // Until every peer's grant has been checked too: a peer that expects
   // packets this rank's routes do not send must hear so, not wait.
   while (expected_ > 0 || to_produce_ > 0 || pending_ > 0 || unchecked_ > 0) {
-    if (const Status st = conns_->hub().progress(); st != Status::ok)
-      fail(w, verbs::describe(conns_->hub().error()), conns_->hub().error().peer);
+    if (const Status st = conns_->hub().progress(); st != Status::ok) fail_for(w);
     check_aborted(w);
     // A grant checked is progress too: it may have been the frame's last
     // event (a connected peer with nothing to send), and waiting then would
@@ -530,8 +545,7 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     const Status st = conns_->hub().wait(slice.at_ns() < deadline.at_ns() ? slice : deadline);
     if (st == Status::ok) continue;
     ++stats.idle_waits;
-    if (st != Status::timeout)
-      fail(w, verbs::describe(conns_->hub().error()), conns_->hub().error().peer);
+    if (st != Status::timeout) fail_for(w);
     // A rank the job's liveness knows lost (rxe reports no error for it).
     if (const int lost = boot_.lost_rank(); lost >= 0)
       fail(w, "peer lost: " + boot_.lost_reason(), lost);
@@ -546,7 +560,7 @@ void StageEngine::run(const FrameWork& w, FrameStats& stats, Deadline deadline) 
     for (int p : conns_->peers()) {
       const Status ps = conns_->hub().probe(conns_->find(p)->tx);
       if (ps != Status::ok && ps != Status::busy)
-        fail(w, "liveness probe failed: " + std::string(status_name(ps)), p);
+        fail_towards(w, "liveness probe failed: " + std::string(status_name(ps)), p);
     }
   }
   for (Scratch& sc : scratch_) {

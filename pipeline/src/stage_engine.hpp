@@ -189,6 +189,8 @@ class StageEngine {
   bool send_packet(const FrameWork& w, Stage& s, int packet, int dest, Payload how,
                    const std::byte* src, compositor::PixelFormat up_format, FrameStats& stats);
   [[noreturn]] void fail(const FrameWork& w, const std::string& what, int peer);
+  [[noreturn]] void fail_towards(const FrameWork& w, const std::string& what, int peer);
+  [[noreturn]] void fail_for(const FrameWork& w);  // the hub's failed completion
   void tell_peers_lost(int lost) noexcept;
   struct Awaited {
     int peer;

@@ -36,8 +36,9 @@ export TW_TEST_SCALE=0.01 GTEST_COLOR=no
 # holds for the transport, and a killed rank named by every survivor in
 # each place it can die (Liveness.*: the detection times are printed). Not
 # the silent-pairs count of waited-out slices: under emulation a peer may
-# be descheduled for a slice.
-"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.AConfigThatDiffersIsNamedAtConstruction:PipelineExchange.*:PipelineDeclare.DeclaredFramesAreTheOneCallFramesBitForBit:PipelinePredict.PredictedFramesAreTheExchangedFramesBitForBit:PipelineFootprint.*:Liveness.*-PipelineFootprint.SilentConnectedPairsEndTheFrameWithoutAWait'
+# be descheduled for a slice; nor the five jobs of survivors leaving at once
+# (a shm teardown race, and minutes under emulation).
+"$build/tests/tw_tests_pipeline" --gtest_filter='Cases/PipelineEndToEnd.*/n2_*:Cases/PipelineEndToEnd.*/n3_*_rgba8_d2:PipelineErrors.AConfigThatDiffersIsNamedAtConstruction:PipelineExchange.*:PipelineDeclare.DeclaredFramesAreTheOneCallFramesBitForBit:PipelinePredict.PredictedFramesAreTheExchangedFramesBitForBit:PipelineFootprint.*:Liveness.*-PipelineFootprint.SilentConnectedPairsEndTheFrameWithoutAWait:Liveness.SurvivorsThatLeaveAtOnceStillNameTheKilledRank'
 # Device open by name and by auto, with the GID chosen automatically.
 "$build/tools/tw-info" --json > /tmp/tw-info.json
 grep -q '"available":true' /tmp/tw-info.json || { echo "tw-info sees no RDMA device in the guest" >&2; exit 1; }

@@ -286,6 +286,12 @@ int Bootstrap::lost_rank() const noexcept {
   return liveness_ ? liveness_->lost() : -1;
 }
 
+int Bootstrap::blame(int suspect) const {
+  if (!liveness_) return suspect;
+  const int lost = liveness_->await_lost(Deadline::after(kLivenessSlice));
+  return lost >= 0 ? lost : suspect;
+}
+
 std::string Bootstrap::lost_reason() const {
   return liveness_ ? liveness_->reason() : std::string();
 }

@@ -8,7 +8,9 @@
 #include <sys/eventfd.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 
 #include "tilewire/core/error.hpp"
@@ -126,8 +128,17 @@ void Liveness::mark_lost(int rank, const std::string& why) {
     const std::lock_guard<std::mutex> lock(mu_);
     if (lost_.load(std::memory_order_relaxed) >= 0) return;  // the first loss is the one named
     reason_ = why;
+    lost_.store(rank, std::memory_order_release);
   }
-  lost_.store(rank, std::memory_order_release);
+  known_.notify_all();
+}
+
+int Liveness::await_lost(Deadline d) const {
+  std::unique_lock<std::mutex> lock(mu_);
+  const auto until = std::chrono::steady_clock::now() +
+                     std::chrono::nanoseconds(std::max<std::int64_t>(d.at_ns() - now_ns(), 0));
+  known_.wait_until(lock, until, [&] { return lost_.load(std::memory_order_relaxed) >= 0; });
+  return lost_.load(std::memory_order_relaxed);
 }
 
 void Liveness::watch() {
@@ -145,7 +156,12 @@ void Liveness::watch() {
       if (errno == EINTR) continue;
       return;  // cannot watch: the deadlines still hold
     }
-    if (fds[0].revents != 0) return;  // the destructor
+    // The destructor: stop, but after what this poll saw besides. A rank
+    // that fails its frame because a peer died may leave before this
+    // thread was scheduled to see that death; the root then still tells
+    // the others which rank was lost, before its goodbye, so they do not
+    // blame the root (or another survivor leaving after it).
+    const bool stopping = fds[0].revents != 0;
     for (std::size_t j = 1; j < fds.size(); ++j) {
       if (fds[j].revents == 0) continue;
       const auto i = static_cast<std::size_t>(who[j - 1]);
@@ -176,6 +192,7 @@ void Liveness::watch() {
       for (std::size_t k = 1; k < peers_.size(); ++k)
         if (peers_[k] && !left_[k]) send_message(peers_[k].get(), Message{kLost, r, 0});
     }
+    if (stopping) return;
   }
 }
 

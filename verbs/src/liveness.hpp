@@ -15,6 +15,7 @@
 
 #include <sys/socket.h>
 #include <atomic>
+#include <condition_variable>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -41,6 +42,8 @@ class Liveness {
 
   // The first rank known lost, or -1; and what was seen.
   int lost() const noexcept { return lost_.load(std::memory_order_acquire); }
+  // The same, waiting until a loss is known or the deadline passes.
+  int await_lost(Deadline d) const;
   std::string reason() const;
 
  private:
@@ -53,6 +56,7 @@ class Liveness {
   UniqueFd wake_;                // eventfd: the destructor stops the watcher
   std::atomic<int> lost_{-1};
   mutable std::mutex mu_;
+  mutable std::condition_variable known_;  // lost_ set
   std::string reason_;
   std::thread watcher_;
 };

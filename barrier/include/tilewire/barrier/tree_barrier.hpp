@@ -96,6 +96,7 @@ class TreeBarrier final : public RecordExchange {
   // Tells the neighbours and throws: "peer lost: rank `lost` was lost (why)",
   // or without "peer lost" when this rank only gave up at its deadline.
   [[noreturn]] void abort(int lost, const std::string& why, bool timed_out = false);
+  [[noreturn]] void abort_for(const verbs::Completion& failed);
 
   verbs::Bootstrap& boot_;
   std::size_t record_bytes_;

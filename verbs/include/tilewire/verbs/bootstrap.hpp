@@ -86,6 +86,14 @@ class Bootstrap {
   // Only the TCP rendezvous has them (a launcher's collectives: always -1).
   int lost_rank() const noexcept;
   std::string lost_reason() const;
+  // A connection to rank `suspect` failed: the rank to name. When a rank
+  // dies, the survivors that learn of it first fail their frame and leave,
+  // and their connections break too; a survivor that sees such a break
+  // before the liveness's word would name a rank that is alive and well.
+  // So this waits up to one liveness slice for the liveness to name the
+  // first rank lost, and returns that, else `suspect`. Without liveness
+  // (a launcher's collectives): `suspect` at once.
+  int blame(int suspect) const;
 
   // This rank's IPv4 address (network order) as its TCP rendezvous reaches
   // the root, the interface other ranks reach it on; 0 without one (a
