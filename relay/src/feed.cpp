@@ -73,6 +73,10 @@ std::uint64_t Feed::sent() const noexcept {
 std::uint64_t Feed::dropped() const noexcept {
   return impl_->dropped.load();
 }
+const std::string& Feed::url() const noexcept {
+  return impl_->url;
+}
+
 std::string Feed::last_error() const {
   const std::lock_guard<std::mutex> lock(impl_->mu);
   return impl_->error;

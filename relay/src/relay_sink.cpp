@@ -19,6 +19,14 @@ RelaySink::RelaySink(RelaySinkOptions options, Server* local, const std::vector<
   thread_ = std::thread([this] { run(); });
 }
 
+std::vector<std::string> RelaySink::unreached_feeds() const {
+  std::vector<std::string> out;
+  for (const auto& feed : feeds_)
+    if (feed->sent() == 0)
+      if (std::string e = feed->last_error(); !e.empty()) out.push_back(feed->url() + ": " + e);
+  return out;
+}
+
 RelaySink::~RelaySink() {
   {
     const std::lock_guard<std::mutex> lock(mu_);

@@ -46,6 +46,9 @@ if [ -x "$b/bench/tw-pingpong" ]; then
     "$b/bench/tw-pingpong" -d loop -n 10
 fi
 if [ -x "$b/tools/tw-relay" ]; then
+  # A relay to feed that is never reached fails the run, naming it.
+  refuses tools/tw-run "no frame reached the relay at ws://127.0.0.1:1/feed" -n 2 --timeout 60 \
+    "$b/tools/tw-demo" --size 64x64 --serve 127.0.0.1:0 --frames 3 --relay-to 'ws://127.0.0.1:1/feed?token=x'
   refuses tools/tw-relay "tw-relay: --seconds nan: expected" --seconds nan
   refuses tools/tw-relay "tw-relay: --seconds -1: expected" --seconds -1
 fi

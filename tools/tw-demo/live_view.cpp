@@ -73,14 +73,21 @@ void LiveView::annotate(double render_ms, double azimuth, double elevation) {
   state_->sink->annotate("elevation", elevation);
 }
 
-void LiveView::finish(std::uint64_t steered) {
+bool LiveView::finish(std::uint64_t steered) {
+  // Read before the sink goes: a relay that was never reached (a wrong
+  // --relay-to) is an error of the run, not a silence.
+  const std::vector<std::string> unreached =
+      state_->sink ? state_->sink->unreached_feeds() : std::vector<std::string>{};
+  for (const std::string& u : unreached)
+    std::fprintf(stderr, "tw-demo: no frame reached the relay at %s\n", u.c_str());
   state_->sink.reset();  // its last frame is published now
-  if (!state_->server) return;
+  if (!state_->server) return unreached.empty();
   const relay::ServerCounters c = state_->server->counters();
   fmt::print(
       "tw-demo: relay: {} frames published, {} sent to viewers, {} dropped for slow viewers, "
       "{} steering requests\n",
       c.published, c.sent, c.dropped, steered);
+  return unreached.empty();
 }
 
 }  // namespace tw::demo

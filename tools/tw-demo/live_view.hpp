@@ -43,8 +43,10 @@ class LiveView {
   Steering steering() const;
   // Figures the viewer page shows beside the next frame.
   void annotate(double render_ms, double azimuth, double elevation);
-  // Publishes the last frame and, on rank 0, prints the relay's counters.
-  void finish(std::uint64_t steered);
+  // Publishes the last frame and, on rank 0, prints the relay's counters;
+  // false (each said on stderr) when a relay this rank was to feed was
+  // never reached.
+  bool finish(std::uint64_t steered);
 
  private:
   struct State;

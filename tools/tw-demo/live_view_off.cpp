@@ -21,6 +21,8 @@ Steering LiveView::steering() const {
   return {};
 }
 void LiveView::annotate(double, double, double) {}
-void LiveView::finish(std::uint64_t) {}
+bool LiveView::finish(std::uint64_t) {
+  return true;
+}
 
 }  // namespace tw::demo

@@ -360,13 +360,14 @@ int main(int argc, char** argv) {
       }
       std::fflush(stdout);
     }
-    if (live) live->finish(steered);
+    const bool relays_reached = !live || live->finish(steered);
     if (me == 0)
       fmt::print(
           "tw-demo: {} frames, medians: render {:.1f} ms, slowest composite {:.3f} ms, compositing "
           "latency {:.3f} ms\n",
           totals.size(), median(renders), median(composites), median(totals));
     boot.barrier();
+    if (!relays_reached) return 1;
   } catch (const std::exception& e) {
     // Errors of the argument checks name the program already.
     const std::string_view m = e.what();

@@ -32,6 +32,7 @@ class Feed {
   std::uint64_t sent() const noexcept;
   std::uint64_t dropped() const noexcept;
   std::string last_error() const;
+  const std::string& url() const noexcept;
 
   struct Impl;
 
@@ -68,6 +69,9 @@ class RelaySink : public pipeline::DisplaySink {
   // Waits until `n` frames were encoded (false: the deadline passed first).
   bool wait_encoded(std::uint64_t n, Deadline d) const;
   int quality() const;  // the JPEG quality of the last frame
+  // Each feed that has never delivered a frame and has an error: "URL: why"
+  // (a relay that was never reached, so its viewers saw nothing).
+  std::vector<std::string> unreached_feeds() const;
 
  private:
   struct Pending {
