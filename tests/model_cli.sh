@@ -51,6 +51,9 @@ expect_error "link bandwidth" --link-gbs 0
 echo '{"width": 512,' >"$dir/bad.json"
 expect_error "is not JSON" --layout "$dir/bad.json"
 expect_error "cannot read the machine file" --machine "$dir/none.json"
+echo '{"width": 64, "height": 64, "tile": 64, "sources": [{"rank": 0, "x": 0, "y": 0, "w": 64, "h": 64}],
+  "displays": [{"rank": 1000000, "x": 0, "y": 0, "w": 64, "h": 64}]}' >"$dir/gap.json"
+expect_error "rank 1 is in no source or display, but rank 1000000 is" --layout "$dir/gap.json"
 echo '{"hop_us": 1e308}' >"$dir/far.json"
 expect_error "machine key 'hop_us' is 1e+308: expected a number from 0 to 1e12" --machine "$dir/far.json"
 echo '{"hop_us": 1e400}' >"$dir/past.json"

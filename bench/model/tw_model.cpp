@@ -317,12 +317,29 @@ int main(int argc, char** argv) {
     }
     LayoutChoice lc;
     lc.name = layout;
-    if (std::sscanf(displays.c_str(), "%dx%d", &lc.display_cols, &lc.display_rows) != 2 ||
-        lc.display_cols < 1 || lc.display_rows < 1)
-      throw tw::Error("tw-model: --displays '" + displays + "' is not CxR (e.g. 2x2)");
+    {
+      const auto [cols, rows] = tw::cli::parse_pair("tw-model", "--displays", displays, 256);
+      lc.display_cols = cols;
+      lc.display_rows = rows;
+    }
     if (layout != "full" && layout != "wall" && layout != "random") {
       lc.from_file = true;
       lc.file = read_layout(layout);
+      // The model's N is the ranks the file names, 0..N-1: a rank that no
+      // source or display names would be an idle rank modelled into the job
+      // (a display on rank 1000000 modelled N = 1000001).
+      std::vector<int> named;
+      for (const auto& src : lc.file.sources)
+        named.push_back(src.rank);
+      for (const auto& d : lc.file.displays)
+        named.push_back(d.rank);
+      std::sort(named.begin(), named.end());
+      named.erase(std::unique(named.begin(), named.end()), named.end());
+      for (std::size_t r = 0; r < named.size(); ++r)
+        if (named[r] != static_cast<int>(r))
+          throw tw::Error("tw-model: layout " + layout + ": rank " + std::to_string(r) +
+                          " is in no source or display, but rank " + std::to_string(named[r]) +
+                          " is: the model takes N from the ranks the layout names, 0 to N - 1");
       s.width = lc.file.vds_width;
       s.height = lc.file.vds_height;
       if (app.count("--tile") == 0) s.tile = lc.file.tile_width;
