@@ -59,7 +59,7 @@ CLI::Validator RealRange(double lo, double hi) {
           "NUMBER in " + range};
 }
 
-CLI::Validator RealRangeOr(double lo, double hi, std::vector<std::string> words) {
+CLI::Validator RealRangeOr(double lo, double hi, const std::vector<std::string>& words) {
   std::string range = number_text(lo) + " to " + number_text(hi);
   for (const std::string& w : words)
     range += ", or " + w;

@@ -18,7 +18,7 @@ CLI::Validator Range(std::int64_t lo, std::int64_t hi);
 // Finite decimal numbers from lo to hi.
 CLI::Validator RealRange(double lo, double hi);
 // The same, or one of the words (--budget 2, --budget speed).
-CLI::Validator RealRangeOr(double lo, double hi, std::vector<std::string> words);
+CLI::Validator RealRangeOr(double lo, double hi, const std::vector<std::string>& words);
 
 // Call after every option is added: unsigned options refuse a sign, decimal
 // ones refuse NaN and infinity, and errors read "PROGRAM: --flag VALUE: why".

@@ -320,9 +320,9 @@ int main(int argc, char** argv) {
     LayoutChoice lc;
     lc.name = layout;
     {
-      const auto [cols, rows] = tw::cli::parse_pair("tw-model", "--displays", displays, 256);
-      lc.display_cols = cols;
-      lc.display_rows = rows;
+      const tw::cli::Pair grid = tw::cli::parse_pair("tw-model", "--displays", displays, 256);
+      lc.display_cols = grid.a;
+      lc.display_rows = grid.b;
     }
     if (layout != "full" && layout != "wall" && layout != "random") {
       lc.from_file = true;

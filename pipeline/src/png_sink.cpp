@@ -78,8 +78,8 @@ void write_png(const Framebuffer& fb, const std::string& path) {
       if (eight) {
         rows[4 * i + k] = static_cast<std::uint8_t>(px[k]);
       } else {  // PNG stores 16-bit samples big-endian
-        rows[8 * i + 2 * k] = static_cast<std::uint8_t>(px[k] >> 8);
-        rows[8 * i + 2 * k + 1] = static_cast<std::uint8_t>(px[k] & 0xFF);
+        rows[8 * i + 2 * static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(px[k] >> 8);
+        rows[8 * i + 2 * static_cast<std::size_t>(k) + 1] = static_cast<std::uint8_t>(px[k] & 0xFF);
       }
     }
   }

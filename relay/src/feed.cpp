@@ -11,6 +11,7 @@
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <utility>
 
 #include "tilewire/core/error.hpp"
 #include "tilewire/relay/relay_sink.hpp"
@@ -41,8 +42,8 @@ struct Feed::Impl {
 
 Feed::Feed(std::string url) : impl_(std::make_unique<Impl>()) {
   Impl& s = *impl_;
-  s.url = url;
-  const WsUrl u = parse_ws_url(url, "/feed");
+  s.url = std::move(url);
+  const WsUrl u = parse_ws_url(s.url, "/feed");
   s.host = u.host;
   s.port = u.port;
   s.target = u.target;

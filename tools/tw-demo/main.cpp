@@ -178,8 +178,11 @@ int main(int argc, char** argv) {
   const bool write_pngs = !serving || app.count("--out") > 0;
 
   try {
-    const auto [vw, vh] = tw::cli::parse_pair("tw-demo", "--size", size, 65536);
-    const auto [wc, wr] = tw::cli::parse_pair("tw-demo", "--displays", walls, 256);
+    // Plain ints, not structured bindings: the predictor below captures
+    // them, which clang 14 (the sanitizer build) does not allow.
+    const tw::cli::Pair vds = tw::cli::parse_pair("tw-demo", "--size", size, 65536);
+    const tw::cli::Pair wall = tw::cli::parse_pair("tw-demo", "--displays", walls, 256);
+    const int vw = vds.a, vh = vds.b, wc = wall.a, wr = wall.b;
     // Each rank holds its brick's image (float RGBA and depth, then the
     // wire format's copy) and the pipeline's buffers, up to the whole VDS;
     // ranks share the host's memory.
