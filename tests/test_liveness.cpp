@@ -174,10 +174,11 @@ struct FrameImage {
   }
 };
 
-// The victim dies before its third frame's exchange: the survivors wait in
-// the record exchange.
-TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
-  LossJob job(4, 2);
+// Exchanged frames until the victim dies before its frame `dies_at`; with
+// `others_late`, every rank but the root comes to each frame 5 ms late (a
+// render, as tw-demo's), so the root learns of the death first and leaves
+// while the others still write to it. A perturbation, not a synchronisation.
+void frames_until_the_victim_dies(LossJob& job, int dies_at, bool others_late) {
   job.run([&](const verbs::BootstrapConfig& c) {
     tw::testing::RankContext ctx(c, 64);
     pipeline::Pipeline pipe(*ctx.device, ctx.boot, frame_config());
@@ -185,11 +186,19 @@ TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
     const Deadline deadline = Deadline::after(std::chrono::seconds(30));
     job.expect_loss(c.rank, deadline, [&] {
       for (int f = 0; f < 1000; ++f) {
-        if (job.is_victim(c.rank) && f == 2) job.die();
+        if (job.is_victim(c.rank) && f == dies_at) job.die();
+        if (others_late && c.rank != 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));
         (void)pipe.composite(img.view, deadline);
       }
     });
   });
+}
+
+// The victim dies before its third frame's exchange: the survivors wait in
+// the record exchange.
+TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
+  LossJob job(4, 2);
+  frames_until_the_victim_dies(job, 2, false);
 }
 
 // As a job started by hand: the survivors leave the moment they know, so
@@ -200,22 +209,7 @@ TEST(Liveness, AKilledRankIsNamedInAFramesExchange) {
 TEST(Liveness, SurvivorsThatLeaveAtOnceStillNameTheKilledRank) {
   for (int job_no = 0; job_no < 5; ++job_no) {
     LossJob job(4, 2, true);
-    job.run([&](const verbs::BootstrapConfig& c) {
-      tw::testing::RankContext ctx(c, 64);
-      pipeline::Pipeline pipe(*ctx.device, ctx.boot, frame_config());
-      const FrameImage img(c.rank);
-      const Deadline deadline = Deadline::after(std::chrono::seconds(30));
-      job.expect_loss(c.rank, deadline, [&] {
-        for (int f = 0; f < 1000; ++f) {
-          if (job.is_victim(c.rank) && f == 20) job.die();
-          // A render, as tw-demo's: all but the root come to the frame
-          // late, so the root learns first and leaves while they still
-          // write to it. A perturbation, not a synchronisation.
-          if (c.rank != 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-          (void)pipe.composite(img.view, deadline);
-        }
-      });
-    });
+    frames_until_the_victim_dies(job, 20, true);
   }
 }
 
