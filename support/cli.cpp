@@ -48,17 +48,6 @@ CLI::Validator Range(std::int64_t lo, std::int64_t hi) {
           "INT in " + range};
 }
 
-CLI::Validator RealRange(double lo, double hi) {
-  const std::string range = number_text(lo) + " to " + number_text(hi);
-  return {[lo, hi, range](std::string& s) -> std::string {
-            double v = 0;
-            if (!finite_decimal(s, v) || v < lo || v > hi)
-              return s + ": expected a number from " + range;
-            return {};
-          },
-          "NUMBER in " + range};
-}
-
 CLI::Validator RealRangeOr(double lo, double hi, const std::vector<std::string>& words) {
   std::string range = number_text(lo) + " to " + number_text(hi);
   for (const std::string& w : words)
@@ -72,6 +61,10 @@ CLI::Validator RealRangeOr(double lo, double hi, const std::vector<std::string>&
             return {};
           },
           "NUMBER in " + range};
+}
+
+CLI::Validator RealRange(double lo, double hi) {
+  return RealRangeOr(lo, hi, {});
 }
 
 void harden(CLI::App& app, const std::string& program) {

@@ -20,24 +20,6 @@ inline Deadline liveness_slice(Deadline deadline) noexcept {
   return slice.at_ns() < deadline.at_ns() ? slice : deadline;
 }
 
-// A failed completion from a peer: the rank to name and why. The job's
-// liveness names the first rank lost; the peer may only have left after it
-// (a survivor that failed its frame), and is named only when the liveness
-// knows of no loss (Bootstrap::blame).
-struct Blamed {
-  int rank;
-  std::string why;
-};
-inline Blamed blame_for(const verbs::Bootstrap& boot, int peer, const std::string& what) {
-  const int who = boot.blame(peer);
-  if (who == peer) return {who, what};
-  return {who, boot.lost_reason() + "; then rank " + std::to_string(peer) +
-                   "'s connection failed: " + what};
-}
-inline Blamed blame_for(const verbs::Bootstrap& boot, const verbs::Completion& c) {
-  return blame_for(boot, c.peer, verbs::describe(c));
-}
-
 // Receives kept posted per neighbour: one message per epoch and direction
 // is in flight at most, plus an abort; 8 leaves room.
 inline constexpr int kRecvsPerPeer = 8;

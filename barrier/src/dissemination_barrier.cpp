@@ -105,9 +105,9 @@ void DisseminationBarrier::run(std::span<const std::byte> mine, Deadline deadlin
       if (st == Status::ok) st = ep.write_with_imm(0, buf, lo, len, dst, lo, imm, false);
     }
     if (st != Status::ok) {
-      const detail::Blamed b = detail::blame_for(
-          boot_, to,
-          "round " + std::to_string(j) + " to it failed: " + std::string(verbs::status_name(st)));
+      const verbs::Bootstrap::Blamed b =
+          boot_.blame(to, "round " + std::to_string(j) +
+                              " to it failed: " + std::string(verbs::status_name(st)));
       abort(b.rank, b.why);
     }
     int& slot = arrived_[slot_of(static_cast<std::uint32_t>(par), static_cast<std::uint32_t>(j))];
@@ -184,7 +184,7 @@ void DisseminationBarrier::abort(int lost, const std::string& why, bool timed_ou
 }
 
 void DisseminationBarrier::abort_for(const Completion& failed) {
-  const detail::Blamed b = detail::blame_for(boot_, failed);
+  const verbs::Bootstrap::Blamed b = boot_.blame(failed.peer, describe(failed));
   abort(b.rank, b.why);
 }
 

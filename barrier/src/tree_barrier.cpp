@@ -203,7 +203,7 @@ void TreeBarrier::abort(int lost, const std::string& why, bool timed_out) {
 }
 
 void TreeBarrier::abort_for(const Completion& failed) {
-  const detail::Blamed b = detail::blame_for(boot_, failed);
+  const verbs::Bootstrap::Blamed b = boot_.blame(failed.peer, describe(failed));
   abort(b.rank, b.why);
 }
 
@@ -244,7 +244,7 @@ void TreeBarrier::send(int k, const verbs::MemoryRegion& buf, std::size_t off, s
   const Status st = mesh_->to(peer).write_with_imm(
       0, buf, off, len, peer_table_[e & 1][static_cast<std::size_t>(peer)], off, imm, false);
   if (st != Status::ok) {
-    const detail::Blamed b = detail::blame_for(boot_, peer, std::string(verbs::status_name(st)));
+    const verbs::Bootstrap::Blamed b = boot_.blame(peer, std::string(verbs::status_name(st)));
     abort(b.rank, b.why);
   }
 }

@@ -73,12 +73,8 @@ void StageEngine::check_aborted(const FrameWork& w) {
 // The transport failed towards `peer`: the job's liveness may know the rank
 // that was lost first (the peer may only have left after it: Bootstrap::blame).
 void StageEngine::fail_towards(const FrameWork& w, const std::string& what, int peer) {
-  const int who = boot_.blame(peer);
-  if (who == peer) fail(w, what, peer);
-  fail(w,
-       "peer lost: " + boot_.lost_reason() + "; then rank " + std::to_string(peer) +
-           "'s connection failed: " + what,
-       who);
+  const verbs::Bootstrap::Blamed b = boot_.blame(peer, what);
+  fail(w, b.rank == peer ? b.why : "peer lost: " + b.why, b.rank);
 }
 
 void StageEngine::fail_for(const FrameWork& w) {

@@ -286,10 +286,11 @@ int Bootstrap::lost_rank() const noexcept {
   return liveness_ ? liveness_->lost() : -1;
 }
 
-int Bootstrap::blame(int suspect) const {
-  if (!liveness_) return suspect;
-  const int lost = liveness_->await_lost(Deadline::after(kLivenessSlice));
-  return lost >= 0 ? lost : suspect;
+Bootstrap::Blamed Bootstrap::blame(int suspect, const std::string& what) const {
+  const int lost = liveness_ ? liveness_->await_lost(Deadline::after(kLivenessSlice)) : -1;
+  if (lost < 0 || lost == suspect) return {suspect, what};
+  return {lost, liveness_->reason() + "; then rank " + std::to_string(suspect) +
+                    "'s connection failed: " + what};
 }
 
 std::string Bootstrap::lost_reason() const {

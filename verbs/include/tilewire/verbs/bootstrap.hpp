@@ -92,8 +92,13 @@ class Bootstrap {
   // before the liveness's word would name a rank that is alive and well.
   // So this waits up to one liveness slice for the liveness to name the
   // first rank lost, and returns that, else `suspect`. Without liveness
-  // (a launcher's collectives): `suspect` at once.
-  int blame(int suspect) const;
+  // (a launcher's collectives): `suspect` at once. `what` is what failed
+  // towards the suspect; the reason given says both when they differ.
+  struct Blamed {
+    int rank;
+    std::string why;
+  };
+  Blamed blame(int suspect, const std::string& what) const;
 
   // This rank's IPv4 address (network order) as its TCP rendezvous reaches
   // the root, the interface other ranks reach it on; 0 without one (a
