@@ -5,7 +5,7 @@ target_include_directories(tw_bench_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/co
 target_link_libraries(tw_bench_common PUBLIC tw_support nlohmann_json::nlohmann_json CLI11::CLI11 PRIVATE tw_build_flags)
 
 add_executable(tw-pingpong tw_pingpong.cpp)
-target_link_libraries(tw-pingpong PRIVATE tw_bench_common tw_support tilewire::verbs CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-pingpong PRIVATE tw_bench_common tw_support tilewire::channel CLI11::CLI11 fmt::fmt tw_build_flags)
 
 add_executable(shm_floor shm_floor.cpp)
 target_link_libraries(shm_floor PRIVATE tw_bench_common tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
@@ -18,7 +18,7 @@ if(TW_WITH_MPI)
 endif()
 if(TW_WITH_UCX)
   add_executable(ucx_pingpong ucx_pingpong.cpp)
-  target_link_libraries(ucx_pingpong PRIVATE tw_bench_common tw_support tilewire::verbs PkgConfig::UCX CLI11::CLI11 fmt::fmt tw_build_flags)
+  target_link_libraries(ucx_pingpong PRIVATE tw_bench_common tw_support tilewire::job PkgConfig::UCX CLI11::CLI11 fmt::fmt tw_build_flags)
 endif()
 install(TARGETS tw-pingpong)
 
@@ -44,21 +44,16 @@ endif()
 add_executable(router_bench router_bench.cpp)
 target_link_libraries(router_bench PRIVATE tilewire::routing benchmark::benchmark tw_build_flags)
 
-add_executable(tw-pipeline tw_pipeline.cpp pipeline_scene.cpp pipeline_floor.cpp)
-target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_support tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
+add_executable(tw-pipeline tw_pipeline.cpp pipeline_floor.cpp)
+target_link_libraries(tw-pipeline PRIVATE tw_bench_common tw_support tilewire::pipeline tilewire::model CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-pipeline)
 
 add_executable(tw-barrier-model barrier_model.cpp)
 target_link_libraries(tw-barrier-model PRIVATE tilewire::barrier tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-barrier-model)
 
-# The PNG plots' raster (through the pipeline's PNG writer).
-add_library(tw_bench_canvas STATIC common/canvas.cpp)
-target_include_directories(tw_bench_canvas PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
-target_link_libraries(tw_bench_canvas PUBLIC tilewire::pipeline PRIVATE tw_build_flags)
-
 add_executable(tw-accuracy tw_accuracy.cpp frame_accuracy.cpp frame_accuracy_report.cpp)
-target_link_libraries(tw-accuracy PRIVATE tw_bench_common tw_bench_canvas tw_support tilewire::compositor tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-accuracy PRIVATE tw_bench_common tw_canvas tw_support tilewire::compositor tilewire::pipeline CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-accuracy)
 
 # IceT 2.2 as a peer (optional: IceT is not packaged in Debian and is never
@@ -66,18 +61,13 @@ install(TARGETS tw-accuracy)
 if(TW_WITH_MPI)
   find_package(IceT CONFIG QUIET)
   if(IceT_FOUND)
-    add_executable(icet_peer peers/icet_peer.cpp pipeline_scene.cpp)
-    target_include_directories(icet_peer PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${ICET_INCLUDE_DIRS})
+    add_executable(icet_peer peers/icet_peer.cpp)
+    target_include_directories(icet_peer PRIVATE ${ICET_INCLUDE_DIRS})
     target_compile_definitions(icet_peer PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
-    target_link_libraries(icet_peer PRIVATE tw_bench_common tilewire::routing IceTMPI IceTCore MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
+    target_link_libraries(icet_peer PRIVATE tw_bench_common tilewire::model tilewire::routing IceTMPI IceTCore MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
     message(STATUS "tilewire: IceT ${ICET_VERSION} found; building the icet_peer benchmark")
   endif()
 endif()
-
-# tw-model: the frame-latency model (its library: bench/model/CMakeLists.txt).
-add_executable(tw-model model/tw_model.cpp model/paper_report.cpp model/validation.cpp model/plot.cpp)
-target_link_libraries(tw-model PRIVATE tw_frame_model tw_bench_canvas CLI11::CLI11 fmt::fmt tw_build_flags)
-install(TARGETS tw-model)
 
 if(TARGET tw_relay)
   # The relay's codecs: bytes per frame, encode time and PSNR per codec and quality.

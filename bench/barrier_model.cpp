@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
          "--measured", measured,
          "N:us pairs of the measured tree barrier (k = the first fan-out) to validate against")
       ->delimiter(',');
-  tw::cli::harden(app, "tw-barrier-model");
+  tw::support::cli::harden(app, "tw-barrier-model");
   CLI11_PARSE(app, argc, argv);
   // Presets: the figures measured on this project's host and guest (see the
   // barrier issue's closing note for the commands).

@@ -10,7 +10,7 @@
 #include <random>
 #include <vector>
 
-#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/detail/kernels.hpp"
 #include "tilewire/compositor/simd.hpp"
 #ifdef TW_HAVE_PIXMAN
 #include <pixman.h>

@@ -46,9 +46,9 @@ class Outbox {
   std::byte* base_;
 };
 
-void compare(const Job& job, const std::vector<SceneLayer>& layers, const pipeline::Framebuffer& fb,
-             std::size_t pixels, Outcome& out) {
-  const Reference ref = scene_reference(job.scene, layers, pixels);
+void compare(const Job& job, const std::vector<support::SceneLayer>& layers,
+             const pipeline::Framebuffer& fb, std::size_t pixels, Outcome& out) {
+  const support::Reference ref = support::scene_reference(job.scene, layers, pixels);
   const bool f32 = fb.format == PixelFormat::rgba32f;
   double sum = 0;
   for (std::size_t i = 0; i < pixels; ++i) {
@@ -76,14 +76,14 @@ int rank_main(const verbs::BootstrapConfig& c, const Job& job, const FrameAccura
   auto dev = verbs::Device::open("", verbs::DeviceOptions{c.rank, c.job_key});
   pipeline::PipelineConfig cfg;
   cfg.op = job.op;
-  cfg.format = scene_format(job.scene);
+  cfg.format = support::scene_format(job.scene);
   cfg.vds_width = o.width;
   cfg.vds_height = o.height;
   cfg.tile_width = std::min(256, o.width);
   cfg.tile_height = std::min(256, o.height);
   cfg.error_budget_lsb = job.budget;
   pipeline::Pipeline pipe(*dev, boot, cfg);
-  const SceneLayer mine = scene_layer(job.scene, c.rank, o.width, o.height);
+  const support::SceneLayer mine = support::scene_layer(job.scene, c.rank, o.width, o.height);
   pipeline::SourceImage img;
   img.format = cfg.format;
   img.width = o.width;
@@ -128,10 +128,10 @@ int rank_main(const verbs::BootstrapConfig& c, const Job& job, const FrameAccura
     out.frame_ms_median = t.median;
     out.frame_ms_min = t.min;
     out.intermediate = st.intermediate;
-    out.bound_lsb = scene_is_depth(job.scene) ? 0.0 : st.error_bound_lsb;
-    std::vector<SceneLayer> all;
+    out.bound_lsb = support::scene_is_depth(job.scene) ? 0.0 : st.error_bound_lsb;
+    std::vector<support::SceneLayer> all;
     for (int r = 0; r < c.size; ++r)
-      all.push_back(scene_layer(job.scene, r, o.width, o.height));
+      all.push_back(support::scene_layer(job.scene, r, o.width, o.height));
     const std::size_t pixels =
         static_cast<std::size_t>(o.width) * static_cast<std::size_t>(o.height);
     compare(job, all, *fb, pixels, out);
@@ -144,9 +144,9 @@ int rank_main(const verbs::BootstrapConfig& c, const Job& job, const FrameAccura
 
 std::vector<Job> jobs_of(const FrameAccuracyOptions& o) {
   std::vector<Job> v;
-  const auto wanted = [&](Scene s) {
+  const auto wanted = [&](support::Scene s) {
     return o.scenes.empty() ||
-           std::find(o.scenes.begin(), o.scenes.end(), scene_name(s)) != o.scenes.end();
+           std::find(o.scenes.begin(), o.scenes.end(), support::scene_name(s)) != o.scenes.end();
   };
   for (Operator op : {Operator::under, Operator::over})
     for (int n : o.ranks)
@@ -154,14 +154,15 @@ std::vector<Job> jobs_of(const FrameAccuracyOptions& o) {
         for (const auto& [budget, name] :
              {std::pair{pipeline::PipelineConfig::kSpeedFirst, std::string("speed")},
               std::pair{0.55, std::string("0.55")}, std::pair{0.501, std::string("0.501")}})
-          v.push_back({op, n, Scene::random, budget, name});
-  for (Scene s : {Scene::alternating, Scene::saturated, Scene::gaps, Scene::thin})
+          v.push_back({op, n, support::Scene::random, budget, name});
+  for (support::Scene s : {support::Scene::alternating, support::Scene::saturated,
+                           support::Scene::gaps, support::Scene::thin})
     for (Operator op : {Operator::under, Operator::over})
       if (wanted(s)) v.push_back({op, o.hard_ranks, s, 0.55, "0.55"});
-  for (Scene s : {Scene::depth_ties, Scene::depth_nan})
+  for (support::Scene s : {support::Scene::depth_ties, support::Scene::depth_nan})
     if (wanted(s)) v.push_back({Operator::depth, o.hard_ranks, s, 0.55, "0.55"});
-  if (wanted(Scene::denormal))
-    v.push_back({Operator::under, o.hard_ranks, Scene::denormal, 0.55, "0.55"});
+  if (wanted(support::Scene::denormal))
+    v.push_back({Operator::under, o.hard_ranks, support::Scene::denormal, 0.55, "0.55"});
   return v;
 }
 
@@ -192,20 +193,20 @@ int frame_accuracy(const FrameAccuracyOptions& o) {
   const std::vector<Job> all = jobs_of(o);
   for (int round = 0; round < std::max(1, o.rounds); ++round)
     for (const Job& j : all)
-      if (round == 0 || j.scene == Scene::random) jobs.push_back(j);
+      if (round == 0 || j.scene == support::Scene::random) jobs.push_back(j);
   std::vector<std::vector<double>> times(all.size());
   for (const Job& job : jobs) {
     box.outcome().done = false;
-    const tools::LocalJob lj = tools::fork_local_job(
+    const support::LocalJob lj = support::fork_local_job(
         job.ranks, [&](const verbs::BootstrapConfig& c) { return rank_main(c, job, o, box); },
         std::chrono::seconds(600));
     Row row{job, box.outcome(), 0};
     bool ok = row.out.done && !lj.timed_out && lj.started;
-    for (const tools::RankExit& e : lj.ranks)
+    for (const support::RankExit& e : lj.ranks)
       ok = ok && e.ok();
     if (!ok) {
       fmt::print(stderr, "tw-accuracy --frame: the job {} N={} {} budget {} failed\n",
-                 compositor::operator_name(job.op), job.ranks, scene_name(job.scene),
+                 compositor::operator_name(job.op), job.ranks, support::scene_name(job.scene),
                  job.budget_name);
       all_ok = false;
       continue;
@@ -213,11 +214,13 @@ int frame_accuracy(const FrameAccuracyOptions& o) {
     std::vector<double>& t = times[index_of(all, job)];
     t.push_back(row.out.frame_ms_median);
     if (t.size() > 1) continue;  // a later round: its time only
-    const bool within = scene_is_depth(job.scene) ? row.out.mismatched == 0
-                                                  : row.out.max_lsb <= row.out.bound_lsb + 1e-9;
+    const bool within = support::scene_is_depth(job.scene)
+                            ? row.out.mismatched == 0
+                            : row.out.max_lsb <= row.out.bound_lsb + 1e-9;
     all_ok = all_ok && within;
     // The comparison pair: the hard-case layer count, random, default budget.
-    if (job.scene == Scene::random && job.ranks == o.hard_ranks && job.budget_name == "0.55") {
+    if (job.scene == support::Scene::random && job.ranks == o.hard_ranks &&
+        job.budget_name == "0.55") {
       const std::size_t bytes = pixels * 4;
       if (job.op == Operator::under) {
         under_frame.assign(box.framebuffer(), box.framebuffer() + bytes);

@@ -13,13 +13,13 @@ namespace tw::bench {
 namespace {
 
 std::string source_of(const Row& r) {
-  return std::string(format_name(scene_format(r.job.scene)));
+  return std::string(format_name(support::scene_format(r.job.scene)));
 }
 
 std::string note_of(const Row& r) {
-  if (scene_is_depth(r.job.scene))
+  if (support::scene_is_depth(r.job.scene))
     return fmt::format("{} pixels differ from the nearest surface", r.out.mismatched);
-  if (r.job.scene == Scene::denormal)
+  if (r.job.scene == support::Scene::denormal)
     return fmt::format("relative error {:.2g} on results >= FLT_MIN (denormals flush to zero)",
                        r.out.max_relative);
   return {};
@@ -27,12 +27,12 @@ std::string note_of(const Row& r) {
 
 void plot(const std::vector<Row>& rows, const std::string& path) {
   const int W = 900, H = 600, L = 90, R = 200, T = 40, B = 70;
-  Canvas cv(W, H);
+  support::Canvas cv(W, H);
   const std::uint8_t black[3] = {0, 0, 0}, grey[3] = {210, 210, 210};
   const std::uint8_t colour[2][3] = {{215, 48, 39}, {49, 54, 149}};  // under, over
   double xmax = 1.5, ymax = 0.5;
   for (const Row& r : rows) {
-    if (r.job.scene != Scene::random) continue;
+    if (r.job.scene != support::Scene::random) continue;
     xmax = std::max(xmax, std::ceil(r.out.frame_ms_median));
     ymax = std::max(ymax, std::ceil(r.out.max_lsb * 2) / 2);
   }
@@ -54,7 +54,7 @@ void plot(const std::vector<Row>& rows, const std::string& path) {
   cv.text(L + 150, H - 30, "frame time ms (median)", black);
   cv.text(8, 12, "max error lsb against float64 (n layers beside each point)", black);
   for (const Row& r : rows) {
-    if (r.job.scene != Scene::random) continue;
+    if (r.job.scene != support::Scene::random) continue;
     const int shape = r.job.budget_name == "speed" ? 0 : r.job.budget_name == "0.55" ? 2 : 3;
     const int x = X(r.out.frame_ms_median), y = Y(r.out.max_lsb);
     cv.marker(x, y, shape, colour[r.job.op == Operator::over ? 1 : 0]);
@@ -87,7 +87,7 @@ void print_frame_accuracy(const FrameAccuracyOptions& o, const std::vector<Row>&
     for (const Row& r : rows)
       j["results"].push_back({{"op", operator_name(r.job.op)},
                               {"layers", r.job.ranks},
-                              {"scene", scene_name(r.job.scene)},
+                              {"scene", support::scene_name(r.job.scene)},
                               {"source", source_of(r)},
                               {"intermediate", format_name(r.out.intermediate)},
                               {"display", source_of(r)},
@@ -133,13 +133,14 @@ void print_frame_accuracy(const FrameAccuracyOptions& o, const std::vector<Row>&
       std::string line = md ? "|" : "";
       line += cell(std::string(operator_name(r.job.op)), 6, true);
       line += cell(std::to_string(r.job.ranks), 3);
-      line += cell(std::string(scene_name(r.job.scene)) +
-                       (r.job.scene == Scene::denormal ? " (rgba32f)" : ""),
+      line += cell(std::string(support::scene_name(r.job.scene)) +
+                       (r.job.scene == support::Scene::denormal ? " (rgba32f)" : ""),
                    18, true);
       line += cell(std::string(format_name(r.out.intermediate)), 9);
       line += cell(r.job.budget_name, 6);
-      line +=
-          cell(scene_is_depth(r.job.scene) ? "exact" : fmt::format("{:.4f}", r.out.bound_lsb), 6);
+      line += cell(
+          support::scene_is_depth(r.job.scene) ? "exact" : fmt::format("{:.4f}", r.out.bound_lsb),
+          6);
       line += cell(fmt::format("{:.4f}", r.out.max_lsb), 7);
       line += cell(fmt::format("{:.4f}", r.out.mean_lsb), 8);
       line += cell(fmt::format("{:.2f}", r.out.frame_ms_median), 8);

@@ -20,7 +20,7 @@ using compositor::PixelFormat;
 struct Job {
   Operator op = Operator::under;
   int ranks = 2;
-  Scene scene = Scene::random;
+  support::Scene scene = support::Scene::random;
   double budget = 0.55;
   std::string budget_name;  // "speed", or the budget in LSB
 };

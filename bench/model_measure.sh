@@ -64,11 +64,11 @@ fi
 # The router's cost does not depend on the transport: measured on the host.
 "$bench/router_bench" --benchmark_filter=OneRank --benchmark_min_time=0.3 \
   --benchmark_format=json >"$out/router.json" 2>/dev/null
-"$bench/tw-model" --fit "$out" --transport "$transport" --host-cores "$cores" >"$out/machine.json"
+"$build/tools/tw-model" --fit "$out" --transport "$transport" --host-cores "$cores" >"$out/machine.json"
 # The model as the benchmark ran (images in memory: nothing acquired; no
 # scan-out), validated; then the wall's plot.
 size=$([ "$softroce" = 1 ] && echo "-W 512 -H 512" || echo "-W 1280 -H 1024")
-model() { "$bench/tw-model" --machine "$out/machine.json" $size --no-vsync --acquire-bpp 0 -N "$ns" \
+model() { "$build/tools/tw-model" --machine "$out/machine.json" $size --no-vsync --acquire-bpp 0 -N "$ns" \
   --validate "$out/frames.jsonl" "$@"; }
 model --layout full
 # Plots of the terms to 65,536 ranks with the measured frames on them.
@@ -80,6 +80,6 @@ model --layout wall -N "$all" --plot "$out/model-wall.png" >/dev/null
 # at 60 fps.
 [ "$softroce" = 1 ] && exit 0
 for layout in full wall; do
-  "$bench/tw-model" --machine cluster --rates-from "$out/machine.json" -W 3840 -H 2160 \
+  "$build/tools/tw-model" --machine cluster --rates-from "$out/machine.json" -W 3840 -H 2160 \
     --layout "$layout" -N 16,1024,4096,65536 --plot "$out/cluster-$layout.png"
 done

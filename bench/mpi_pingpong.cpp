@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
   MPI_Get_library_version(lib, &len);
   std::string libs(lib, static_cast<std::size_t>(len));
   libs = libs.substr(0, libs.find(','));
-  const std::string mine = tw::tools::current_binding();
+  const std::string mine = tw::support::current_binding();
   std::vector<char> other(256, 0);
   MPI_Sendrecv(mine.c_str(), static_cast<int>(mine.size() + 1), MPI_CHAR, peer, 7, other.data(),
                256, MPI_CHAR, peer, 7, MPI_COMM_WORLD, MPI_STATUS_IGNORE);

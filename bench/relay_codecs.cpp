@@ -24,12 +24,12 @@ namespace {
 
 using tw::relay::Codec;
 
-tw::pipeline::Framebuffer render_frame(int w, int h, tw::demo::Mode mode) {
-  const tw::demo::Brick brick = tw::demo::make_brick(0, 1, 128);
-  const tw::demo::Camera cam = tw::demo::Camera::orbit(30, 20, w, h);
-  const tw::demo::Footprint fp = tw::demo::footprint(brick, cam);
+tw::pipeline::Framebuffer render_frame(int w, int h, tw::support::Mode mode) {
+  const tw::support::Brick brick = tw::support::make_brick(0, 1, 128);
+  const tw::support::Camera cam = tw::support::Camera::orbit(30, 20, w, h);
+  const tw::support::Footprint fp = tw::support::footprint(brick, cam);
   std::vector<float> rgba, depth;
-  tw::demo::render(brick, cam, fp, mode, 128, rgba, depth);
+  tw::support::render(brick, cam, fp, mode, 128, rgba, depth);
   tw::pipeline::Framebuffer fb;
   fb.reset(tw::compositor::PixelFormat::rgba8, {0, 0, w, h}, 0, false);
   for (int y = 0; y < fp.h; ++y)
@@ -52,9 +52,9 @@ int main(int argc, char** argv) {
   app.add_option("--sizes", sizes, "frame sizes WxH")->delimiter(',')->capture_default_str();
   app.add_option("--iterations", iterations, "encodes per codec and quality")
       ->capture_default_str()
-      ->check(tw::cli::Range(3, 100000));
+      ->check(tw::support::cli::Range(3, 100000));
   app.add_flag("--json", json, "JSON instead of a table");
-  tw::cli::harden(app, "relay_codecs");
+  tw::support::cli::harden(app, "relay_codecs");
   CLI11_PARSE(app, argc, argv);
 
   struct Setting {
@@ -87,7 +87,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "relay_codecs: --sizes %s: expected WxH\n", size.c_str());
         return 2;
       }
-      for (const tw::demo::Mode mode : {tw::demo::Mode::volume, tw::demo::Mode::iso}) {
+      for (const tw::support::Mode mode : {tw::support::Mode::volume, tw::support::Mode::iso}) {
         const tw::pipeline::Framebuffer fb = render_frame(w, h, mode);
         std::vector<std::uint8_t> rgb, out, back;
         tw::relay::to_rgb8(fb, rgb);
@@ -103,7 +103,7 @@ int main(int argc, char** argv) {
           const double db = tw::relay::psnr(rgb, back);
           const std::string name =
               s.codec == Codec::png ? "png" : fmt::format("jpeg q{}", s.quality);
-          const char* mode_name = mode == tw::demo::Mode::volume ? "volume" : "iso";
+          const char* mode_name = mode == tw::support::Mode::volume ? "volume" : "iso";
           const double kib = static_cast<double>(out.size()) / 1024;
           if (json) {
             tw::bench::Json r;

@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
   app.add_flag("--touch", touch,
                "bandwidth: the receiver reads every byte of each message before it answers (as "
                "a compositing stage does)");
-  tw::cli::harden(app, "shm_floor");
+  tw::support::cli::harden(app, "shm_floor");
   CLI11_PARSE(app, argc, argv);
   const auto [size, iters, warmup, window, all, bw, json] = opt;
 
@@ -84,7 +84,7 @@ int main(int argc, char** argv) {
   const int rank = child == 0 ? 1 : 0;
   std::string binding;
   try {
-    binding = tw::tools::bind_to_core(rank);
+    binding = tw::support::bind_to_core(rank);
   } catch (const std::exception& e) {
     binding = std::string("unbound (") + e.what() + ")";
   }

@@ -174,7 +174,7 @@ struct Row {
 
 void plot(const std::vector<Row>& rows, const std::string& path) {
   const int W = 900, H = 600, L = 90, R = 220, T = 40, B = 70;
-  tw::bench::Canvas cv(W, H);
+  tw::support::Canvas cv(W, H);
   const std::uint8_t black[3] = {0, 0, 0}, grey[3] = {210, 210, 210};
   const std::uint8_t colors[3][3] = {{215, 48, 39}, {26, 152, 80}, {49, 54, 149}};
   double xmax = 0;
@@ -231,17 +231,17 @@ int main(int argc, char** argv) {
   app.add_option("--plot", plot_path, "write a PNG of speed against error");
   app.add_option("--reps", reps, "timed repetitions per kernel (median)")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 1'000'000));
+      ->check(tw::support::cli::Range(1, 1'000'000));
   app.add_flag(
       "--frame", frame,
       "whole frames through Pipeline::composite (forked ranks over shm) instead of kernels");
   app.add_option("--ranks", fo.ranks, "--frame: layer counts of the sweep")
       ->delimiter(',')
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 4096));
+      ->check(tw::support::cli::Range(1, 4096));
   app.add_option("--hard-ranks", fo.hard_ranks, "--frame: layer count of the hard cases")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 4096));
+      ->check(tw::support::cli::Range(1, 4096));
   app.add_option("--scenes", fo.scenes,
                  "--frame: hard cases to run (alternating, saturated, gaps, thin, depth_ties, "
                  "depth_nan, denormal; default all)")
@@ -250,21 +250,21 @@ int main(int argc, char** argv) {
           {"alternating", "saturated", "gaps", "thin", "depth_ties", "depth_nan", "denormal"}));
   app.add_option("-W,--width", fo.width, "--frame: VDS width")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 16384));
+      ->check(tw::support::cli::Range(1, 16384));
   app.add_option("-H,--height", fo.height, "--frame: VDS height")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 16384));
+      ->check(tw::support::cli::Range(1, 16384));
   app.add_option("--frames", fo.frames, "--frame: timed frames per job")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 1'000'000));
+      ->check(tw::support::cli::Range(1, 1'000'000));
   app.add_option("--min-seconds", fo.min_seconds, "--frame: timed seconds per job, at least")
       ->capture_default_str()
-      ->check(tw::cli::RealRange(0, 3600));
+      ->check(tw::support::cli::RealRange(0, 3600));
   app.add_option("--rounds", fo.rounds, "--frame: rounds of the sweep, interleaved (median)")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 1000));
+      ->check(tw::support::cli::Range(1, 1000));
   app.add_flag("--markdown", fo.markdown, "--frame: the table in Markdown (the README's)");
-  tw::cli::harden(app, "tw-accuracy");
+  tw::support::cli::harden(app, "tw-accuracy");
   CLI11_PARSE(app, argc, argv);
   if (frame) {
     fo.json = json;

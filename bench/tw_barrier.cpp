@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
   tw::bench::add_bench_options(app, opt, tw::bench::kIterations, "barriers per configuration");
   app.add_option("-k,--fanout", ks, "tree fan-outs to measure")->delimiter(',');
   app.add_option("-d,--device", uri, "transport URI (default: TW_TRANSPORT, else auto)");
-  tw::cli::harden(app, "tw-barrier");
+  tw::support::cli::harden(app, "tw-barrier");
   CLI11_PARSE(app, argc, argv);
   const std::size_t iters = opt.iters, warmup = opt.warmup;
   const bool json = opt.json;
@@ -49,11 +49,11 @@ int main(int argc, char** argv) {
              {"ranks", cfg.size},
              {"tree_group", group},
              {"host", bench::host_line()},
-             {"binding_rank0", b ? *b : tools::current_binding()},
+             {"binding_rank0", b ? *b : support::current_binding()},
              {"results", bench::Json::array()}};
       } else {
         fmt::print("tw-barrier: {} ranks | {} | rank 0 binding {} | tree group {}{} | {}\n",
-                   cfg.size, dev->describe(), b ? *b : tools::current_binding(), group,
+                   cfg.size, dev->describe(), b ? *b : support::current_binding(), group,
                    group > 1 ? " (flat within a host: oversubscribed or TW_BARRIER_GROUP)" : "",
                    bench::host_line());
         tw::bench::print_barrier_header();

@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   app.add_option("--barriers", barriers, "tree barriers constructed (timed each)")
       ->capture_default_str();
   app.add_option("-d,--device", uri, "transport URI for the barrier (default: TW_TRANSPORT)");
-  tw::cli::harden(app, "tw-bootstrap");
+  tw::support::cli::harden(app, "tw-bootstrap");
   CLI11_PARSE(app, argc, argv);
   try {
     const verbs::BootstrapConfig cfg = verbs::BootstrapConfig::from_environment();

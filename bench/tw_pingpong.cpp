@@ -154,7 +154,7 @@ int main(int argc, char** argv) {
                "queue");
   app.add_option("--spin-us", spin_us,
                  "busy-poll this long before blocking (default: spin throughout; TW_SPIN_NS)");
-  tw::cli::harden(app, "tw-pingpong");
+  tw::support::cli::harden(app, "tw-pingpong");
   CLI11_PARSE(app, argc, argv);
   const auto [size, iters, warmup, window, all, bw, json] = opt;
 
@@ -194,7 +194,7 @@ int main(int argc, char** argv) {
       }
       const auto rb = dev->allocate(64)->remote().to_bytes();
       (void)boot.allgather({rb.data(), rb.size()});
-      const std::string mine = tw::tools::current_binding();
+      const std::string mine = tw::support::current_binding();
       (void)boot.allgather({reinterpret_cast<const std::byte*>(mine.data()), mine.size()});
       const std::size_t rounds = all ? tw::bench::all_sizes().size() : 1;
       for (std::size_t i = 0; i <= rounds; ++i)
@@ -232,7 +232,9 @@ int main(int argc, char** argv) {
       hub.watch(boot);
     } else {
       for (std::uint32_t i = 0; i < kRecvDepth; ++i)
-        ep.post_recv(0, nullptr, 0, 0);
+        if (const Status st = ep.post_recv(0, nullptr, 0, 0); st != Status::ok)
+          throw tw::Error("tw-pingpong: cannot post receive " + std::to_string(i) + " of " +
+                          std::to_string(kRecvDepth) + ": " + std::string(status_name(st)));
     }
     const auto rb = mr->remote().to_bytes();
     const auto blobs = boot.allgather({rb.data(), rb.size()});
@@ -240,7 +242,7 @@ int main(int argc, char** argv) {
         RemoteBuffer::from_bytes(blobs[static_cast<std::size_t>(1 - cfg.rank)]);
 
     const auto b = tw::core::knob_text("TW_BINDING");
-    const std::string mine = b ? *b : tw::tools::current_binding();
+    const std::string mine = b ? *b : tw::support::current_binding();
     const auto bindings =
         boot.allgather({reinterpret_cast<const std::byte*>(mine.data()), mine.size()});
     auto text = [](const Blob& x) {

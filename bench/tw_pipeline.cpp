@@ -25,9 +25,9 @@
 
 #include "cli.hpp"
 #include "pipeline_floor.hpp"
-#include "pipeline_scene.hpp"
 #include "report.hpp"
 #include "tilewire/core/knobs.hpp"
+#include "tilewire/model/scene_layouts.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 #include "topology.hpp"
 
@@ -77,7 +77,7 @@ std::vector<Sample> run_frames(pipeline::Pipeline& p, const pipeline::SourceImag
 }
 
 struct FrameArgs {
-  bench::LayoutKind layout = bench::LayoutKind::full;
+  model::LayoutKind layout = model::LayoutKind::full;
   std::string layout_name, displays;
   int frames = 50, warmup = 5;
   bool json = false, floor = true, predict = false;
@@ -112,15 +112,15 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
             nobody_has_pixels
                 ? pipeline::Declaration{}
                 : pipeline::Declaration{
-                      bench::placement(a.layout, r, n, cfg.vds_width, cfg.vds_height), r};
+                      model::placement(a.layout, r, n, cfg.vds_width, cfg.vds_height), r};
     };
   // Set-up: the pipeline, its barrier and the rendezvous address book
   // (peers connect in the first frame that needs them).
   const std::int64_t setup_start = now_ns();
   pipeline::Pipeline p(dev, boot, config);
   const double setup_us = static_cast<double>(now_ns() - setup_start) / 1e3;
-  const pipeline::Rect at = bench::placement(a.layout, me, n, cfg.vds_width, cfg.vds_height);
-  const bench::ScenePixels px = bench::scene_pixels(me, at.w, at.h, depth);
+  const pipeline::Rect at = model::placement(a.layout, me, n, cfg.vds_width, cfg.vds_height);
+  const model::ScenePixels px = model::scene_pixels(me, at.w, at.h, depth);
   pipeline::SourceImage img;
   img.width = at.w;
   img.height = at.h;
@@ -174,7 +174,7 @@ void frame_mode(verbs::Device& dev, verbs::Bootstrap& boot, const pipeline::Pipe
     most.granted_bytes = std::max(most.granted_bytes, w.granted_bytes);
   }
   const char* depth_wire = !depth ? "" : packed ? "opaque24" : "float32";
-  const int cpus = std::max(1, tools::topology_summary().pus);
+  const int cpus = std::max(1, support::topology_summary().pus);
   const bench::Floor fl = bench::floor_of(work, rates, cpus);
   const double of_floor = a.floor ? t.median / 1e3 / fl.floor_ms() : 0;
   const auto median = [&](const std::vector<Sample>& v, double Sample::*f) {
@@ -314,16 +314,16 @@ int main(int argc, char** argv) {
                  "error budget in 8-bit LSB (mixed-precision intermediates), 'speed' for one "
                  "format throughout, or 'default' (PipelineConfig's)")
       ->capture_default_str()
-      ->check(tw::cli::RealRangeOr(0, 1e6, {"speed", "default"}));
+      ->check(tw::support::cli::RealRangeOr(0, 1e6, {"speed", "default"}));
   app.add_option("--mode", mode, "frame (blend: the same) or latency")
       ->check(CLI::IsMember({"frame", "blend", "latency"}))
       ->capture_default_str();
   app.add_option("-W,--width", width, "VDS width (frame)")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 65536));
+      ->check(tw::support::cli::Range(1, 65536));
   app.add_option("-H,--height", height, "VDS height (frame)")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 65536));
+      ->check(tw::support::cli::Range(1, 65536));
   app.add_option("--op", op_name, "under, over or depth")
       ->check(CLI::IsMember({"under", "over", "depth"}))
       ->capture_default_str();
@@ -336,7 +336,7 @@ int main(int argc, char** argv) {
   app.add_option("--render-us", render_us,
                  "frame: CPU time of a stand-in render before each composite (us)")
       ->capture_default_str()
-      ->check(tw::cli::RealRange(0, 1e7));
+      ->check(tw::support::cli::RealRange(0, 1e7));
   app.add_flag("--predict", predict,
                "frame: every rank predicts every rank's placement; no exchange");
   app.add_flag("--declare", declare,
@@ -348,12 +348,12 @@ int main(int argc, char** argv) {
   app.add_option("-p,--packets", packets, "latency: packets per tile to measure")->delimiter(',');
   app.add_option("-n,--frames", frames, "measured frames per configuration")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 10'000'000));
+      ->check(tw::support::cli::Range(1, 10'000'000));
   app.add_option("--warmup", warmup, "frames run first and dropped")
       ->capture_default_str()
-      ->check(tw::cli::Range(0, 10'000'000));
+      ->check(tw::support::cli::Range(0, 10'000'000));
   app.add_flag("--json", json, "print the report as JSON");
-  tw::cli::harden(app, "tw-pipeline");
+  tw::support::cli::harden(app, "tw-pipeline");
   CLI11_PARSE(app, argc, argv);
   try {
     const verbs::BootstrapConfig bc = verbs::BootstrapConfig::from_environment();
@@ -361,7 +361,7 @@ int main(int argc, char** argv) {
     auto dev = verbs::Device::open("", verbs::DeviceOptions{bc.rank, bc.job_key});
     const int n = bc.size, me = bc.rank;
     const auto b = tw::core::knob_text("TW_BINDING");
-    const std::string binding = b ? *b : tools::current_binding();
+    const std::string binding = b ? *b : support::current_binding();
     const Operator op = op_name == "over"    ? Operator::over
                         : op_name == "depth" ? Operator::depth
                                              : Operator::under;
@@ -388,14 +388,14 @@ int main(int argc, char** argv) {
       cfg.tile_height = std::min(tile, height);
       cfg.packet_bytes = packet;
       cfg.channel_slots = slots;
-      cfg.displays = bench::display_grid(cols, rows, width, height, n);
+      cfg.displays = model::display_grid(cols, rows, width, height, n);
       if (depth_wire == "opaque24") cfg.depth_wire = pipeline::DepthWire::opaque24;
       if (budget == "speed")
         cfg.error_budget_lsb = pipeline::PipelineConfig::kSpeedFirst;
       else if (budget != "default")
         cfg.error_budget_lsb = std::stod(budget);
       FrameArgs a;
-      a.layout = bench::layout_kind(layout);
+      a.layout = model::layout_kind(layout);
       a.layout_name = layout;
       a.displays = displays;
       a.frames = frames;
@@ -435,7 +435,7 @@ int main(int argc, char** argv) {
         cfg.channel_slots = slots;
         cfg.displays = {{n - 1, {0, 0, cfg.vds_width, cfg.vds_height}}};
         pipeline::Pipeline pl(*dev, boot, cfg);
-        const auto pixels = bench::scene_pixels(me, cfg.vds_width, cfg.vds_height, false).color;
+        const auto pixels = model::scene_pixels(me, cfg.vds_width, cfg.vds_height, false).color;
         pipeline::SourceImage img;
         img.width = cfg.vds_width;
         img.height = cfg.vds_height;

@@ -258,7 +258,7 @@ int main(int argc, char** argv) {
                  "beside UCX's in this launch, alternating in blocks of " +
                      std::to_string(Beside::kBlock) +
                      " iterations at each count of pauses a poll; -n is each side's total");
-  tw::cli::harden(app, "ucx_pingpong");
+  tw::support::cli::harden(app, "ucx_pingpong");
   CLI11_PARSE(app, argc, argv);
   const auto [size, iters, warmup, window, all, bw, json] = opt;
   if (!beside.empty() && bw) {
@@ -364,7 +364,7 @@ int main(int argc, char** argv) {
       tw_side = std::make_unique<Beside>(beside, cfg, boot, rx);
     }
 
-    const std::string mine = tw::tools::current_binding();
+    const std::string mine = tw::support::current_binding();
     const auto bindings = boot.allgather(to_blob(mine.data(), mine.size()));
     auto text = [](const Blob& x) {
       return std::string(reinterpret_cast<const char*>(x.data()), x.size());

@@ -6,19 +6,19 @@
 #include <cstdio>
 #include <vector>
 
-#include "tilewire/pipeline/pipeline.hpp"
+#include "tilewire/tilewire.hpp"
 
 int main(int argc, char** argv) {
   using namespace tw;
   try {
-    const verbs::BootstrapConfig cfg = verbs::BootstrapConfig::from_environment();
-    verbs::Bootstrap boot(cfg);
-    auto device = verbs::Device::open("", verbs::DeviceOptions{cfg.rank, cfg.job_key});
+    const BootstrapConfig cfg = BootstrapConfig::from_environment();
+    Bootstrap boot(cfg);
+    auto device = Device::open("", DeviceOptions{cfg.rank, cfg.job_key});
 
-    pipeline::PipelineConfig pc;  // under, rgba8, 256x256 tiles, rank 0 shows the VDS
+    PipelineConfig pc;  // under, rgba8, 256x256 tiles, rank 0 shows the VDS
     pc.vds_width = pc.vds_height = 512;
-    pipeline::Pipeline pipe(*device, boot, pc);  // collective, once
-    pipeline::PngSink png(argc > 1 ? argv[1] : "composite_image.png");
+    Pipeline pipe(*device, boot, pc);  // collective, once
+    PngSink png(argc > 1 ? argv[1] : "composite_image.png");
     if (cfg.rank == 0) pipe.add_sink(png);
 
     // Render: a premultiplied disc of radius 100 in a 200x200 image.
@@ -34,15 +34,14 @@ int main(int argc, char** argv) {
         p[2] = static_cast<std::uint8_t>(a * 0.6);
         p[3] = static_cast<std::uint8_t>(a);
       }
-    pipeline::SourceImage img;
+    SourceImage img;
     img.width = img.height = 200;
     img.color = rgba.data();
     img.x = 60 + 70 * cfg.rank;  // overlapping discs along the diagonal
     img.y = 60 + 50 * cfg.rank;
     img.layer = cfg.rank;  // a larger layer is nearer the viewer
 
-    const pipeline::Framebuffer* fb =
-        pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
+    const Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
     if (fb != nullptr) {
       const auto* c = reinterpret_cast<const std::uint8_t*>(fb->color.data());
       const std::size_t mid = (256 * 512 + 256) * 4;  // the VDS centre

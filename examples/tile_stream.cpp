@@ -70,9 +70,9 @@ int main(int argc, char** argv) {
             std::memcmp(m.payload.data(), sent.data(), sent.size()) != 0)
           throw tw::Error("tile_stream: tile " + std::to_string(t) + " arrived with tag " +
                           std::to_string(m.tag) + " and other bytes");
-        tw::compositor::over_rgba8(framebuffer.data(),
-                                   reinterpret_cast<const std::uint8_t*>(m.payload.data()),
-                                   m.payload.size() / 4);
+        tw::compositor::composite(tw::compositor::Operator::over,
+                                  tw::compositor::PixelFormat::rgba8, framebuffer.data(), nullptr,
+                                  m.payload.data(), nullptr, m.payload.size() / 4);
         if (rx.release() != Status::ok) throw tw::Error("tile_stream: credit return failed");
       }
       std::printf(

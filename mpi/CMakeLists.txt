@@ -2,7 +2,7 @@
 # MPI is found; find_package(tilewire COMPONENTS mpi) in a consumer.
 tw_add_layer(mpi
   SOURCES src/bootstrap.cpp
-  PUBLIC_DEPS tilewire::verbs MPI::MPI_C
+  PUBLIC_DEPS tilewire::job MPI::MPI_C
   EXPORT tilewireMpiTargets)
 install(EXPORT tilewireMpiTargets NAMESPACE tilewire:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tilewire)
 # The C API only: the deprecated C++ bindings need another library.

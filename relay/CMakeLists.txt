@@ -10,5 +10,9 @@ add_custom_command(OUTPUT ${page_header}
 tw_add_layer(relay
   SOURCES src/codec.cpp src/server.cpp src/feed.cpp src/relay_sink.cpp src/upstream.cpp ${page_header}
   PUBLIC_DEPS tilewire::pipeline
-  PRIVATE_DEPS PkgConfig::TURBOJPEG PkgConfig::PNG Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE_DEPS PkgConfig::TURBOJPEG PkgConfig::PNG Boost::headers nlohmann_json::nlohmann_json Threads::Threads
+  EXPORT tilewireRelayTargets)
+# find_package(tilewire COMPONENTS relay): its own export, whose config
+# finds TurboJPEG, Boost and nlohmann-json (the static library's links).
+install(EXPORT tilewireRelayTargets NAMESPACE tilewire:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/tilewire)
 target_include_directories(tw_relay PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -11,7 +11,7 @@
 
 #include "tilewire/core/error.hpp"
 
-namespace tw::cli {
+namespace tw::support::cli {
 
 namespace {
 
@@ -127,4 +127,4 @@ void require_memory(const std::string& program, const std::string& what, double 
               gib(have) + " GiB");
 }
 
-}  // namespace tw::cli
+}  // namespace tw::support::cli

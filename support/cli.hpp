@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace tw::cli {
+namespace tw::support::cli {
 
 // Whole numbers from lo to hi (the bound the option's type allows is
 // CLI11's own check).
@@ -37,4 +37,4 @@ Pair parse_pair(const std::string& program, const std::string& flag, const std::
 // machine has M GiB".
 void require_memory(const std::string& program, const std::string& what, double bytes);
 
-}  // namespace tw::cli
+}  // namespace tw::support::cli

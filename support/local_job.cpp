@@ -16,7 +16,7 @@
 #include "loopback_port.hpp"
 #include "tilewire/core/clock.hpp"
 
-namespace tw::tools {
+namespace tw::support {
 
 std::string RankExit::describe() const {
   if (exited)
@@ -112,4 +112,4 @@ LocalJob fork_job_part(int n, const JobPart& part, const RankMain& body,
   return job;
 }
 
-}  // namespace tw::tools
+}  // namespace tw::support

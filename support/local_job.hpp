@@ -13,7 +13,7 @@
 
 #include "tilewire/verbs/bootstrap.hpp"
 
-namespace tw::tools {
+namespace tw::support {
 
 struct RankExit {
   int rank = 0;
@@ -56,4 +56,4 @@ LocalJob fork_job_part(int n, const JobPart& part, const RankMain& body,
                        std::chrono::seconds timeout, std::chrono::seconds rank_timeout,
                        const std::string& job_key);
 
-}  // namespace tw::tools
+}  // namespace tw::support

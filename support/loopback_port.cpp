@@ -10,7 +10,7 @@
 #include "tilewire/core/error.hpp"
 #include "tilewire/core/unique_fd.hpp"
 
-namespace tw::tools {
+namespace tw::support {
 
 int free_loopback_port() {
   UniqueFd s(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
@@ -25,4 +25,4 @@ int free_loopback_port() {
   return ntohs(a.sin_port);
 }
 
-}  // namespace tw::tools
+}  // namespace tw::support

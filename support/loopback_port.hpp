@@ -2,10 +2,10 @@
 // starts on this host.
 #pragma once
 
-namespace tw::tools {
+namespace tw::support {
 
 // A port that was free a moment ago (bound, read back, closed); throws
 // tw::Error when no socket can be had.
 int free_loopback_port();
 
-}  // namespace tw::tools
+}  // namespace tw::support

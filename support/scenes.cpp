@@ -5,7 +5,7 @@
 #include <limits>
 #include <random>
 
-namespace tw::bench {
+namespace tw::support {
 
 std::string_view scene_name(Scene s) noexcept {
   static constexpr std::string_view kNames[] = {"random", "alternating", "saturated", "gaps",
@@ -108,4 +108,4 @@ Reference scene_reference(Scene s, const std::vector<SceneLayer>& layers, std::s
   return ref;
 }
 
-}  // namespace tw::bench
+}  // namespace tw::support

@@ -11,7 +11,7 @@
 
 #include "tilewire/compositor/pixel.hpp"
 
-namespace tw::bench {
+namespace tw::support {
 
 enum class Scene : std::uint8_t {
   random,       // alphas with extremes (0, 1, 254, 255) among uniform ones
@@ -48,4 +48,4 @@ struct Reference {
 };
 Reference scene_reference(Scene s, const std::vector<SceneLayer>& layers, std::size_t pixels);
 
-}  // namespace tw::bench
+}  // namespace tw::support

@@ -8,7 +8,7 @@
 
 #include "tilewire/core/error.hpp"
 
-namespace tw::tools {
+namespace tw::support {
 namespace {
 
 struct TopologyDeleter {
@@ -74,4 +74,4 @@ std::string current_binding() {
   return out;
 }
 
-}  // namespace tw::tools
+}  // namespace tw::support

@@ -4,7 +4,7 @@
 
 #include <string>
 
-namespace tw::tools {
+namespace tw::support {
 
 struct TopologySummary {
   int packages = 0;
@@ -22,4 +22,4 @@ std::string bind_to_core(int index);
 // Where the calling thread may run right now ("PUs 0-1").
 std::string current_binding();
 
-}  // namespace tw::tools
+}  // namespace tw::support

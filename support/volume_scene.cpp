@@ -7,7 +7,7 @@
 #include <limits>
 #include <numeric>
 
-namespace tw::demo {
+namespace tw::support {
 namespace {
 
 Vec3 operator+(Vec3 a, Vec3 b) {
@@ -380,4 +380,4 @@ void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int 
     }
 }
 
-}  // namespace tw::demo
+}  // namespace tw::support

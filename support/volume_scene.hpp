@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <vector>
 
-namespace tw::demo {
+namespace tw::support {
 
 struct Vec3 {
   double x = 0, y = 0, z = 0;
@@ -64,4 +64,4 @@ enum class Mode { volume, iso };
 void render(const Brick& b, const Camera& c, const Footprint& f, Mode mode, int voxels,
             std::vector<float>& rgba, std::vector<float>& depth);
 
-}  // namespace tw::demo
+}  // namespace tw::support

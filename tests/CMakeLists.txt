@@ -38,7 +38,7 @@ endfunction()
 
 add_library(tw_test_support STATIC multiprocess.cpp thread_ranks.cpp)
 target_include_directories(tw_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(tw_test_support PUBLIC tilewire::verbs tw_support GTest::gtest PRIVATE tw_build_flags)
+target_link_libraries(tw_test_support PUBLIC tilewire::channel tw_loopback_whole tw_support GTest::gtest PRIVATE tw_build_flags)
 
 if(NOT TW_TSAN_THREADS_ONLY)
   add_executable(tw_tests_core test_core.cpp)
@@ -53,7 +53,7 @@ target_link_libraries(tw_tests_loopback PRIVATE tw_test_support tilewire::pipeli
 tw_gtest(tw_tests_loopback LABELS loopback threads RANKS)
 
 add_executable(tw_tests_verbs test_uri_probe.cpp test_bootstrap.cpp test_rendezvous.cpp test_transport.cpp test_channel.cpp)
-target_link_libraries(tw_tests_verbs PRIVATE tw_test_support tilewire::verbs tilewire::compositor GTest::gtest_main tw_build_flags)
+target_link_libraries(tw_tests_verbs PRIVATE tw_test_support tilewire::channel tilewire::compositor GTest::gtest_main tw_build_flags)
 tw_gtest(tw_tests_verbs LABELS verbs threads RANKS)
 
 # The soft-RoCE suite: the ibverbs backend on rxe devices inside a qemu guest
@@ -130,17 +130,23 @@ if(TW_BUILD_BENCH)
   endif()
 endif()
 
-# bench/report: its reading and tables on recorded outputs, and a --smoke
+# The benchmark report (bench/report/): its reading and tables on recorded outputs, and a --smoke
 # run (one launch, a few iterations) whose report must have every section,
 # figure command and plot: the benchmarks and the report still fit together.
-# Figures are the benchmarks' business, not the suite's (bench/report --quick).
+# Figures are the benchmarks' business, not the suite's (python3 -m bench.report --quick).
 # Every docs/*.md "Heading" reference in the tree names a heading that exists.
 if(NOT TW_SANITIZE)
   add_test(NAME docs.references COMMAND ${PROJECT_SOURCE_DIR}/tools/check/doc-refs ${PROJECT_SOURCE_DIR})
   set_tests_properties(docs.references PROPERTIES LABELS "docs;host" TIMEOUT 60)
+  # The knob tables, their readers and the README's tables agree
+  # (tools/check/knobs; tools/update-readme-knobs rewrites the README's).
+  add_test(NAME docs.knobs COMMAND ${PROJECT_SOURCE_DIR}/tools/check/knobs $<TARGET_FILE:tw-info> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(docs.knobs PROPERTIES LABELS "docs;host" TIMEOUT 60)
 endif()
 if(NOT TW_SANITIZE)
-  add_test(NAME report.parsing COMMAND /usr/bin/python3 -m unittest discover -s ${CMAKE_CURRENT_SOURCE_DIR}/report)
+  # The report is a package run from the repository's root (python3 -m bench.report).
+  add_test(NAME report.parsing COMMAND /usr/bin/python3 -m unittest tests/report/test_report.py
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(report.parsing PROPERTIES LABELS "report;host" TIMEOUT 60)
 endif()
 if(TW_BUILD_BENCH)
@@ -235,11 +241,10 @@ if(TW_SANITIZE STREQUAL "")
   set_tests_properties(install.consumers PROPERTIES LABELS "install;host" TIMEOUT 300 PROCESSORS 2)
 endif()
 
-# tw-model's arithmetic, its readers and its fit, and the program itself
-# (with the benchmarks, where the model lives).
-if(TARGET tw_frame_model AND NOT TW_TSAN_THREADS_ONLY)
+# tw-model's arithmetic, its readers and its fit, and the program itself.
+if(NOT TW_TSAN_THREADS_ONLY)
   add_executable(tw_tests_model test_frame_model.cpp)
-  target_link_libraries(tw_tests_model PRIVATE tw_frame_model GTest::gtest_main tw_build_flags)
+  target_link_libraries(tw_tests_model PRIVATE tilewire::model GTest::gtest_main tw_build_flags)
   tw_gtest(tw_tests_model LABELS model)
 endif()
 if(TARGET tw-model)

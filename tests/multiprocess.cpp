@@ -11,22 +11,23 @@
 
 #include "local_job.hpp"
 #include "loopback_port.hpp"
+#include "program_knobs.hpp"
 #include "tilewire/core/error.hpp"
 #include "tilewire/core/knobs.hpp"
 
 namespace tw::testing {
 
 int free_port() {
-  return tools::free_loopback_port();
+  return support::free_loopback_port();
 }
 
 verbs::BootstrapConfig job_config(int r, int n, int port, const std::string& job_key,
                                   std::chrono::seconds timeout) {
-  return tools::local_job_config(r, n, port, job_key, timeout);
+  return support::local_job_config(r, n, port, job_key, timeout);
 }
 
 std::string test_transport(int rank) {
-  const std::string text = core::knob_text_or("TW_TEST_TRANSPORT", "shm");
+  const std::string text = support::program_knob_text("TW_TEST_TRANSPORT").value_or("shm");
   const char* v = text.c_str();
   std::vector<std::string> parts;
   std::string cur;
@@ -54,9 +55,9 @@ struct Split {
   int base_port = 0;
 };
 std::optional<Split> split_from_environment() {
-  const auto s = core::knob_text("TW_TEST_SPLIT");
+  const auto s = support::program_knob_text("TW_TEST_SPLIT");
   if (!s) return std::nullopt;
-  const auto root = core::knob_text("TW_TEST_ROOT");
+  const auto root = support::program_knob_text("TW_TEST_ROOT");
   Split sp;
   const auto slash = s->find('/');
   const auto colon = root ? root->rfind(':') : std::string::npos;
@@ -88,10 +89,10 @@ std::vector<RankResult> run_ranks(int n, const RankBody& body, const RunOptions&
   static int jobs = 0;  // jobs started by this process, the same count on every host
   if (split) {
     const int k = jobs++;
-    tools::JobPart part{{}, split->root_host, split->base_port + k % 20000};
+    support::JobPart part{{}, split->root_host, split->base_port + k % 20000};
     for (int r = 0; r < n; ++r)
       if (r % split->hosts == split->index) part.ranks.push_back(r);
-    const tools::LocalJob job = tools::fork_job_part(
+    const support::LocalJob job = support::fork_job_part(
         n, part,
         [&](const verbs::BootstrapConfig& c) {
           body(c);
@@ -108,7 +109,7 @@ std::vector<RankResult> run_ranks(int n, const RankBody& body, const RunOptions&
                               ? "test-" + std::to_string(getpid()) + "-" + std::to_string(rd())
                               : options.job_key;
   // A rank's verdict is its GoogleTest result, as its exit status.
-  const tools::LocalJob job = tools::fork_local_job(
+  const support::LocalJob job = support::fork_local_job(
       n,
       [&](const verbs::BootstrapConfig& c) {
         body(c);

@@ -16,7 +16,7 @@
 namespace tw::testing {
 
 // How one rank ended (exit status 0: its GoogleTest assertions held).
-using RankResult = tools::RankExit;
+using RankResult = support::RankExit;
 
 struct RunOptions {
   std::chrono::seconds timeout{120};  // the whole job; stragglers are killed and fail

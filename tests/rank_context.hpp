@@ -6,6 +6,7 @@
 #include <string>
 
 #include "multiprocess.hpp"
+#include "program_knobs.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
@@ -26,9 +27,16 @@ struct RankContext {
 // Scales iteration counts down where the suite runs slowly (the soft-RoCE
 // guest sets TW_TEST_SCALE=0.01).
 inline long scaled(long n) {
-  const double s = core::knob_real("TW_TEST_SCALE").value_or(1.0);
+  const double s = support::program_knob_real("TW_TEST_SCALE").value_or(1.0);
   const long m = static_cast<long>(static_cast<double>(n) * (s > 0 ? s : 1.0));
   return m < 1 ? 1 : m;
+}
+
+// The two-rail tests' commands that take a rail down and up again
+// (TW_TEST_RAIL_DOWN, TW_TEST_RAIL_UP; the soft-RoCE rails mode sets them):
+// empty when unset.
+inline std::string rail_command(std::string_view knob) {
+  return support::program_knob_text(knob).value_or("");
 }
 
 // Waits for one completion or fails the test with what arrived instead.

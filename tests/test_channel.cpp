@@ -106,8 +106,8 @@ TEST(Channel, StressSmallRingRandomConsumerDelays) {
 // goes on over the other rail, every message once, in order, intact; both
 // ends' connections end on the other rail. TW_TEST_RAIL_UP restores it.
 TEST(Channel, StreamSurvivesItsRailTakenDown) {
-  const char* down = std::getenv("TW_TEST_RAIL_DOWN");
-  if (down == nullptr) GTEST_SKIP() << "TW_TEST_RAIL_DOWN unset (the soft-RoCE rails mode sets it)";
+  const std::string down = tw::testing::rail_command("TW_TEST_RAIL_DOWN");
+  if (down.empty()) GTEST_SKIP() << "TW_TEST_RAIL_DOWN unset (the soft-RoCE rails mode sets it)";
   const long messages = tw::testing::scaled(400'000);
   ChannelConfig cfg;
   cfg.slots = 8;
@@ -128,8 +128,9 @@ TEST(Channel, StreamSurvivesItsRailTakenDown) {
       for (std::uint64_t m = 0; m < static_cast<std::uint64_t>(messages); ++m) {
         if (m == static_cast<std::uint64_t>(messages / 4)) {
           const std::int64_t t0 = now_ns();
-          ASSERT_EQ(std::system(down), 0) << down;
-          std::printf("rails: '%s' took %.1f ms\n", down, static_cast<double>(now_ns() - t0) / 1e6);
+          ASSERT_EQ(std::system(down.c_str()), 0) << down;
+          std::printf("rails: '%s' took %.1f ms\n", down.c_str(),
+                      static_cast<double>(now_ns() - t0) / 1e6);
         }
         const std::size_t n = 1 + m % 28;
         for (std::size_t i = 0; i < n; ++i)
@@ -139,8 +140,8 @@ TEST(Channel, StreamSurvivesItsRailTakenDown) {
       }
       EXPECT_EQ(tx.sent(), static_cast<std::uint64_t>(messages));
       ctx.boot.barrier();
-      if (const char* up = std::getenv("TW_TEST_RAIL_UP")) {
-        EXPECT_EQ(std::system(up), 0) << up;
+      if (const std::string up = tw::testing::rail_command("TW_TEST_RAIL_UP"); !up.empty()) {
+        EXPECT_EQ(std::system(up.c_str()), 0) << up;
       }
     } else {
       ChannelReceiver rx(*ctx.device, ep, cfg);

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "tilewire/compositor/convert.hpp"
-#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/detail/kernels.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/compositor/reference.hpp"
 #include "tilewire/compositor/simd.hpp"
@@ -602,16 +602,6 @@ TEST(Precision, CheapestFormatMeetsTheBudget) {
   for (PixelFormat f : {PixelFormat::rgba8, PixelFormat::rgba16, PixelFormat::rgba32f}) {
     EXPECT_LE(error_bound_lsb(Operator::over, f, 1), 0.0);  // one layer: copied, exact
   }
-}
-
-TEST(CompositorCustom, UserOperatorRunsPerChannel) {
-  std::uint8_t d[8] = {10, 20, 30, 40, 1, 2, 3, 4};
-  const std::uint8_t s[8] = {1, 1, 1, 1, 5, 5, 5, 5};
-  composite_custom(d, s, 2, [](std::uint8_t dv, std::uint8_t sv, std::uint8_t, std::uint8_t) {
-    return static_cast<std::uint8_t>(dv > sv ? dv - sv : 0);  // difference
-  });
-  EXPECT_EQ(d[0], 9);
-  EXPECT_EQ(d[4], 0);
 }
 
 // Widening RGBA8 to RGBA16 is exact and narrowing back returns it; narrowing

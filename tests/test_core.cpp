@@ -101,19 +101,44 @@ TEST(Knobs, ChoicesAndNumbers) {
     ScopedEnv e("TW_KERNEL_LEVEL", "scalar");
     EXPECT_EQ(knob_text("TW_KERNEL_LEVEL"), "scalar");
   }
+  // A real-valued knob of a program's own table, read by the same parser.
+  constexpr Knob kScale{
+      "TW_TEST_CORE_SCALE", KnobKind::real, 0, 1000, kNoDefault, {}, "1", "tests", "a scale"};
   {
-    ScopedEnv e("TW_TEST_SCALE", "0.01");
-    EXPECT_DOUBLE_EQ(*knob_real("TW_TEST_SCALE"), 0.01);
+    ScopedEnv e("TW_TEST_CORE_SCALE", "0.01");
+    EXPECT_DOUBLE_EQ(*read_real(kScale), 0.01);
   }
-  ScopedEnv e("TW_TEST_SCALE", "lots");
-  EXPECT_THROW((void)knob_real("TW_TEST_SCALE"), Error);
+  {
+    ScopedEnv e("TW_TEST_CORE_SCALE", "1001");
+    EXPECT_THROW((void)read_real(kScale), Error);
+  }
+  ScopedEnv e("TW_TEST_CORE_SCALE", "lots");
+  EXPECT_THROW((void)read_real(kScale), Error);
+  EXPECT_THROW((void)read_count(kScale), Error);  // a number read as a count
+}
+
+// Each default is stated once, in the table: the readers' constants are the
+// table's (knob_default), and the text tw-info and the README show is made
+// from the same number.
+TEST(Knobs, DefaultsAreTheTables) {
+  EXPECT_EQ(knob_default("TW_PACKET_BYTES"), 65536U);
+  EXPECT_EQ(default_text(knob("TW_PACKET_BYTES")), "64 KiB");
+  EXPECT_EQ(default_text(knob("TW_SHM_ARENA_BYTES")), "8 GiB");
+  EXPECT_EQ(default_text(knob("TW_SPIN_NS")),
+            "20000, or 0 when the host's ranks outnumber its CPUs");
+  EXPECT_EQ(default_text(knob("TW_TRANSPORT")), "auto");
+  for (const Knob& k : knobs()) {
+    if (k.value == kNoDefault) continue;
+    EXPECT_GE(k.value, k.min) << k.name;
+    EXPECT_LE(k.value, k.max) << k.name;
+  }
 }
 
 TEST(Knobs, TheTableIsCompleteAndEachEntryIsDocumented) {
   for (const Knob& k : knobs()) {
     EXPECT_TRUE(k.name.starts_with("TW_")) << k.name;
     EXPECT_FALSE(k.help.empty()) << k.name;
-    EXPECT_FALSE(k.fallback.empty()) << k.name;
+    EXPECT_TRUE(k.value != kNoDefault || !k.fallback.empty()) << k.name << " states no default";
     EXPECT_EQ(&knob(k.name), &k);
     if (k.kind == KnobKind::count || k.kind == KnobKind::bytes) {
       EXPECT_LE(k.min, k.max) << k.name;
@@ -139,7 +164,7 @@ TEST(Knobs, StatesSayWhereEachValueCameFrom) {
       EXPECT_TRUE(s.source.starts_with("INVALID: expected a decimal count")) << s.source;
       ++seen;
     } else if (s.knob->name == "TW_PACKET_BYTES") {
-      EXPECT_EQ(s.value, "65536");
+      EXPECT_EQ(s.value, "64 KiB");
       EXPECT_EQ(s.source, "default");
       ++seen;
     }

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "tilewire/compositor/depth24.hpp"
-#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/detail/kernels.hpp"
 
 namespace tw::compositor {
 namespace {

@@ -8,13 +8,13 @@
 #include <fstream>
 #include <string>
 
-#include "frame_model.hpp"
-#include "layout_file.hpp"
-#include "measured_fit.hpp"
-#include "model_config.hpp"
-#include "paper.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/core/error.hpp"
+#include "tilewire/model/frame_model.hpp"
+#include "tilewire/model/layout_file.hpp"
+#include "tilewire/model/measured_fit.hpp"
+#include "tilewire/model/model_config.hpp"
+#include "tilewire/model/paper.hpp"
 
 namespace {
 

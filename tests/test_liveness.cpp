@@ -2,7 +2,7 @@
 // deadline, wherever the survivors wait: in a bootstrap collective, in each
 // barrier, in a frame's record exchange, while peers connect and in the
 // middle of a frame's stages. On rxe the device reports nothing for a killed peer; the job's
-// liveness connections (verbs/src/liveness.hpp) do. Each test prints how
+// liveness connections (verbs/job/src/liveness.hpp) do. Each test prints how
 // long after the victim's death each survivor knew (ctest -R Liveness -V).
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -20,6 +20,7 @@
 #include "tilewire/barrier/dissemination_barrier.hpp"
 #include "tilewire/barrier/tree_barrier.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
+#include "tilewire/verbs/channel.hpp"
 
 namespace tw {
 namespace {
@@ -150,6 +151,52 @@ TEST(Liveness, AKilledRankIsNamedInTheDisseminationExchange) {
       }
     });
   });
+}
+
+// Two ranks die at once: each survivor's hub knows both lost (not only the
+// first the liveness heard of), so a wait on the second dead peer ends
+// when its loss is known, not at its deadline; each is named with what was
+// seen of it.
+TEST(Liveness, TwoDeadPeersAreBothNamedBeforeTheDeadline) {
+  void* mem = mmap(nullptr, sizeof(std::atomic<int>), PROT_READ | PROT_WRITE,
+                   MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+  ASSERT_NE(mem, MAP_FAILED);
+  auto* done = new (mem) std::atomic<int>(0);
+  const auto results = tw::testing::run_ranks(
+      4,
+      [&](const verbs::BootstrapConfig& c) {
+        tw::testing::RankContext ctx(c, 64);
+        verbs::ChannelHub hub(*ctx.cq);
+        hub.watch(ctx.boot);
+        ctx.boot.barrier();
+        if (c.rank >= 2) {
+          std::raise(SIGKILL);
+          std::abort();
+        }
+        const Deadline deadline = Deadline::after(std::chrono::seconds(20));
+        while (!(hub.lost(2) && hub.lost(3)) && !deadline.expired())
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        EXPECT_TRUE(hub.lost(2)) << "rank " << c.rank << " never knew rank 2 lost";
+        EXPECT_TRUE(hub.lost(3)) << "rank " << c.rank << " never knew rank 3 lost";
+        EXPECT_FALSE(deadline.expired());
+        for (const int dead : {2, 3})
+          EXPECT_NE(ctx.boot.lost_reason(dead).find("rank " + std::to_string(dead)),
+                    std::string::npos)
+              << ctx.boot.lost_reason(dead);
+        // The root relays the losses: it stays until the other survivor knows.
+        done->fetch_add(1);
+        const Deadline stay = Deadline::after(std::chrono::seconds(30));
+        while (done->load() < 2 && !stay.expired())
+          std::this_thread::yield();
+      },
+      {std::chrono::seconds(120), {}});
+  for (const auto& r : results) {
+    if (r.rank >= 2)
+      EXPECT_EQ(r.signal, SIGKILL) << r.describe();
+    else
+      EXPECT_TRUE(r.ok()) << r.describe();
+  }
+  munmap(mem, sizeof(std::atomic<int>));
 }
 
 pipeline::PipelineConfig frame_config() {

@@ -16,8 +16,8 @@
 #include "tilewire/barrier/tree_barrier.hpp"
 #include "tilewire/core/clock.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
+#include "tilewire/testing/loopback.hpp"
 #include "tilewire/verbs/channel.hpp"
-#include "tilewire/verbs/loopback.hpp"
 #include "tilewire/verbs/mesh.hpp"
 
 namespace tw {
@@ -214,6 +214,113 @@ TEST(Loopback, ALostCompletionEndsAtTheDeadlineNamingThePeer) {
   EXPECT_TRUE(expired[1]) << "the receiver's deadline had not passed when it failed";
   ASSERT_FALSE(results[0].ok());
   EXPECT_NE(results[0].error.find("rank 1"), std::string::npos) << results[0].error;
+}
+
+// A batch of completions with a failure and good ones after it: the hub
+// returns the failure, and still counts and re-posts for every completion
+// the batch took from the queue (the data after the failure is not lost).
+// Rank 2 is killed (rank 0 gets its loss), then rank 1 sends; rank 0 polls
+// once, with the loss first in its queue.
+TEST(Loopback, ABatchWithAFailedCompletionStillCountsTheRest) {
+  const std::string job = fresh_job_key();
+  verbs::ChannelConfig cfg;
+  cfg.slots = 8;
+  cfg.slot_bytes = 128;
+  cfg.credit_batch = 2;
+  constexpr std::uint32_t kBefore = 3, kAfter = 20;
+  const auto results = run_threads(3, job, [&](const verbs::BootstrapConfig& c) {
+    LoopRank ctx(c);
+    // A star: ranks 1 and 2 meet only rank 0 (rank 1 must not hear of 2).
+    verbs::Mesh mesh(*ctx.device, *ctx.cq, ctx.boot,
+                     c.rank == 0 ? std::vector<int>{1, 2} : std::vector<int>{0});
+    verbs::ChannelHub hub(*ctx.cq);
+    const Deadline deadline = Deadline::after(kDeadline);
+    const std::uint64_t word = 42;
+    const std::span<const std::byte> payload{reinterpret_cast<const std::byte*>(&word), 8};
+    if (c.rank == 0) {
+      verbs::ChannelReceiver rx1(*ctx.device, mesh.to(1), cfg);
+      verbs::ChannelReceiver rx2(*ctx.device, mesh.to(2), cfg);
+      const auto got = ctx.boot.alltoall({{}, rx1.blob(), rx2.blob()});
+      rx1.connect(got[1]);
+      rx2.connect(got[2]);
+      hub.attach(rx1);
+      hub.attach(rx2);
+      ctx.boot.barrier();  // rank 2 is killed after this one
+      ctx.boot.barrier();  // rank 1 sends after this one
+      ctx.boot.barrier();  // our queue: rank 2's loss, then rank 1's messages
+      EXPECT_EQ(hub.progress(), verbs::Status::peer_lost);
+      EXPECT_EQ(hub.error().peer, 2) << describe(hub.error());
+      ctx.boot.barrier();  // rank 1 sends more
+      for (std::uint32_t m = 0; m < kBefore + kAfter; ++m) {
+        const verbs::Message msg = hub.receive(rx1, deadline);
+        EXPECT_EQ(msg.tag, m);
+        ASSERT_EQ(rx1.release(), verbs::Status::ok);
+      }
+      ctx.boot.barrier();
+    } else {
+      verbs::ChannelSender tx(*ctx.device, mesh.to(0), cfg);
+      std::vector<verbs::Blob> out(3);
+      out[0] = tx.blob();
+      tx.connect(ctx.boot.alltoall(out)[0]);
+      hub.attach(tx);
+      ctx.boot.barrier();
+      if (c.rank == 2) verbs::loopback::kill(job, 2);
+      ctx.boot.barrier();
+      if (c.rank == 1)
+        for (std::uint32_t m = 0; m < kBefore; ++m)
+          hub.send(tx, m, payload, deadline);
+      ctx.boot.barrier();
+      ctx.boot.barrier();
+      if (c.rank == 1)
+        for (std::uint32_t m = kBefore; m < kBefore + kAfter; ++m)
+          hub.send(tx, m, payload, deadline);
+      ctx.boot.barrier();
+    }
+  });
+  expect_ok(results);
+}
+
+// A receive the hub cannot re-post (the endpoint's receive queue full: the
+// test fills the place the arrived message freed) is a failure the hub
+// returns and names, not one it drops: the next message would find no
+// receive and the connection would fail far from its cause.
+TEST(Loopback, AReceiveThatCannotBeRepostedIsNamedAtItsCause) {
+  const std::string job = fresh_job_key();
+  verbs::ChannelConfig cfg;
+  cfg.slots = 8;
+  cfg.slot_bytes = 128;
+  const auto results = run_threads(2, job, [&](const verbs::BootstrapConfig& c) {
+    LoopRank ctx(c);
+    verbs::Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, verbs::Mesh::all_peers(ctx.boot));
+    verbs::Endpoint& ep = mesh.to(1 - c.rank);
+    verbs::ChannelHub hub(*ctx.cq);
+    const std::uint64_t word = 7;
+    if (c.rank == 0) {
+      verbs::ChannelSender tx(*ctx.device, ep, cfg);
+      tx.connect(ctx.boot.alltoall({{}, tx.blob()})[1]);
+      hub.attach(tx);
+      hub.send(tx, 1, {reinterpret_cast<const std::byte*>(&word), 8}, Deadline::after(kDeadline));
+      ctx.boot.barrier();
+    } else {
+      verbs::ChannelReceiver rx(*ctx.device, ep, cfg);
+      rx.connect(ctx.boot.alltoall({rx.blob(), {}})[0]);
+      hub.attach(rx);
+      ctx.boot.barrier();  // the message has landed and consumed a receive
+      int filled = 0;
+      while (ep.post_recv(99, nullptr, 0, 0) == verbs::Status::ok)
+        ++filled;
+      EXPECT_GE(filled, 1);
+      EXPECT_EQ(hub.progress(), verbs::Status::busy);
+      const verbs::Completion& e = hub.error();
+      EXPECT_EQ(e.opcode, verbs::Opcode::repost);
+      EXPECT_EQ(e.peer, 0);
+      EXPECT_NE(describe(e).find("re-posting a receive for rank 0 failed: queue full"),
+                std::string::npos)
+          << describe(e);
+    }
+    ctx.boot.barrier();
+  });
+  expect_ok(results);
 }
 
 // A receiver that takes messages but stops returning credit (a hung

@@ -458,12 +458,12 @@ INSTANTIATE_TEST_SUITE_P(Cases, PipelineEndToEnd, ::testing::ValuesIn(e2e_cases(
 
 // The hard cases, one scene each (rank r holds layer r): random,
 // alternating, saturated, gaps, thin (support/scenes.hpp).
-using tw::bench::Scene;
+using tw::support::Scene;
 
 // Rank r's full-VDS RGBA8 image in `scene` (support/scenes.hpp draws it;
 // the reference below is this test's own).
 std::vector<std::uint8_t> full_image(Scene scene, int rank, int w, int h) {
-  return tw::bench::scene_layer(scene, rank, w, h).rgba8;
+  return tw::support::scene_layer(scene, rank, w, h).rgba8;
 }
 
 struct Mixed {
@@ -544,7 +544,7 @@ TEST_P(MixedPrecision, RGBA8FramesAreCorrectlyRoundedUpToAHair) {
       std::printf(
           "mixed precision, %d layers %s %s: intermediate %s, max error %.4f LSB (bound %.4f)\n",
           m.ranks, std::string(compositor::operator_name(m.op)).c_str(),
-          std::string(tw::bench::scene_name(m.scene)).c_str(),
+          std::string(tw::support::scene_name(m.scene)).c_str(),
           std::string(compositor::format_name(st.intermediate)).c_str(), worst, st.error_bound_lsb);
     }
     ctx.boot.barrier();
@@ -567,7 +567,7 @@ INSTANTIATE_TEST_SUITE_P(Layers, MixedPrecision, ::testing::ValuesIn(mixed_cases
                          [](const ::testing::TestParamInfo<Mixed>& i) {
                            return "n" + std::to_string(i.param.ranks) + "_" +
                                   std::string(compositor::operator_name(i.param.op)) + "_" +
-                                  std::string(tw::bench::scene_name(i.param.scene));
+                                  std::string(tw::support::scene_name(i.param.scene));
                          });
 
 // Each tile takes the intermediate its own layer count needs: with a tight
@@ -690,8 +690,8 @@ TEST(PipelineFrames, MovingContentLeavesBackgroundBehind) {
 // every frame on both displays is the serial reference bit for bit, and
 // each rank's connections on that rail moved.
 TEST(PipelineRails, FramesAcrossARailTakenDownAreWhole) {
-  const char* down = std::getenv("TW_TEST_RAIL_DOWN");
-  if (down == nullptr) GTEST_SKIP() << "TW_TEST_RAIL_DOWN unset (the soft-RoCE rails mode sets it)";
+  const std::string down = tw::testing::rail_command("TW_TEST_RAIL_DOWN");
+  if (down.empty()) GTEST_SKIP() << "TW_TEST_RAIL_DOWN unset (the soft-RoCE rails mode sets it)";
   constexpr int kRanks = 2, kFrames = 12;
   auto body = [&](const verbs::BootstrapConfig& c) {
     tw::testing::RankContext ctx(c, 64);
@@ -708,7 +708,7 @@ TEST(PipelineRails, FramesAcrossARailTakenDownAreWhole) {
     const std::uint32_t seed = 99;
     for (int f = 0; f < kFrames; ++f) {
       if (c.rank == 0 && f == kFrames / 3) {
-        ASSERT_EQ(std::system(down), 0) << down;
+        ASSERT_EQ(std::system(down.c_str()), 0) << down;
       }
       TestImage img;
       make_image(img, seed, c.rank, f, cfg.format, cfg.op, cfg.vds_width, cfg.vds_height);
@@ -720,8 +720,9 @@ TEST(PipelineRails, FramesAcrossARailTakenDownAreWhole) {
     EXPECT_GT(pipe.stats().connections_moved, 0U) << "rank " << c.rank;
     ctx.boot.barrier();
     EXPECT_EQ(pipe.stats().connections_moved, ctx.device->connections_moved());
-    if (const char* up = std::getenv("TW_TEST_RAIL_UP"); up != nullptr && c.rank == 0) {
-      EXPECT_EQ(std::system(up), 0) << up;
+    if (const std::string up = tw::testing::rail_command("TW_TEST_RAIL_UP");
+        !up.empty() && c.rank == 0) {
+      EXPECT_EQ(std::system(up.c_str()), 0) << up;
     }
   };
   tw::testing::expect_all_ok(tw::testing::run_ranks(kRanks, body));
@@ -742,7 +743,7 @@ TEST(PipelineThreads, ThreeThreadsGiveTheBitsOfOne) {
                         {Operator::depth, 0.55}};
   auto body = [&](const verbs::BootstrapConfig& c) {
     tw::testing::RankContext ctx(c, 64);
-    const tw::bench::SceneLayer layer = tw::bench::scene_layer(Scene::random, c.rank, kW, kH);
+    const tw::support::SceneLayer layer = tw::support::scene_layer(Scene::random, c.rank, kW, kH);
     std::vector<float> depth(static_cast<std::size_t>(kW) * kH);
     for (std::size_t i = 0; i < depth.size(); ++i)
       depth[i] = static_cast<float>((i * 7 + static_cast<std::size_t>(c.rank) * 13) % 17);

@@ -15,20 +15,20 @@ namespace tw::pipeline {
 namespace {
 
 using compositor::Operator;
-using tw::bench::Scene;
+using tw::support::Scene;
 
 constexpr int kW = 240, kH = 180;
 
 // Rank r's image for frame f: a scene layer that moves from frame to frame,
 // partly off the VDS; rank 1 has none in frame 2.
 struct MovingImage {
-  tw::bench::SceneLayer layer;
+  tw::support::SceneLayer layer;
   SourceImage view;
 };
 MovingImage moving_image(int rank, int frame) {
   MovingImage m;
   const int w = 150 + 10 * rank, h = 100 + 7 * rank;
-  m.layer = tw::bench::scene_layer(Scene::random, rank, w, h);
+  m.layer = tw::support::scene_layer(Scene::random, rank, w, h);
   m.view.width = rank == 1 && frame == 2 ? 0 : w;
   m.view.height = rank == 1 && frame == 2 ? 0 : h;
   m.view.x = (rank * 37 + frame * 23) % kW - 30;

@@ -24,7 +24,7 @@ namespace {
 
 using compositor::Operator;
 using compositor::PixelFormat;
-using tw::bench::Scene;
+using tw::support::Scene;
 
 constexpr int kW = 200, kH = 150;
 
@@ -37,13 +37,13 @@ constexpr Block kBlocks[4] = {
     {-10, 5, 150, 120, 5}, {30, -20, 160, 130, 4}, {40, 40, 170, 120, 1}, {0, 30, 190, 100, 3}};
 
 struct BlockImage {
-  tw::bench::SceneLayer pixels;
+  tw::support::SceneLayer pixels;
   SourceImage view;
 };
 BlockImage block_image(int b, int frame) {
   BlockImage m;
   const Block& k = kBlocks[b];
-  m.pixels = tw::bench::scene_layer(Scene::random, 11 * b + frame, k.w, k.h);
+  m.pixels = tw::support::scene_layer(Scene::random, 11 * b + frame, k.w, k.h);
   m.view.width = k.w;
   m.view.height = k.h;
   m.view.x = k.x + 7 * frame;

@@ -17,7 +17,7 @@ namespace tw::pipeline {
 namespace {
 
 using compositor::Operator;
-using tw::bench::Scene;
+using tw::support::Scene;
 
 constexpr int kW = 256, kH = 192;
 
@@ -31,14 +31,14 @@ Declaration placement(int rank, std::uint32_t frame) {
 }
 
 struct Rendered {
-  tw::bench::SceneLayer layer;
+  tw::support::SceneLayer layer;
   SourceImage view;
 };
 Rendered render(int rank, std::uint32_t frame) {
   const Declaration d = placement(rank, frame);
   Rendered r;
   r.layer =
-      tw::bench::scene_layer(Scene::random, rank + static_cast<int>(frame), d.rect.w, d.rect.h);
+      tw::support::scene_layer(Scene::random, rank + static_cast<int>(frame), d.rect.w, d.rect.h);
   r.view.x = d.rect.x;
   r.view.y = d.rect.y;
   r.view.width = d.rect.w;

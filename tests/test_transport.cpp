@@ -382,6 +382,76 @@ TEST(ShmJob, AProcessOfAnotherJobIsRefusedAtTheHandshake) {
 
 // kill -9 of the receiver mid-stream: the sender gets an error naming it
 // within its deadline instead of hanging.
+// Two rails (the soft-RoCE suite's rails mode): the connection's rail goes
+// down with a full window of writes posted and none completed, so the log
+// to redo on the other rail is full (send_depth requests) and the count
+// note goes ahead of it. Every write must land once, in order, over the
+// other rail; the move must not be refused for want of room.
+TEST(Transport, AFullLogMovesToTheOtherRail) {
+  const std::string down = tw::testing::rail_command("TW_TEST_RAIL_DOWN");
+  if (down.empty()) GTEST_SKIP() << "TW_TEST_RAIL_DOWN unset (the soft-RoCE rails mode sets it)";
+  constexpr std::uint32_t kDepth = 16;
+  constexpr std::size_t kBytes = 256;
+  auto body = [&](const BootstrapConfig& c) {
+    RankContext ctx(c);
+    Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, Mesh::all_peers(ctx.boot),
+              EndpointOptions{kDepth, 4 * kDepth});
+    Endpoint& ep = mesh.to(1 - c.rank);
+    auto mr = ctx.device->allocate(kDepth * kBytes);
+    if (c.rank == 1) {
+      for (std::uint32_t i = 0; i < 2 * kDepth; ++i)
+        ASSERT_EQ(ep.post_recv(2, nullptr, 0, 0), Status::ok);
+    }
+    const auto blobs = ctx.boot.allgather(remote_blob(*mr));
+    const RemoteBuffer peer = RemoteBuffer::from_bytes(blobs[static_cast<std::size_t>(1 - c.rank)]);
+    if (c.rank == 0) {
+      const int first_rail = ep.rail();
+      for (std::size_t i = 0; i < kDepth * kBytes; ++i)
+        mr->data()[i] = pattern(i, 5);
+      ASSERT_EQ(std::system(down.c_str()), 0) << down;
+      // Posted before this rank hears of the rail's loss: all taken, none
+      // completes on the dead wire.
+      for (std::uint32_t m = 0; m < kDepth; ++m)
+        ASSERT_EQ(
+            ep.write_with_imm(m, *mr, m * kBytes, kBytes, peer, m * kBytes, m, m + 1 == kDepth),
+            Status::ok)
+            << "write " << m;
+      // The move happens as completions are handled; the last write's
+      // completion (the one asked for) arrives over the other rail.
+      const Deadline deadline = Deadline::after(std::chrono::seconds(60));
+      bool done = false;
+      while (!done) {
+        Completion got[8];
+        const int n = ctx.cq->wait(got, deadline);
+        ASSERT_GT(n, 0) << "no completion within the deadline after the rail went down";
+        for (int i = 0; i < n; ++i) {
+          ASSERT_TRUE(got[i].ok()) << describe(got[i]);
+          done = done || got[i].opcode == Opcode::write ||  // ibverbs: a write_with_imm's
+                 got[i].opcode == Opcode::write_with_imm;   // completion says write
+        }
+      }
+      EXPECT_NE(ep.rail(), first_rail);
+      EXPECT_EQ(ctx.device->connections_moved(), 1U);
+    } else {
+      std::uint64_t mismatches = 0;
+      for (std::uint32_t m = 0; m < kDepth; ++m) {
+        const Completion got = wait_one(*ctx.cq, std::chrono::seconds(60));
+        ASSERT_TRUE(got.ok()) << describe(got);
+        ASSERT_EQ(got.imm, m);
+        for (std::size_t i = 0; i < kBytes; ++i)
+          mismatches += mr->data()[m * kBytes + i] != pattern(m * kBytes + i, 5);
+      }
+      EXPECT_EQ(mismatches, 0U);
+    }
+    ctx.boot.barrier();
+    if (const std::string up = tw::testing::rail_command("TW_TEST_RAIL_UP");
+        !up.empty() && c.rank == 0) {
+      EXPECT_EQ(std::system(up.c_str()), 0) << up;
+    }
+  };
+  tw::testing::expect_all_ok(run_ranks(2, body, {std::chrono::seconds(180), {}}));
+}
+
 TEST(Transport, KilledPeerIsNamedWithinTheDeadline) {
   auto body = [&](const BootstrapConfig& c) {
     RankContext ctx(c);

@@ -9,7 +9,7 @@
 
 #include "multiprocess.hpp"
 #include "tilewire/core/clock.hpp"
-#include "tilewire/verbs/loopback.hpp"
+#include "tilewire/testing/loopback.hpp"
 
 namespace tw::testing {
 

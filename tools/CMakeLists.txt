@@ -1,4 +1,4 @@
-# tools/: tw-info, tw-run and tw-demo (the topology helpers are in support/).
+# tools/: tw-info, tw-run, tw-demo and tw-model (the topology helpers are in support/).
 
 add_executable(tw-info tw-info/main.cpp)
 target_compile_definitions(tw-info PRIVATE TW_VERSION="${PROJECT_VERSION}")
@@ -16,8 +16,13 @@ if(TARGET tw_relay)
 else()
   add_executable(tw-demo tw-demo/main.cpp tw-demo/live_view_off.cpp)
 endif()
-target_link_libraries(tw-demo PRIVATE tilewire::pipeline tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
+target_link_libraries(tw-demo PRIVATE tilewire::pipeline tilewire::model tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
 install(TARGETS tw-demo)
+
+# The frame-latency model's program (its library: model/).
+add_executable(tw-model tw-model/tw_model.cpp tw-model/paper_report.cpp tw-model/validation.cpp tw-model/plot.cpp)
+target_link_libraries(tw-model PRIVATE tilewire::model tw_canvas tw_support CLI11::CLI11 fmt::fmt tw_build_flags)
+install(TARGETS tw-model)
 
 # The image relay on its own: a remote site's relay, or a second view.
 if(TARGET tw_relay)

@@ -152,7 +152,9 @@ void DisseminationBarrier::take(const Completion& c) {
     return;
   }
   if (c.opcode != Opcode::recv_rdma_with_imm) return;
-  mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+  if (const verbs::Status st = mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+      st != verbs::Status::ok)
+    abort_for(verbs::repost_failure(c.peer, 0, st));  // the next message would find none
   if ((c.imm & kAbort) != 0)
     abort(static_cast<int>(c.imm & kLowMask), "reported by rank " + std::to_string(c.peer));
   ++arrived_[slot_of((c.imm >> kParityShift) & 1, c.imm & kRoundMask)];

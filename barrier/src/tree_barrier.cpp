@@ -27,7 +27,7 @@ constexpr std::uint32_t kLowMask = (1U << 24) - 1;
 // cuts the modelled 4096-rank exchange by about 3x (docs/PERFORMANCE.md,
 // "Barrier at scale"); tables up to 8 KiB travel in one write.
 // TW_BARRIER_SEGMENT_BYTES overrides (the tests force small segments).
-constexpr std::size_t kDefaultSegmentBytes = 8192;
+constexpr std::size_t kDefaultSegmentBytes = core::knob_default("TW_BARRIER_SEGMENT_BYTES");
 
 std::size_t segment_bytes_from_env(std::size_t record_bytes) {
   const auto seg = static_cast<std::size_t>(
@@ -215,7 +215,9 @@ void TreeBarrier::take(std::span<const Completion> batch) {
   for (const Completion& c : batch) {
     if (!c.ok()) abort_for(c);
     if (c.opcode != Opcode::recv_rdma_with_imm) continue;
-    mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+    if (const verbs::Status st = mesh_->to(c.peer).post_recv(0, nullptr, 0, 0);
+        st != verbs::Status::ok)
+      abort_for(verbs::repost_failure(c.peer, 0, st));  // the next message would find none
     const std::uint32_t type = c.imm & kTypeMask;
     if (type == kAbort) {
       abort(static_cast<int>(c.imm & kLowMask), "reported by rank " + std::to_string(c.peer));

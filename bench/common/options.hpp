@@ -44,21 +44,21 @@ inline void add_bench_options(CLI::App& app, BenchOptions& o, unsigned flags,
   if ((flags & kSizes) != 0) {
     app.add_option("-s,--size", o.size, "message size in bytes")
         ->capture_default_str()
-        ->check(tw::cli::Range(1, std::int64_t{1} << 30));
+        ->check(tw::support::cli::Range(1, std::int64_t{1} << 30));
     app.add_flag("-a,--all", o.all, "all sizes 2 B .. 8 MiB");
   }
   // What cannot be measured is refused, not printed as a row.
   app.add_option("-n,--iters", o.iters, "measured " + what)
       ->capture_default_str()
-      ->check(tw::cli::Range(1, std::int64_t{1} << 40));
+      ->check(tw::support::cli::Range(1, std::int64_t{1} << 40));
   app.add_option("--warmup", o.warmup, "iterations run first and dropped")
       ->capture_default_str()
-      ->check(tw::cli::Range(0, std::int64_t{1} << 40));
+      ->check(tw::support::cli::Range(0, std::int64_t{1} << 40));
   if ((flags & kBandwidth) != 0) app.add_flag("--bw", o.bw, "bandwidth instead of latency");
   if ((flags & kWindow) != 0)
     app.add_option("--window", o.window, "bandwidth: outstanding messages (as perftest -t)")
         ->capture_default_str()
-        ->check(tw::cli::Range(1, 65536));
+        ->check(tw::support::cli::Range(1, 65536));
   app.add_flag("--json", o.json, "print the report as JSON");
 }
 
@@ -66,7 +66,7 @@ inline void add_bench_options(CLI::App& app, BenchOptions& o, unsigned flags,
 // (--help, a bad flag), else nothing. MPI programs finalize before they go.
 inline std::optional<int> parse_command_line(CLI::App& app, const std::string& program, int argc,
                                              char** argv) {
-  tw::cli::harden(app, program);
+  tw::support::cli::harden(app, program);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

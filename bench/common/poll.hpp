@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <optional>
 
+#include "program_knobs.hpp"
 #include "tilewire/core/clock.hpp"
 #include "tilewire/core/knobs.hpp"
 
@@ -27,8 +28,9 @@ inline constexpr int kPausesPerPoll = 2;
 // kPausesPerPoll, or TW_BENCH_PAUSES when set (a bad value fails loudly,
 // naming it, on the first poll's setup).
 inline int pauses_per_poll() {
-  static const int pauses = static_cast<int>(
-      tw::core::knob_count_or("TW_BENCH_PAUSES", static_cast<std::uint64_t>(kPausesPerPoll)));
+  static const int pauses =
+      static_cast<int>(tw::support::program_knob_count("TW_BENCH_PAUSES")
+                           .value_or(static_cast<std::uint64_t>(kPausesPerPoll)));
   return pauses;
 }
 

@@ -18,7 +18,7 @@
 // another layout of the same code, moves it) and on the count run before
 // it; so a trial must time exactly the measured loop, and the fastest is
 // tried again from the state its trial started in, and then goes on into
-// the run unchanged (docs/PERFORMANCE.md, "write() without a WorkRequest").
+// the run unchanged (docs/PERFORMANCE.md, "The receive poll").
 // TW_BENCH_PAUSES fixes the count and skips the trials. tw-pingpong,
 // ucx_pingpong and shm_floor all choose this way, so their figures still
 // differ by the transport only.
@@ -35,6 +35,7 @@
 
 #include "lap_clock.hpp"
 #include "poll.hpp"
+#include "program_knobs.hpp"
 #include "tilewire/core/knobs.hpp"
 
 namespace tw::bench {
@@ -163,7 +164,7 @@ class PollPauses {
   }
 
   static bool count_is_set() {
-    static const bool set = tw::core::knob_count("TW_BENCH_PAUSES").has_value();
+    static const bool set = tw::support::program_knob_count("TW_BENCH_PAUSES").has_value();
     return set;
   }
 

@@ -2,7 +2,7 @@
 // interleaved side-by-side (bench/icet_side_by_side.sh). Optional: built only
 // when CMake finds IceT (-DIceT_DIR=...; IceT is not packaged in Debian, and
 // the project never downloads it). Full overlap: every rank's translucent
-// RGBA8 image (the same pixels as tw-pipeline's, bench/pipeline_scene.cpp)
+// RGBA8 image (the same pixels as tw-pipeline's, model/src/scene_layouts.cpp)
 // covers the one display on rank 0, ordered blend front to back (larger rank
 // nearer, as tw-pipeline's layers).
 //   mpirun -np 4 build/default/bench/icet_peer -W 1280 -H 1024 -n 100 --strategy automatic
@@ -17,8 +17,8 @@
 #include <string>
 #include <vector>
 
-#include "pipeline_scene.hpp"
 #include "report.hpp"
+#include "tilewire/model/scene_layouts.hpp"
 
 // IceT.h is C: its enum macros are C casts, expanded in this file.
 #pragma GCC diagnostic ignored "-Wold-style-cast"
@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
     order[static_cast<std::size_t>(i)] = size - 1 - i;  // front (largest layer) first
   icetCompositeOrder(order.data());
   const std::vector<std::uint8_t> pixels =
-      tw::bench::scene_pixels(rank, width, height, false).color;
+      tw::model::scene_pixels(rank, width, height, false).color;
   const IceTDouble identity[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   const IceTFloat background[4] = {0, 0, 0, 0};
   std::vector<double> us;
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
     // composite of every rank's image, front (largest rank) to back.
     std::vector<std::vector<std::uint8_t>> all;
     for (int r = 0; r < size; ++r)
-      all.push_back(tw::bench::scene_pixels(r, width, height, false).color);
+      all.push_back(tw::model::scene_pixels(r, width, height, false).color);
     const IceTUByte* got = icetImageGetColorcub(result);
     double worst = 0;
     for (std::size_t i = 0; i < all[0].size(); i += 4) {

@@ -82,7 +82,7 @@ inline tw_status fail(tw_status s, std::string message) {
 }
 
 // tw::Error carries no code; its messages name the failure in fixed words
-// (verbs/src/status.cpp, bootstrap.cpp, channel.cpp, stage_engine.cpp).
+// (verbs/transport/src/status.cpp, bootstrap.cpp, channel.cpp, stage_engine.cpp).
 inline tw_status classify(std::string_view what) {
   const auto has = [&](std::string_view w) { return what.find(w) != std::string_view::npos; };
   if (has("deadline passed") || has("timed out")) return TW_ERROR_DEADLINE;

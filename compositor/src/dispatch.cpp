@@ -1,7 +1,7 @@
 // composite(): the run-time switch from (operator, format) to a kernel.
 #include <cstring>
 
-#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/detail/kernels.hpp"
 
 namespace tw::compositor {
 

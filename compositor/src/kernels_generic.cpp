@@ -8,7 +8,7 @@
 
 #include "flush_denormals.hpp"
 #include "kernels_generic.hpp"
-#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/detail/kernels.hpp"
 
 namespace tw::compositor {
 

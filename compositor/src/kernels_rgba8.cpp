@@ -10,7 +10,7 @@
 #include <cstring>
 
 #include "kernels_generic.hpp"
-#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/detail/kernels.hpp"
 
 namespace tw::compositor {
 

@@ -9,7 +9,7 @@
 #include "flush_denormals.hpp"
 #include "kernels_generic.hpp"
 #include "narrow_avx2.hpp"
-#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/detail/kernels.hpp"
 
 namespace tw::compositor {
 

@@ -1,5 +1,6 @@
-// The knob table and its strict parser. Defaults are explained where they are
-// used (one line each) and measured in docs/PERFORMANCE.md.
+// The knob tables' strict parser (the library's table is
+// tilewire/core/detail/knob_table.hpp). Defaults are explained where they
+// are used (one line each) and measured in docs/PERFORMANCE.md.
 #include "tilewire/core/knobs.hpp"
 
 #include <algorithm>
@@ -16,76 +17,7 @@ extern char** environ;
 namespace tw::core {
 namespace {
 
-constexpr std::uint64_t kInt32Max = 0x7fff'ffff;
-// A spin of seconds is no spin: a wait that spins or yields longer than a
-// frame takes holds a core for nothing (and a value of minutes stalled runs
-// for minutes).
-constexpr std::uint64_t kMaxSpin_ns = 100'000'000ULL;     // 100 ms
-constexpr std::uint64_t kMaxYield_ns = 1'000'000'000ULL;  // 1 s
-
-// clang-format off
-constexpr Knob kKnobs[] = {
-  // Transport (verbs/).
-  {"TW_TRANSPORT", KnobKind::text, 0, 0, {}, "auto", "verbs",
-   "transport URI when a program gives none: shm, ibverbs:<dev>[:<port>[:<gid>]], auto"},
-  {"TW_SPIN_NS", KnobKind::count, 0, kMaxSpin_ns, {}, "20000, or 0 when the host's ranks outnumber its CPUs", "verbs",
-   "busy-poll time of a wait before it yields its core"},
-  {"TW_YIELD_NS", KnobKind::count, 0, kMaxYield_ns, {}, "1000000", "verbs (shm)",
-   "time a shm wait yields its core between polls before it sleeps on its eventfd"},
-  {"TW_SHM_ARENA_BYTES", KnobKind::bytes, 1ULL << 20, 1ULL << 46, {}, "8g", "verbs (shm)",
-   "address space reserved per rank for shm memory (pages cost nothing until touched)"},
-  {"TW_BOOTSTRAP_TIMEOUT_MS", KnobKind::count, 1, 86'400'000, {}, "60000", "verbs (bootstrap)",
-   "deadline of each bootstrap step (join, each exchange)"},
-  // Launcher (tw-run sets these; mpirun, PMI and srun have their own).
-  {"TW_RANK", KnobKind::count, 0, kInt32Max - 1, {}, "from the launcher, else 0", "verbs (bootstrap)",
-   "this process's rank"},
-  {"TW_SIZE", KnobKind::count, 1, kInt32Max, {}, "from the launcher, else 1", "verbs (bootstrap)",
-   "number of ranks in the job"},
-  {"TW_ROOT", KnobKind::text, 0, 0, {}, "none (needed when size > 1)", "verbs (bootstrap)",
-   "host:port of rank 0's rendezvous"},
-  {"TW_JOB_KEY", KnobKind::text, 0, 0, {}, "port-<TW_ROOT port>", "verbs (bootstrap, shm)",
-   "shared by the ranks of one job; a process with another key is refused"},
-  {"TW_LOCAL_SIZE", KnobKind::count, 1, kInt32Max, {}, "from the launcher, else unknown", "verbs, barrier",
-   "ranks of this job on this host (more than CPUs: waits do not spin, one barrier level per host)"},
-  {"TW_LOCAL_RANK", KnobKind::count, 0, kInt32Max - 1, {}, "set by tw-run", "tools",
-   "this rank's index among the ranks on this host"},
-  {"TW_BINDING", KnobKind::text, 0, 0, {}, "set by tw-run", "bench",
-   "the core binding tw-run applied, printed by the benchmarks"},
-  {"TW_BENCH_PAUSES", KnobKind::count, 0, 64, {}, "chosen per run", "bench (latency loops)",
-   "pause instructions between two polls of the latency benchmarks' receive loop; unset, each "
-   "latency run tries 1, 2 and 3 and keeps the fastest (bandwidth loops: 2)"},
-  // Barrier.
-  {"TW_BARRIER_SEGMENT_BYTES", KnobKind::bytes, 1, 1ULL << 30, {}, "8192", "barrier",
-   "the tree barrier's table goes down in segments of this size, each forwarded as it arrives"},
-  {"TW_BARRIER_GROUP", KnobKind::count, 1, kInt32Max, {}, "the host's ranks when oversubscribed, else 1", "barrier",
-   "ranks per flat group under one leader in the tree barrier (rank 0's value is the job's)"},
-  {"TW_EXCHANGE", KnobKind::choice, 0, 0, "tree|dissemination", "the exchange model's pick for N and the transport", "barrier",
-   "the frame's record exchange (rank 0's value is the job's)"},
-  // Compositor.
-  {"TW_KERNEL_LEVEL", KnobKind::choice, 0, 0, "scalar|avx2|avx512bw", "widest the CPU has; avx2 on AMD", "compositor, routing",
-   "SIMD level of the RGBA8 kernels and the router's candidate search (capped at what the CPU supports)"},
-  // Pipeline.
-  {"TW_MAX_PEERS", KnobKind::count, 1, kInt32Max, {}, "256 (at most the job's other ranks)", "pipeline",
-   "peers a rank's stage engine may hold connections to at once (sizes its completion queue)"},
-  {"TW_IDLE_FRAMES", KnobKind::count, 0, kInt32Max, {}, "16", "pipeline",
-   "frames a connected pair no route needs stays open before both ends close it"},
-  {"TW_RING_BUDGET", KnobKind::bytes, 4096, 1ULL << 40, {}, "256 MiB", "pipeline",
-   "most a rank's receive pool holds (grants halved to fit; at least a slot a peer), and the staging its links aim to hold"},
-  {"TW_THREADS", KnobKind::count, 1, 256, {}, "the rank's CPUs, shared among the host's ranks; 1 when unknown or oversubscribed", "pipeline",
-   "threads a rank composites on (the progress loop is one of them)"},
-  {"TW_PACKET_BYTES", KnobKind::bytes, 64, 64ULL << 20, {}, "65536", "pipeline",
-   "pipeline packet payload (whole tile rows per packet)"},
-  // Tests.
-  {"TW_TEST_SPLIT", KnobKind::text, 0, 0, {}, "unset (every rank on this host)", "tests",
-   "i/h: this is host i of h running the same tests; its jobs fork the ranks r with r % h == i"},
-  {"TW_TEST_ROOT", KnobKind::text, 0, 0, {}, "unset", "tests",
-   "host:port of rank 0's root in a split test run (each job takes the next port)"},
-  {"TW_TEST_TRANSPORT", KnobKind::text, 0, 0, {}, "shm", "tests",
-   "transport URIs of the multi-process tests, comma-separated, rank r takes entry r % count"},
-  {"TW_TEST_SCALE", KnobKind::real, 0, 1000, {}, "1", "tests",
-   "scales the tests' iteration counts (the soft-RoCE guest runs at 0.01)"},
-};
-// clang-format on
+using detail::kLibraryKnobs;
 
 const char* raw(std::string_view name) {
   warn_unknown_knobs_once();
@@ -156,11 +88,11 @@ std::string check(const Knob& k, const char* v) {
         parse_count(k, v);
         break;
       case KnobKind::real:
-        (void)knob_real(k.name);
+        (void)read_real(k);
         break;
       case KnobKind::choice:
       case KnobKind::text:
-        (void)knob_text(k.name);
+        (void)read_text(k);
         break;
     }
   } catch (const Error& e) {
@@ -177,36 +109,44 @@ std::string check(const Knob& k, const char* v) {
 }  // namespace
 
 std::span<const Knob> knobs() noexcept {
-  return kKnobs;
+  return kLibraryKnobs;
 }
 
 const Knob& knob(std::string_view name) {
-  for (const Knob& k : kKnobs)
+  for (const Knob& k : kLibraryKnobs)
     if (k.name == name) return k;
   throw Error("knob " + std::string(name) +
-              " is not in tilewire's knob table (core/src/knobs.cpp)");
+              " is not in tilewire's knob table (tilewire/core/detail/knob_table.hpp)");
 }
 
-namespace {
-// The entry of `name`, which must be of kind `a` or `b` (a reader asking
-// for the wrong kind is a programming error).
-const Knob& knob_of_kind(std::string_view name, KnobKind a, KnobKind b, const char* what) {
-  const Knob& k = knob(name);
-  if (k.kind != a && k.kind != b) throw Error("knob " + std::string(name) + " is not " + what);
-  return k;
+std::string default_text(const Knob& k) {
+  std::string out;
+  if (k.value != kNoDefault) {
+    const std::uint64_t v = k.value;
+    if (k.kind == KnobKind::bytes && v >= (1ULL << 30) && v % (1ULL << 30) == 0)
+      out = std::to_string(v >> 30) + " GiB";
+    else if (k.kind == KnobKind::bytes && v >= (1ULL << 20) && v % (1ULL << 20) == 0)
+      out = std::to_string(v >> 20) + " MiB";
+    else if (k.kind == KnobKind::bytes && v >= (1ULL << 10) && v % (1ULL << 10) == 0)
+      out = std::to_string(v >> 10) + " KiB";
+    else
+      out = std::to_string(v);
+  }
+  if (!k.fallback.empty()) out += (out.empty() ? "" : ", ") + std::string(k.fallback);
+  return out;
 }
-}  // namespace
 
-std::optional<std::uint64_t> knob_count(std::string_view name) {
-  const Knob& k = knob_of_kind(name, KnobKind::count, KnobKind::bytes, "a count");
-  const char* v = raw(name);
+std::optional<std::uint64_t> read_count(const Knob& k) {
+  if (k.kind != KnobKind::count && k.kind != KnobKind::bytes)
+    throw Error("knob " + std::string(k.name) + " is not a count");
+  const char* v = raw(k.name);
   if (v == nullptr) return std::nullopt;
   return parse_count(k, v);
 }
 
-std::optional<double> knob_real(std::string_view name) {
-  const Knob& k = knob_of_kind(name, KnobKind::real, KnobKind::real, "a number");
-  const char* v = raw(name);
+std::optional<double> read_real(const Knob& k) {
+  if (k.kind != KnobKind::real) throw Error("knob " + std::string(k.name) + " is not a number");
+  const char* v = raw(k.name);
   if (v == nullptr) return std::nullopt;
   char* end = nullptr;
   const double d = std::strtod(v, &end);
@@ -216,18 +156,35 @@ std::optional<double> knob_real(std::string_view name) {
   return d;
 }
 
-std::optional<std::string> knob_text(std::string_view name) {
-  const Knob& k = knob_of_kind(name, KnobKind::choice, KnobKind::text, "text");
-  const char* v = raw(name);
+std::optional<std::string> read_text(const Knob& k) {
+  if (k.kind != KnobKind::choice && k.kind != KnobKind::text)
+    throw Error("knob " + std::string(k.name) + " is not text");
+  const char* v = raw(k.name);
   if (v == nullptr) return std::nullopt;
   if (k.kind == KnobKind::choice && !is_choice(k, v))
     refuse(k, v, "one of " + std::string(k.choices));
   return std::string(v);
 }
 
+std::optional<std::uint64_t> knob_count(std::string_view name) {
+  return read_count(knob(name));
+}
+
+std::optional<double> knob_real(std::string_view name) {
+  return read_real(knob(name));
+}
+
+std::optional<std::string> knob_text(std::string_view name) {
+  return read_text(knob(name));
+}
+
 std::vector<KnobState> knob_states() {
+  return knob_states(kLibraryKnobs);
+}
+
+std::vector<KnobState> knob_states(std::span<const Knob> table) {
   std::vector<KnobState> out;
-  for (const Knob& k : kKnobs) {
+  for (const Knob& k : table) {
     KnobState s;
     s.knob = &k;
     if (const char* v = raw(k.name)) {
@@ -235,7 +192,7 @@ std::vector<KnobState> knob_states() {
       const std::string why = check(k, v);
       s.source = why.empty() ? "environment" : "INVALID: " + why;
     } else {
-      s.value = std::string(k.fallback);
+      s.value = default_text(k);
       s.source = "default";
     }
     out.push_back(std::move(s));
@@ -267,7 +224,7 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
 std::string unknown_knob_warning(std::string_view name) {
   std::string_view closest;
   std::size_t best = 3;  // at most two edits away
-  for (const Knob& k : kKnobs)
+  for (const Knob& k : kLibraryKnobs)
     if (const std::size_t d = edit_distance(name, k.name); d < best) best = d, closest = k.name;
   std::string out = "tilewire: " + std::string(name) + " is set, but tilewire has no such variable";
   out +=
@@ -290,13 +247,14 @@ std::vector<std::string> unknown_knobs() {
     if (!kv.starts_with("TW_")) continue;
     const std::string_view name = kv.substr(0, kv.find('='));
     bool known = false;
-    for (const Knob& k : kKnobs)
+    for (const Knob& k : kLibraryKnobs)
       known = known || k.name == name;
-    // The soft-RoCE harness, the fuzz runner and the test scripts have
-    // variables of their own.
-    if (!known && !name.starts_with("TW_SOFTROCE_") && !name.starts_with("TW_GUEST_") &&
-        !name.starts_with("TW_FUZZ_") && !name.starts_with("TW_TEST_RAIL_") &&
-        name != "TW_MODEL_IN_GUEST")
+    // The test suites and benchmarks have their own table
+    // (support/program_knobs.cpp); the soft-RoCE harness, the fuzz runner
+    // and the test scripts have variables of their own.
+    if (!known && !name.starts_with("TW_TEST_") && !name.starts_with("TW_BENCH_") &&
+        !name.starts_with("TW_SOFTROCE_") && !name.starts_with("TW_GUEST_") &&
+        !name.starts_with("TW_FUZZ_") && name != "TW_MODEL_IN_GUEST")
       out.emplace_back(name);
   }
   return out;

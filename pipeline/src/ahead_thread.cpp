@@ -35,11 +35,6 @@ void AheadThread::finish() {
   if (error_) std::rethrow_exception(std::exchange(error_, nullptr));
 }
 
-bool AheadThread::busy() const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  return running_;
-}
-
 void AheadThread::loop() {
   std::unique_lock<std::mutex> lock(mutex_);
   for (;;) {

@@ -26,12 +26,11 @@ class AheadThread {
   void start();
   // Blocks until the job has run; rethrows what it threw.
   void finish();
-  bool busy() const;
 
  private:
   void loop();
 
-  mutable std::mutex mutex_;
+  std::mutex mutex_;
   std::condition_variable wake_, done_;
   std::function<void()> work_;
   bool pending_ = false;  // started, not yet picked up by the thread

@@ -183,7 +183,7 @@ void Connections::wait(Deadline deadline, int peer, const char* what) {
   if (st != verbs::Status::timeout) return;
   if (hub_->lost(peer))
     throw Error(std::string(what) + " rank " + std::to_string(peer) +
-                ": peer lost: " + boot_.lost_reason());
+                ": peer lost: " + boot_.lost_reason(peer));
   if (deadline.expired())
     throw Error(std::string(what) + " rank " + std::to_string(peer) +
                 ": deadline passed (is that rank alive and in the same frame?)");

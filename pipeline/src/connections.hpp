@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "tilewire/core/clock.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/channel.hpp"
 #include "tilewire/verbs/device.hpp"
@@ -49,9 +50,9 @@ struct Link {
 struct ConnectionLimits {
   // Links a rank may hold at once (its completion queue is sized by it).
   // TW_MAX_PEERS.
-  int max_peers = 256;
+  int max_peers = static_cast<int>(core::knob_default("TW_MAX_PEERS"));
   // A pair no route has needed for this many frames is closed. TW_IDLE_FRAMES.
-  std::uint32_t idle_frames = 16;
+  std::uint32_t idle_frames = static_cast<std::uint32_t>(core::knob_default("TW_IDLE_FRAMES"));
   // The most a rank's receive pool holds (never fewer slots than
   // max_peers), and the staging copies its links aim to hold. A frame
   // grants each peer that sends to it the slots it sends, up to the
@@ -63,7 +64,7 @@ struct ConnectionLimits {
   // round trips: at 63 links of 8 slots instead of 16 a frame took 14%
   // longer on an oversubscribed host (docs/PERFORMANCE.md), so the default
   // leaves up to 128 links of 64 KiB packets whole. TW_RING_BUDGET.
-  std::uint64_t ring_budget_bytes = 256ULL << 20;
+  std::uint64_t ring_budget_bytes = core::knob_default("TW_RING_BUDGET");
   static ConnectionLimits from_environment();
   // Staging slots of a link made while the rank holds `links` links in all.
   std::uint32_t slots_for(std::size_t links, const verbs::ChannelConfig& channel) const noexcept;

@@ -8,7 +8,7 @@
 #include "stage_engine.hpp"
 #include "tilewire/compositor/convert.hpp"
 #include "tilewire/compositor/depth24.hpp"
-#include "tilewire/compositor/kernels.hpp"
+#include "tilewire/compositor/detail/kernels.hpp"
 
 namespace tw::pipeline {
 

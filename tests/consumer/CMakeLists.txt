@@ -21,3 +21,18 @@ if(DEFINED TW_MPI_EXAMPLE)
   add_executable(tw_consumer_mpi ${TW_MPI_EXAMPLE})
   target_link_libraries(tw_consumer_mpi PRIVATE tilewire::mpi tilewire::pipeline)
 endif()
+
+# The relay: find_package(tilewire COMPONENTS relay) and tilewire::relay,
+# where tilewire was built with it.
+if(TW_RELAY_CONSUMER)
+  find_package(tilewire 0.1 REQUIRED COMPONENTS relay)
+  add_executable(tw_consumer_relay relay_main.cpp)
+  target_link_libraries(tw_consumer_relay PRIVATE tilewire::relay)
+endif()
+
+# The frame-latency model as a library: COMPONENTS model.
+if(TW_MODEL_CONSUMER)
+  find_package(tilewire 0.1 REQUIRED COMPONENTS model)
+  add_executable(tw_consumer_model model_main.cpp)
+  target_link_libraries(tw_consumer_model PRIVATE tilewire::model)
+endif()

@@ -7,18 +7,18 @@
 #include <vector>
 
 #include "tilewire/compositor/kernels.hpp"
-#include "tilewire/pipeline/pipeline.hpp"
+#include "tilewire/tilewire.hpp"
 
 int main() {
   using namespace tw;
   try {
-    const verbs::BootstrapConfig cfg = verbs::BootstrapConfig::from_environment();
-    verbs::Bootstrap boot(cfg);
-    auto device = verbs::Device::open("", verbs::DeviceOptions{cfg.rank, cfg.job_key});
-    pipeline::PipelineConfig pc;  // under, rgba8; rank 0 shows the VDS
+    const BootstrapConfig cfg = BootstrapConfig::from_environment();
+    Bootstrap boot(cfg);
+    auto device = Device::open("", DeviceOptions{cfg.rank, cfg.job_key});
+    PipelineConfig pc;  // under, rgba8; rank 0 shows the VDS
     pc.vds_width = pc.vds_height = 128;
     pc.tile_width = pc.tile_height = 64;
-    pipeline::Pipeline pipe(*device, boot, pc);
+    Pipeline pipe(*device, boot, pc);
 
     // Rank r: a uniform premultiplied colour over the whole VDS, layer r.
     const auto colour = [](int r) {
@@ -30,20 +30,19 @@ int main() {
     std::vector<std::uint8_t> rgba(128 * 128 * 4);
     for (std::size_t i = 0; i < rgba.size(); ++i)
       rgba[i] = mine[i % 4];
-    pipeline::SourceImage img;
+    SourceImage img;
     img.width = img.height = 128;
     img.color = rgba.data();
     img.layer = cfg.rank;
-    const pipeline::Framebuffer* fb =
-        pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
+    const Framebuffer* fb = pipe.composite(img, Deadline::after(std::chrono::seconds(30)));
     boot.barrier();  // every rank's last composite has returned
     if (fb == nullptr) return 0;
     // Front to back: the largest layer first, each next one under it.
     std::vector<std::uint8_t> want = colour(cfg.size - 1);
     for (int r = cfg.size - 2; r >= 0; --r) {
       const std::vector<std::uint8_t> behind = colour(r);
-      compositor::composite(compositor::Operator::under, compositor::PixelFormat::rgba8,
-                            want.data(), nullptr, behind.data(), nullptr, 1);
+      compositor::composite(Operator::under, PixelFormat::rgba8, want.data(), nullptr,
+                            behind.data(), nullptr, 1);
     }
     const auto* got = reinterpret_cast<const std::uint8_t*>(fb->color.data()) + (64 * 128 + 64) * 4;
     if (std::memcmp(got, want.data(), 4) != 0) {

@@ -43,7 +43,7 @@ target_include_directories(tw_fuzz_router PRIVATE ${PROJECT_SOURCE_DIR}/routing/
 # branches; seeds: packets of each kind that pass (a blend row band, a middle
 # stage's wider intermediate, a display packet, an empty one, a packed depth
 # packet, one with the reserved flag bit 2 set).
-set(TW_RECEIVE_LIBS tilewire::routing tilewire::verbs tilewire::compositor tilewire::barrier)
+set(TW_RECEIVE_LIBS tilewire::routing tilewire::channel tw_loopback_whole tilewire::compositor tilewire::barrier)
 tw_fuzz_target(packet SOURCES fuzz_packet.cpp ${PROJECT_SOURCE_DIR}/pipeline/src/packet_check.cpp
                LIBS ${TW_RECEIVE_LIBS})
 

@@ -14,9 +14,9 @@
 #include <string>
 
 #include "fuzz_frame.hpp"
+#include "tilewire/testing/loopback.hpp"
 #include "tilewire/verbs/channel.hpp"
 #include "tilewire/verbs/device.hpp"
-#include "tilewire/verbs/loopback.hpp"
 
 namespace {
 

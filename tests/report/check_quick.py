@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Runs `bench/report --smoke` (or --quick) on a build and checks the
+"""Runs `python3 -m bench.report --smoke` (or --quick) on a build and checks the
 report's structure (never its speed): every area's section, its table or a
 reason, the plots, results.json with every section, and each figure's
 command.
@@ -27,8 +27,9 @@ SECTIONS = {
 PLOTS = ("pingpong_latency.png", "pingpong_bandwidth.png", "barrier.png", "accuracy.png",
          "pipeline_latency.png", "frame_vs_n.png")
 
-status = subprocess.run([os.path.join(repo, "bench", "report"), mode, "--build", build, "--out", out]).returncode
-problems = [] if status == 0 else [f"bench/report exited with {status}"]
+status = subprocess.run([sys.executable, "-m", "bench.report", mode, "--build", build, "--out", out],
+                        cwd=repo).returncode
+problems = [] if status == 0 else [f"python3 -m bench.report exited with {status}"]
 with open(os.path.join(out, "REPORT.md")) as f:
     md = f.read()
 with open(os.path.join(out, "results.json")) as f:

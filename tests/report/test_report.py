@@ -1,24 +1,22 @@
-"""bench/report's reading and tables, on outputs recorded from a real quick
-run (tests/report/recorded/: the raw files bench/report wrote, with the
+"""The benchmark report's (bench/report/) reading and tables, on outputs
+recorded from a real quick run (tests/report/recorded/: the raw files it wrote, with the
 build path replaced by BUILD): the figures it reads back, the ratios and
 medians it computes, how a missing or failed peer shows, and --compare."""
 
 import json
 import os
-import sys
 import unittest
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "..", "bench"))
+from bench.report import stats
+from bench.report.areas_compositing import Frame
+from bench.report.areas_relay import Relay
+from bench.report.areas_transport import Barrier, PingPong, parse_barrier_model
+from bench.report.compare import compare
+from bench.report.context import Context
+from bench.report.render import report_markdown, side_cell
+from bench.report.runner import Result, Step, first_json, json_objects
 
-from report_lib import stats  # noqa: E402
-from report_lib.areas_compositing import Frame  # noqa: E402
-from report_lib.areas_relay import Relay  # noqa: E402
-from report_lib.areas_transport import Barrier, PingPong, parse_barrier_model  # noqa: E402
-from report_lib.compare import compare  # noqa: E402
-from report_lib.context import Context  # noqa: E402
-from report_lib.render import report_markdown, side_cell  # noqa: E402
-from report_lib.runner import Result, Step, first_json, json_objects  # noqa: E402
+HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def recorded():

@@ -40,9 +40,9 @@ if [ -x "$b/bench/tw-pingpong" ]; then
   refuses bench/tw-accuracy "tw-accuracy: --reps 0: expected" --reps 0
   refuses bench/tw-accuracy "tw-accuracy: --ranks 0: expected" --frame --ranks 0
   refuses bench/tw-accuracy "tw-accuracy: --scenes bogus" --frame --scenes bogus
-  refuses bench/tw-model "tw-model: --ranks 2147483647: expected" -N 2147483647
-  # The in-process fault transport across processes says what it is.
-  refuses tools/tw-run "joins threads of one process only" -n 2 --timeout 30 \
+  refuses tools/tw-model "tw-model: --ranks 2147483647: expected" -N 2147483647
+  # The in-process fault transport, in a program not linked with it, says what it is.
+  refuses tools/tw-run "transport 'loop' is tilewire's test transport" -n 2 --timeout 30 \
     "$b/bench/tw-pingpong" -d loop -n 10
 fi
 if [ -x "$b/tools/tw-relay" ]; then

@@ -25,10 +25,10 @@
 #include <vector>
 
 #include "cli.hpp"
-#include "layout_file.hpp"
 #include "live_view.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/core/knobs.hpp"
+#include "tilewire/model/layout_file.hpp"
 #include "tilewire/pipeline/pipeline.hpp"
 #include "tilewire/verbs/bootstrap.hpp"
 #include "tilewire/verbs/device.hpp"
@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
   app.add_option("--frames", frames,
                  "frames; the camera orbits once over them (0 with --serve: until interrupted)")
       ->capture_default_str()
-      ->check(tw::cli::Range(0, 1'000'000'000));
+      ->check(tw::support::cli::Range(0, 1'000'000'000));
   app.add_option("--mode", mode_name, "volume (translucent, under) or iso (opaque surface, depth)")
       ->check(CLI::IsMember({"volume", "iso"}))
       ->capture_default_str();
@@ -122,13 +122,13 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "directory for the PNG frames")->capture_default_str();
   app.add_option("--tile", tile, "tile size in pixels (square)")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 65536));
+      ->check(tw::support::cli::Range(1, 65536));
   app.add_option("--voxels", voxels, "volume resolution per side")
       ->capture_default_str()
-      ->check(tw::cli::Range(8, 1024));
+      ->check(tw::support::cli::Range(8, 1024));
   app.add_option("--budget", budget, "error budget in 8-bit LSB for the automatic pixel format")
       ->capture_default_str()
-      ->check(tw::cli::RealRange(0, 1e6));
+      ->check(tw::support::cli::RealRange(0, 1e6));
   app.add_option("--format", format_name, "auto, rgba8, rgba16 or rgba32f")
       ->check(CLI::IsMember({"auto", "rgba8", "rgba16", "rgba32f"}))
       ->capture_default_str();
@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
                  "tw-model --layout");
   app.add_option("--timeout", timeout_s, "deadline of each frame, seconds")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 86400));
+      ->check(tw::support::cli::Range(1, 86400));
   app.add_flag("--predict", predict,
                "every rank predicts every brick's footprint and layer from the camera: frames "
                "without an exchange");
@@ -158,16 +158,16 @@ int main(int argc, char** argv) {
   app.add_option("--relay-budget", budget_mbps,
                  "relay byte rate per display in MB/s: the JPEG quality follows it (0: fixed)")
       ->capture_default_str()
-      ->check(tw::cli::RealRange(0, 1e6));
+      ->check(tw::support::cli::RealRange(0, 1e6));
   app.add_option("--quality", quality, "relay JPEG quality")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 100));
-  tw::cli::harden(app, "tw-demo");
+      ->check(tw::support::cli::Range(1, 100));
+  tw::support::cli::harden(app, "tw-demo");
   app.add_option("--keep", keep,
                  "a live session (--serve --frames 0 --out DIR): PNGs of only the last this many "
                  "frames are kept")
       ->capture_default_str()
-      ->check(tw::cli::Range(1, 1'000'000));
+      ->check(tw::support::cli::Range(1, 1'000'000));
   CLI11_PARSE(app, argc, argv);
   const bool serving = app.count("--serve") > 0;
   if (serving && serve.empty()) serve = "127.0.0.1:8080";
@@ -180,8 +180,10 @@ int main(int argc, char** argv) {
   try {
     // Plain ints, not structured bindings: the predictor below captures
     // them, which clang 14 (the sanitizer build) does not allow.
-    const tw::cli::Pair vds = tw::cli::parse_pair("tw-demo", "--size", size, 65536);
-    const tw::cli::Pair wall = tw::cli::parse_pair("tw-demo", "--displays", walls, 256);
+    const tw::support::cli::Pair vds =
+        tw::support::cli::parse_pair("tw-demo", "--size", size, 65536);
+    const tw::support::cli::Pair wall =
+        tw::support::cli::parse_pair("tw-demo", "--displays", walls, 256);
     const int vw = vds.a, vh = vds.b, wc = wall.a, wr = wall.b;
     // Each rank holds its brick's image (float RGBA and depth, then the
     // wire format's copy) and the pipeline's buffers, up to the whole VDS;
@@ -190,7 +192,7 @@ int main(int argc, char** argv) {
     const tw::verbs::BootstrapConfig bc = tw::verbs::BootstrapConfig::from_environment();
     const int n = bc.size, me = bc.rank;
     const auto local = tw::core::knob_count_or("TW_LOCAL_SIZE", 1);
-    tw::cli::require_memory(
+    tw::support::cli::require_memory(
         "tw-demo", "--size " + size + " on " + std::to_string(local) + " rank(s) of this host",
         per_rank * static_cast<double>(local));
     if (wc * wr > n)
@@ -200,9 +202,10 @@ int main(int argc, char** argv) {
     tw::verbs::Bootstrap boot(bc);
     auto device = tw::verbs::Device::open("", tw::verbs::DeviceOptions{me, bc.job_key});
 
-    const tw::demo::Mode mode = mode_name == "iso" ? tw::demo::Mode::iso : tw::demo::Mode::volume;
+    const tw::support::Mode mode =
+        mode_name == "iso" ? tw::support::Mode::iso : tw::support::Mode::volume;
     tw::pipeline::PipelineConfig cfg;
-    cfg.op = mode == tw::demo::Mode::iso ? Operator::depth : Operator::under;
+    cfg.op = mode == tw::support::Mode::iso ? Operator::depth : Operator::under;
     const tw::compositor::FormatChoice choice = tw::compositor::cheapest_format(cfg.op, n, budget);
     cfg.format = format_name == "rgba8"     ? PixelFormat::rgba8
                  : format_name == "rgba16"  ? PixelFormat::rgba16
@@ -224,10 +227,11 @@ int main(int argc, char** argv) {
       // Set before each composite(): the predictor sees this frame's view.
       cfg.predictor = [n, &view, vw, vh](std::uint32_t,
                                          std::span<tw::pipeline::Declaration> every) {
-        const tw::demo::Camera cam = tw::demo::Camera::orbit(view.azimuth, view.elevation, vw, vh);
-        const std::vector<int> layers = tw::demo::view_layers(n, cam);
+        const tw::support::Camera cam =
+            tw::support::Camera::orbit(view.azimuth, view.elevation, vw, vh);
+        const std::vector<int> layers = tw::support::view_layers(n, cam);
         for (int r = 0; r < n; ++r) {
-          const tw::demo::Footprint fp = tw::demo::footprint(r, n, cam);
+          const tw::support::Footprint fp = tw::support::footprint(r, n, cam);
           every[static_cast<std::size_t>(r)] = {{fp.x, fp.y, fp.w, fp.h},
                                                 layers[static_cast<std::size_t>(r)]};
         }
@@ -265,7 +269,7 @@ int main(int argc, char** argv) {
           format_name == "auto" ? ", chosen automatically" : ", forced by --format");
     }
 
-    const tw::demo::Brick brick = tw::demo::make_brick(me, n, voxels);
+    const tw::support::Brick brick = tw::support::make_brick(me, n, voxels);
     std::vector<float> rgba, depth;
     std::vector<std::byte> pixels;
     std::vector<double> totals, composites, renders;
@@ -295,12 +299,12 @@ int main(int argc, char** argv) {
         view = ours;
       }
       const double az = view.azimuth;
-      const tw::demo::Camera cam = tw::demo::Camera::orbit(az, view.elevation, vw, vh);
+      const tw::support::Camera cam = tw::support::Camera::orbit(az, view.elevation, vw, vh);
       const std::int64_t r0 = tw::now_ns();
-      const tw::demo::Footprint fp = tw::demo::footprint(brick, cam);
-      tw::demo::render(brick, cam, fp, mode, voxels, rgba, depth);
+      const tw::support::Footprint fp = tw::support::footprint(brick, cam);
+      tw::support::render(brick, cam, fp, mode, voxels, rgba, depth);
       quantize(rgba, cfg.format, pixels);
-      const int layer = tw::demo::view_layers(n, cam)[static_cast<std::size_t>(me)];
+      const int layer = tw::support::view_layers(n, cam)[static_cast<std::size_t>(me)];
       const std::int64_t r1 = tw::now_ns();
 
       tw::pipeline::SourceImage img;
@@ -308,14 +312,14 @@ int main(int argc, char** argv) {
       img.width = fp.w;
       img.height = fp.h;
       img.color = pixels.data();
-      img.depth = mode == tw::demo::Mode::iso ? depth.data() : nullptr;
+      img.depth = mode == tw::support::Mode::iso ? depth.data() : nullptr;
       img.x = fp.x;
       img.y = fp.y;
       img.layer = layer;
       if (live) live->annotate(ms(r1 - r0), view.azimuth, view.elevation);
       pipeline.composite(img, tw::Deadline::after(std::chrono::seconds(timeout_s)));
       if (f == 0 && me == 0 && !layout_out.empty()) {
-        tw::support::write_layout(layout_out, pipeline.layout());
+        tw::model::write_layout(layout_out, pipeline.layout());
         fmt::print("tw-demo: wrote the first frame's layout to {}\n", layout_out);
       }
 

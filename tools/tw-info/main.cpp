@@ -1,13 +1,17 @@
 // tw-info: what tilewire can use on this host (like ibv_devinfo + ucx_info -d):
 // transports, RDMA devices and their RoCE v2 GIDs, the compositor's kernel
-// level, the hwloc topology and every TW_* knob with its value and source.
+// level, the hwloc topology and every TW_* knob with its value and source
+// (the library's, then the tools', benchmarks' and tests' own).
+// --knobs-markdown prints both knob tables as the README has them.
 #include <fmt/core.h>
 
 #include <CLI/CLI.hpp>
 #include <exception>
 #include <nlohmann/json.hpp>
+#include <span>
 
 #include "cli.hpp"
+#include "program_knobs.hpp"
 #include "tilewire/compositor/simd.hpp"
 #include "tilewire/core/knobs.hpp"
 #include "tilewire/verbs/device.hpp"
@@ -41,15 +45,54 @@ std::string kernel_level() {
   }
 }
 
+// One table as Markdown rows: defaults as the table states them, not as
+// this environment sets them (the README's table is generated from this).
+void print_markdown(std::span<const tw::core::Knob> table) {
+  fmt::print("| variable | default | read by | what |\n|---|---|---|---|\n");
+  for (const auto& k : table) {
+    std::string what(k.help);
+    if (k.kind == tw::core::KnobKind::choice) {
+      std::string one_of;
+      for (const char ch : k.choices)
+        one_of += ch == '|' ? std::string("`, `") : std::string(1, ch);
+      what += ": `" + one_of + "`";
+    }
+    const std::string def = tw::core::default_text(k);
+    fmt::print("| `{}` | {} | {} | {} |\n", k.name, def.empty() ? "unset" : def, k.reader, what);
+  }
+}
+
+nlohmann::ordered_json knobs_json(const std::vector<tw::core::KnobState>& states) {
+  auto out = nlohmann::ordered_json::array();
+  for (const auto& k : states)
+    out.push_back({{"name", k.knob->name},
+                   {"value", k.value},
+                   {"source", k.source},
+                   {"default", tw::core::default_text(*k.knob)},
+                   {"reader", k.knob->reader},
+                   {"help", k.knob->help}});
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{
       "tw-info: transports, RDMA devices, kernel level, topology and knobs tilewire sees here"};
   bool json = false;
+  bool markdown = false;
   app.add_flag("--json", json, "machine-readable output");
-  tw::cli::harden(app, "tw-info");
+  app.add_flag("--knobs-markdown", markdown,
+               "the knob tables as Markdown (what tools/update-readme-knobs puts in README.md)");
+  tw::support::cli::harden(app, "tw-info");
   CLI11_PARSE(app, argc, argv);
+  if (markdown) {
+    fmt::print("The library's:\n\n");
+    print_markdown(tw::core::knobs());
+    fmt::print("\nThe benchmarks' and the test suites' (`support/program_knobs.cpp`):\n\n");
+    print_markdown(tw::support::program_knobs());
+    return 0;
+  }
 
   const auto transports = tw::verbs::transports_built();
   const auto probe = tw::verbs::probe_ibverbs();
@@ -58,9 +101,10 @@ int main(int argc, char** argv) {
   std::vector<std::string> runnable;
   for (const auto l : tw::compositor::runnable_kernel_levels())
     runnable.emplace_back(tw::compositor::kernel_level_name(l));
-  const auto topo = tw::tools::topology_summary();
+  const auto topo = tw::support::topology_summary();
   const std::string chosen = auto_choice();
   const auto knobs = tw::core::knob_states();
+  const auto program_knobs = tw::core::knob_states(tw::support::program_knobs());
   const auto unknown = tw::core::unknown_knobs();
 
   if (json) {
@@ -98,13 +142,8 @@ int main(int argc, char** argv) {
                      {"cores", topo.cores},
                      {"pus", topo.pus},
                      {"numa_nodes", topo.numa_nodes}};
-    j["knobs"] = ordered_json::array();
-    for (const auto& k : knobs)
-      j["knobs"].push_back({{"name", k.knob->name},
-                            {"value", k.value},
-                            {"source", k.source},
-                            {"reader", k.knob->reader},
-                            {"help", k.knob->help}});
+    j["knobs"] = knobs_json(knobs);
+    j["program_knobs"] = knobs_json(program_knobs);
     j["unknown_knobs"] = unknown;
     fmt::print("{}\n", j.dump());
     return 0;
@@ -132,6 +171,9 @@ int main(int argc, char** argv) {
   fmt::print("topology: {}\n", topo.line());
   fmt::print("knobs:\n");
   for (const auto& k : knobs)
+    fmt::print("  {} = {} [{}]: {}\n", k.knob->name, k.value, k.source, k.knob->help);
+  fmt::print("the benchmarks' and test suites' knobs:\n");
+  for (const auto& k : program_knobs)
     fmt::print("  {} = {} [{}]: {}\n", k.knob->name, k.value, k.source, k.knob->help);
   for (const auto& u : unknown)
     fmt::print("  {} is set, but tilewire has no such knob (a typo?)\n", u);

@@ -30,8 +30,8 @@ int main(int argc, char** argv) {
   app.add_option("--from", from, "take frames from this relay: ws://host:port/ws?token=T");
   app.add_option("--to", to, "push every frame on to this relay: ws://host:port/feed?token=T");
   app.add_option("--seconds", seconds, "stop after this long (0: when interrupted)")
-      ->check(tw::cli::RealRange(0, 1e7));
-  tw::cli::harden(app, "tw-relay");
+      ->check(tw::support::cli::RealRange(0, 1e7));
+  tw::support::cli::harden(app, "tw-relay");
   CLI11_PARSE(app, argc, argv);
   try {
     tw::relay::ServerOptions so;

@@ -113,14 +113,14 @@ int main(int argc, char** argv) {
   std::string bind = "core";
   double timeout_s = 0;
   std::vector<std::string> command;
-  app.add_option("-n,--np", n, "number of ranks")->check(tw::cli::Range(1, 4096));
+  app.add_option("-n,--np", n, "number of ranks")->check(tw::support::cli::Range(1, 4096));
   app.add_option("--bind", bind, "core: bind rank r to core r % cores; none: no binding")
       ->check(CLI::IsMember({"core", "none"}));
   app.add_option("--timeout", timeout_s, "kill the job after this many seconds (0: never)");
   // Everything from the program name on belongs to the program.
   app.prefix_command(true);
   app.footer("usage: tw-run -n N [--bind core|none] [--timeout S] program [args...]");
-  tw::cli::harden(app, "tw-run");
+  tw::support::cli::harden(app, "tw-run");
   CLI11_PARSE(app, argc, argv);
   command = app.remaining();
   if (command.empty()) {
@@ -128,9 +128,9 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  const int port = tw::tools::free_loopback_port();
+  const int port = tw::support::free_loopback_port();
   const std::string key = job_key();
-  const auto topo = tw::tools::topology_summary();
+  const auto topo = tw::support::topology_summary();
   std::vector<Rank> ranks(static_cast<std::size_t>(n));
 
   tw::core::warn_unknown_knobs_once();  // the ranks inherit the environment
@@ -169,7 +169,7 @@ int main(int argc, char** argv) {
       if (n > topo.pus) setenv("OMPI_MCA_mpi_yield_when_idle", "1", 0);
       if (bind == "core") {
         try {
-          setenv("TW_BINDING", tw::tools::bind_to_core(r).c_str(), 1);
+          setenv("TW_BINDING", tw::support::bind_to_core(r).c_str(), 1);
         } catch (const std::exception& e) {
           std::fprintf(stderr, "tw-run: rank %d: %s\n", r, e.what());
           _exit(126);

@@ -1,4 +1,7 @@
-// Compositing kernels: one call composites `n` pixels of `src` into `dst`.
+// Compositing kernels: one call composites `n` pixels of `src` into `dst`,
+// the operator and format given as data (composite, composite_to). Each
+// operator's kernel for each format, and the mixed-precision ones the
+// pipeline's stages call, are in tilewire/compositor/detail/kernels.hpp.
 //
 // Integer formats use exactly rounded products (x * y / max rounded to
 // nearest, as pixman's MUL_UN8), and the SIMD kernels are bit-exact with the
@@ -28,72 +31,6 @@ KernelLevel configured_kernel_level();
 KernelLevel best_kernel_level() noexcept;
 std::string_view kernel_level_name(KernelLevel l) noexcept;
 
-// RGBA8, interleaved R,G,B,A bytes.
-void over_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
-                KernelLevel l = KernelLevel::best) noexcept;
-void under_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
-                 KernelLevel l = KernelLevel::best) noexcept;
-void max_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
-               KernelLevel l = KernelLevel::best) noexcept;
-void add_rgba8(std::uint8_t* dst, const std::uint8_t* src, std::size_t n,
-               KernelLevel l = KernelLevel::best) noexcept;
-
-// Out of place: out = op(dst, src), one pass over three buffers where a copy
-// and an in-place pass would make two (out may equal dst; no other overlap).
-void over_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src,
-                   std::size_t n, KernelLevel l = KernelLevel::best) noexcept;
-void under_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src,
-                    std::size_t n, KernelLevel l = KernelLevel::best) noexcept;
-void max_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src,
-                  std::size_t n, KernelLevel l = KernelLevel::best) noexcept;
-void add_rgba8_to(std::uint8_t* out, const std::uint8_t* dst, const std::uint8_t* src,
-                  std::size_t n, KernelLevel l = KernelLevel::best) noexcept;
-
-// RGBA16 and RGBA32F (the compiler vectorises these for the running CPU).
-void over_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
-void under_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
-void max_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
-// Mixed precision in one pass: an RGBA8 source (widened exactly, v * 257)
-// composited into an RGBA16 partial result, out = op(dst, widen(src)); out
-// may equal dst. The same bits as widening, then over/under_rgba16.
-void over_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
-                          std::size_t n) noexcept;
-void under_rgba16_from8_to(std::uint16_t* out, const std::uint16_t* dst, const std::uint8_t* src,
-                           std::size_t n) noexcept;
-// The same with the partial result still RGBA8 (a tile's head sends its
-// pixels as they are): both widened, composited in RGBA16.
-void over_rgba16_from8x8_to(std::uint16_t* out, const std::uint8_t* dst, const std::uint8_t* src,
-                            std::size_t n) noexcept;
-void under_rgba16_from8x8_to(std::uint16_t* out, const std::uint8_t* dst, const std::uint8_t* src,
-                             std::size_t n) noexcept;
-// A tile's last stage: composited in RGBA16 as above, then rounded once to
-// RGBA8 (the same bits as convert_pixels of the RGBA16 result).
-void over_rgba8_from16_to(std::uint8_t* out, const std::uint16_t* dst, const std::uint8_t* src,
-                          std::size_t n) noexcept;
-void under_rgba8_from16_to(std::uint8_t* out, const std::uint16_t* dst, const std::uint8_t* src,
-                           std::size_t n) noexcept;
-void add_rgba16(std::uint16_t* dst, const std::uint16_t* src, std::size_t n) noexcept;
-void over_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
-void under_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
-void max_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
-void add_rgba32f(float* dst, const float* src, std::size_t n) noexcept;
-
-// Depth: colour and depth of the nearer surface win. NaN depth is "no
-// surface" (never wins), +inf is background. On equal depth dst is kept:
-// pipelines run in priority order (height, then rank), so the earlier layer
-// holds the tie, the same on every rank.
-void depth_rgba8(std::uint8_t* dst, float* dst_depth, const std::uint8_t* src,
-                 const float* src_depth, std::size_t n) noexcept;
-// Out of place in one pass: out = the nearer of dst and src by the same
-// rule; dst (and dst_depth) null is background (colour 0, depth +inf).
-void depth_rgba8_to(std::uint8_t* out, float* out_depth, const std::uint8_t* dst,
-                    const float* dst_depth, const std::uint8_t* src, const float* src_depth,
-                    std::size_t n) noexcept;
-void depth_rgba16(std::uint16_t* dst, float* dst_depth, const std::uint16_t* src,
-                  const float* src_depth, std::size_t n) noexcept;
-void depth_rgba32f(float* dst, float* dst_depth, const float* src, const float* src_depth,
-                   std::size_t n) noexcept;
-
 // Run-time choice of operator and format, for callers such as the pipeline
 // that carry both as data: `dst`/`src` are colour planes of format `f`; the
 // depth planes are read and written by Operator::depth only (else ignored,
@@ -117,18 +54,6 @@ constexpr std::uint32_t mul_un8(std::uint32_t x, std::uint32_t y) noexcept {
 constexpr std::uint32_t mul_un16(std::uint32_t x, std::uint32_t y) noexcept {
   const std::uint32_t t = x * y + 32768U;
   return (t + (t >> 16)) >> 16;
-}
-
-// A user-defined operator: a functor `T op(T dst, T src, T dst_alpha,
-// T src_alpha)` per channel, applied by a scalar loop over any format.
-template <typename T, typename Op>
-void composite_custom(T* dst, const T* src, std::size_t n, Op op) noexcept {
-  for (std::size_t i = 0; i < n; ++i) {
-    const T da = dst[4 * i + 3];
-    const T sa = src[4 * i + 3];
-    for (int c = 0; c < 4; ++c)
-      dst[4 * i + c] = op(dst[4 * i + c], src[4 * i + c], da, sa);
-  }
 }
 
 }  // namespace tw::compositor

@@ -10,9 +10,12 @@
 //   }
 //
 // One frame: the rank's active bounding box becomes its routing record, the
-// tree barrier exchanges all records, every rank solves the routes itself,
-// the stage engine runs this rank's stages and display tiles, and a display
-// barrier ends the frame (docs/ARCHITECTURE.md, "One frame").
+// record exchange (the tree barrier's, or the dissemination all-gather at
+// scale: PipelineConfig::exchange) gives every rank every record, every
+// rank solves the routes itself, the stage engine connects the pairs the
+// routes need (once) and runs this rank's stages and display tiles, and a
+// display barrier ends the frame (docs/ARCHITECTURE.md, "One frame",
+// "Connections on demand").
 //
 // Declared before rendering, the exchange and the route solve run while the
 // renderer renders, and composite() only composites:
@@ -41,6 +44,7 @@
 #include "tilewire/compositor/pixel.hpp"
 #include "tilewire/compositor/precision.hpp"
 #include "tilewire/compositor/user_operator.hpp"
+#include "tilewire/core/knobs.hpp"
 #include "tilewire/pipeline/display_sink.hpp"
 #include "tilewire/pipeline/frame_stats.hpp"
 #include "tilewire/pipeline/image.hpp"
@@ -55,7 +59,7 @@ namespace tw::pipeline {
 // Pixel payload per packet: 64 KiB (64 rows of a 256-pixel RGBA8 tile): a
 // packet's fixed cost shrinks with its size faster than the pipeline fill
 // (N - 1) dt grows (docs/PERFORMANCE.md, "Packet size"). TW_PACKET_BYTES.
-inline constexpr std::size_t kDefaultPacketBytes = 65536;
+inline constexpr std::size_t kDefaultPacketBytes = core::knob_default("TW_PACKET_BYTES");
 // What a packet may be (as TW_PACKET_BYTES): a slot holds one.
 inline constexpr std::size_t kMinPacketBytes = 64;
 inline constexpr std::size_t kMaxPacketBytes = std::size_t{64} << 20;
@@ -138,7 +142,8 @@ class AheadThread;
 class Pipeline {
  public:
   // Collective over all ranks of `boot`; every rank passes the same config.
-  // Connects every pair of ranks (channels both ways) and the barrier.
+  // Sets up the record exchange and the barrier; pairs of ranks connect
+  // later, in the first frame whose routes join them.
   // Throws tw::Error on every rank when one rank's operator differs (named).
   Pipeline(verbs::Device& device, verbs::Bootstrap& boot, PipelineConfig config);
   // Closes this rank's channels: destroy it once every rank's last composite
