@@ -41,6 +41,16 @@ struct LoopRank {
   std::unique_ptr<verbs::CompletionQueue> cq;
 };
 
+// A ring of 8 slots of 128 bytes with a credit every 2: full within a few
+// messages, so the credit path runs all the time.
+verbs::ChannelConfig small_ring() {
+  verbs::ChannelConfig cfg;
+  cfg.slots = 8;
+  cfg.slot_bytes = 128;
+  cfg.credit_batch = 2;
+  return cfg;
+}
+
 std::uint64_t word_of(std::uint64_t seq, std::size_t i) {
   return (seq * 0x9E3779B97F4A7C15ULL) ^ (i * 0xC2B2AE3D27D4EB4FULL);
 }
@@ -68,10 +78,7 @@ std::vector<ThreadResult> stream(const std::string& job, std::uint64_t messages,
   std::vector<char> ignored(2, 0);
   std::vector<char>& passed = expired != nullptr ? *expired : ignored;
   passed.assign(2, 0);
-  verbs::ChannelConfig cfg;
-  cfg.slots = 8;
-  cfg.slot_bytes = 128;
-  cfg.credit_batch = 2;
+  const verbs::ChannelConfig cfg = small_ring();
   return run_threads(2, job, [&](const verbs::BootstrapConfig& c) {
     LoopRank ctx(c);
     verbs::Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, verbs::Mesh::all_peers(ctx.boot));
@@ -223,10 +230,7 @@ TEST(Loopback, ALostCompletionEndsAtTheDeadlineNamingThePeer) {
 // once, with the loss first in its queue.
 TEST(Loopback, ABatchWithAFailedCompletionStillCountsTheRest) {
   const std::string job = fresh_job_key();
-  verbs::ChannelConfig cfg;
-  cfg.slots = 8;
-  cfg.slot_bytes = 128;
-  cfg.credit_batch = 2;
+  const verbs::ChannelConfig cfg = small_ring();
   constexpr std::uint32_t kBefore = 3, kAfter = 20;
   const auto results = run_threads(3, job, [&](const verbs::BootstrapConfig& c) {
     LoopRank ctx(c);
@@ -286,9 +290,7 @@ TEST(Loopback, ABatchWithAFailedCompletionStillCountsTheRest) {
 // receive and the connection would fail far from its cause.
 TEST(Loopback, AReceiveThatCannotBeRepostedIsNamedAtItsCause) {
   const std::string job = fresh_job_key();
-  verbs::ChannelConfig cfg;
-  cfg.slots = 8;
-  cfg.slot_bytes = 128;
+  const verbs::ChannelConfig cfg = small_ring();
   const auto results = run_threads(2, job, [&](const verbs::BootstrapConfig& c) {
     LoopRank ctx(c);
     verbs::Mesh mesh(*ctx.device, *ctx.cq, ctx.boot, verbs::Mesh::all_peers(ctx.boot));
@@ -328,10 +330,7 @@ TEST(Loopback, AReceiveThatCannotBeRepostedIsNamedAtItsCause) {
 // receiver it waits for; the receiver is not reported lost, and nobody hangs.
 TEST(Loopback, AReceiverThatStopsReturningCreditIsNamedAtTheSendersDeadline) {
   const std::string job = fresh_job_key();
-  verbs::ChannelConfig cfg;
-  cfg.slots = 8;
-  cfg.slot_bytes = 128;
-  cfg.credit_batch = 2;
+  const verbs::ChannelConfig cfg = small_ring();
   std::vector<char> expired(2, 0);
   std::uint64_t sent = 0;
   const auto results = run_threads(2, job, [&](const verbs::BootstrapConfig& c) {
