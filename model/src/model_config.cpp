@@ -158,8 +158,10 @@ std::vector<Json> read_reports(const std::string& path, const std::string& who) 
     try {
       out.push_back(Json::parse(text.substr(brace)));
     } catch (const Json::parse_error& e) {
-      throw Error(who + ": line " + std::to_string(line) + " of '" + path +
-                  "' is not JSON: " + e.what());
+      std::string why = who;
+      why.append(": line ").append(std::to_string(line)).append(" of '").append(path);
+      why.append("' is not JSON: ").append(e.what());
+      throw Error(why);
     }
     out.back()["line"] = line;
   }

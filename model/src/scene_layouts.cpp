@@ -59,7 +59,8 @@ ScenePixels scene_pixels(int rank, int width, int height, bool depth) {
     p.color[4 * i + 3] = static_cast<std::uint8_t>(a);
     if (depth) {
       const double x = static_cast<double>(i % static_cast<std::size_t>(width)) / width;
-      const double y = static_cast<double>(i / static_cast<std::size_t>(width)) / height;
+      const std::size_t row = i / static_cast<std::size_t>(width);  // whole rows above
+      const double y = static_cast<double>(row) / height;
       // As a GPU's 24-bit depth buffer reads back (so DepthWire::opaque24
       // carries the scene exactly).
       p.depth[i] = compositor::depth24_depth(compositor::depth24_code(

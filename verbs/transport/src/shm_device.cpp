@@ -189,6 +189,7 @@ void ShmDevice::connect(ShmEndpoint& ep, const ShmAddress& addr) {
       }
       auto arena = map_peer(addr.rank, reply, std::move(fds[0]));
       ep.complete(reply, std::move(arena), std::move(fds[1]), std::move(sock));
+      break;  // connected: the socket is the endpoint's now
     }
   }
 }
