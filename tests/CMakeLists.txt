@@ -142,6 +142,9 @@ if(NOT TW_SANITIZE)
   # (tools/check/knobs; tools/update-readme-knobs rewrites the README's).
   add_test(NAME docs.knobs COMMAND ${PROJECT_SOURCE_DIR}/tools/check/knobs $<TARGET_FILE:tw-info> ${PROJECT_SOURCE_DIR})
   set_tests_properties(docs.knobs PROPERTIES LABELS "docs;host" TIMEOUT 60)
+  # No include reaches up a layer (tools/check/layers).
+  add_test(NAME tree.layers COMMAND ${PROJECT_SOURCE_DIR}/tools/check/layers ${PROJECT_SOURCE_DIR})
+  set_tests_properties(tree.layers PROPERTIES LABELS "style;host" TIMEOUT 60)
 endif()
 if(NOT TW_SANITIZE)
   # The report is a package run from the repository's root (python3 -m bench.report).
