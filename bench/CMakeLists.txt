@@ -57,15 +57,14 @@ target_link_libraries(tw-accuracy PRIVATE tw_bench_common tw_canvas tw_support t
 install(TARGETS tw-accuracy)
 
 # IceT 2.2 as a peer (optional: IceT is not packaged in Debian and is never
-# downloaded; build it yourself and pass -DIceT_DIR=<its lib dir>).
+# downloaded; tools/setup --tests builds it from ../shared/icet, or pass
+# -DIceT_DIR=<its lib dir>; cmake/TilewireDependencies.cmake finds it).
 if(TW_WITH_MPI)
-  find_package(IceT CONFIG QUIET)
   if(IceT_FOUND)
     add_executable(icet_peer peers/icet_peer.cpp)
     target_include_directories(icet_peer PRIVATE ${ICET_INCLUDE_DIRS})
     target_compile_definitions(icet_peer PRIVATE OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
     target_link_libraries(icet_peer PRIVATE tw_bench_common tilewire::model tilewire::routing IceTMPI IceTCore MPI::MPI_C CLI11::CLI11 fmt::fmt tw_build_flags)
-    message(STATUS "tilewire: IceT ${ICET_VERSION} found; building the icet_peer benchmark")
   endif()
 endif()
 

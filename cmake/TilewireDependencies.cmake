@@ -68,6 +68,16 @@ if(TW_WITH_MPI AND NOT MPI_C_FOUND)
   message(FATAL_ERROR "TW_WITH_MPI=ON but MPI was not found: apt-get install libopenmpi-dev openmpi-bin")
 endif()
 
+# IceT 2.2 (never downloaded: tools/setup --tests builds it from
+# ../shared/icet and passes IceT_DIR): the benchmarks' peer (icet_peer) and
+# its own regression tests as a suite (tests/, label icet).
+if(TW_WITH_MPI)
+  find_package(IceT CONFIG QUIET)
+  if(IceT_FOUND)
+    message(STATUS "tilewire: IceT ${ICET_VERSION} at ${IceT_DIR}")
+  endif()
+endif()
+
 # UCX is only the peer of the side-by-side benchmarks (bench/ucx_pingpong).
 pkg_check_modules(UCX QUIET IMPORTED_TARGET GLOBAL ucx)
 option(TW_WITH_UCX "Build the UCX side-by-side benchmark" ${UCX_FOUND})

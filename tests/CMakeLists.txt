@@ -244,6 +244,21 @@ if(TW_SANITIZE STREQUAL "")
   set_tests_properties(install.consumers PROPERTIES LABELS "install;host" TIMEOUT 300 PROCESSORS 2)
 endif()
 
+# IceT's own regression tests (the 14 that need no OpenGL) over Open MPI at
+# 4 processes, from IceT's build (tools/setup --tests builds it from
+# ../shared/icet): the suite we did not write, the baseline an IceT
+# communicator on tilewire will be held to. Its ctest runs each under
+# mpirun with IceT's own arguments.
+if(IceT_FOUND AND NOT TW_SANITIZE)
+  get_filename_component(TW_ICET_BUILD_DIR "${IceT_DIR}" DIRECTORY)
+  set(TW_ICET_TESTS "BackgroundCorrect|CompressionSize|FloatingViewport|ImageConvert|Interlace|MaxImageSplit|OddImageSizes|OddProcessCounts|PreRender|RadixkrUnitTests|RadixkUnitTests|RenderEmpty|SimpleTiming|SparseImageCopy")
+  add_test(NAME icet.suite_mpi
+           COMMAND ${CMAKE_CTEST_COMMAND} --test-dir ${TW_ICET_BUILD_DIR} -R "^IceT(${TW_ICET_TESTS})$"
+                   --output-on-failure --no-tests=error)
+  set_tests_properties(icet.suite_mpi PROPERTIES LABELS "icet;host" TIMEOUT 600 PROCESSORS 2
+                       ENVIRONMENT "OMPI_MCA_mpi_yield_when_idle=1")
+endif()
+
 # tw-model's arithmetic, its readers and its fit, and the program itself.
 if(NOT TW_TSAN_THREADS_ONLY)
   add_executable(tw_tests_model test_frame_model.cpp)
