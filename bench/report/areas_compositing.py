@@ -199,11 +199,23 @@ class Frame(Area):
 
     def steps(self):
         c = self.ctx
-        return [Step(f"frame.{n}.{launch}", c.twrun(n) + [c.bench("tw-pipeline"), "--mode", "frame", "-W",
-                                                           self.size[0], "-H", self.size[1], "-n",
-                                                           "20" if c.quick else "50", "--json"],
-                     estimate=4 if c.quick else 15)
-                for launch in range(c.launches) for n in self.ranks]
+        frames = "20" if c.quick else "50"
+        out = []
+        for launch in range(c.launches):
+            for n in self.ranks:
+                out.append(Step(f"frame.{n}.{launch}",
+                                c.twrun(n) + [c.bench("tw-pipeline"), "--mode", "frame", "-W", self.size[0],
+                                              "-H", self.size[1], "-n", frames, "--json"],
+                                estimate=4 if c.quick else 15))
+                # IceT 2.2 on the same images (icet_peer, where tools/setup
+                # built IceT), its automatic single-image strategy, under mpirun.
+                if c.mpi() is None and c.built("icet_peer"):
+                    cmd, env = c.mpirun(n)
+                    out.append(Step(f"frame.icet.{n}.{launch}",
+                                    cmd + [c.bench("icet_peer"), "-W", self.size[0], "-H", self.size[1],
+                                           "-n", frames, "--json"], env, estimate=4 if c.quick else 15,
+                                    peer=True))
+        return out
 
     def section(self, results, raw_dir):
         figures, curve = [], []
@@ -219,9 +231,16 @@ class Frame(Area):
             name = f"frame {self.size[0]}x{self.size[1]} under, N = {n}"
             figures.append(figure(name, "ms", "lower", side("tilewire", command, frame, failed),
                                   side("this host's floor (copy + kernel rates)", command, floor), oversubscribed=over))
-            figures.append(figure(name, "ms", "lower", side("tilewire", command, frame, failed),
-                                  missing("IceT 2.2", "not packaged in Debian (bench/icet_side_by_side.sh builds a "
-                                                      "fetched IceT under /tmp)"), oversubscribed=over))
+            if self.ctx.built("icet_peer"):
+                icet_docs, icet_failed, icet_command = launches(
+                    results, [f"frame.icet.{n}.{i}" for i in range(self.ctx.launches)], raw_dir,
+                    lambda text: first_json(text, "icet_peer"))
+                icet = side("IceT 2.2 (icet_peer, automatic strategy)", icet_command,
+                            [d["frame_us_median"] / 1000 for d in icet_docs], icet_failed)
+            else:
+                icet = missing("IceT 2.2", "not built (tools/setup --tests builds IceT from ../shared/icet)")
+            figures.append(figure(name, "ms", "lower", side("tilewire", command, frame, failed), icet,
+                                  oversubscribed=over))
             figures.append(figure(f"serial part (barrier, exchange, routing), N = {n}", "us", "lower",
                                   side("tilewire", command, serial, failed), oversubscribed=over))
             if frame:

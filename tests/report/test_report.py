@@ -131,7 +131,7 @@ class Reading(unittest.TestCase):
         names = [(f["name"], f["peer"]["label"] if "peer" in f else None) for f in s["figures"]]
         self.assertIn(("frame 640x512 under, N = 2", "IceT 2.2"), names)
         icet = next(f for f in s["figures"] if f.get("peer", {}).get("label") == "IceT 2.2")
-        self.assertIn("not packaged", icet["peer"]["missing"])
+        self.assertIn("not built", icet["peer"]["missing"])  # no icet_peer in the recorded build
         self.assertEqual(len(s["series"]["frame"]), 1)  # N = 4 was not recorded
 
 
