@@ -1,7 +1,6 @@
 // The programs' knob table (program_knobs.hpp).
 #include "program_knobs.hpp"
 
-#include "tilewire/core/error.hpp"
 #include "tilewire/core/knobs.hpp"
 
 namespace tw::support {
@@ -34,10 +33,7 @@ constexpr core::Knob kProgramKnobs[] = {
 // clang-format on
 
 const core::Knob& entry(std::string_view name) {
-  for (const core::Knob& k : kProgramKnobs)
-    if (k.name == name) return k;
-  throw Error("knob " + std::string(name) +
-              " is not in the programs' knob table (support/program_knobs.cpp)");
+  return core::knob_in(kProgramKnobs, name, "the programs' knob table (support/program_knobs.cpp)");
 }
 
 }  // namespace

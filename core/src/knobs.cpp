@@ -112,11 +112,15 @@ std::span<const Knob> knobs() noexcept {
   return kLibraryKnobs;
 }
 
-const Knob& knob(std::string_view name) {
-  for (const Knob& k : kLibraryKnobs)
+const Knob& knob_in(std::span<const Knob> table, std::string_view name, std::string_view where) {
+  for (const Knob& k : table)
     if (k.name == name) return k;
-  throw Error("knob " + std::string(name) +
-              " is not in tilewire's knob table (tilewire/core/detail/knob_table.hpp)");
+  throw Error("knob " + std::string(name) + " is not in " + std::string(where));
+}
+
+const Knob& knob(std::string_view name) {
+  return knob_in(kLibraryKnobs, name,
+                 "tilewire's knob table (tilewire/core/detail/knob_table.hpp)");
 }
 
 std::string default_text(const Knob& k) {

@@ -123,28 +123,30 @@ std::string Liveness::reason() const {
   return lost_ranks_.empty() ? std::string() : lost_ranks_.front().second;
 }
 
-bool Liveness::is_lost(int rank) const noexcept {
-  if (lost_count_.load(std::memory_order_acquire) == 0) return false;
-  const std::lock_guard<std::mutex> lock(mu_);
+const std::string* Liveness::why_lost_locked(int rank) const noexcept {
   for (const auto& [r, why] : lost_ranks_)
-    if (r == rank) return true;
-  return false;
+    if (r == rank) return &why;
+  return nullptr;
+}
+
+bool Liveness::is_lost(int rank) const noexcept {
+  if (lost() < 0) return false;  // nobody lost yet: no lock
+  const std::lock_guard<std::mutex> lock(mu_);
+  return why_lost_locked(rank) != nullptr;
 }
 
 std::string Liveness::reason_of(int rank) const {
   const std::lock_guard<std::mutex> lock(mu_);
-  for (const auto& [r, why] : lost_ranks_)
-    if (r == rank) return why;
-  return {};
+  const std::string* why = why_lost_locked(rank);
+  return why != nullptr ? *why : std::string();
 }
 
 void Liveness::mark_lost(int rank, const std::string& why) {
   {
     const std::lock_guard<std::mutex> lock(mu_);
-    for (const auto& [r, seen] : lost_ranks_)
-      if (r == rank) return;  // heard twice (the root's word and a closed socket)
+    // Heard twice (the root's word and a closed socket): named once.
+    if (why_lost_locked(rank) != nullptr) return;
     lost_ranks_.emplace_back(rank, why);
-    lost_count_.store(static_cast<int>(lost_ranks_.size()), std::memory_order_release);
     // The first loss stays the one named by lost().
     if (lost_.load(std::memory_order_relaxed) < 0) lost_.store(rank, std::memory_order_release);
   }

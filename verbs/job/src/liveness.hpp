@@ -55,12 +55,12 @@ class Liveness {
   Liveness(int rank, std::vector<UniqueFd> peers);
   void watch();  // the watcher thread
   void mark_lost(int rank, const std::string& why);
+  const std::string* why_lost_locked(int rank) const noexcept;  // mu_ held; null: not lost
   int rank_;
-  std::vector<UniqueFd> peers_;     // root: by rank (index 0 empty); others: [0] = root
-  std::vector<bool> left_;          // a peer said goodbye
-  UniqueFd wake_;                   // eventfd: the destructor stops the watcher
-  std::atomic<int> lost_{-1};       // the first rank lost
-  std::atomic<int> lost_count_{0};  // how many are in lost_ranks_
+  std::vector<UniqueFd> peers_;  // root: by rank (index 0 empty); others: [0] = root
+  std::vector<bool> left_;       // a peer said goodbye
+  UniqueFd wake_;                // eventfd: the destructor stops the watcher
+  std::atomic<int> lost_{-1};    // the first rank lost (set once lost_ranks_ has it)
   mutable std::mutex mu_;
   mutable std::condition_variable known_;  // lost_ set
   // Ranks lost and what was seen, in the order heard: as many as died

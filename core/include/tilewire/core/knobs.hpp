@@ -36,6 +36,9 @@ std::span<const Knob> knobs() noexcept;
 // The entry of `name`; throws tw::Error for a name not in the table (a
 // programming error: every knob must be listed).
 const Knob& knob(std::string_view name);
+// The entry of `name` in `table` (a program's own); throws tw::Error naming
+// the table, `where`, for a name not in it.
+const Knob& knob_in(std::span<const Knob> table, std::string_view name, std::string_view where);
 
 // The value of a knob from the environment, or nullopt when it is unset or
 // empty. Throws tw::Error naming the variable when the value is malformed or
